@@ -1,0 +1,227 @@
+//! The linear visco-elastic contact law with a tangential history spring and Coulomb friction.
+//!
+//! For particles i, j with spine closest points `p_i`, `p_j` (minimum image), distance
+//! `r = |p_i - p_j|`, overlap `delta = (D_i + D_j)/2 - r > 0`, normal `n = (p_i - p_j)/r`
+//! (from j to i) and contact point `c = p_j + n (D_j/2 - delta/2)`:
+//!
+//! - `v_rel = (v_i + w_i x a_i) - (v_j + w_j x a_j)`, `a_i = c - r_i`, `a_j = c - r_j`;
+//!   `v_n = (v_rel . n) n`, `v_t = v_rel - v_n`;
+//! - `f_n = k_n delta n - c_n v_n` (not clipped);
+//! - history: `xi` is projected on the tangent plane and rescaled to its old length, then
+//!   `xi += v_t dt`; `f_t = -k_t xi - c_t v_t`;
+//! - Coulomb: if `|f_t| > mu |f_n|`, `f_t = mu |f_n| f_t/|f_t|` and `xi = -f_t/k_t`;
+//! - i receives `f = f_n + f_t` and torque `a_i x f`, j receives `-f` and `a_j x (-f)`.
+//!
+//! When the pair does not overlap its history is forgotten (`xi = 0`).
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::closest_points_segment_segment_rel;
+use crate::params::SimParams;
+
+/// The constants of the contact law, derived once from [`SimParams`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ContactLaw {
+    /// Normal spring `k_n`.
+    pub k_n: f64,
+    /// Normal damping `c_n` (from the restitution coefficient).
+    pub c_n: f64,
+    /// Tangential spring `k_t`.
+    pub k_t: f64,
+    /// Tangential damping `c_t`.
+    pub c_t: f64,
+    /// Friction coefficient `mu`.
+    pub mu: f64,
+    /// Time step used to integrate the history, `dt`.
+    pub dt: f64,
+}
+
+impl From<&SimParams> for ContactLaw {
+    fn from(p: &SimParams) -> Self {
+        ContactLaw { k_n: p.k_n, c_n: p.c_n(), k_t: p.k_t(), c_t: p.c_t, mu: p.mu, dt: p.dt }
+    }
+}
+
+/// Geometry and kinematics of one pair, relative to particle i (i's centre at the origin).
+#[derive(Debug, Clone, Copy)]
+pub struct PairKinematics {
+    /// Minimum-image branch vector `r_i - r_j`.
+    pub branch: Vector3<f64>,
+    /// `v_i - v_j` including the Lees-Edwards velocity jump of j's image.
+    pub dv: Vector3<f64>,
+    /// Spine axes.
+    pub u_i: Vector3<f64>,
+    /// Spine axes.
+    pub u_j: Vector3<f64>,
+    /// Spine half-lengths `L/2`.
+    pub h_i: f64,
+    /// Spine half-lengths `L/2`.
+    pub h_j: f64,
+    /// Radii `D/2`.
+    pub rad_i: f64,
+    /// Radii `D/2`.
+    pub rad_j: f64,
+    /// Space-frame angular velocities.
+    pub w_i: Vector3<f64>,
+    /// Space-frame angular velocities.
+    pub w_j: Vector3<f64>,
+}
+
+/// Everything the law computed for one touching pair.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ContactForce {
+    /// Spine parameter of the closest point on i, in `[-h_i, h_i]`.
+    pub s_i: f64,
+    /// Spine parameter of the closest point on j.
+    pub s_j: f64,
+    /// Unit normal from j to i.
+    pub normal: Vector3<f64>,
+    /// Overlap `delta > 0`.
+    pub overlap: f64,
+    /// Lever arm `a_i = c - r_i` (the contact point relative to i's centre).
+    pub lever_i: Vector3<f64>,
+    /// Lever arm `a_j = c - r_j` (j's minimum image).
+    pub lever_j: Vector3<f64>,
+    /// Normal force on i.
+    pub f_n: Vector3<f64>,
+    /// Tangential force on i.
+    pub f_t: Vector3<f64>,
+    /// Torque on i, `a_i x f`.
+    pub torque_i: Vector3<f64>,
+    /// Torque on j, `a_j x (-f)`.
+    pub torque_j: Vector3<f64>,
+    /// Whether the Coulomb limit truncated the spring this step.
+    pub sliding: bool,
+}
+
+impl ContactForce {
+    /// Total force on i, `f_n + f_t`.
+    #[inline]
+    pub fn force(&self) -> Vector3<f64> {
+        self.f_n + self.f_t
+    }
+}
+
+/// Evaluates the contact law for one pair, updating its history `xi` in place.
+///
+/// Returns `None` (and clears `xi`) when the spherocylinders do not overlap.
+#[inline]
+pub fn contact_force(k: &PairKinematics, law: &ContactLaw, xi: &mut Vector3<f64>) -> Option<ContactForce> {
+    let (s, t) = closest_points_segment_segment_rel(&k.branch, &k.u_i, k.h_i, &k.u_j, k.h_j);
+    // Closest points relative to r_i; r_j sits at -branch.
+    let p_i = k.u_i * s;
+    let p_j = k.u_j * t - k.branch;
+    let sep = p_i - p_j;
+    let r2 = sep.norm_squared();
+    let reach = k.rad_i + k.rad_j;
+    if r2 >= reach * reach {
+        *xi = Vector3::zeros();
+        return None;
+    }
+    let r = r2.sqrt();
+    let normal = if r > 0.0 {
+        sep / r
+    } else {
+        // Spines touching exactly: fall back on the centre line, then on any direction.
+        let b = k.branch.norm();
+        if b > 0.0 { k.branch / b } else { Vector3::x() }
+    };
+    let overlap = reach - r;
+    let contact = p_j + normal * (k.rad_j - 0.5 * overlap);
+    let lever_i = contact;
+    let lever_j = contact + k.branch;
+    let v_rel = k.dv + k.w_i.cross(&lever_i) - k.w_j.cross(&lever_j);
+    let vn_mag = v_rel.dot(&normal);
+    let v_n = normal * vn_mag;
+    let v_t = v_rel - v_n;
+    let f_n = normal * (law.k_n * overlap) - v_n * law.c_n;
+
+    // Rotate the history into the current tangent plane, keeping its length.
+    let len2 = xi.norm_squared();
+    if len2 > 0.0 {
+        let proj = *xi - normal * xi.dot(&normal);
+        let p2 = proj.norm_squared();
+        *xi = if p2 > 0.0 { proj * (len2 / p2).sqrt() } else { Vector3::zeros() };
+    }
+    *xi += v_t * law.dt;
+    let mut f_t = -(*xi * law.k_t) - v_t * law.c_t;
+    let ft2 = f_t.norm_squared();
+    let fn_limit = law.mu * f_n.norm();
+    let sliding = ft2 > fn_limit * fn_limit;
+    if sliding {
+        f_t *= fn_limit / ft2.sqrt();
+        *xi = -f_t / law.k_t;
+    }
+    let f = f_n + f_t;
+    Some(ContactForce {
+        s_i: s,
+        s_j: t,
+        normal,
+        overlap,
+        lever_i,
+        lever_j,
+        f_n,
+        f_t,
+        torque_i: lever_i.cross(&f),
+        torque_j: lever_j.cross(&(-f)),
+        sliding,
+    })
+}
+
+/// Whether a contact lies on the cylindrical side of a particle (spine parameter strictly inside
+/// `(-h, h)`) rather than on one of its caps.
+#[inline]
+pub fn is_side_contact(s: f64, h: f64) -> bool {
+    s > -h && s < h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spheres(gap: f64) -> PairKinematics {
+        PairKinematics {
+            branch: Vector3::new(1.0 - gap, 0.0, 0.0),
+            dv: Vector3::zeros(),
+            u_i: Vector3::z(),
+            u_j: Vector3::z(),
+            h_i: 0.0,
+            h_j: 0.0,
+            rad_i: 0.5,
+            rad_j: 0.5,
+            w_i: Vector3::zeros(),
+            w_j: Vector3::zeros(),
+        }
+    }
+
+    #[test]
+    fn overlapping_spheres_repel_along_the_centre_line() {
+        let law = ContactLaw::from(&SimParams::default());
+        let mut xi = Vector3::zeros();
+        let c = contact_force(&spheres(0.01), &law, &mut xi).unwrap();
+        assert!((c.overlap - 0.01).abs() < 1e-15);
+        assert!((c.force() - Vector3::new(0.01, 0.0, 0.0)).norm() < 1e-15);
+        assert!(c.torque_i.norm() < 1e-18);
+        let mut xi = Vector3::new(0.0, 1.0, 0.0);
+        assert!(contact_force(&spheres(-0.01), &law, &mut xi).is_none());
+        assert_eq!(xi, Vector3::zeros(), "an open contact forgets its history");
+    }
+
+    #[test]
+    fn coulomb_truncation_keeps_the_spring_consistent() {
+        let law = ContactLaw::from(&SimParams { mu: 0.5, ..Default::default() });
+        let mut xi = Vector3::new(0.0, 1.0, 0.0);
+        let c = contact_force(&spheres(0.01), &law, &mut xi).unwrap();
+        assert!(c.sliding);
+        assert!((c.f_t.norm() - 0.5 * c.f_n.norm()).abs() < 1e-15);
+        assert!((xi * law.k_t + c.f_t).norm() < 1e-15);
+    }
+
+    #[test]
+    fn side_and_end() {
+        assert!(is_side_contact(0.2, 0.5));
+        assert!(!is_side_contact(0.5, 0.5));
+        assert!(!is_side_contact(0.0, 0.0));
+    }
+}

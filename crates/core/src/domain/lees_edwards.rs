@@ -1,0 +1,204 @@
+//! Lees-Edwards sliding-brick boundary conditions.
+//!
+//! The box spans `[0, Lx) x [0, Ly) x [0, Lz)`. The periodic image above (`y + Ly`) is shifted in
+//! x by the offset `Delta = gd Ly t (mod Lx)` and moves with `+gd Ly` in x; the one below by
+//! `-Delta` and `-gd Ly`. A particle that leaves through the top re-enters at the bottom with
+//! `x -= Delta` and `v_x -= gd Ly` (and the reverse through the bottom).
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// A periodic box with a Lees-Edwards shear offset in y.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LeesEdwardsBox {
+    lengths: [f64; 3],
+    shear_rate: f64,
+    offset: f64,
+    /// Offset accumulated without the modulo, `gd Ly t`, for the neighbour-list criterion.
+    travelled: f64,
+}
+
+/// Which periodic image of particle j a branch vector refers to: the y image index (-1, 0 or +1
+/// for the image below, in, or above the box) decides the x shift and velocity jump.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Image {
+    /// y image of j relative to i's box: the image sits at `r_j + shift_y (Ly e_y + Delta e_x)`.
+    pub shift_y: i32,
+}
+
+impl LeesEdwardsBox {
+    /// A box of the given lengths, shear rate `gd` and initial offset 0.
+    pub fn new(lengths: [f64; 3], shear_rate: f64) -> Result<Self> {
+        for (k, &l) in lengths.iter().enumerate() {
+            if !(l.is_finite() && l > 0.0) {
+                let field = ["box.lx", "box.ly", "box.lz"][k];
+                return Err(Error::invalid(field, l, "a finite length > 0"));
+            }
+        }
+        if !shear_rate.is_finite() {
+            return Err(Error::invalid("shear_rate", shear_rate, "a finite number"));
+        }
+        Ok(LeesEdwardsBox { lengths, shear_rate, offset: 0.0, travelled: 0.0 })
+    }
+
+    /// Box lengths `(Lx, Ly, Lz)`.
+    #[inline]
+    pub fn lengths(&self) -> [f64; 3] {
+        self.lengths
+    }
+
+    /// Volume `Lx Ly Lz`.
+    #[inline]
+    pub fn volume(&self) -> f64 {
+        self.lengths.iter().product()
+    }
+
+    /// Shear rate `gd`.
+    #[inline]
+    pub fn shear_rate(&self) -> f64 {
+        self.shear_rate
+    }
+
+    /// Sets the shear rate from now on (the offset keeps its value).
+    pub fn set_shear_rate(&mut self, shear_rate: f64) {
+        self.shear_rate = shear_rate;
+    }
+
+    /// Current offset `Delta` in `[0, Lx)`.
+    #[inline]
+    pub fn offset(&self) -> f64 {
+        self.offset
+    }
+
+    /// Offset accumulated since the box was made, without the modulo.
+    #[inline]
+    pub fn travelled(&self) -> f64 {
+        self.travelled
+    }
+
+    /// Restores an offset (for states read back from a file).
+    pub fn with_offset(mut self, offset: f64, travelled: f64) -> Self {
+        self.offset = offset.rem_euclid(self.lengths[0]);
+        self.travelled = travelled;
+        self
+    }
+
+    /// Velocity jump `gd Ly` of the image above.
+    #[inline]
+    pub fn velocity_jump(&self) -> f64 {
+        self.shear_rate * self.lengths[1]
+    }
+
+    /// Streaming velocity `gd (y - Ly/2)` of the imposed linear profile at height `y`.
+    #[inline]
+    pub fn streaming_velocity(&self, y: f64) -> f64 {
+        self.shear_rate * (y - 0.5 * self.lengths[1])
+    }
+
+    /// Advances the offset by one time step.
+    #[inline]
+    pub fn advance(&mut self, dt: f64) {
+        let d = self.shear_rate * self.lengths[1] * dt;
+        self.travelled += d;
+        self.offset = (self.offset + d).rem_euclid(self.lengths[0]);
+        if self.offset >= self.lengths[0] {
+            self.offset = 0.0;
+        }
+    }
+
+    /// Scales the box (and the offset) by `factor` in every direction.
+    pub fn scale(&mut self, factor: f64) {
+        for l in &mut self.lengths {
+            *l *= factor;
+        }
+        self.offset *= factor;
+        self.travelled *= factor;
+    }
+
+    /// Wraps a position into the box, applying the Lees-Edwards shift to x and `vx`.
+    #[inline]
+    pub fn wrap(&self, r: &mut Vector3<f64>, v: &mut Vector3<f64>) {
+        let [lx, ly, lz] = self.lengths;
+        // Two passes: a position a rounding error below 0 lands exactly on Ly after one.
+        for _ in 0..2 {
+            if r.y >= ly || r.y < 0.0 {
+                let n = (r.y / ly).floor();
+                r.y -= n * ly;
+                r.x -= n * self.offset;
+                v.x -= n * self.velocity_jump();
+            }
+        }
+        r.x = wrap_periodic(r.x, lx);
+        r.z = wrap_periodic(r.z, lz);
+    }
+
+    /// Minimum-image branch vector `r_i - r_j'` for `dr = r_i - r_j` (both in the box), and the
+    /// image of j it refers to.
+    #[inline]
+    pub fn minimum_image(&self, dr: &Vector3<f64>) -> (Vector3<f64>, Image) {
+        let [lx, ly, lz] = self.lengths;
+        let mut d = *dr;
+        let shift_y = if d.y > 0.5 * ly {
+            1
+        } else if d.y < -0.5 * ly {
+            -1
+        } else {
+            0
+        };
+        if shift_y != 0 {
+            let s = shift_y as f64;
+            d.y -= s * ly;
+            d.x -= s * self.offset;
+        }
+        d.x -= lx * (d.x / lx).round();
+        d.z -= lz * (d.z / lz).round();
+        (d, Image { shift_y })
+    }
+
+    /// Velocity of j's image minus j's own velocity, `shift_y gd Ly e_x`.
+    #[inline]
+    pub fn image_velocity(&self, image: Image) -> Vector3<f64> {
+        Vector3::new(image.shift_y as f64 * self.velocity_jump(), 0.0, 0.0)
+    }
+}
+
+#[inline]
+fn wrap_periodic(x: f64, l: f64) -> f64 {
+    let w = x.rem_euclid(l);
+    if w >= l { 0.0 } else { w }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn crossing_the_top_shifts_by_offset_and_jump() {
+        let mut b = LeesEdwardsBox::new([10.0, 8.0, 6.0], 0.01).unwrap();
+        for _ in 0..1234 {
+            b.advance(0.01);
+        }
+        let delta = b.offset();
+        assert!((delta - (0.01 * 8.0 * 0.01 * 1234.0_f64).rem_euclid(10.0)).abs() < 1e-12);
+        let mut r = Vector3::new(5.0, 8.1, 3.0);
+        let mut v = Vector3::new(0.2, 0.1, 0.0);
+        b.wrap(&mut r, &mut v);
+        assert!((r.y - 0.1).abs() < 1e-15);
+        assert_eq!(r.x, (5.0 - delta).rem_euclid(10.0));
+        assert_eq!(v.x, 0.2 - 0.01 * 8.0);
+    }
+
+    #[test]
+    fn minimum_image_across_the_sheared_boundary() {
+        let b = LeesEdwardsBox::new([10.0, 10.0, 10.0], 0.1).unwrap().with_offset(3.0, 3.0);
+        // i near the top, j near the bottom: j's image above is at x_j + 3.
+        let ri = Vector3::new(4.0, 9.5, 5.0);
+        let rj = Vector3::new(1.2, 0.3, 5.0);
+        let (d, im) = b.minimum_image(&(ri - rj));
+        assert_eq!(im.shift_y, 1);
+        assert!((d - Vector3::new(4.0 - 4.2, 9.5 - 10.3, 0.0)).norm() < 1e-12, "{d}");
+        assert_eq!(b.image_velocity(im).x, 0.1 * 10.0);
+    }
+}

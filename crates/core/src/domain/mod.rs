@@ -1,0 +1,5 @@
+//! The simulation box: periodic in x (flow) and z (vorticity), Lees-Edwards in y (gradient).
+
+mod lees_edwards;
+
+pub use lees_edwards::{Image, LeesEdwardsBox};

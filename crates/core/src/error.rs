@@ -1,0 +1,64 @@
+//! The error type of the core crate.
+
+use thiserror::Error;
+
+/// Everything that can go wrong at the core's public boundary.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum Error {
+    /// A parameter is outside its allowed range.
+    #[error("invalid value for `{field}`: {value} (allowed: {allowed})")]
+    InvalidParameter {
+        /// Name of the parameter, as spelled in the configuration.
+        field: &'static str,
+        /// The offending value, printed.
+        value: String,
+        /// The allowed range, in words.
+        allowed: String,
+    },
+    /// Arrays handed in for a state have inconsistent lengths or bad entries.
+    #[error("invalid state array `{field}`: {reason}")]
+    InvalidArray {
+        /// Name of the array.
+        field: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// The box is too small for the interaction range under the minimum-image convention.
+    #[error(
+        "box too small: the interaction range {range} (spine lengths + diameters + skin) must be below half of every box length {lengths:?}; use more particles or shorter ones"
+    )]
+    BoxTooSmall {
+        /// Largest centre-centre interaction distance, including the skin.
+        range: f64,
+        /// Box lengths `(Lx, Ly, Lz)`.
+        lengths: [f64; 3],
+    },
+    /// A random initial state could not be built.
+    #[error("could not prepare the initial state: {0}")]
+    Preparation(String),
+    /// Contacts were asked for at a step whose force evaluation did not record them.
+    #[error("no contacts recorded at step {step}: advance with step_recording() (or run()) before observing")]
+    NotRecorded {
+        /// The current step.
+        step: u64,
+    },
+    /// The simulation became numerically unstable (a non-finite value or an overlap deeper than
+    /// the particles allow).
+    #[error("numerical instability at step {step}: {reason}")]
+    Unstable {
+        /// Step at which it was detected.
+        step: u64,
+        /// What was detected.
+        reason: String,
+    },
+}
+
+/// Result with the core's [`Error`].
+pub type Result<T> = std::result::Result<T, Error>;
+
+impl Error {
+    /// Shorthand for [`Error::InvalidParameter`].
+    pub fn invalid(field: &'static str, value: impl std::fmt::Display, allowed: impl Into<String>) -> Self {
+        Error::InvalidParameter { field, value: value.to_string(), allowed: allowed.into() }
+    }
+}

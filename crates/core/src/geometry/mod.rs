@@ -1,0 +1,10 @@
+//! Geometry of spherocylinders: spine-spine closest points, volume and inertia.
+
+mod segment_segment;
+mod spherocylinder;
+
+pub use segment_segment::{
+    closest_points_segment_segment, closest_points_segment_segment_rel,
+    distance_segment_segment_rel, PARALLEL_SIN2_TOLERANCE,
+};
+pub use spherocylinder::{spherocylinder_inertia, spherocylinder_volume};

@@ -1,0 +1,147 @@
+//! Closest points between two line segments (the spines of two spherocylinders).
+//!
+//! A segment is given by its centre `c`, a direction `u` (unit length, or close to it) and a
+//! half-length `h >= 0`; its points are `c + s u` with `s in [-h, h]`. A zero half-length is a
+//! point, so spheres (AR = 0) need no special case.
+
+use nalgebra::Vector3;
+
+/// Squared sine of the angle between two spines below which they are treated as parallel and the
+/// overlap-midpoint rule of MODEL.md is used (angle below about 1e-5 rad).
+pub const PARALLEL_SIN2_TOLERANCE: f64 = 1e-10;
+
+/// Spine parameters `(s, t)` of the closest points `c1 + s u1` and `c2 + t u2`.
+///
+/// The minimiser of `|c1 + s u1 - c2 - t u2|^2` over `s in [-h1, h1]`, `t in [-h2, h2]`,
+/// following the clamped-line construction (Ericson, Real-Time Collision Detection, 5.1.9).
+/// When the spines are parallel the closest pair is not unique: `s` is then the midpoint of the
+/// overlap of segment 1 with the projection of segment 2 on its line (or the nearest end of
+/// segment 1 when the projections do not overlap) and `t` the matching point of segment 2, so that
+/// side-by-side contacts carry no spurious torque.
+#[inline]
+pub fn closest_points_segment_segment(
+    c1: &Vector3<f64>,
+    u1: &Vector3<f64>,
+    h1: f64,
+    c2: &Vector3<f64>,
+    u2: &Vector3<f64>,
+    h2: f64,
+) -> (f64, f64) {
+    let d = c1 - c2;
+    closest_points_segment_segment_rel(&d, u1, h1, u2, h2)
+}
+
+/// [`closest_points_segment_segment`] with the centre separation `d = c1 - c2` given directly
+/// (the minimum-image branch vector in a periodic box).
+#[inline]
+pub fn closest_points_segment_segment_rel(
+    d: &Vector3<f64>,
+    u1: &Vector3<f64>,
+    h1: f64,
+    u2: &Vector3<f64>,
+    h2: f64,
+) -> (f64, f64) {
+    let a = u1.dot(u1);
+    let e = u2.dot(u2);
+    let b = u1.dot(u2);
+    let c = u1.dot(d);
+    let f = u2.dot(d);
+    let denom = a * e - b * b;
+    if denom <= PARALLEL_SIN2_TOLERANCE * a * e {
+        // Parallel spines: projections of segment 2's ends on line 1.
+        let centre = -c / a;
+        let half = (b * h2 / a).abs();
+        let lo = (centre - half).max(-h1);
+        let hi = (centre + half).min(h1);
+        let s = if lo <= hi {
+            0.5 * (lo + hi)
+        } else {
+            centre.clamp(-h1, h1)
+        };
+        let t = ((b * s + f) / e).clamp(-h2, h2);
+        return (s, t);
+    }
+    let mut s = ((b * f - c * e) / denom).clamp(-h1, h1);
+    let t_free = (b * s + f) / e;
+    let t = t_free.clamp(-h2, h2);
+    if t != t_free {
+        s = ((b * t - c) / a).clamp(-h1, h1);
+    }
+    (s, t)
+}
+
+/// Distance between two segments, from [`closest_points_segment_segment_rel`].
+#[inline]
+pub fn distance_segment_segment_rel(
+    d: &Vector3<f64>,
+    u1: &Vector3<f64>,
+    h1: f64,
+    u2: &Vector3<f64>,
+    h2: f64,
+) -> f64 {
+    let (s, t) = closest_points_segment_segment_rel(d, u1, h1, u2, h2);
+    (d + s * u1 - t * u2).norm()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn v(x: f64, y: f64, z: f64) -> Vector3<f64> {
+        Vector3::new(x, y, z)
+    }
+
+    #[test]
+    fn crossing_segments_meet_at_their_centres() {
+        let (s, t) = closest_points_segment_segment(
+            &v(0.0, 0.0, 0.5),
+            &v(1.0, 0.0, 0.0),
+            1.0,
+            &v(0.0, 0.0, 0.0),
+            &v(0.0, 1.0, 0.0),
+            1.0,
+        );
+        assert_eq!((s, t), (0.0, 0.0));
+    }
+
+    #[test]
+    fn parallel_side_by_side_takes_overlap_midpoint() {
+        // Segment 2 spans x in [0.5, 2.5], segment 1 spans [-1, 1]: overlap [0.5, 1].
+        let (s, t) = closest_points_segment_segment(
+            &v(0.0, 0.0, 0.0),
+            &v(1.0, 0.0, 0.0),
+            1.0,
+            &v(1.5, 1.0, 0.0),
+            &v(-1.0, 0.0, 0.0),
+            1.0,
+        );
+        assert!((s - 0.75).abs() < 1e-15);
+        assert!((t - 0.75).abs() < 1e-15, "t = {t}");
+    }
+
+    #[test]
+    fn collinear_disjoint_segments_use_facing_ends() {
+        let (s, t) = closest_points_segment_segment(
+            &v(0.0, 0.0, 0.0),
+            &v(0.0, 0.0, 1.0),
+            1.0,
+            &v(0.0, 0.0, 3.0),
+            &v(0.0, 0.0, 1.0),
+            0.5,
+        );
+        assert_eq!((s, t), (1.0, -0.5));
+    }
+
+    #[test]
+    fn points_are_segments_of_zero_length() {
+        let (s, t) = closest_points_segment_segment(
+            &v(0.3, 0.0, 0.0),
+            &v(0.0, 0.0, 1.0),
+            0.0,
+            &v(0.0, 0.0, 0.0),
+            &v(1.0, 0.0, 0.0),
+            1.0,
+        );
+        assert_eq!((s, t), (0.0, 0.3));
+    }
+}

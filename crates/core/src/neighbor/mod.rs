@@ -1,0 +1,7 @@
+//! Neighbour search: a cell list to find candidates in O(N), a Verlet list with a skin.
+
+mod cell_list;
+mod verlet;
+
+pub use cell_list::CellList;
+pub use verlet::NeighborList;

@@ -1,0 +1,210 @@
+//! Verlet list with a skin, carrying the tangential history of each pair across rebuilds.
+
+use nalgebra::Vector3;
+use rayon::prelude::*;
+
+use super::cell_list::CellList;
+use crate::domain::LeesEdwardsBox;
+use crate::geometry::distance_segment_segment_rel;
+use crate::state::ParticleState;
+
+/// Half list of pairs `i < j` whose spines were closer than `(D_i + D_j)/2 + skin` at the last
+/// build, sorted by `i` then `j`, with the history spring `xi` of each pair.
+///
+/// A pair that is not listed cannot touch as long as
+/// `2 max_i e_i + |Delta - Delta_build| <= skin`, where `e_i` is the largest displacement of a
+/// spine end point of particle i since the build (translation plus rotation) and the second
+/// term is the change of the Lees-Edwards offset, which moves images across the sheared
+/// boundary. [`NeighborList::needs_rebuild`] checks exactly that.
+#[derive(Debug, Clone, Default)]
+pub struct NeighborList {
+    skin: f64,
+    pub(crate) owner: Vec<u32>,
+    pub(crate) partner: Vec<u32>,
+    pub(crate) history: Vec<Vector3<f64>>,
+    /// For each particle, the pairs it belongs to, in pair order: entry `2k` for pair k as its
+    /// first member, `2k + 1` as its second.
+    pub(crate) incidence_start: Vec<u32>,
+    pub(crate) incidence: Vec<u32>,
+    /// Translation of each particle since the build, `sum dt v`.
+    pub(crate) displacement: Vec<Vector3<f64>>,
+    reference_axis: Vec<Vector3<f64>>,
+    reference_travelled: f64,
+    /// Largest decrease of any pair distance from box scaling since the build.
+    slack: f64,
+    cells: CellList,
+    builds: u64,
+}
+
+impl NeighborList {
+    /// An empty list with the given skin; call [`NeighborList::build`] before use.
+    pub fn new(skin: f64) -> Self {
+        NeighborList { skin, ..Default::default() }
+    }
+
+    /// Verlet skin.
+    pub fn skin(&self) -> f64 {
+        self.skin
+    }
+
+    /// Number of listed pairs.
+    pub fn len(&self) -> usize {
+        self.owner.len()
+    }
+
+    /// Whether no pair is listed.
+    pub fn is_empty(&self) -> bool {
+        self.owner.is_empty()
+    }
+
+    /// How many times the list was built.
+    pub fn builds(&self) -> u64 {
+        self.builds
+    }
+
+    /// Listed pairs `(i, j)`.
+    pub fn pairs(&self) -> impl Iterator<Item = (u32, u32)> + '_ {
+        self.owner.iter().copied().zip(self.partner.iter().copied())
+    }
+
+    /// Largest centre distance at which two particles of `state` can be listed.
+    pub fn interaction_range(state: &ParticleState, skin: f64) -> f64 {
+        let (h, r) = state.max_half_length_and_radius();
+        2.0 * h + 2.0 * r + skin
+    }
+
+    /// Whether some pair not listed may now touch (see the type's doc). Also returns whether a
+    /// non-finite displacement was met.
+    pub fn needs_rebuild(&self, state: &ParticleState, bx: &LeesEdwardsBox) -> (bool, bool) {
+        let mut max_e = 0.0_f64;
+        let mut bad = false;
+        for i in 0..state.len() {
+            let d = self.displacement[i];
+            let tip = (state.axis[i] - self.reference_axis[i]) * (0.5 * state.length[i]);
+            let e2 = (d + tip).norm_squared().max((d - tip).norm_squared());
+            bad |= !e2.is_finite();
+            max_e = max_e.max(e2);
+        }
+        let shift = (bx.travelled() - self.reference_travelled).abs();
+        (2.0 * max_e.sqrt() + shift + self.slack > self.skin, bad)
+    }
+
+    /// Rebuilds the list from the current state, keeping the history of pairs still listed.
+    pub fn build(&mut self, state: &ParticleState, bx: &LeesEdwardsBox) {
+        let n = state.len();
+        let skin = self.skin;
+        self.cells.build(&state.position, bx, Self::interaction_range(state, skin));
+        let cells = &self.cells;
+        let spheres = state.length.iter().all(|&l| l == 0.0);
+        let rows: Vec<Vec<u32>> = (0..n)
+            .into_par_iter()
+            .with_min_len(64)
+            .map(|i| {
+                let mut row = Vec::new();
+                let ri = state.position[i];
+                let (hi, radi) = (0.5 * state.length[i], 0.5 * state.diameter[i]);
+                cells.for_each_candidate(&ri, bx, |j| {
+                    let j = j as usize;
+                    if j <= i {
+                        return;
+                    }
+                    let (d, _) = bx.minimum_image(&(ri - state.position[j]));
+                    let (hj, radj) = (0.5 * state.length[j], 0.5 * state.diameter[j]);
+                    let cut = radi + radj + skin;
+                    let near = if spheres {
+                        d.norm_squared() < cut * cut
+                    } else {
+                        let reach = cut + hi + hj;
+                        d.norm_squared() < reach * reach
+                            && distance_segment_segment_rel(&d, &state.axis[i], hi, &state.axis[j], hj) < cut
+                    };
+                    if near {
+                        row.push(j as u32);
+                    }
+                });
+                row.sort_unstable();
+                row.dedup();
+                row
+            })
+            .collect();
+
+        // Carry the history over: both the old and the new rows are sorted by j.
+        let total: usize = rows.iter().map(Vec::len).sum();
+        let mut owner = Vec::with_capacity(total);
+        let mut partner = Vec::with_capacity(total);
+        let mut history = Vec::with_capacity(total);
+        let mut old = 0;
+        for (i, row) in rows.iter().enumerate() {
+            for &j in row {
+                while old < self.owner.len()
+                    && (self.owner[old] as usize, self.partner[old]) < (i, j)
+                {
+                    old += 1;
+                }
+                let xi = if old < self.owner.len() && self.owner[old] as usize == i && self.partner[old] == j {
+                    self.history[old]
+                } else {
+                    Vector3::zeros()
+                };
+                owner.push(i as u32);
+                partner.push(j);
+                history.push(xi);
+            }
+        }
+        self.owner = owner;
+        self.partner = partner;
+        self.history = history;
+
+        // Incidence lists by counting sort, stable in pair order.
+        self.incidence_start.clear();
+        self.incidence_start.resize(n + 1, 0);
+        for k in 0..self.owner.len() {
+            self.incidence_start[self.owner[k] as usize + 1] += 1;
+            self.incidence_start[self.partner[k] as usize + 1] += 1;
+        }
+        for i in 0..n {
+            self.incidence_start[i + 1] += self.incidence_start[i];
+        }
+        let mut fill = self.incidence_start.clone();
+        self.incidence.clear();
+        self.incidence.resize(2 * self.owner.len(), 0);
+        for k in 0..self.owner.len() {
+            let (i, j) = (self.owner[k] as usize, self.partner[k] as usize);
+            self.incidence[fill[i] as usize] = 2 * k as u32;
+            fill[i] += 1;
+            self.incidence[fill[j] as usize] = 2 * k as u32 + 1;
+            fill[j] += 1;
+        }
+
+        self.displacement.clear();
+        self.displacement.resize(n, Vector3::zeros());
+        self.reference_axis.clear();
+        self.reference_axis.extend_from_slice(&state.axis);
+        self.reference_travelled = bx.travelled();
+        self.slack = 0.0;
+        self.builds += 1;
+    }
+
+    /// Accounts for a box scaling that brought every pair closer by at most `amount`.
+    pub(crate) fn add_slack(&mut self, amount: f64) {
+        self.slack += amount;
+    }
+
+    /// History spring of pair `(i, j)` with `i < j`, if listed.
+    pub fn history_of(&self, i: u32, j: u32) -> Option<Vector3<f64>> {
+        let start = self.owner.partition_point(|&o| o < i);
+        let end = self.owner.partition_point(|&o| o <= i);
+        self.partner[start..end].binary_search(&j).ok().map(|k| self.history[start + k])
+    }
+
+    /// Bytes held by the list's arrays.
+    pub fn memory_bytes(&self) -> usize {
+        use std::mem::size_of;
+        self.owner.capacity() * 4
+            + self.partner.capacity() * 4
+            + self.history.capacity() * size_of::<Vector3<f64>>()
+            + self.incidence_start.capacity() * 4
+            + self.incidence.capacity() * 4
+            + (self.displacement.capacity() + self.reference_axis.capacity()) * size_of::<Vector3<f64>>()
+    }
+}

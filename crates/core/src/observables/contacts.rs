@@ -1,0 +1,57 @@
+//! Contact statistics: coordination, side and end contacts, sliding fraction.
+
+use serde::{Deserialize, Serialize};
+
+use crate::contact::Contact;
+
+/// Counts over the contacts of one state. Each contact counts once for each of its particles.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ContactStats {
+    /// Number of touching pairs.
+    pub contacts: usize,
+    /// Mean coordination number `2 contacts / N`.
+    pub coordination: f64,
+    /// Side contacts per particle.
+    pub side_per_particle: f64,
+    /// End (cap) contacts per particle.
+    pub end_per_particle: f64,
+    /// `R_con = side / end` (infinite when there are side contacts and no end contact, NaN-free:
+    /// 0 when there is no contact at all).
+    pub side_end_ratio: f64,
+    /// Fraction of contacts at the Coulomb limit.
+    pub sliding_fraction: f64,
+    /// Particles with fewer than 2 contacts (rattlers in the jamming sense use a stricter
+    /// count; this is the raw number of particles with 0 or 1 contact).
+    pub underconnected: usize,
+}
+
+/// Contact statistics of `contacts` among `n` particles.
+pub fn contact_stats(contacts: &[Contact], n: usize) -> ContactStats {
+    let (mut side, mut end, mut sliding) = (0usize, 0usize, 0usize);
+    let mut z = vec![0u32; n];
+    for c in contacts {
+        for s in [c.side_i, c.side_j] {
+            if s { side += 1 } else { end += 1 }
+        }
+        sliding += c.force.sliding as usize;
+        z[c.i as usize] += 1;
+        z[c.j as usize] += 1;
+    }
+    let nf = n.max(1) as f64;
+    let ratio = if end > 0 {
+        side as f64 / end as f64
+    } else if side > 0 {
+        f64::INFINITY
+    } else {
+        0.0
+    };
+    ContactStats {
+        contacts: contacts.len(),
+        coordination: 2.0 * contacts.len() as f64 / nf,
+        side_per_particle: side as f64 / nf,
+        end_per_particle: end as f64 / nf,
+        side_end_ratio: ratio,
+        sliding_fraction: if contacts.is_empty() { 0.0 } else { sliding as f64 / contacts.len() as f64 },
+        underconnected: z.iter().filter(|&&k| k < 2).count(),
+    }
+}

@@ -1,0 +1,50 @@
+//! Read-only computations over a state and its contacts (MODEL.md, "Observables").
+
+mod alignment;
+mod contacts;
+mod energy;
+mod nematic;
+mod stress;
+
+pub use alignment::{beta_xy, beta_xy_histogram};
+pub use contacts::{contact_stats, ContactStats};
+pub use energy::{energies, Energies};
+pub use nematic::{local_alignment, nematic_tensor, s2_and_director};
+pub use stress::{contact_pressure_tensor, kinetic_pressure_tensor, pressure_tensor, PressureTensor};
+
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Every single-state observable at one instant.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Observation {
+    /// Step number.
+    pub step: u64,
+    /// Time, in `sqrt(m/k_n)`.
+    pub time: f64,
+    /// Accumulated shear strain `gd t`.
+    pub strain: f64,
+    /// Pressure tensor, kinetic and contact parts.
+    pub pressure_tensor: PressureTensor,
+    /// Nematic tensor of this state.
+    pub nematic: Matrix3<f64>,
+    /// Largest eigenvalue of `nematic`.
+    pub s2: f64,
+    /// Its eigenvector.
+    pub director: Vector3<f64>,
+    /// Contact counts.
+    pub contacts: ContactStats,
+    /// Energies.
+    pub energies: Energies,
+}
+
+impl Observation {
+    /// Shear stress `-P_xy`.
+    pub fn shear_stress(&self) -> f64 {
+        self.pressure_tensor.shear_stress()
+    }
+    /// Pressure `tr P / 3`.
+    pub fn pressure(&self) -> f64 {
+        self.pressure_tensor.pressure()
+    }
+}

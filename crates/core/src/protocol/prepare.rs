@@ -1,0 +1,218 @@
+//! A seeded random initial state at a target volume fraction.
+//!
+//! Particles are inserted at random positions and orientations without overlap (random
+//! sequential addition) in a cubic box at a low volume fraction `phi_insert`, then the box is
+//! compressed affinely and slowly to the target `phi` while frictionless, damped dynamics
+//! relaxes the overlaps; finally the damped system relaxes until its kinetic energy per particle
+//! falls below a threshold. Velocities of the returned state are zero.
+
+use std::f64::consts::PI;
+
+use nalgebra::{Quaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::domain::LeesEdwardsBox;
+use crate::error::{Error, Result};
+use crate::geometry::{distance_segment_segment_rel, spherocylinder_volume};
+use crate::integrate::axis_of;
+use crate::params::SimParams;
+use crate::simulation::Simulation;
+use crate::state::{bidisperse_diameters, ParticleState};
+
+/// Largest volume fraction [`prepare_random`] accepts (beyond it overlaps become deep).
+pub const PHI_MAX: f64 = 0.76;
+
+/// Parameters of [`prepare_random`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PrepareParams {
+    /// Number of particles, at least 2. Default 1000.
+    pub n: usize,
+    /// Aspect ratio `AR = L/D >= 0` of every particle. Default 1.
+    pub aspect_ratio: f64,
+    /// Target volume fraction, in `(0, PHI_MAX]`. Default 0.55.
+    pub phi: f64,
+    /// Seed of the random insertion. Default 0.
+    pub seed: u64,
+    /// Volume fraction of the random insertion (the target if lower). Default 0.2.
+    pub phi_insert: f64,
+    /// Compression rate `d ln(phi) / dt`, in `1/t`. Default 0.01.
+    pub compression_rate: f64,
+    /// Velocity damping rate during preparation, in `1/t`. Default 1.
+    pub damping: f64,
+    /// Final relaxation stops when the kinetic energy per particle is below this. Default 1e-12.
+    pub relax_kinetic_energy: f64,
+    /// Cap on final relaxation steps. Default 20000.
+    pub max_relax_steps: u64,
+}
+
+impl Default for PrepareParams {
+    fn default() -> Self {
+        PrepareParams {
+            n: 1000,
+            aspect_ratio: 1.0,
+            phi: 0.55,
+            seed: 0,
+            phi_insert: 0.2,
+            compression_rate: 0.01,
+            damping: 1.0,
+            relax_kinetic_energy: 1e-12,
+            max_relax_steps: 20_000,
+        }
+    }
+}
+
+impl PrepareParams {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<()> {
+        if self.n < 2 {
+            return Err(Error::invalid("n", self.n, "at least 2 particles"));
+        }
+        if !(self.aspect_ratio.is_finite() && self.aspect_ratio >= 0.0) {
+            return Err(Error::invalid("aspect_ratio", self.aspect_ratio, "a finite number >= 0"));
+        }
+        if !(self.phi > 0.0 && self.phi <= PHI_MAX) {
+            return Err(Error::invalid("phi", self.phi, format!("0 < phi <= {PHI_MAX}")));
+        }
+        if !(self.phi_insert > 0.0 && self.phi_insert <= 0.3) {
+            return Err(Error::invalid("phi_insert", self.phi_insert, "0 < phi_insert <= 0.3"));
+        }
+        if !(self.compression_rate.is_finite() && self.compression_rate > 0.0 && self.compression_rate <= 1.0) {
+            return Err(Error::invalid("compression_rate", self.compression_rate, "0 < rate <= 1 per time unit"));
+        }
+        if !(self.damping.is_finite() && self.damping > 0.0) {
+            return Err(Error::invalid("damping", self.damping, "a finite number > 0"));
+        }
+        if !(self.relax_kinetic_energy.is_finite() && self.relax_kinetic_energy > 0.0) {
+            return Err(Error::invalid("relax_kinetic_energy", self.relax_kinetic_energy, "a finite number > 0"));
+        }
+        Ok(())
+    }
+}
+
+/// A uniformly random unit quaternion (Shoemake's method).
+pub fn random_quaternion(rng: &mut impl Rng) -> Quaternion<f64> {
+    let (u1, u2, u3): (f64, f64, f64) = (rng.random(), rng.random(), rng.random());
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    Quaternion::new(b * (2.0 * PI * u3).cos(), a * (2.0 * PI * u2).sin(), a * (2.0 * PI * u2).cos(), b * (2.0 * PI * u3).sin())
+}
+
+/// Random sequential addition of `diameters.len()` spherocylinders into a cube of side `l`.
+fn insert_random(diameters: &[f64], lengths: &[f64], l: f64, rng: &mut impl Rng) -> Result<(Vec<[f64; 3]>, Vec<[f64; 4]>)> {
+    let n = diameters.len();
+    let bx = LeesEdwardsBox::new([l; 3], 0.0)?;
+    let reach = lengths.iter().fold(0.0_f64, |m, &x| m.max(x)) + diameters.iter().fold(0.0_f64, |m, &x| m.max(x));
+    let g = ((l / reach).floor() as usize).max(1);
+    let brute = g < 3;
+    let w = l / g as f64;
+    let mut grid: Vec<Vec<u32>> = vec![Vec::new(); g * g * g];
+    let cell = |r: &Vector3<f64>| -> [usize; 3] { [r.x, r.y, r.z].map(|c| ((c / w) as usize).min(g - 1)) };
+    let mut pos: Vec<Vector3<f64>> = Vec::with_capacity(n);
+    let mut axes: Vec<Vector3<f64>> = Vec::with_capacity(n);
+    let mut quats = Vec::with_capacity(n);
+    let max_attempts = 10_000 * n as u64;
+    let mut attempts = 0u64;
+    // Insert the big particles first: they are the hardest to place.
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| diameters[b].total_cmp(&diameters[a]));
+    let mut placed = vec![usize::MAX; n];
+    for &p in &order {
+        loop {
+            attempts += 1;
+            if attempts > max_attempts {
+                return Err(Error::Preparation(format!(
+                    "random insertion placed only {} of {n} particles; lower phi_insert", pos.len()
+                )));
+            }
+            let r = Vector3::new(rng.random::<f64>() * l, rng.random::<f64>() * l, rng.random::<f64>() * l);
+            let q = random_quaternion(rng);
+            let u = axis_of(&q);
+            let overlaps = |k: usize| {
+                let o = placed[k];
+                let (d, _) = bx.minimum_image(&(r - pos[o]));
+                let cut = 0.5 * (diameters[p] + diameters[k]);
+                distance_segment_segment_rel(&d, &u, 0.5 * lengths[p], &axes[o], 0.5 * lengths[k]) < cut
+            };
+            let mut hit = false;
+            if brute {
+                hit = order.iter().take_while(|&&k| placed[k] != usize::MAX).any(|&k| overlaps(k));
+            } else {
+                let c = cell(&r);
+                'search: for dx in [g - 1, 0, 1] {
+                    for dy in [g - 1, 0, 1] {
+                        for dz in [g - 1, 0, 1] {
+                            let idx = (((c[0] + dx) % g) * g + (c[1] + dy) % g) * g + (c[2] + dz) % g;
+                            if grid[idx].iter().any(|&k| overlaps(k as usize)) {
+                                hit = true;
+                                break 'search;
+                            }
+                        }
+                    }
+                }
+            }
+            if !hit {
+                placed[p] = pos.len();
+                if !brute {
+                    let c = cell(&r);
+                    grid[(c[0] * g + c[1]) * g + c[2]].push(p as u32);
+                }
+                pos.push(r);
+                axes.push(u);
+                quats.push(q);
+                break;
+            }
+        }
+    }
+    let positions = (0..n).map(|p| pos[placed[p]].into()).collect();
+    let quaternions = (0..n).map(|p| {
+        let q = quats[placed[p]];
+        [q.w, q.i, q.j, q.k]
+    }).collect();
+    Ok((positions, quaternions))
+}
+
+/// A random state of `params.n` bidisperse spherocylinders at volume fraction `params.phi`, in a
+/// cubic box, with zero velocities. The same parameters give the same state.
+pub fn prepare_random(params: &PrepareParams) -> Result<(ParticleState, LeesEdwardsBox)> {
+    params.validate()?;
+    let n = params.n;
+    let diameters = bidisperse_diameters(n);
+    let lengths: Vec<f64> = diameters.iter().map(|d| params.aspect_ratio * d).collect();
+    let volume: f64 = diameters.iter().zip(&lengths).map(|(&d, &l)| spherocylinder_volume(d, l)).sum();
+    let phi0 = params.phi_insert.min(params.phi);
+    let l0 = (volume / phi0).cbrt();
+    let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
+    let (positions, quaternions) = insert_random(&diameters, &lengths, l0, &mut rng)?;
+    let dyn_params = SimParams { mu: 0.0, shear_rate: 0.0, ..SimParams::default() };
+    let state = ParticleState::from_arrays(&positions, &quaternions, &diameters, &lengths, None, None, dyn_params.mass)?;
+    let mut sim = Simulation::new(state, [l0; 3], dyn_params)?;
+    let damp = (-params.damping * dyn_params.dt).exp();
+    // Compress: each step scales lengths by (1 + rate dt)^(-1/3).
+    let per_step = (params.compression_rate * dyn_params.dt).exp();
+    let mut phi = phi0;
+    while phi < params.phi {
+        let next = (phi * per_step).min(params.phi);
+        sim.scale_box((phi / next).cbrt())?;
+        sim.step()?;
+        sim.damp_velocities(damp);
+        phi = next;
+    }
+    let mut relax = 0;
+    while relax < params.max_relax_steps {
+        sim.run(100)?;
+        sim.damp_velocities(damp);
+        relax += 100;
+        let e = sim.observe()?.energies;
+        if (e.translational + e.rotational) / (n as f64) < params.relax_kinetic_energy {
+            break;
+        }
+    }
+    let s = sim.state();
+    let positions: Vec<[f64; 3]> = s.positions().iter().map(|r| [r.x, r.y, r.z]).collect();
+    let quats: Vec<[f64; 4]> = s.orientations().iter().map(|q| [q.w, q.i, q.j, q.k]).collect();
+    let state = ParticleState::from_arrays(&positions, &quats, &diameters, &lengths, None, None, dyn_params.mass)?;
+    let bx = LeesEdwardsBox::new(sim.domain().lengths(), 0.0)?;
+    Ok((state, bx))
+}

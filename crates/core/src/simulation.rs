@@ -1,0 +1,460 @@
+//! The time loop: particles, box, neighbour list and contact law together.
+
+use nalgebra::Vector3;
+use rayon::prelude::*;
+
+use crate::contact::{contact_force, Contact, ContactLaw, PairKinematics};
+use crate::domain::LeesEdwardsBox;
+use crate::error::{Error, Result};
+use crate::integrate::{axis_of, omega_from_angular_momentum, rotate_richardson};
+use crate::neighbor::NeighborList;
+use crate::observables::{contact_stats, energies, nematic_tensor, pressure_tensor, s2_and_director, Observation};
+use crate::params::SimParams;
+use crate::state::ParticleState;
+
+/// Per-pair result of the parallel force pass, summed per particle afterwards.
+#[derive(Debug, Clone, Copy, Default)]
+struct PairOutput {
+    force: Vector3<f64>,
+    torque_i: Vector3<f64>,
+    torque_j: Vector3<f64>,
+    touching: bool,
+}
+
+/// A system of spherocylinders advancing in time under Lees-Edwards shear.
+///
+/// Each [`Simulation::step`] is: advance the Lees-Edwards offset; half kick of `v` and `J`
+/// with the forces and torques of the previous step; drift `r += dt v`; rotation of `q` at fixed
+/// `J`; wrap into the box; rebuild the Verlet list if some pair may have come into range; new
+/// forces and torques (from the half-step velocities); second half kick.
+///
+/// Results do not depend on the number of rayon threads: the parallel force pass stores one
+/// result per pair and each particle sums its pairs in pair order, exactly as the serial pass
+/// does.
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    params: SimParams,
+    law: ContactLaw,
+    state: ParticleState,
+    domain: LeesEdwardsBox,
+    neighbors: NeighborList,
+    step: u64,
+    time: f64,
+    strain: f64,
+    contacts: Vec<Contact>,
+    contacts_step: u64,
+    pair_output: Vec<PairOutput>,
+    pending_scale: f64,
+}
+
+impl Simulation {
+    /// A simulation of `state` in a box of `lengths`, with offset 0 and the shear rate of
+    /// `params`. Positions are wrapped into the box. Velocities are taken as given; see
+    /// [`Simulation::add_shear_profile`].
+    pub fn new(state: ParticleState, lengths: [f64; 3], params: SimParams) -> Result<Self> {
+        let domain = LeesEdwardsBox::new(lengths, params.shear_rate)?;
+        Self::with_box(state, domain, params)
+    }
+
+    /// A simulation in a given box (its offset kept; its shear rate set from `params`).
+    pub fn with_box(mut state: ParticleState, mut domain: LeesEdwardsBox, params: SimParams) -> Result<Self> {
+        params.validate()?;
+        if (state.mass - params.mass).abs() > 0.0 {
+            return Err(Error::invalid("mass", state.mass, format!("the state's particle mass must equal params.mass = {}", params.mass)));
+        }
+        domain.set_shear_rate(params.shear_rate);
+        let range = NeighborList::interaction_range(&state, params.skin);
+        let lengths = domain.lengths();
+        if lengths.iter().any(|&l| range >= 0.5 * l) {
+            return Err(Error::BoxTooSmall { range, lengths });
+        }
+        for i in 0..state.len() {
+            let (r, v) = (&mut state.position[i], &mut state.velocity[i]);
+            domain.wrap(r, v);
+        }
+        let mut sim = Simulation {
+            law: ContactLaw::from(&params),
+            params,
+            state,
+            domain,
+            neighbors: NeighborList::new(params.skin),
+            step: 0,
+            time: 0.0,
+            strain: 0.0,
+            contacts: Vec::new(),
+            contacts_step: 0,
+            pair_output: Vec::new(),
+            pending_scale: 1.0,
+        };
+        sim.neighbors.build(&sim.state, &sim.domain);
+        sim.compute_forces(true);
+        sim.contacts_step = 0;
+        Ok(sim)
+    }
+
+    /// Adds the linear profile `v_x += gd (y - Ly/2)` to every velocity (start of a shear run).
+    /// The forces are not re-evaluated: the next step's first half kick uses the present ones.
+    pub fn add_shear_profile(&mut self) {
+        for i in 0..self.state.len() {
+            self.state.velocity[i].x += self.domain.streaming_velocity(self.state.position[i].y);
+        }
+    }
+
+    /// Advances one time step.
+    pub fn step(&mut self) -> Result<()> {
+        self.advance(false)
+    }
+
+    /// Advances one step and keeps the list of contacts of its force evaluation, for
+    /// [`Simulation::contacts`] and [`Simulation::observe`].
+    pub fn step_recording(&mut self) -> Result<()> {
+        self.advance(true)
+    }
+
+    /// Advances `steps` steps, recording the contacts of the last one.
+    pub fn run(&mut self, steps: u64) -> Result<()> {
+        for k in 0..steps {
+            self.advance(k + 1 == steps)?;
+        }
+        Ok(())
+    }
+
+    fn advance(&mut self, record: bool) -> Result<()> {
+        let dt = self.params.dt;
+        self.domain.advance(dt);
+        self.kick_drift(dt);
+        if self.pending_scale != 1.0 {
+            self.apply_scale();
+        }
+        let (rebuild, bad) = self.neighbors.needs_rebuild(&self.state, &self.domain);
+        if bad {
+            return Err(Error::Unstable { step: self.step + 1, reason: "a position or orientation is not finite".into() });
+        }
+        if rebuild {
+            self.neighbors.build(&self.state, &self.domain);
+        }
+        self.compute_forces(record);
+        self.kick(dt);
+        self.step += 1;
+        self.time += dt;
+        self.strain += self.domain.shear_rate() * dt;
+        if record {
+            self.contacts_step = self.step;
+        }
+        Ok(())
+    }
+
+    /// First half kick, drift, rotation and wrap.
+    fn kick_drift(&mut self, dt: f64) {
+        let half = 0.5 * dt;
+        let inv_m = 1.0 / self.state.mass;
+        let bx = self.domain;
+        let s = &mut self.state;
+        let kernel = |r: &mut Vector3<f64>,
+                      v: &mut Vector3<f64>,
+                      q: &mut nalgebra::Quaternion<f64>,
+                      j: &mut Vector3<f64>,
+                      w: &mut Vector3<f64>,
+                      u: &mut Vector3<f64>,
+                      disp: &mut Vector3<f64>,
+                      f: &Vector3<f64>,
+                      tau: &Vector3<f64>,
+                      inv_i: &[f64; 2]| {
+            *v += f * (half * inv_m);
+            *j += tau * half;
+            let dr = *v * dt;
+            *r += dr;
+            *disp += dr;
+            *q = rotate_richardson(q, j, *inv_i, dt);
+            *u = axis_of(q);
+            *w = omega_from_angular_momentum(j, u, *inv_i);
+            bx.wrap(r, v);
+        };
+        if rayon::current_num_threads() == 1 {
+            for i in 0..s.len() {
+                kernel(
+                    &mut s.position[i],
+                    &mut s.velocity[i],
+                    &mut s.orientation[i],
+                    &mut s.angular_momentum[i],
+                    &mut s.angular_velocity[i],
+                    &mut s.axis[i],
+                    &mut self.neighbors.displacement[i],
+                    &s.force[i],
+                    &s.torque[i],
+                    &s.inv_inertia[i],
+                );
+            }
+        } else {
+            (
+                &mut s.position,
+                &mut s.velocity,
+                &mut s.orientation,
+                &mut s.angular_momentum,
+                &mut s.angular_velocity,
+                &mut s.axis,
+                &mut self.neighbors.displacement,
+                &s.force,
+                &s.torque,
+                &s.inv_inertia,
+            )
+                .into_par_iter()
+                .with_min_len(256)
+                .for_each(|(r, v, q, j, w, u, d, f, tau, ii)| kernel(r, v, q, j, w, u, d, f, tau, ii));
+        }
+    }
+
+    /// Second half kick.
+    fn kick(&mut self, dt: f64) {
+        let half = 0.5 * dt;
+        let inv_m = 1.0 / self.state.mass;
+        let s = &mut self.state;
+        let kernel = |v: &mut Vector3<f64>, j: &mut Vector3<f64>, w: &mut Vector3<f64>, u: &Vector3<f64>, f: &Vector3<f64>, tau: &Vector3<f64>, ii: &[f64; 2]| {
+            *v += f * (half * inv_m);
+            *j += tau * half;
+            *w = omega_from_angular_momentum(j, u, *ii);
+        };
+        if rayon::current_num_threads() == 1 {
+            for i in 0..s.len() {
+                kernel(&mut s.velocity[i], &mut s.angular_momentum[i], &mut s.angular_velocity[i], &s.axis[i], &s.force[i], &s.torque[i], &s.inv_inertia[i]);
+            }
+        } else {
+            (&mut s.velocity, &mut s.angular_momentum, &mut s.angular_velocity, &s.axis, &s.force, &s.torque, &s.inv_inertia)
+                .into_par_iter()
+                .with_min_len(256)
+                .for_each(|(v, j, w, u, f, tau, ii)| kernel(v, j, w, u, f, tau, ii));
+        }
+    }
+
+    fn compute_forces(&mut self, record: bool) {
+        if record || rayon::current_num_threads() == 1 {
+            self.forces_serial(record);
+        } else {
+            self.forces_parallel();
+        }
+    }
+
+    /// Kinematics of listed pair `(i, j)`, or `None` when their bounding spheres are apart.
+    #[inline]
+    fn pair_kinematics(s: &ParticleState, bx: &LeesEdwardsBox, i: usize, j: usize) -> Option<PairKinematics> {
+        let (branch, image) = bx.minimum_image(&(s.position[i] - s.position[j]));
+        let (h_i, h_j) = (0.5 * s.length[i], 0.5 * s.length[j]);
+        let (rad_i, rad_j) = (0.5 * s.diameter[i], 0.5 * s.diameter[j]);
+        let reach = h_i + h_j + rad_i + rad_j;
+        if branch.norm_squared() >= reach * reach {
+            return None;
+        }
+        Some(PairKinematics {
+            branch,
+            dv: s.velocity[i] - s.velocity[j] - bx.image_velocity(image),
+            u_i: s.axis[i],
+            u_j: s.axis[j],
+            h_i,
+            h_j,
+            rad_i,
+            rad_j,
+            w_i: s.angular_velocity[i],
+            w_j: s.angular_velocity[j],
+        })
+    }
+
+    fn forces_serial(&mut self, record: bool) {
+        let s = &mut self.state;
+        let nl = &mut self.neighbors;
+        let bx = &self.domain;
+        let law = &self.law;
+        s.force.iter_mut().for_each(|f| *f = Vector3::zeros());
+        s.torque.iter_mut().for_each(|t| *t = Vector3::zeros());
+        if record {
+            self.contacts.clear();
+        }
+        for k in 0..nl.owner.len() {
+            let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
+            let xi = &mut nl.history[k];
+            let Some(kin) = Self::pair_kinematics(s, bx, i, j) else {
+                *xi = Vector3::zeros();
+                continue;
+            };
+            if let Some(c) = contact_force(&kin, law, xi) {
+                let f = c.force();
+                s.force[i] += f;
+                s.force[j] += -f;
+                s.torque[i] += c.torque_i;
+                s.torque[j] += c.torque_j;
+                if record {
+                    self.contacts.push(Contact::new(i as u32, j as u32, kin.branch, c, *xi, kin.h_i, kin.h_j));
+                }
+            }
+        }
+    }
+
+    fn forces_parallel(&mut self) {
+        let s = &mut self.state;
+        let nl = &mut self.neighbors;
+        let bx = &self.domain;
+        let law = &self.law;
+        self.pair_output.resize(nl.owner.len(), PairOutput::default());
+        {
+            let st: &ParticleState = s;
+            (&nl.owner, &nl.partner, &mut nl.history, &mut self.pair_output)
+                .into_par_iter()
+                .with_min_len(512)
+                .for_each(|(&i, &j, xi, out)| {
+                    *out = PairOutput::default();
+                    let Some(kin) = Self::pair_kinematics(st, bx, i as usize, j as usize) else {
+                        *xi = Vector3::zeros();
+                        return;
+                    };
+                    if let Some(c) = contact_force(&kin, law, xi) {
+                        *out = PairOutput { force: c.force(), torque_i: c.torque_i, torque_j: c.torque_j, touching: true };
+                    }
+                });
+        }
+        let out = &self.pair_output;
+        let (start, inc) = (&nl.incidence_start, &nl.incidence);
+        (&mut s.force, &mut s.torque).into_par_iter().enumerate().with_min_len(256).for_each(|(p, (f, t))| {
+            let mut fs = Vector3::zeros();
+            let mut ts = Vector3::zeros();
+            for &e in &inc[start[p] as usize..start[p + 1] as usize] {
+                let o = &out[(e >> 1) as usize];
+                if !o.touching {
+                    continue;
+                }
+                if e & 1 == 0 {
+                    fs += o.force;
+                    ts += o.torque_i;
+                } else {
+                    fs += -o.force;
+                    ts += o.torque_j;
+                }
+            }
+            *f = fs;
+            *t = ts;
+        });
+    }
+
+    /// Contacts of the last recorded force evaluation ([`Simulation::step_recording`]).
+    pub fn contacts(&self) -> Result<&[Contact]> {
+        if self.contacts_step == self.step {
+            Ok(&self.contacts)
+        } else {
+            Err(Error::NotRecorded { step: self.step })
+        }
+    }
+
+    /// Every single-state observable of the current step. Needs the contacts of this step:
+    /// advance with [`Simulation::step_recording`] (or [`Simulation::run`]) first.
+    pub fn observe(&self) -> Result<Observation> {
+        let contacts = self.contacts()?;
+        let nematic = nematic_tensor(&self.state.axis);
+        let (s2, director) = s2_and_director(&nematic);
+        Ok(Observation {
+            step: self.step,
+            time: self.time,
+            strain: self.strain,
+            pressure_tensor: pressure_tensor(&self.state, &self.domain, contacts),
+            nematic,
+            s2,
+            director,
+            contacts: contact_stats(contacts, self.state.len()),
+            energies: energies(&self.state, &self.domain, contacts, &self.params),
+        })
+    }
+
+    /// Multiplies every velocity and angular momentum by `factor` (for preparation protocols;
+    /// a shear run has no such damping).
+    pub fn damp_velocities(&mut self, factor: f64) {
+        let s = &mut self.state;
+        for i in 0..s.len() {
+            s.velocity[i] *= factor;
+            s.angular_momentum[i] *= factor;
+            s.angular_velocity[i] *= factor;
+        }
+    }
+
+    /// Scales the box and every position by `factor` (affine compression for `factor < 1`)
+    /// during the next step, right after the drift, so that its forces see the scaled box.
+    pub fn scale_box(&mut self, factor: f64) -> Result<()> {
+        let total = self.pending_scale * factor;
+        if !(factor.is_finite() && factor > 0.0 && total.is_finite()) {
+            return Err(Error::invalid("factor", factor, "a finite number > 0"));
+        }
+        let range = NeighborList::interaction_range(&self.state, self.params.skin);
+        let lengths = self.domain.lengths().map(|l| l * total);
+        if lengths.iter().any(|&l| range >= 0.5 * l) {
+            return Err(Error::BoxTooSmall { range, lengths });
+        }
+        self.pending_scale = total;
+        Ok(())
+    }
+
+    fn apply_scale(&mut self) {
+        let factor = std::mem::replace(&mut self.pending_scale, 1.0);
+        self.domain.scale(factor);
+        for i in 0..self.state.len() {
+            self.state.position[i] *= factor;
+            let (r, v) = (&mut self.state.position[i], &mut self.state.velocity[i]);
+            self.domain.wrap(r, v);
+        }
+        let range = NeighborList::interaction_range(&self.state, self.params.skin);
+        self.neighbors.add_slack((1.0 - factor).max(0.0) * range);
+    }
+
+    /// Sets the shear rate from now on (velocities are left as they are).
+    pub fn set_shear_rate(&mut self, shear_rate: f64) -> Result<()> {
+        let p = SimParams { shear_rate, ..self.params };
+        p.validate()?;
+        self.params = p;
+        self.domain.set_shear_rate(shear_rate);
+        Ok(())
+    }
+
+    /// Parameters.
+    pub fn params(&self) -> &SimParams {
+        &self.params
+    }
+    /// Contact-law constants.
+    pub fn law(&self) -> &ContactLaw {
+        &self.law
+    }
+    /// Particles.
+    pub fn state(&self) -> &ParticleState {
+        &self.state
+    }
+    /// Box.
+    pub fn domain(&self) -> &LeesEdwardsBox {
+        &self.domain
+    }
+    /// Verlet list.
+    pub fn neighbors(&self) -> &NeighborList {
+        &self.neighbors
+    }
+    /// Steps done.
+    pub fn step_count(&self) -> u64 {
+        self.step
+    }
+    /// Time, in `sqrt(m/k_n)`.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+    /// Accumulated shear strain `sum gd dt`.
+    pub fn strain(&self) -> f64 {
+        self.strain
+    }
+    /// Volume fraction `sum v_i / V`.
+    pub fn volume_fraction(&self) -> f64 {
+        self.state.particle_volume() / self.domain.volume()
+    }
+
+    /// Bytes held per particle by the state, the neighbour list and the work buffers.
+    pub fn memory_bytes(&self) -> usize {
+        use std::mem::size_of;
+        let s = &self.state;
+        let v3 = size_of::<Vector3<f64>>();
+        let per = 7 * v3 + size_of::<nalgebra::Quaternion<f64>>() + 2 * 8 + 16;
+        s.len() * per
+            + self.neighbors.memory_bytes()
+            + self.pair_output.capacity() * size_of::<PairOutput>()
+            + self.contacts.capacity() * size_of::<Contact>()
+    }
+}

@@ -1,0 +1,1 @@
+pub use spherocyl_core::*;
