@@ -7,8 +7,10 @@
 use nalgebra::Vector3;
 
 /// Squared sine of the angle between two spines below which they are treated as parallel and the
-/// overlap-midpoint rule of MODEL.md is used (angle below about 1e-5 rad).
-pub const PARALLEL_SIN2_TOLERANCE: f64 = 1e-10;
+/// overlap-midpoint rule of MODEL.md is used: an angle below about 1e-7 rad, the rounding level
+/// of unit axes computed from quaternions. Within it the midpoint distance exceeds the true
+/// minimum by at most `angle x overlap length`.
+pub const PARALLEL_SIN2_TOLERANCE: f64 = 1e-14;
 
 /// Spine parameters `(s, t)` of the closest points `c1 + s u1` and `c2 + t u2`.
 ///
