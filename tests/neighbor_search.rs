@@ -1,0 +1,78 @@
+//! The Verlet list finds exactly the contacts of a brute-force O(N^2) search over all 27
+//! periodic images, for several aspect ratios and Lees-Edwards offsets, along a sheared run.
+
+use std::collections::BTreeSet;
+
+use nalgebra::Vector3;
+use spherocyl::geometry::closest_points_segment_segment;
+use spherocyl::{prepare_random, LeesEdwardsBox, PrepareParams, SimParams, Simulation};
+
+/// Touching pairs by checking every pair against every image of j.
+fn brute_force_contacts(sim: &Simulation) -> BTreeSet<(u32, u32)> {
+    let s = sim.state();
+    let [lx, ly, lz] = sim.domain().lengths();
+    let delta = sim.domain().offset();
+    let mut set = BTreeSet::new();
+    for i in 0..s.len() {
+        for j in i + 1..s.len() {
+            let reach = 0.5 * (s.diameters()[i] + s.diameters()[j]);
+            let mut best = f64::INFINITY;
+            for a in -1..=1 {
+                for b in -1..=1 {
+                    for c in -1..=1 {
+                        let image = s.positions()[j]
+                            + Vector3::new(a as f64 * lx + b as f64 * delta, b as f64 * ly, c as f64 * lz);
+                        let (p, q) = (s.positions()[i], image);
+                        let (ui, uj) = (s.axes()[i], s.axes()[j]);
+                        let (hi, hj) = (0.5 * s.lengths()[i], 0.5 * s.lengths()[j]);
+                        let (si, tj) = closest_points_segment_segment(&p, &ui, hi, &q, &uj, hj);
+                        best = best.min(((p + si * ui) - (q + tj * uj)).norm());
+                    }
+                }
+            }
+            if best < reach {
+                set.insert((i as u32, j as u32));
+            }
+        }
+    }
+    set
+}
+
+fn listed_contacts(sim: &Simulation) -> BTreeSet<(u32, u32)> {
+    sim.contacts().unwrap().iter().map(|c| (c.i, c.j)).collect()
+}
+
+fn check(aspect_ratio: f64, n: usize, phi: f64) {
+    let (state, bx) = prepare_random(&PrepareParams { n, aspect_ratio, phi, seed: 5, ..Default::default() }).unwrap();
+    for (k, frac) in [0.0, 0.37, 0.81].into_iter().enumerate() {
+        let lx = bx.lengths()[0];
+        let domain = LeesEdwardsBox::new(bx.lengths(), 0.0).unwrap().with_offset(frac * lx, frac * lx);
+        let params = SimParams { mu: 0.5, shear_rate: 0.02, ..SimParams::default() };
+        let mut sim = Simulation::with_box(state.clone(), domain, params).unwrap();
+        sim.add_shear_profile();
+        let builds0 = sim.neighbors().builds();
+        for segment in 0..4 {
+            sim.run(400 + 97 * k as u64).unwrap();
+            let brute = brute_force_contacts(&sim);
+            let listed = listed_contacts(&sim);
+            assert!(!brute.is_empty());
+            assert_eq!(listed, brute, "AR {aspect_ratio}, offset {frac} Lx, segment {segment}");
+        }
+        assert!(sim.neighbors().builds() > builds0, "the list was never rebuilt: the test did not exercise rebuilds");
+    }
+}
+
+#[test]
+fn spheres_match_brute_force() {
+    check(0.0, 400, 0.6);
+}
+
+#[test]
+fn short_spherocylinders_match_brute_force() {
+    check(0.5, 400, 0.58);
+}
+
+#[test]
+fn long_spherocylinders_match_brute_force() {
+    check(2.0, 400, 0.5);
+}
