@@ -3,10 +3,11 @@
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
-use crate::contact::{contact_force, Contact, ContactLaw, PairKinematics};
+use crate::contact::{contact_force_at, Contact, ContactForce, ContactLaw, PairKinematics};
+use crate::geometry::closest_points_segment_segment_rel;
 use crate::domain::LeesEdwardsBox;
 use crate::error::{Error, Result};
-use crate::integrate::{axis_of, omega_from_angular_momentum, rotate_richardson};
+use crate::integrate::{omega_from_angular_momentum, rotate_richardson_batch};
 use crate::neighbor::NeighborList;
 use crate::observables::{contact_stats, energies, nematic_tensor, pressure_tensor, s2_and_director, Observation};
 use crate::params::SimParams;
@@ -45,6 +46,8 @@ pub struct Simulation {
     contacts_step: u64,
     pair_output: Vec<PairOutput>,
     pending_scale: f64,
+    /// Whether every spine has zero length (AR = 0).
+    spheres: bool,
 }
 
 impl Simulation {
@@ -72,6 +75,7 @@ impl Simulation {
             let (r, v) = (&mut state.position[i], &mut state.velocity[i]);
             domain.wrap(r, v);
         }
+        let state_is_spheres = state.length.iter().all(|&l| l == 0.0);
         let mut sim = Simulation {
             law: ContactLaw::from(&params),
             params,
@@ -85,6 +89,7 @@ impl Simulation {
             contacts_step: 0,
             pair_output: Vec::new(),
             pending_scale: 1.0,
+            spheres: state_is_spheres,
         };
         sim.neighbors.build(&sim.state, &sim.domain);
         sim.compute_forces(true);
@@ -145,40 +150,41 @@ impl Simulation {
     }
 
     /// First half kick, drift, rotation and wrap.
+    ///
+    /// Spheres (AR = 0) carry angular momentum and angular velocity but their orientation is
+    /// not integrated (as in LAMMPS' sphere style): nothing depends on it.
     fn kick_drift(&mut self, dt: f64) {
         let half = 0.5 * dt;
         let inv_m = 1.0 / self.state.mass;
         let bx = self.domain;
+        let spheres = self.spheres;
         let s = &mut self.state;
-        let kernel = |r: &mut Vector3<f64>,
-                      v: &mut Vector3<f64>,
-                      q: &mut nalgebra::Quaternion<f64>,
-                      j: &mut Vector3<f64>,
-                      w: &mut Vector3<f64>,
-                      u: &mut Vector3<f64>,
-                      disp: &mut Vector3<f64>,
-                      f: &Vector3<f64>,
-                      tau: &Vector3<f64>,
-                      inv_i: &[f64; 2]| {
+        let translate = |r: &mut Vector3<f64>,
+                         v: &mut Vector3<f64>,
+                         j: &mut Vector3<f64>,
+                         w: &mut Vector3<f64>,
+                         disp: &mut Vector3<f64>,
+                         f: &Vector3<f64>,
+                         tau: &Vector3<f64>,
+                         inv_i: &[f64; 2]| {
             *v += f * (half * inv_m);
             *j += tau * half;
             let dr = *v * dt;
             *r += dr;
             *disp += dr;
-            *q = rotate_richardson(q, j, *inv_i, dt);
-            *u = axis_of(q);
-            *w = omega_from_angular_momentum(j, u, *inv_i);
             bx.wrap(r, v);
+            if spheres {
+                *w = *j * inv_i[1];
+            }
         };
-        if rayon::current_num_threads() == 1 {
+        let serial = rayon::current_num_threads() == 1;
+        if serial {
             for i in 0..s.len() {
-                kernel(
+                translate(
                     &mut s.position[i],
                     &mut s.velocity[i],
-                    &mut s.orientation[i],
                     &mut s.angular_momentum[i],
                     &mut s.angular_velocity[i],
-                    &mut s.axis[i],
                     &mut self.neighbors.displacement[i],
                     &s.force[i],
                     &s.torque[i],
@@ -189,10 +195,8 @@ impl Simulation {
             (
                 &mut s.position,
                 &mut s.velocity,
-                &mut s.orientation,
                 &mut s.angular_momentum,
                 &mut s.angular_velocity,
-                &mut s.axis,
                 &mut self.neighbors.displacement,
                 &s.force,
                 &s.torque,
@@ -200,7 +204,24 @@ impl Simulation {
             )
                 .into_par_iter()
                 .with_min_len(256)
-                .for_each(|(r, v, q, j, w, u, d, f, tau, ii)| kernel(r, v, q, j, w, u, d, f, tau, ii));
+                .for_each(|(r, v, j, w, d, f, tau, ii)| translate(r, v, j, w, d, f, tau, ii));
+        }
+        if spheres {
+            return;
+        }
+        const CHUNK: usize = 256;
+        if serial {
+            rotate_richardson_batch(&mut s.orientation, &s.angular_momentum, &mut s.axis, &mut s.angular_velocity, &s.inv_inertia, dt);
+        } else {
+            (
+                s.orientation.par_chunks_mut(CHUNK),
+                s.angular_momentum.par_chunks(CHUNK),
+                s.axis.par_chunks_mut(CHUNK),
+                s.angular_velocity.par_chunks_mut(CHUNK),
+                s.inv_inertia.par_chunks(CHUNK),
+            )
+                .into_par_iter()
+                .for_each(|(q, j, u, w, ii)| rotate_richardson_batch(q, j, u, w, ii, dt));
         }
     }
 
@@ -234,17 +255,43 @@ impl Simulation {
         }
     }
 
-    /// Kinematics of listed pair `(i, j)`, or `None` when their bounding spheres are apart.
-    #[inline]
-    fn pair_kinematics(s: &ParticleState, bx: &LeesEdwardsBox, i: usize, j: usize) -> Option<PairKinematics> {
+    /// The contact law for listed pair `(i, j)`, with the minimum-image branch vector, or
+    /// `None` (and the history cleared) when they do not touch. Spheres skip the closest-point
+    /// search; other pairs only reach the law once their spines are close enough.
+    #[inline(always)]
+    fn pair_force<const SPHERES: bool>(
+        s: &ParticleState,
+        bx: &LeesEdwardsBox,
+        law: &ContactLaw,
+        i: usize,
+        j: usize,
+        xi: &mut Vector3<f64>,
+    ) -> Option<(Vector3<f64>, ContactForce)> {
         let (branch, image) = bx.minimum_image(&(s.position[i] - s.position[j]));
         let (h_i, h_j) = (0.5 * s.length[i], 0.5 * s.length[j]);
         let (rad_i, rad_j) = (0.5 * s.diameter[i], 0.5 * s.diameter[j]);
-        let reach = h_i + h_j + rad_i + rad_j;
-        if branch.norm_squared() >= reach * reach {
-            return None;
-        }
-        Some(PairKinematics {
+        let touch = rad_i + rad_j;
+        let (sp, tp) = if SPHERES {
+            if branch.norm_squared() >= touch * touch {
+                *xi = Vector3::zeros();
+                return None;
+            }
+            (0.0, 0.0)
+        } else {
+            let reach = h_i + h_j + touch;
+            if branch.norm_squared() >= reach * reach {
+                *xi = Vector3::zeros();
+                return None;
+            }
+            let (u_i, u_j) = (&s.axis[i], &s.axis[j]);
+            let (sp, tp) = closest_points_segment_segment_rel(&branch, u_i, h_i, u_j, h_j);
+            if (branch + u_i * sp - u_j * tp).norm_squared() >= touch * touch {
+                *xi = Vector3::zeros();
+                return None;
+            }
+            (sp, tp)
+        };
+        let kin = PairKinematics {
             branch,
             dv: s.velocity[i] - s.velocity[j] - bx.image_velocity(image),
             u_i: s.axis[i],
@@ -255,10 +302,19 @@ impl Simulation {
             rad_j,
             w_i: s.angular_velocity[i],
             w_j: s.angular_velocity[j],
-        })
+        };
+        contact_force_at(&kin, sp, tp, law, xi).map(|c| (branch, c))
     }
 
     fn forces_serial(&mut self, record: bool) {
+        if self.spheres {
+            self.forces_serial_for::<true>(record)
+        } else {
+            self.forces_serial_for::<false>(record)
+        }
+    }
+
+    fn forces_serial_for<const SPHERES: bool>(&mut self, record: bool) {
         let s = &mut self.state;
         let nl = &mut self.neighbors;
         let bx = &self.domain;
@@ -271,24 +327,28 @@ impl Simulation {
         for k in 0..nl.owner.len() {
             let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
             let xi = &mut nl.history[k];
-            let Some(kin) = Self::pair_kinematics(s, bx, i, j) else {
-                *xi = Vector3::zeros();
-                continue;
-            };
-            if let Some(c) = contact_force(&kin, law, xi) {
+            if let Some((branch, c)) = Self::pair_force::<SPHERES>(s, bx, law, i, j, xi) {
                 let f = c.force();
                 s.force[i] += f;
                 s.force[j] += -f;
                 s.torque[i] += c.torque_i;
                 s.torque[j] += c.torque_j;
                 if record {
-                    self.contacts.push(Contact::new(i as u32, j as u32, kin.branch, c, *xi, kin.h_i, kin.h_j));
+                    self.contacts.push(Contact::new(i as u32, j as u32, branch, c, *xi, 0.5 * s.length[i], 0.5 * s.length[j]));
                 }
             }
         }
     }
 
     fn forces_parallel(&mut self) {
+        if self.spheres {
+            self.forces_parallel_for::<true>()
+        } else {
+            self.forces_parallel_for::<false>()
+        }
+    }
+
+    fn forces_parallel_for<const SPHERES: bool>(&mut self) {
         let s = &mut self.state;
         let nl = &mut self.neighbors;
         let bx = &self.domain;
@@ -301,11 +361,7 @@ impl Simulation {
                 .with_min_len(512)
                 .for_each(|(&i, &j, xi, out)| {
                     *out = PairOutput::default();
-                    let Some(kin) = Self::pair_kinematics(st, bx, i as usize, j as usize) else {
-                        *xi = Vector3::zeros();
-                        return;
-                    };
-                    if let Some(c) = contact_force(&kin, law, xi) {
+                    if let Some((_, c)) = Self::pair_force::<SPHERES>(st, bx, law, i as usize, j as usize, xi) {
                         *out = PairOutput { force: c.force(), torque_i: c.torque_i, torque_j: c.torque_j, touching: true };
                     }
                 });

@@ -109,6 +109,13 @@ impl ContactForce {
 #[inline]
 pub fn contact_force(k: &PairKinematics, law: &ContactLaw, xi: &mut Vector3<f64>) -> Option<ContactForce> {
     let (s, t) = closest_points_segment_segment_rel(&k.branch, &k.u_i, k.h_i, &k.u_j, k.h_j);
+    contact_force_at(k, s, t, law, xi)
+}
+
+/// [`contact_force`] with the spine parameters `(s, t)` of the closest points already known
+/// (`(0, 0)` for spheres).
+#[inline(always)]
+pub fn contact_force_at(k: &PairKinematics, s: f64, t: f64, law: &ContactLaw, xi: &mut Vector3<f64>) -> Option<ContactForce> {
     // Closest points relative to r_i; r_j sits at -branch.
     let p_i = k.u_i * s;
     let p_j = k.u_j * t - k.branch;

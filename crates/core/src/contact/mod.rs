@@ -3,5 +3,5 @@
 mod force_law;
 mod record;
 
-pub use force_law::{contact_force, is_side_contact, ContactForce, ContactLaw, PairKinematics};
+pub use force_law::{contact_force, contact_force_at, is_side_contact, ContactForce, ContactLaw, PairKinematics};
 pub use record::Contact;

@@ -14,6 +14,7 @@ use crate::error::{Error, Result};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LeesEdwardsBox {
     lengths: [f64; 3],
+    inverse: [f64; 3],
     shear_rate: f64,
     offset: f64,
     /// Offset accumulated without the modulo, `gd Ly t`, for the neighbour-list criterion.
@@ -40,7 +41,7 @@ impl LeesEdwardsBox {
         if !shear_rate.is_finite() {
             return Err(Error::invalid("shear_rate", shear_rate, "a finite number"));
         }
-        Ok(LeesEdwardsBox { lengths, shear_rate, offset: 0.0, travelled: 0.0 })
+        Ok(LeesEdwardsBox { lengths, inverse: lengths.map(|l| 1.0 / l), shear_rate, offset: 0.0, travelled: 0.0 })
     }
 
     /// Box lengths `(Lx, Ly, Lz)`.
@@ -113,6 +114,7 @@ impl LeesEdwardsBox {
         for l in &mut self.lengths {
             *l *= factor;
         }
+        self.inverse = self.lengths.map(|l| 1.0 / l);
         self.offset *= factor;
         self.travelled *= factor;
     }
@@ -121,13 +123,27 @@ impl LeesEdwardsBox {
     #[inline]
     pub fn wrap(&self, r: &mut Vector3<f64>, v: &mut Vector3<f64>) {
         let [lx, ly, lz] = self.lengths;
-        // Two passes: a position a rounding error below 0 lands exactly on Ly after one.
-        for _ in 0..2 {
-            if r.y >= ly || r.y < 0.0 {
-                let n = (r.y / ly).floor();
-                r.y -= n * ly;
-                r.x -= n * self.offset;
-                v.x -= n * self.velocity_jump();
+        // Particles move far less than a box length per step: one image shift is the rule, the
+        // loop only guards against a position a rounding error below 0 landing on Ly.
+        for _ in 0..4 {
+            let n = if r.y >= ly {
+                1.0
+            } else if r.y < 0.0 {
+                -1.0
+            } else {
+                break;
+            };
+            r.y -= n * ly;
+            r.x -= n * self.offset;
+            v.x -= n * self.velocity_jump();
+        }
+        if !(r.y >= 0.0 && r.y < ly) && r.y.is_finite() {
+            let n = (r.y / ly).floor();
+            r.y -= n * ly;
+            r.x -= n * self.offset;
+            v.x -= n * self.velocity_jump();
+            if r.y >= ly {
+                r.y = 0.0;
             }
         }
         r.x = wrap_periodic(r.x, lx);
@@ -139,6 +155,7 @@ impl LeesEdwardsBox {
     #[inline]
     pub fn minimum_image(&self, dr: &Vector3<f64>) -> (Vector3<f64>, Image) {
         let [lx, ly, lz] = self.lengths;
+        let [ix, _, iz] = self.inverse;
         let mut d = *dr;
         let shift_y = if d.y > 0.5 * ly {
             1
@@ -152,8 +169,8 @@ impl LeesEdwardsBox {
             d.y -= s * ly;
             d.x -= s * self.offset;
         }
-        d.x -= lx * (d.x / lx).round();
-        d.z -= lz * (d.z / lz).round();
+        d.x -= lx * round_to_integer(d.x * ix);
+        d.z -= lz * round_to_integer(d.z * iz);
         (d, Image { shift_y })
     }
 
@@ -164,10 +181,30 @@ impl LeesEdwardsBox {
     }
 }
 
+/// Nearest integer (ties to even) of `x` for `|x| < 2^51`, by the add-and-subtract trick: no
+/// libm call on CPUs without a rounding instruction.
+#[inline]
+fn round_to_integer(x: f64) -> f64 {
+    const SHIFT: f64 = 6_755_399_441_055_744.0; // 2^52 + 2^51
+    (x + SHIFT) - SHIFT
+}
+
+/// `x` wrapped into `[0, l)`; the same value as `rem_euclid` for `x` in `[-l, 2l)`.
 #[inline]
 fn wrap_periodic(x: f64, l: f64) -> f64 {
-    let w = x.rem_euclid(l);
-    if w >= l { 0.0 } else { w }
+    let w = if x >= l {
+        x - l
+    } else if x < 0.0 {
+        x + l
+    } else {
+        return x;
+    };
+    if w >= 0.0 && w < l {
+        w
+    } else {
+        let w = x.rem_euclid(l);
+        if w >= l { 0.0 } else { w }
+    }
 }
 
 #[cfg(test)]
@@ -200,5 +237,18 @@ mod tests {
         assert_eq!(im.shift_y, 1);
         assert!((d - Vector3::new(4.0 - 4.2, 9.5 - 10.3, 0.0)).norm() < 1e-12, "{d}");
         assert_eq!(b.image_velocity(im).x, 0.1 * 10.0);
+    }
+
+    #[test]
+    fn fast_rounding_and_wrapping_agree_with_std() {
+        for x in [-2.7, -2.5, -1.5, -0.5, -0.2, 0.0, 0.49, 0.5, 1.5, 2.5001, 3.7] {
+            let r = round_to_integer(x);
+            assert!((r - x.round()).abs() <= 1.0 && (r - x).abs() <= 0.5, "{x}: {r}");
+        }
+        for x in [-9.99, -3.0, -1e-17, 0.0, 4.2, 10.0, 19.9] {
+            let w = wrap_periodic(x, 10.0);
+            let expect = x.rem_euclid(10.0);
+            assert_eq!(w, if expect >= 10.0 { 0.0 } else { expect }, "{x}");
+        }
     }
 }

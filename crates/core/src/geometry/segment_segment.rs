@@ -16,10 +16,11 @@ pub const PARALLEL_SIN2_TOLERANCE: f64 = 1e-14;
 ///
 /// The minimiser of `|c1 + s u1 - c2 - t u2|^2` over `s in [-h1, h1]`, `t in [-h2, h2]`,
 /// following the clamped-line construction (Ericson, Real-Time Collision Detection, 5.1.9).
-/// When the spines are parallel the closest pair is not unique: `s` is then the midpoint of the
-/// overlap of segment 1 with the projection of segment 2 on its line (or the nearest end of
-/// segment 1 when the projections do not overlap) and `t` the matching point of segment 2, so that
-/// side-by-side contacts carry no spurious torque.
+/// The directions must have unit length (to rounding). When the spines are parallel the closest
+/// pair is not unique: `s` is then the midpoint of the overlap of segment 1 with the projection
+/// of segment 2 on its line (or the nearest end of segment 1 when the projections do not overlap)
+/// and `t` the matching point of segment 2, so that side-by-side contacts carry no spurious
+/// torque.
 #[inline]
 pub fn closest_points_segment_segment(
     c1: &Vector3<f64>,
@@ -34,8 +35,8 @@ pub fn closest_points_segment_segment(
 }
 
 /// [`closest_points_segment_segment`] with the centre separation `d = c1 - c2` given directly
-/// (the minimum-image branch vector in a periodic box).
-#[inline]
+/// (the minimum-image branch vector in a periodic box). Branch-free but for the parallel case.
+#[inline(always)]
 pub fn closest_points_segment_segment_rel(
     d: &Vector3<f64>,
     u1: &Vector3<f64>,
@@ -43,33 +44,25 @@ pub fn closest_points_segment_segment_rel(
     u2: &Vector3<f64>,
     h2: f64,
 ) -> (f64, f64) {
-    let a = u1.dot(u1);
-    let e = u2.dot(u2);
     let b = u1.dot(u2);
     let c = u1.dot(d);
     let f = u2.dot(d);
-    let denom = a * e - b * b;
-    if denom <= PARALLEL_SIN2_TOLERANCE * a * e {
+    let denom = 1.0 - b * b;
+    if denom <= PARALLEL_SIN2_TOLERANCE {
         // Parallel spines: projections of segment 2's ends on line 1.
-        let centre = -c / a;
-        let half = (b * h2 / a).abs();
+        let centre = -c;
+        let half = (b * h2).abs();
         let lo = (centre - half).max(-h1);
         let hi = (centre + half).min(h1);
-        let s = if lo <= hi {
-            0.5 * (lo + hi)
-        } else {
-            centre.clamp(-h1, h1)
-        };
-        let t = ((b * s + f) / e).clamp(-h2, h2);
+        let s = if lo <= hi { 0.5 * (lo + hi) } else { centre.max(-h1).min(h1) };
+        let t = (b * s + f).max(-h2).min(h2);
         return (s, t);
     }
-    let mut s = ((b * f - c * e) / denom).clamp(-h1, h1);
-    let t_free = (b * s + f) / e;
-    let t = t_free.clamp(-h2, h2);
-    if t != t_free {
-        s = ((b * t - c) / a).clamp(-h1, h1);
-    }
-    (s, t)
+    let s0 = ((b * f - c) / denom).max(-h1).min(h1);
+    let t_free = b * s0 + f;
+    let t = t_free.max(-h2).min(h2);
+    let s1 = (b * t - c).max(-h1).min(h1);
+    (if t != t_free { s1 } else { s0 }, t)
 }
 
 /// Distance between two segments, from [`closest_points_segment_segment_rel`].

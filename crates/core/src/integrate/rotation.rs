@@ -27,7 +27,7 @@ pub fn omega_from_angular_momentum(j: &Vector3<f64>, u: &Vector3<f64>, inv_inert
 fn quaternion_euler_step(q: &Quaternion<f64>, w: &Vector3<f64>, h: f64) -> Quaternion<f64> {
     let wq = Quaternion::from_imag(*w) * q;
     let n = q + wq * h;
-    n / n.norm()
+    n * (1.0 / n.norm())
 }
 
 /// Advances `q` by `dt` at constant space-frame angular momentum `j`.
@@ -42,7 +42,50 @@ pub fn rotate_richardson(q: &Quaternion<f64>, j: &Vector3<f64>, inv_inertia: [f6
     let w_half = omega_from_angular_momentum(j, &axis_of(&q_half), inv_inertia);
     let q_half = quaternion_euler_step(&q_half, &w_half, 0.25 * dt);
     let q_new = q_half * 2.0 - q_full;
-    q_new / q_new.norm()
+    q_new * (1.0 / q_new.norm())
+}
+
+/// Lanes of [`rotate_richardson_batch`]: the stages of the scheme run over this many particles
+/// at a time so that their long dependency chains (three square roots and divisions each)
+/// overlap.
+const LANES: usize = 8;
+
+/// [`rotate_richardson`] over many particles, bit-for-bit the same per particle, also updating
+/// each axis `u` and the angular velocity `w` from the new orientation.
+pub fn rotate_richardson_batch(
+    q: &mut [Quaternion<f64>],
+    j: &[Vector3<f64>],
+    u: &mut [Vector3<f64>],
+    w: &mut [Vector3<f64>],
+    inv_inertia: &[[f64; 2]],
+    dt: f64,
+) {
+    let n = q.len();
+    let mut start = 0;
+    while start < n {
+        let m = LANES.min(n - start);
+        let mut q_full = [Quaternion::identity(); LANES];
+        let mut q_half = [Quaternion::identity(); LANES];
+        for k in 0..m {
+            let p = start + k;
+            let wk = omega_from_angular_momentum(&j[p], &axis_of(&q[p]), inv_inertia[p]);
+            q_full[k] = quaternion_euler_step(&q[p], &wk, 0.5 * dt);
+            q_half[k] = quaternion_euler_step(&q[p], &wk, 0.25 * dt);
+        }
+        for k in 0..m {
+            let p = start + k;
+            let wh = omega_from_angular_momentum(&j[p], &axis_of(&q_half[k]), inv_inertia[p]);
+            q_half[k] = quaternion_euler_step(&q_half[k], &wh, 0.25 * dt);
+        }
+        for k in 0..m {
+            let p = start + k;
+            let q_new = q_half[k] * 2.0 - q_full[k];
+            q[p] = q_new * (1.0 / q_new.norm());
+            u[p] = axis_of(&q[p]);
+            w[p] = omega_from_angular_momentum(&j[p], &u[p], inv_inertia[p]);
+        }
+        start += m;
+    }
 }
 
 #[cfg(test)]
@@ -55,6 +98,24 @@ mod tests {
         let uq = UnitQuaternion::from_axis_angle(&Unit::new_normalize(Vector3::new(0.3, -1.0, 0.4)), 1.1);
         let u = axis_of(uq.quaternion());
         assert!((u - uq * Vector3::z()).norm() < 1e-15);
+    }
+
+    #[test]
+    fn batch_equals_one_by_one_bit_for_bit() {
+        let n = 19;
+        let mut q: Vec<Quaternion<f64>> = (0..n)
+            .map(|k| {
+                let a = Unit::new_normalize(Vector3::new(1.0, k as f64 * 0.3, -0.5));
+                *UnitQuaternion::from_axis_angle(&a, 0.1 * k as f64).quaternion()
+            })
+            .collect();
+        let j: Vec<Vector3<f64>> = (0..n).map(|k| Vector3::new(0.1, -0.02 * k as f64, 0.3)).collect();
+        let inv: Vec<[f64; 2]> = (0..n).map(|k| [2.0 + k as f64, 1.0]).collect();
+        let expect: Vec<Quaternion<f64>> = (0..n).map(|k| rotate_richardson(&q[k], &j[k], inv[k], 0.01)).collect();
+        let (mut u, mut w) = (vec![Vector3::zeros(); n], vec![Vector3::zeros(); n]);
+        rotate_richardson_batch(&mut q, &j, &mut u, &mut w, &inv, 0.01);
+        assert_eq!(q, expect);
+        assert_eq!(u[3], axis_of(&expect[3]));
     }
 
     /// Error of the axis after spinning a sphere about x at rate 0.5 for 10 time units.

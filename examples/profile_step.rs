@@ -1,0 +1,22 @@
+//! Runs a steady dense sheared system for profiling: `cargo run --release --example profile_step -- AR STEPS`.
+use spherocyl::{prepare_random, PrepareParams, SimParams, Simulation};
+use std::time::Instant;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let ar: f64 = args.get(1).map(|s| s.parse().unwrap()).unwrap_or(0.0);
+    let steps: u64 = args.get(2).map(|s| s.parse().unwrap()).unwrap_or(5000);
+    let t = Instant::now();
+    let (state, bx) = prepare_random(&PrepareParams { n: 1000, aspect_ratio: ar, phi: 0.58, seed: 1, ..Default::default() }).unwrap();
+    eprintln!("prepare: {:.2} s", t.elapsed().as_secs_f64());
+    let params = SimParams { mu: 1.0, shear_rate: 1e-3, ..SimParams::default() };
+    let mut sim = Simulation::new(state, bx.lengths(), params).unwrap();
+    sim.add_shear_profile();
+    sim.run(2000).unwrap();
+    let b0 = sim.neighbors().builds();
+    let t = Instant::now();
+    sim.run(steps).unwrap();
+    let dt = t.elapsed().as_secs_f64();
+    let o = sim.observe().unwrap();
+    eprintln!("{:.3e} particle-steps/s, {} builds in {steps} steps, {} contacts, {} pairs, sigma {:e}", 1000.0 * steps as f64 / dt, sim.neighbors().builds() - b0, o.contacts.contacts, sim.neighbors().len(), o.shear_stress());
+}
