@@ -1,4 +1,5 @@
-//! Runs a steady dense sheared system for profiling: `cargo run --release --example profile_step -- AR STEPS`.
+//! A dense sheared N = 1000 system for profiling (`perf record`):
+//! `SKIN=0.1 RATE=1e-3 cargo run --release --example profile_step -- AR STEPS`.
 use spherocyl::{prepare_random, PrepareParams, SimParams, Simulation};
 use std::time::Instant;
 
@@ -9,7 +10,9 @@ fn main() {
     let t = Instant::now();
     let (state, bx) = prepare_random(&PrepareParams { n: 1000, aspect_ratio: ar, phi: 0.58, seed: 1, ..Default::default() }).unwrap();
     eprintln!("prepare: {:.2} s", t.elapsed().as_secs_f64());
-    let params = SimParams { mu: 1.0, shear_rate: 1e-3, ..SimParams::default() };
+    let skin: f64 = std::env::var("SKIN").map(|s| s.parse().unwrap()).unwrap_or(SimParams::default().skin);
+    let rate: f64 = std::env::var("RATE").map(|s| s.parse().unwrap()).unwrap_or(1e-3);
+    let params = SimParams { mu: 1.0, shear_rate: rate, skin, ..SimParams::default() };
     let mut sim = Simulation::new(state, bx.lengths(), params).unwrap();
     sim.add_shear_profile();
     sim.run(2000).unwrap();

@@ -29,7 +29,8 @@ pub struct SimParams {
     /// Shear rate `gd` of the Lees-Edwards drive, in `1/t`. Default 1e-3; 0 is an unsheared
     /// periodic box.
     pub shear_rate: f64,
-    /// Verlet-list skin, in `D_s`. Default 0.3.
+    /// Verlet-list skin, in `D_s`. Default 0.1 (the fastest at shear rates of 1e-3 and below for
+    /// N = 1000 at phi = 0.58; results do not depend on it).
     pub skin: f64,
 }
 
@@ -44,7 +45,7 @@ impl Default for SimParams {
             mu: 1.0,
             mass: 1.0,
             shear_rate: 1e-3,
-            skin: 0.3,
+            skin: 0.1,
         }
     }
 }

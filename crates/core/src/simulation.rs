@@ -13,6 +13,16 @@ use crate::observables::{contact_stats, energies, nematic_tensor, pressure_tenso
 use crate::params::SimParams;
 use crate::state::ParticleState;
 
+/// What the geometry pass needs of one particle, in one cache line.
+#[derive(Debug, Clone, Copy, Default)]
+#[repr(C, align(64))]
+struct PackedGeometry {
+    position: Vector3<f64>,
+    axis: Vector3<f64>,
+    half_length: f64,
+    radius: f64,
+}
+
 /// Per-pair result of the parallel force pass, summed per particle afterwards.
 #[derive(Debug, Clone, Copy, Default)]
 struct PairOutput {
@@ -46,6 +56,10 @@ pub struct Simulation {
     contacts_step: u64,
     pair_output: Vec<PairOutput>,
     pending_scale: f64,
+    /// Touching pairs of the serial force pass: pair index and spine parameters.
+    touching: Vec<(u32, f64, f64)>,
+    /// Positions, axes and sizes packed for the geometry pass.
+    packed: Vec<PackedGeometry>,
     /// Whether every spine has zero length (AR = 0).
     spheres: bool,
 }
@@ -89,6 +103,8 @@ impl Simulation {
             contacts_step: 0,
             pair_output: Vec::new(),
             pending_scale: 1.0,
+            touching: Vec::new(),
+            packed: Vec::new(),
             spheres: state_is_spheres,
         };
         sim.neighbors.build(&sim.state, &sim.domain);
@@ -248,6 +264,7 @@ impl Simulation {
     }
 
     fn compute_forces(&mut self, record: bool) {
+        self.pack_geometry();
         if record || rayon::current_num_threads() == 1 {
             self.forces_serial(record);
         } else {
@@ -255,51 +272,56 @@ impl Simulation {
         }
     }
 
-    /// The contact law for listed pair `(i, j)`, with the minimum-image branch vector, or
-    /// `None` (and the history cleared) when they do not touch. Spheres skip the closest-point
-    /// search; other pairs only reach the law once their spines are close enough.
+    /// Geometry of a listed pair: the spine parameters of its closest points and whether the
+    /// spherocylinders overlap. Branch-free; spheres skip the closest-point search.
     #[inline(always)]
-    fn pair_force<const SPHERES: bool>(
+    fn pair_geometry<const SPHERES: bool>(bx: &LeesEdwardsBox, gi: &PackedGeometry, gj: &PackedGeometry) -> (f64, f64, bool) {
+        let (branch, _) = bx.minimum_image(&(gi.position - gj.position));
+        let touch = gi.radius + gj.radius;
+        if SPHERES {
+            return (0.0, 0.0, branch.norm_squared() < touch * touch);
+        }
+        let (sp, tp) = closest_points_segment_segment_rel(&branch, &gi.axis, gi.half_length, &gj.axis, gj.half_length);
+        (sp, tp, (branch + gi.axis * sp - gj.axis * tp).norm_squared() < touch * touch)
+    }
+
+    /// Refreshes the packed per-particle geometry from the state.
+    fn pack_geometry(&mut self) {
+        let s = &self.state;
+        self.packed.resize(s.len(), PackedGeometry::default());
+        for (i, g) in self.packed.iter_mut().enumerate() {
+            *g = PackedGeometry {
+                position: s.position[i],
+                axis: s.axis[i],
+                half_length: 0.5 * s.length[i],
+                radius: 0.5 * s.diameter[i],
+            };
+        }
+    }
+
+    /// The contact law for a touching pair whose closest points are at spine parameters
+    /// `(sp, tp)`; returns the minimum-image branch vector with the law's output.
+    #[inline(always)]
+    fn pair_law(
         s: &ParticleState,
         bx: &LeesEdwardsBox,
         law: &ContactLaw,
         i: usize,
         j: usize,
+        sp: f64,
+        tp: f64,
         xi: &mut Vector3<f64>,
     ) -> Option<(Vector3<f64>, ContactForce)> {
         let (branch, image) = bx.minimum_image(&(s.position[i] - s.position[j]));
-        let (h_i, h_j) = (0.5 * s.length[i], 0.5 * s.length[j]);
-        let (rad_i, rad_j) = (0.5 * s.diameter[i], 0.5 * s.diameter[j]);
-        let touch = rad_i + rad_j;
-        let (sp, tp) = if SPHERES {
-            if branch.norm_squared() >= touch * touch {
-                *xi = Vector3::zeros();
-                return None;
-            }
-            (0.0, 0.0)
-        } else {
-            let reach = h_i + h_j + touch;
-            if branch.norm_squared() >= reach * reach {
-                *xi = Vector3::zeros();
-                return None;
-            }
-            let (u_i, u_j) = (&s.axis[i], &s.axis[j]);
-            let (sp, tp) = closest_points_segment_segment_rel(&branch, u_i, h_i, u_j, h_j);
-            if (branch + u_i * sp - u_j * tp).norm_squared() >= touch * touch {
-                *xi = Vector3::zeros();
-                return None;
-            }
-            (sp, tp)
-        };
         let kin = PairKinematics {
             branch,
             dv: s.velocity[i] - s.velocity[j] - bx.image_velocity(image),
             u_i: s.axis[i],
             u_j: s.axis[j],
-            h_i,
-            h_j,
-            rad_i,
-            rad_j,
+            h_i: 0.5 * s.length[i],
+            h_j: 0.5 * s.length[j],
+            rad_i: 0.5 * s.diameter[i],
+            rad_j: 0.5 * s.diameter[j],
             w_i: s.angular_velocity[i],
             w_j: s.angular_velocity[j],
         };
@@ -314,20 +336,34 @@ impl Simulation {
         }
     }
 
+    /// Two passes: the geometry of every listed pair, compacting the touching ones (clearing the
+    /// history of the others), then the contact law over the touching pairs in pair order.
     fn forces_serial_for<const SPHERES: bool>(&mut self, record: bool) {
         let s = &mut self.state;
         let nl = &mut self.neighbors;
         let bx = &self.domain;
         let law = &self.law;
+        let npairs = nl.owner.len();
+        let touching = &mut self.touching;
+        touching.resize(npairs, (0, 0.0, 0.0));
+        let mut count = 0;
+        let g = &self.packed;
+        for (k, ((&i, &j), xi)) in nl.owner.iter().zip(&nl.partner).zip(nl.history.iter_mut()).enumerate() {
+            let (sp, tp, touch) = Self::pair_geometry::<SPHERES>(bx, &g[i as usize], &g[j as usize]);
+            touching[count] = (k as u32, sp, tp);
+            count += touch as usize;
+            *xi = if touch { *xi } else { Vector3::zeros() };
+        }
         s.force.iter_mut().for_each(|f| *f = Vector3::zeros());
         s.torque.iter_mut().for_each(|t| *t = Vector3::zeros());
         if record {
             self.contacts.clear();
         }
-        for k in 0..nl.owner.len() {
+        for &(k, sp, tp) in &touching[..count] {
+            let k = k as usize;
             let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
             let xi = &mut nl.history[k];
-            if let Some((branch, c)) = Self::pair_force::<SPHERES>(s, bx, law, i, j, xi) {
+            if let Some((branch, c)) = Self::pair_law(s, bx, law, i, j, sp, tp, xi) {
                 let f = c.force();
                 s.force[i] += f;
                 s.force[j] += -f;
@@ -353,6 +389,7 @@ impl Simulation {
         let nl = &mut self.neighbors;
         let bx = &self.domain;
         let law = &self.law;
+        let packed = &self.packed;
         self.pair_output.resize(nl.owner.len(), PairOutput::default());
         {
             let st: &ParticleState = s;
@@ -361,7 +398,13 @@ impl Simulation {
                 .with_min_len(512)
                 .for_each(|(&i, &j, xi, out)| {
                     *out = PairOutput::default();
-                    if let Some((_, c)) = Self::pair_force::<SPHERES>(st, bx, law, i as usize, j as usize, xi) {
+                    let (i, j) = (i as usize, j as usize);
+                    let (sp, tp, touch) = Self::pair_geometry::<SPHERES>(bx, &packed[i], &packed[j]);
+                    if !touch {
+                        *xi = Vector3::zeros();
+                        return;
+                    }
+                    if let Some((_, c)) = Self::pair_law(st, bx, law, i, j, sp, tp, xi) {
                         *out = PairOutput { force: c.force(), torque_i: c.torque_i, torque_j: c.torque_j, touching: true };
                     }
                 });
@@ -511,6 +554,8 @@ impl Simulation {
         s.len() * per
             + self.neighbors.memory_bytes()
             + self.pair_output.capacity() * size_of::<PairOutput>()
+            + self.touching.capacity() * size_of::<(u32, f64, f64)>()
+            + self.packed.capacity() * size_of::<PackedGeometry>()
             + self.contacts.capacity() * size_of::<Contact>()
     }
 }

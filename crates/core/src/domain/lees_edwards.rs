@@ -157,21 +157,14 @@ impl LeesEdwardsBox {
         let [lx, ly, lz] = self.lengths;
         let [ix, _, iz] = self.inverse;
         let mut d = *dr;
-        let shift_y = if d.y > 0.5 * ly {
-            1
-        } else if d.y < -0.5 * ly {
-            -1
-        } else {
-            0
-        };
-        if shift_y != 0 {
-            let s = shift_y as f64;
-            d.y -= s * ly;
-            d.x -= s * self.offset;
-        }
+        // Branch-free choice of the y image: -1, 0 or +1.
+        let shift = (d.y > 0.5 * ly) as i32 - (d.y < -0.5 * ly) as i32;
+        let s = shift as f64;
+        d.y -= s * ly;
+        d.x -= s * self.offset;
         d.x -= lx * round_to_integer(d.x * ix);
         d.z -= lz * round_to_integer(d.z * iz);
-        (d, Image { shift_y })
+        (d, Image { shift_y: shift })
     }
 
     /// Velocity of j's image minus j's own velocity, `shift_y gd Ly e_x`.
