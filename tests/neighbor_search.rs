@@ -1,5 +1,6 @@
-//! The Verlet list finds exactly the contacts of a brute-force O(N^2) search over all 27
-//! periodic images, for several aspect ratios and Lees-Edwards offsets, along a sheared run.
+//! The Verlet list finds exactly the contacts of a brute-force O(N^2) search over the periodic
+//! images (5 x 3 x 3: next to a y image shifted by the offset, the nearest x image can be two
+//! boxes away), for several aspect ratios and Lees-Edwards offsets, along a sheared run.
 
 use std::collections::BTreeSet;
 
@@ -7,17 +8,20 @@ use nalgebra::Vector3;
 use spherocyl::geometry::closest_points_segment_segment;
 use spherocyl::{prepare_random, LeesEdwardsBox, PrepareParams, SimParams, Simulation};
 
-/// Touching pairs by checking every pair against every image of j.
-fn brute_force_contacts(sim: &Simulation) -> BTreeSet<(u32, u32)> {
+/// Touching pairs by checking every pair against every image of j, and the pairs within
+/// rounding (1e-10) of touching, which either answer may classify.
+fn brute_force_contacts(sim: &Simulation) -> (BTreeSet<(u32, u32)>, BTreeSet<(u32, u32)>) {
     let s = sim.state();
     let [lx, ly, lz] = sim.domain().lengths();
     let delta = sim.domain().offset();
     let mut set = BTreeSet::new();
+    let mut borderline = BTreeSet::new();
     for i in 0..s.len() {
         for j in i + 1..s.len() {
             let reach = 0.5 * (s.diameters()[i] + s.diameters()[j]);
             let mut best = f64::INFINITY;
-            for a in -1..=1 {
+            // With the offset up to Lx, the x image next to a shifted y image can be 2 boxes away.
+            for a in -2..=2 {
                 for b in -1..=1 {
                     for c in -1..=1 {
                         let image = s.positions()[j]
@@ -30,12 +34,14 @@ fn brute_force_contacts(sim: &Simulation) -> BTreeSet<(u32, u32)> {
                     }
                 }
             }
-            if best < reach {
+            if (best - reach).abs() < 1e-10 {
+                borderline.insert((i as u32, j as u32));
+            } else if best < reach {
                 set.insert((i as u32, j as u32));
             }
         }
     }
-    set
+    (set, borderline)
 }
 
 fn listed_contacts(sim: &Simulation) -> BTreeSet<(u32, u32)> {
@@ -53,9 +59,10 @@ fn check(aspect_ratio: f64, n: usize, phi: f64) {
         let builds0 = sim.neighbors().builds();
         for segment in 0..4 {
             sim.run(400 + 97 * k as u64).unwrap();
-            let brute = brute_force_contacts(&sim);
-            let listed = listed_contacts(&sim);
+            let (brute, borderline) = brute_force_contacts(&sim);
+            let listed: BTreeSet<_> = listed_contacts(&sim).difference(&borderline).copied().collect();
             assert!(!brute.is_empty());
+            assert!(borderline.len() <= 2, "{} pairs within rounding of touching", borderline.len());
             assert_eq!(listed, brute, "AR {aspect_ratio}, offset {frac} Lx, segment {segment}");
         }
         assert!(sim.neighbors().builds() > builds0, "the list was never rebuilt: the test did not exercise rebuilds");

@@ -38,13 +38,14 @@ pub struct PrepareParams {
     pub seed: u64,
     /// Volume fraction of the random insertion (the target if lower). Default 0.2.
     pub phi_insert: f64,
-    /// Compression rate `d ln(phi) / dt`, in `1/t`. Default 0.01.
+    /// Compression rate `d ln(phi) / dt`, in `1/t`. Default 0.02.
     pub compression_rate: f64,
-    /// Velocity damping rate during preparation, in `1/t`. Default 1.
+    /// Velocity damping rate during preparation, in `1/t`. Default 0.5.
     pub damping: f64,
-    /// Final relaxation stops when the kinetic energy per particle is below this. Default 1e-12.
+    /// Final relaxation stops when the kinetic energy per particle is below this. Default 1e-10.
     pub relax_kinetic_energy: f64,
-    /// Cap on final relaxation steps. Default 20000.
+    /// Cap on final relaxation steps. Default 5000 (jammed states creep for much longer; their
+    /// remaining motion is far slower than any shear run's).
     pub max_relax_steps: u64,
 }
 
@@ -56,10 +57,10 @@ impl Default for PrepareParams {
             phi: 0.55,
             seed: 0,
             phi_insert: 0.2,
-            compression_rate: 0.01,
-            damping: 1.0,
-            relax_kinetic_energy: 1e-12,
-            max_relax_steps: 20_000,
+            compression_rate: 0.02,
+            damping: 0.5,
+            relax_kinetic_energy: 1e-10,
+            max_relax_steps: 5_000,
         }
     }
 }
@@ -201,7 +202,11 @@ pub fn prepare_random(params: &PrepareParams) -> Result<(ParticleState, LeesEdwa
     }
     let mut relax = 0;
     while relax < params.max_relax_steps {
-        sim.run(100)?;
+        for _ in 0..99 {
+            sim.step()?;
+            sim.damp_velocities(damp);
+        }
+        sim.step_recording()?;
         sim.damp_velocities(damp);
         relax += 100;
         let e = sim.observe()?.energies;

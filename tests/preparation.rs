@@ -1,0 +1,56 @@
+//! Random initial states: deterministic, at the target volume fraction, isotropic, and reached
+//! without numerical blow-up at the densities the issue asks for.
+
+use spherocyl::observables::{nematic_tensor, s2_and_director};
+use spherocyl::{prepare_random, PrepareParams, SimParams, Simulation};
+
+/// Prepares, then checks the state and returns the deepest overlap relative to the small
+/// diameter and S2.
+fn prepared(aspect_ratio: f64, phi: f64, seed: u64) -> (f64, f64, Vec<u64>) {
+    let n = 500;
+    let (state, bx) = prepare_random(&PrepareParams { n, aspect_ratio, phi, seed, ..Default::default() }).unwrap();
+    let measured = state.particle_volume() / bx.volume();
+    assert!((measured / phi - 1.0).abs() < 1e-12, "phi {measured} instead of {phi}");
+    assert!(state.positions().iter().all(|r| r.iter().all(|c| c.is_finite())));
+    let sim = Simulation::new(state.clone(), bx.lengths(), SimParams { shear_rate: 0.0, ..SimParams::default() }).unwrap();
+    let deepest = sim.contacts().unwrap().iter().map(|c| c.force.overlap).fold(0.0, f64::max);
+    let (s2, _) = s2_and_director(&nematic_tensor(state.axes()));
+    let bits = state.positions().iter().flat_map(|r| r.iter().map(|c| c.to_bits()).collect::<Vec<_>>()).collect();
+    (deepest, s2, bits)
+}
+
+#[test]
+fn dense_spheres_at_phi_065() {
+    let (deepest, _, _) = prepared(0.0, 0.65, 1);
+    assert!(deepest < 0.05, "overlap {deepest}");
+}
+
+#[test]
+fn dense_long_spherocylinders_at_phi_060() {
+    let (deepest, s2, _) = prepared(2.0, 0.60, 1);
+    assert!(deepest < 0.05, "overlap {deepest}");
+    // Random orientations: S2 of 500 isotropic axes is of order 3/sqrt(N) at most.
+    assert!(s2 < 0.15, "S2 = {s2}: orientations are not isotropic");
+}
+
+#[test]
+fn same_seed_same_state_other_seed_other_state() {
+    let (_, _, a) = prepared(1.0, 0.5, 4);
+    let (_, _, b) = prepared(1.0, 0.5, 4);
+    let (_, _, c) = prepared(1.0, 0.5, 5);
+    assert!(a == b);
+    assert!(a != c);
+}
+
+#[test]
+fn out_of_range_parameters_are_refused_by_name() {
+    for (p, field) in [
+        (PrepareParams { phi: 0.0, ..Default::default() }, "phi"),
+        (PrepareParams { phi: 0.9, ..Default::default() }, "phi"),
+        (PrepareParams { aspect_ratio: -1.0, ..Default::default() }, "aspect_ratio"),
+        (PrepareParams { n: 1, ..Default::default() }, "`n`"),
+    ] {
+        let e = prepare_random(&p).unwrap_err().to_string();
+        assert!(e.contains(field), "{e}");
+    }
+}
