@@ -26,9 +26,12 @@ fn steady(aspect_ratio: f64, copies: [usize; 3]) -> Simulation {
 
 fn report(name: &str, sim: &Simulation) {
     let n = sim.state().len();
+    let o = sim.observe().unwrap();
     println!(
-        "{name}: N = {n}, {} listed pairs, {:.0} bytes per particle",
+        "{name}: N = {n}, {} listed pairs, Z = {:.2}, shear stress {:.3e}, {:.0} bytes per particle",
         sim.neighbors().len(),
+        o.contacts.coordination,
+        o.shear_stress(),
         sim.memory_bytes() as f64 / n as f64
     );
 }

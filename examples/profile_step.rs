@@ -16,10 +16,17 @@ fn main() {
     let mut sim = Simulation::new(state, bx.lengths(), params).unwrap();
     sim.add_shear_profile();
     sim.run(2000).unwrap();
+    // REP=kx,ky,kz replicates the sheared box into a bigger one.
+    if let Ok(rep) = std::env::var("REP") {
+        let k: Vec<usize> = rep.split(',').map(|x| x.parse().unwrap()).collect();
+        let (big, bbox) = spherocyl::protocol::replicate(sim.state(), sim.domain(), [k[0], k[1], k[2]]).unwrap();
+        sim = Simulation::with_box(big, bbox, params).unwrap();
+    }
+    let n = sim.state().len() as f64;
     let b0 = sim.neighbors().builds();
     let t = Instant::now();
     sim.run(steps).unwrap();
     let dt = t.elapsed().as_secs_f64();
     let o = sim.observe().unwrap();
-    eprintln!("{:.3e} particle-steps/s, {} builds in {steps} steps, {} contacts, {} pairs, sigma {:e}", 1000.0 * steps as f64 / dt, sim.neighbors().builds() - b0, o.contacts.contacts, sim.neighbors().len(), o.shear_stress());
+    eprintln!("{:.3e} particle-steps/s, {} builds in {steps} steps, {} contacts, {} pairs, sigma {:e}", n * steps as f64 / dt, sim.neighbors().builds() - b0, o.contacts.contacts, sim.neighbors().len(), o.shear_stress());
 }

@@ -3,6 +3,8 @@
 mod common;
 
 use common::state_bits;
+use spherocyl::protocol::replicate;
+use spherocyl::simulation::PARALLEL_MIN_PARTICLES;
 use spherocyl::{prepare_random, PrepareParams, SimParams, Simulation};
 
 fn trajectory(threads: usize) -> Vec<u64> {
@@ -11,6 +13,9 @@ fn trajectory(threads: usize) -> Vec<u64> {
         let (state, bx) =
             prepare_random(&PrepareParams { n: 600, aspect_ratio: 1.0, phi: 0.58, seed: 9, ..Default::default() }).unwrap();
         let params = SimParams { mu: 1.0, shear_rate: 1e-2, ..SimParams::default() };
+        // Eight copies: enough particles for the parallel passes to run with two threads.
+        let (state, bx) = replicate(&state, &bx, [2, 2, 2]).unwrap();
+        assert!(state.len() >= PARALLEL_MIN_PARTICLES);
         let mut sim = Simulation::new(state, bx.lengths(), params).unwrap();
         sim.add_shear_profile();
         // Mix plain and recording steps: both force paths must agree.

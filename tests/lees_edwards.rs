@@ -12,7 +12,7 @@ fn sim_with(pos: [[f64; 3]; 2], vel: [[f64; 3]; 2], offset: f64, params: SimPara
     let quats = [[0.9, 0.1, -0.3, 0.2], [0.6, -0.4, 0.5, 0.1]];
     let omega = [[0.01, -0.02, 0.03], [-0.02, 0.01, 0.02]];
     let state = ParticleState::from_arrays(&pos, &quats, &[1.0, 1.4], &[1.0, 1.4], Some(&vel), Some(&omega), 1.0).unwrap();
-    let bx = LeesEdwardsBox::new(L, 0.0).unwrap().with_offset(offset, offset);
+    let bx = LeesEdwardsBox::new(L, 0.0).unwrap().with_offset(offset);
     Simulation::with_box(state, bx, params).unwrap()
 }
 

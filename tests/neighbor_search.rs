@@ -52,13 +52,13 @@ fn check(aspect_ratio: f64, n: usize, phi: f64) {
     let (state, bx) = prepare_random(&PrepareParams { n, aspect_ratio, phi, seed: 5, ..Default::default() }).unwrap();
     for (k, frac) in [0.0, 0.37, 0.81].into_iter().enumerate() {
         let lx = bx.lengths()[0];
-        let domain = LeesEdwardsBox::new(bx.lengths(), 0.0).unwrap().with_offset(frac * lx, frac * lx);
+        let domain = LeesEdwardsBox::new(bx.lengths(), 0.0).unwrap().with_offset(frac * lx);
         let params = SimParams { mu: 0.5, shear_rate: 0.02, ..SimParams::default() };
         let mut sim = Simulation::with_box(state.clone(), domain, params).unwrap();
         sim.add_shear_profile();
         let builds0 = sim.neighbors().builds();
-        for segment in 0..4 {
-            sim.run(400 + 97 * k as u64).unwrap();
+        for segment in 0..8 {
+            sim.run(200 + 37 * k as u64).unwrap();
             let (brute, borderline) = brute_force_contacts(&sim);
             let listed: BTreeSet<_> = listed_contacts(&sim).difference(&borderline).copied().collect();
             assert!(!brute.is_empty());

@@ -13,6 +13,11 @@ use crate::observables::{contact_stats, energies, nematic_tensor, pressure_tenso
 use crate::params::SimParams;
 use crate::state::ParticleState;
 
+/// Below this many particles every pass runs on the calling thread whatever the rayon pool:
+/// waking the workers for the six parallel regions of a step costs more than they save. Both
+/// paths give the same bits, so this choice does not affect results.
+pub const PARALLEL_MIN_PARTICLES: usize = 4096;
+
 /// What the geometry pass needs of one particle, in one cache line.
 #[derive(Debug, Clone, Copy, Default)]
 #[repr(C, align(64))]
@@ -23,13 +28,14 @@ struct PackedGeometry {
     radius: f64,
 }
 
-/// Per-pair result of the parallel force pass, summed per particle afterwards.
+/// Per-pair result of the parallel force pass, summed per particle afterwards; zero for pairs
+/// that do not touch (adding +0 to a sum that starts at +0 never changes its bits, so the
+/// per-particle sums equal the serial pass's, which skips those pairs).
 #[derive(Debug, Clone, Copy, Default)]
 struct PairOutput {
     force: Vector3<f64>,
     torque_i: Vector3<f64>,
     torque_j: Vector3<f64>,
-    touching: bool,
 }
 
 /// A system of spherocylinders advancing in time under Lees-Edwards shear.
@@ -108,17 +114,29 @@ impl Simulation {
             spheres: state_is_spheres,
         };
         sim.neighbors.build(&sim.state, &sim.domain);
-        sim.compute_forces(true);
-        sim.contacts_step = 0;
+        sim.refresh_forces();
         Ok(sim)
     }
 
-    /// Adds the linear profile `v_x += gd (y - Ly/2)` to every velocity (start of a shear run).
-    /// The forces are not re-evaluated: the next step's first half kick uses the present ones.
+    /// Adds the linear profile `v_x += gd (y - Ly/2)` to every velocity (start of a shear run)
+    /// and re-evaluates the forces for the new velocities.
     pub fn add_shear_profile(&mut self) {
         for i in 0..self.state.len() {
             self.state.velocity[i].x += self.domain.streaming_velocity(self.state.position[i].y);
         }
+        self.refresh_forces();
+    }
+
+    /// Evaluates forces, torques and contacts of the current state without advancing the
+    /// tangential histories (as LAMMPS does at setup): only time steps load the springs.
+    fn refresh_forces(&mut self) {
+        let saved = self.neighbors.history.clone();
+        self.compute_forces(true);
+        self.neighbors.history = saved;
+        for c in &mut self.contacts {
+            c.history = self.neighbors.history_of(c.i, c.j).unwrap_or_default();
+        }
+        self.contacts_step = self.step;
     }
 
     /// Advances one time step.
@@ -174,6 +192,7 @@ impl Simulation {
         let inv_m = 1.0 / self.state.mass;
         let bx = self.domain;
         let spheres = self.spheres;
+        let serial = !self.parallel();
         let s = &mut self.state;
         let translate = |r: &mut Vector3<f64>,
                          v: &mut Vector3<f64>,
@@ -186,14 +205,15 @@ impl Simulation {
             *v += f * (half * inv_m);
             *j += tau * half;
             let dr = *v * dt;
+            let mut peculiar = dr;
+            peculiar.x -= bx.streaming_velocity(r.y) * dt;
             *r += dr;
-            *disp += dr;
+            *disp += peculiar;
             bx.wrap(r, v);
             if spheres {
                 *w = *j * inv_i[1];
             }
         };
-        let serial = rayon::current_num_threads() == 1;
         if serial {
             for i in 0..s.len() {
                 translate(
@@ -243,6 +263,7 @@ impl Simulation {
 
     /// Second half kick.
     fn kick(&mut self, dt: f64) {
+        let parallel = self.parallel();
         let half = 0.5 * dt;
         let inv_m = 1.0 / self.state.mass;
         let s = &mut self.state;
@@ -251,7 +272,7 @@ impl Simulation {
             *j += tau * half;
             *w = omega_from_angular_momentum(j, u, *ii);
         };
-        if rayon::current_num_threads() == 1 {
+        if !parallel {
             for i in 0..s.len() {
                 kernel(&mut s.velocity[i], &mut s.angular_momentum[i], &mut s.angular_velocity[i], &s.axis[i], &s.force[i], &s.torque[i], &s.inv_inertia[i]);
             }
@@ -263,9 +284,15 @@ impl Simulation {
         }
     }
 
+    /// Whether this step's passes run on the rayon pool.
+    #[inline]
+    fn parallel(&self) -> bool {
+        self.state.len() >= PARALLEL_MIN_PARTICLES && rayon::current_num_threads() > 1
+    }
+
     fn compute_forces(&mut self, record: bool) {
         self.pack_geometry();
-        if record || rayon::current_num_threads() == 1 {
+        if record || !self.parallel() {
             self.forces_serial(record);
         } else {
             self.forces_parallel();
@@ -359,6 +386,9 @@ impl Simulation {
         if record {
             self.contacts.clear();
         }
+        if record {
+            self.contacts.reserve_exact(count);
+        }
         for &(k, sp, tp) in &touching[..count] {
             let k = k as usize;
             let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
@@ -367,8 +397,8 @@ impl Simulation {
                 let f = c.force();
                 s.force[i] += f;
                 s.force[j] += -f;
-                s.torque[i] += c.torque_i;
-                s.torque[j] += c.torque_j;
+                s.torque[i] += c.torque_i();
+                s.torque[j] += c.torque_j(&branch);
                 if record {
                     self.contacts.push(Contact::new(i as u32, j as u32, branch, c, *xi, 0.5 * s.length[i], 0.5 * s.length[j]));
                 }
@@ -384,28 +414,44 @@ impl Simulation {
         }
     }
 
+    /// Pairs in chunks of a fixed size (whatever the thread count), each chunk run as the
+    /// serial two passes but writing one output per pair; then each particle sums its pairs'
+    /// outputs in pair order.
     fn forces_parallel_for<const SPHERES: bool>(&mut self) {
+        const CHUNK: usize = 2048;
         let s = &mut self.state;
         let nl = &mut self.neighbors;
         let bx = &self.domain;
         let law = &self.law;
         let packed = &self.packed;
-        self.pair_output.resize(nl.owner.len(), PairOutput::default());
+        let npairs = nl.owner.len();
+        self.pair_output.resize(npairs, PairOutput::default());
+        self.touching.resize(npairs, (0, 0.0, 0.0));
         {
             let st: &ParticleState = s;
-            (&nl.owner, &nl.partner, &mut nl.history, &mut self.pair_output)
+            (
+                nl.owner.par_chunks(CHUNK),
+                nl.partner.par_chunks(CHUNK),
+                nl.history.par_chunks_mut(CHUNK),
+                self.pair_output.par_chunks_mut(CHUNK),
+                self.touching.par_chunks_mut(CHUNK),
+            )
                 .into_par_iter()
-                .with_min_len(512)
-                .for_each(|(&i, &j, xi, out)| {
-                    *out = PairOutput::default();
-                    let (i, j) = (i as usize, j as usize);
-                    let (sp, tp, touch) = Self::pair_geometry::<SPHERES>(bx, &packed[i], &packed[j]);
-                    if !touch {
-                        *xi = Vector3::zeros();
-                        return;
+                .for_each(|(owner, partner, history, out, touching)| {
+                    let mut count = 0;
+                    for (k, ((&i, &j), xi)) in owner.iter().zip(partner).zip(history.iter_mut()).enumerate() {
+                        let (sp, tp, touch) = Self::pair_geometry::<SPHERES>(bx, &packed[i as usize], &packed[j as usize]);
+                        touching[count] = (k as u32, sp, tp);
+                        count += touch as usize;
+                        *xi = if touch { *xi } else { Vector3::zeros() };
+                        out[k] = PairOutput::default();
                     }
-                    if let Some((_, c)) = Self::pair_law(st, bx, law, i, j, sp, tp, xi) {
-                        *out = PairOutput { force: c.force(), torque_i: c.torque_i, torque_j: c.torque_j, touching: true };
+                    for &(k, sp, tp) in &touching[..count] {
+                        let k = k as usize;
+                        let (i, j) = (owner[k] as usize, partner[k] as usize);
+                        if let Some((branch, c)) = Self::pair_law(st, bx, law, i, j, sp, tp, &mut history[k]) {
+                            out[k] = PairOutput { force: c.force(), torque_i: c.torque_i(), torque_j: c.torque_j(&branch) };
+                        }
                     }
                 });
         }
@@ -416,9 +462,6 @@ impl Simulation {
             let mut ts = Vector3::zeros();
             for &e in &inc[start[p] as usize..start[p + 1] as usize] {
                 let o = &out[(e >> 1) as usize];
-                if !o.touching {
-                    continue;
-                }
                 if e & 1 == 0 {
                     fs += o.force;
                     ts += o.torque_i;
@@ -495,8 +538,10 @@ impl Simulation {
             let (r, v) = (&mut self.state.position[i], &mut self.state.velocity[i]);
             self.domain.wrap(r, v);
         }
+        // A pair that can touch was at most range / factor apart before: it came closer by at
+        // most (1/factor - 1) range. Expansion brings no pair closer.
         let range = NeighborList::interaction_range(&self.state, self.params.skin);
-        self.neighbors.add_slack((1.0 - factor).max(0.0) * range);
+        self.neighbors.add_slack((1.0 / factor - 1.0).max(0.0) * range);
     }
 
     /// Sets the shear rate from now on (velocities are left as they are).

@@ -79,19 +79,15 @@ pub struct ContactForce {
     pub normal: Vector3<f64>,
     /// Overlap `delta > 0`.
     pub overlap: f64,
-    /// Lever arm `a_i = c - r_i` (the contact point relative to i's centre).
+    /// Lever arm `a_i = c - r_i` (the contact point relative to i's centre); j's is
+    /// `a_j = a_i + d_ij` ([`ContactForce::lever_j`]).
     pub lever_i: Vector3<f64>,
-    /// Lever arm `a_j = c - r_j` (j's minimum image).
-    pub lever_j: Vector3<f64>,
     /// Normal force on i.
     pub f_n: Vector3<f64>,
     /// Tangential force on i.
     pub f_t: Vector3<f64>,
-    /// Torque on i, `a_i x f`.
-    pub torque_i: Vector3<f64>,
-    /// Torque on j, `a_j x (-f)`.
-    pub torque_j: Vector3<f64>,
-    /// Whether the Coulomb limit truncated the spring this step.
+    /// Whether the Coulomb limit truncated the spring this step (never for `mu = 0`, where
+    /// there is no tangential force at all).
     pub sliding: bool,
 }
 
@@ -100,6 +96,24 @@ impl ContactForce {
     #[inline]
     pub fn force(&self) -> Vector3<f64> {
         self.f_n + self.f_t
+    }
+
+    /// Lever arm `a_j = c - r_j` of j's minimum image, from the branch vector `d_ij`.
+    #[inline]
+    pub fn lever_j(&self, branch: &Vector3<f64>) -> Vector3<f64> {
+        self.lever_i + branch
+    }
+
+    /// Torque on i, `a_i x f`.
+    #[inline]
+    pub fn torque_i(&self) -> Vector3<f64> {
+        self.lever_i.cross(&self.force())
+    }
+
+    /// Torque on j, `a_j x (-f)`, from the branch vector `d_ij`.
+    #[inline]
+    pub fn torque_j(&self, branch: &Vector3<f64>) -> Vector3<f64> {
+        self.lever_j(branch).cross(&(-self.force()))
     }
 }
 
@@ -128,7 +142,7 @@ pub fn contact_force_at(k: &PairKinematics, s: f64, t: f64, law: &ContactLaw, xi
     }
     let r = r2.sqrt();
     let normal = if r > 0.0 {
-        sep / r
+        sep * (1.0 / r)
     } else {
         // Spines touching exactly: fall back on the centre line, then on any direction.
         let b = k.branch.norm();
@@ -155,25 +169,13 @@ pub fn contact_force_at(k: &PairKinematics, s: f64, t: f64, law: &ContactLaw, xi
     let mut f_t = -(*xi * law.k_t) - v_t * law.c_t;
     let ft2 = f_t.norm_squared();
     let fn_limit = law.mu * f_n.norm();
-    let sliding = ft2 > fn_limit * fn_limit;
-    if sliding {
+    let truncated = ft2 > fn_limit * fn_limit;
+    if truncated {
         f_t *= fn_limit / ft2.sqrt();
-        *xi = -f_t / law.k_t;
+        *xi = f_t * (-1.0 / law.k_t);
     }
-    let f = f_n + f_t;
-    Some(ContactForce {
-        s_i: s,
-        s_j: t,
-        normal,
-        overlap,
-        lever_i,
-        lever_j,
-        f_n,
-        f_t,
-        torque_i: lever_i.cross(&f),
-        torque_j: lever_j.cross(&(-f)),
-        sliding,
-    })
+    let sliding = truncated && law.mu > 0.0;
+    Some(ContactForce { s_i: s, s_j: t, normal, overlap, lever_i, f_n, f_t, sliding })
 }
 
 /// Whether a contact lies on the cylindrical side of a particle (spine parameter strictly inside
@@ -209,7 +211,7 @@ mod tests {
         let c = contact_force(&spheres(0.01), &law, &mut xi).unwrap();
         assert!((c.overlap - 0.01).abs() < 1e-15);
         assert!((c.force() - Vector3::new(0.01, 0.0, 0.0)).norm() < 1e-15);
-        assert!(c.torque_i.norm() < 1e-18);
+        assert!(c.torque_i().norm() < 1e-18);
         let mut xi = Vector3::new(0.0, 1.0, 0.0);
         assert!(contact_force(&spheres(-0.01), &law, &mut xi).is_none());
         assert_eq!(xi, Vector3::zeros(), "an open contact forgets its history");

@@ -25,6 +25,16 @@ pub struct Contact {
 }
 
 impl Contact {
+    /// Torque on i.
+    pub fn torque_i(&self) -> Vector3<f64> {
+        self.force.torque_i()
+    }
+
+    /// Torque on j.
+    pub fn torque_j(&self) -> Vector3<f64> {
+        self.force.torque_j(&self.branch)
+    }
+
     /// Builds the record of a touching pair with spine half-lengths `h_i`, `h_j`.
     #[inline]
     pub fn new(i: u32, j: u32, branch: Vector3<f64>, force: ContactForce, history: Vector3<f64>, h_i: f64, h_j: f64) -> Self {

@@ -17,8 +17,9 @@ pub struct LeesEdwardsBox {
     inverse: [f64; 3],
     shear_rate: f64,
     offset: f64,
-    /// Offset accumulated without the modulo, `gd Ly t`, for the neighbour-list criterion.
-    travelled: f64,
+    /// Strain path `sum |gd| dt`, for the neighbour-list criterion (it grows whatever the sign
+    /// of the shear rate, so a reversal cannot hide a shift).
+    strain_path: f64,
 }
 
 /// Which periodic image of particle j a branch vector refers to: the y image index (-1, 0 or +1
@@ -41,7 +42,7 @@ impl LeesEdwardsBox {
         if !shear_rate.is_finite() {
             return Err(Error::invalid("shear_rate", shear_rate, "a finite number"));
         }
-        Ok(LeesEdwardsBox { lengths, inverse: lengths.map(|l| 1.0 / l), shear_rate, offset: 0.0, travelled: 0.0 })
+        Ok(LeesEdwardsBox { lengths, inverse: lengths.map(|l| 1.0 / l), shear_rate, offset: 0.0, strain_path: 0.0 })
     }
 
     /// Box lengths `(Lx, Ly, Lz)`.
@@ -73,16 +74,18 @@ impl LeesEdwardsBox {
         self.offset
     }
 
-    /// Offset accumulated since the box was made, without the modulo.
+    /// Strain path since the box was made, `sum |gd| dt`.
     #[inline]
-    pub fn travelled(&self) -> f64 {
-        self.travelled
+    pub fn strain_path(&self) -> f64 {
+        self.strain_path
     }
 
-    /// Restores an offset (for states read back from a file).
-    pub fn with_offset(mut self, offset: f64, travelled: f64) -> Self {
+    /// Sets the offset, wrapped into `[0, Lx)` (for states read back from a file).
+    pub fn with_offset(mut self, offset: f64) -> Self {
         self.offset = offset.rem_euclid(self.lengths[0]);
-        self.travelled = travelled;
+        if self.offset >= self.lengths[0] {
+            self.offset = 0.0;
+        }
         self
     }
 
@@ -102,7 +105,7 @@ impl LeesEdwardsBox {
     #[inline]
     pub fn advance(&mut self, dt: f64) {
         let d = self.shear_rate * self.lengths[1] * dt;
-        self.travelled += d;
+        self.strain_path += (self.shear_rate * dt).abs();
         self.offset = (self.offset + d).rem_euclid(self.lengths[0]);
         if self.offset >= self.lengths[0] {
             self.offset = 0.0;
@@ -116,7 +119,6 @@ impl LeesEdwardsBox {
         }
         self.inverse = self.lengths.map(|l| 1.0 / l);
         self.offset *= factor;
-        self.travelled *= factor;
     }
 
     /// Wraps a position into the box, applying the Lees-Edwards shift to x and `vx`.
@@ -222,7 +224,7 @@ mod tests {
 
     #[test]
     fn minimum_image_across_the_sheared_boundary() {
-        let b = LeesEdwardsBox::new([10.0, 10.0, 10.0], 0.1).unwrap().with_offset(3.0, 3.0);
+        let b = LeesEdwardsBox::new([10.0, 10.0, 10.0], 0.1).unwrap().with_offset(3.0);
         // i near the top, j near the bottom: j's image above is at x_j + 3.
         let ri = Vector3::new(4.0, 9.5, 5.0);
         let rj = Vector3::new(1.2, 0.3, 5.0);

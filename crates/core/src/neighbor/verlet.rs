@@ -11,11 +11,19 @@ use crate::state::ParticleState;
 /// Half list of pairs `i < j` whose spines were closer than `(D_i + D_j)/2 + skin` at the last
 /// build, sorted by `i` then `j`, with the history spring `xi` of each pair.
 ///
-/// A pair that is not listed cannot touch as long as
-/// `2 max_i e_i + |Delta - Delta_build| <= skin`, where `e_i` is the largest displacement of a
-/// spine end point of particle i since the build (translation plus rotation) and the second
-/// term is the change of the Lees-Edwards offset, which moves images across the sheared
-/// boundary. [`NeighborList::needs_rebuild`] checks exactly that.
+/// The rebuild criterion follows the pair separation in the frame of the shear flow. For a
+/// pair (i, j') with j' any periodic image of j, `d = r_i - r_j'` changes as
+/// `dd/dt = (v'_i - v'_j) + gd d_y e_x` with the peculiar velocities `v' = v - gd (y - Ly/2) e_x`
+/// (the Lees-Edwards jump makes this hold across the sheared boundary). So over the time since
+/// the build, `|Delta d| <= |A_i| + |A_j| + Gamma max|d_y|`, where `A_i = sum v'_i dt` is the
+/// peculiar displacement and `Gamma = sum |gd| dt` the strain since the build; rotation adds
+/// at most `h |u - u_0|` at a spine end. A pair that was not listed had a spine distance at least
+/// `(D_i + D_j)/2 + skin`; before it first touches, `|d_y|` stays below its centre distance at
+/// contact, `2 h_max + 2 r_max`, plus the peculiar motion `4 max|A| <= 2 skin` in between. It
+/// therefore cannot touch while `2 max_i e_i + Gamma (2 h_max + 2 r_max + 2 skin) <= skin`,
+/// with `e_i` the largest peculiar displacement of a spine end of i;
+/// [`NeighborList::needs_rebuild`] checks exactly that. Unlike absolute displacements, this
+/// does not grow with the box height.
 #[derive(Debug, Clone, Default)]
 pub struct NeighborList {
     skin: f64,
@@ -26,10 +34,10 @@ pub struct NeighborList {
     /// first member, `2k + 1` as its second.
     pub(crate) incidence_start: Vec<u32>,
     pub(crate) incidence: Vec<u32>,
-    /// Translation of each particle since the build, `sum dt v`.
+    /// Peculiar displacement of each particle since the build, `sum dt v'`.
     pub(crate) displacement: Vec<Vector3<f64>>,
     reference_axis: Vec<Vector3<f64>>,
-    reference_travelled: f64,
+    reference_strain_path: f64,
     /// Largest decrease of any pair distance from box scaling since the build.
     slack: f64,
     cells: CellList,
@@ -85,8 +93,9 @@ impl NeighborList {
             bad |= !e2.is_finite();
             max_e = max_e.max(e2);
         }
-        let shift = (bx.travelled() - self.reference_travelled).abs();
-        (2.0 * max_e.sqrt() + shift + self.slack > self.skin, bad)
+        let y_reach = Self::interaction_range(state, self.skin) + self.skin;
+        let affine = (bx.strain_path() - self.reference_strain_path) * y_reach;
+        (2.0 * max_e.sqrt() + affine + self.slack > self.skin, bad)
     }
 
     /// Rebuilds the list from the current state, keeping the history of pairs still listed.
@@ -180,7 +189,7 @@ impl NeighborList {
         self.displacement.resize(n, Vector3::zeros());
         self.reference_axis.clear();
         self.reference_axis.extend_from_slice(&state.axis);
-        self.reference_travelled = bx.travelled();
+        self.reference_strain_path = bx.strain_path();
         self.slack = 0.0;
         self.builds += 1;
     }

@@ -26,9 +26,10 @@ pub struct Observation {
     pub strain: f64,
     /// Pressure tensor, kinetic and contact parts.
     pub pressure_tensor: PressureTensor,
-    /// Nematic tensor of this state.
+    /// Nematic tensor of this state (instantaneous; MODEL.md's S2 is the largest eigenvalue of
+    /// its time average, which the protocols accumulate).
     pub nematic: Matrix3<f64>,
-    /// Largest eigenvalue of `nematic`.
+    /// Largest eigenvalue of this state's `nematic`.
     pub s2: f64,
     /// Its eigenvector.
     pub director: Vector3<f64>,

@@ -46,6 +46,6 @@ pub fn replicate(state: &ParticleState, bx: &LeesEdwardsBox, copies: [usize; 3])
     }
     let new_state = ParticleState::from_arrays(&pos, &quat, &diam, &len, Some(&vel), Some(&omega), state.mass)?;
     let offset = ky as f64 * delta;
-    let new_box = LeesEdwardsBox::new(big, gd)?.with_offset(offset, offset);
+    let new_box = LeesEdwardsBox::new(big, gd)?.with_offset(offset);
     Ok((new_state, new_box))
 }
