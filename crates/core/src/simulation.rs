@@ -3,7 +3,7 @@
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
-use crate::contact::{contact_force_at, Contact, ContactForce, ContactLaw, PairKinematics};
+use crate::contact::{contact_force_at, Contact, ContactLaw, PairKinematics};
 use crate::geometry::closest_points_segment_segment_rel;
 use crate::domain::LeesEdwardsBox;
 use crate::error::{Error, Result};
@@ -63,7 +63,9 @@ pub struct Simulation {
     pair_output: Vec<PairOutput>,
     pending_scale: f64,
     /// Touching pairs of the serial force pass: pair index and spine parameters.
-    touching: Vec<(u32, f64, f64)>,
+    touching: Vec<u32>,
+    /// Their spine parameters (not kept for spheres on the serial pass).
+    touching_params: Vec<(f64, f64)>,
     /// Positions, axes and sizes packed for the geometry pass.
     packed: Vec<PackedGeometry>,
     /// Whether every spine has zero length (AR = 0).
@@ -110,6 +112,7 @@ impl Simulation {
             pair_output: Vec::new(),
             pending_scale: 1.0,
             touching: Vec::new(),
+            touching_params: Vec::new(),
             packed: Vec::new(),
             spheres: state_is_spheres,
         };
@@ -326,21 +329,11 @@ impl Simulation {
         }
     }
 
-    /// The contact law for a touching pair whose closest points are at spine parameters
-    /// `(sp, tp)`; returns the minimum-image branch vector with the law's output.
+    /// Kinematics of listed pair `(i, j)` relative to i, through the minimum image.
     #[inline(always)]
-    fn pair_law(
-        s: &ParticleState,
-        bx: &LeesEdwardsBox,
-        law: &ContactLaw,
-        i: usize,
-        j: usize,
-        sp: f64,
-        tp: f64,
-        xi: &mut Vector3<f64>,
-    ) -> Option<(Vector3<f64>, ContactForce)> {
+    fn pair_kinematics(s: &ParticleState, bx: &LeesEdwardsBox, i: usize, j: usize) -> PairKinematics {
         let (branch, image) = bx.minimum_image(&(s.position[i] - s.position[j]));
-        let kin = PairKinematics {
+        PairKinematics {
             branch,
             dv: s.velocity[i] - s.velocity[j] - bx.image_velocity(image),
             u_i: s.axis[i],
@@ -351,8 +344,7 @@ impl Simulation {
             rad_j: 0.5 * s.diameter[j],
             w_i: s.angular_velocity[i],
             w_j: s.angular_velocity[j],
-        };
-        contact_force_at(&kin, sp, tp, law, xi).map(|c| (branch, c))
+        }
     }
 
     fn forces_serial(&mut self, record: bool) {
@@ -371,13 +363,19 @@ impl Simulation {
         let bx = &self.domain;
         let law = &self.law;
         let npairs = nl.owner.len();
-        let touching = &mut self.touching;
-        touching.resize(npairs, (0, 0.0, 0.0));
+        let (touching, params) = (&mut self.touching, &mut self.touching_params);
+        touching.resize(npairs, 0);
+        if !SPHERES {
+            params.resize(npairs, (0.0, 0.0));
+        }
         let mut count = 0;
         let g = &self.packed;
         for (k, ((&i, &j), xi)) in nl.owner.iter().zip(&nl.partner).zip(nl.history.iter_mut()).enumerate() {
             let (sp, tp, touch) = Self::pair_geometry::<SPHERES>(bx, &g[i as usize], &g[j as usize]);
-            touching[count] = (k as u32, sp, tp);
+            touching[count] = k as u32;
+            if !SPHERES {
+                params[count] = (sp, tp);
+            }
             count += touch as usize;
             *xi = if touch { *xi } else { Vector3::zeros() };
         }
@@ -385,22 +383,22 @@ impl Simulation {
         s.torque.iter_mut().for_each(|t| *t = Vector3::zeros());
         if record {
             self.contacts.clear();
-        }
-        if record {
             self.contacts.reserve_exact(count);
         }
-        for &(k, sp, tp) in &touching[..count] {
+        for (c, &k) in touching[..count].iter().enumerate() {
             let k = k as usize;
+            let (sp, tp) = if SPHERES { (0.0, 0.0) } else { params[c] };
             let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
+            let kin = Self::pair_kinematics(s, bx, i, j);
             let xi = &mut nl.history[k];
-            if let Some((branch, c)) = Self::pair_law(s, bx, law, i, j, sp, tp, xi) {
+            if let Some(c) = contact_force_at(&kin, sp, tp, law, xi) {
                 let f = c.force();
                 s.force[i] += f;
                 s.force[j] += -f;
                 s.torque[i] += c.torque_i();
-                s.torque[j] += c.torque_j(&branch);
+                s.torque[j] += c.torque_j(&kin.branch);
                 if record {
-                    self.contacts.push(Contact::new(i as u32, j as u32, branch, c, *xi, 0.5 * s.length[i], 0.5 * s.length[j]));
+                    self.contacts.push(Contact::new(i as u32, j as u32, kin.branch, c, *xi, kin.h_i, kin.h_j));
                 }
             }
         }
@@ -419,6 +417,7 @@ impl Simulation {
     /// outputs in pair order.
     fn forces_parallel_for<const SPHERES: bool>(&mut self) {
         const CHUNK: usize = 2048;
+        self.neighbors.ensure_incidence(self.state.len());
         let s = &mut self.state;
         let nl = &mut self.neighbors;
         let bx = &self.domain;
@@ -426,7 +425,8 @@ impl Simulation {
         let packed = &self.packed;
         let npairs = nl.owner.len();
         self.pair_output.resize(npairs, PairOutput::default());
-        self.touching.resize(npairs, (0, 0.0, 0.0));
+        self.touching.resize(npairs, 0);
+        self.touching_params.resize(npairs, (0.0, 0.0));
         {
             let st: &ParticleState = s;
             (
@@ -435,22 +435,26 @@ impl Simulation {
                 nl.history.par_chunks_mut(CHUNK),
                 self.pair_output.par_chunks_mut(CHUNK),
                 self.touching.par_chunks_mut(CHUNK),
+                self.touching_params.par_chunks_mut(CHUNK),
             )
                 .into_par_iter()
-                .for_each(|(owner, partner, history, out, touching)| {
+                .for_each(|(owner, partner, history, out, touching, params)| {
                     let mut count = 0;
                     for (k, ((&i, &j), xi)) in owner.iter().zip(partner).zip(history.iter_mut()).enumerate() {
                         let (sp, tp, touch) = Self::pair_geometry::<SPHERES>(bx, &packed[i as usize], &packed[j as usize]);
-                        touching[count] = (k as u32, sp, tp);
+                        touching[count] = k as u32;
+                        params[count] = (sp, tp);
                         count += touch as usize;
                         *xi = if touch { *xi } else { Vector3::zeros() };
                         out[k] = PairOutput::default();
                     }
-                    for &(k, sp, tp) in &touching[..count] {
+                    for (c, &k) in touching[..count].iter().enumerate() {
                         let k = k as usize;
+                        let (sp, tp) = params[c];
                         let (i, j) = (owner[k] as usize, partner[k] as usize);
-                        if let Some((branch, c)) = Self::pair_law(st, bx, law, i, j, sp, tp, &mut history[k]) {
-                            out[k] = PairOutput { force: c.force(), torque_i: c.torque_i(), torque_j: c.torque_j(&branch) };
+                        let kin = Self::pair_kinematics(st, bx, i, j);
+                        if let Some(c) = contact_force_at(&kin, sp, tp, law, &mut history[k]) {
+                            out[k] = PairOutput { force: c.force(), torque_i: c.torque_i(), torque_j: c.torque_j(&kin.branch) };
                         }
                     }
                 });
@@ -599,7 +603,8 @@ impl Simulation {
         s.len() * per
             + self.neighbors.memory_bytes()
             + self.pair_output.capacity() * size_of::<PairOutput>()
-            + self.touching.capacity() * size_of::<(u32, f64, f64)>()
+            + self.touching.capacity() * size_of::<u32>()
+            + self.touching_params.capacity() * size_of::<(f64, f64)>()
             + self.packed.capacity() * size_of::<PackedGeometry>()
             + self.contacts.capacity() * size_of::<Contact>()
     }

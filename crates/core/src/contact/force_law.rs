@@ -128,8 +128,34 @@ pub fn contact_force(k: &PairKinematics, law: &ContactLaw, xi: &mut Vector3<f64>
 
 /// [`contact_force`] with the spine parameters `(s, t)` of the closest points already known
 /// (`(0, 0)` for spheres).
+///
+/// The law runs in three stages: [`normal_stage`], [`history_stage`], [`tangential_stage`].
 #[inline(always)]
 pub fn contact_force_at(k: &PairKinematics, s: f64, t: f64, law: &ContactLaw, xi: &mut Vector3<f64>) -> Option<ContactForce> {
+    let Some(ns) = normal_stage(k, s, t, law) else {
+        *xi = Vector3::zeros();
+        return None;
+    };
+    history_stage(xi, &ns, law);
+    Some(tangential_stage(xi, &ns, law))
+}
+
+/// What the normal part of the law yields for a touching pair.
+#[derive(Debug, Clone, Copy)]
+pub struct NormalStage {
+    s: f64,
+    t: f64,
+    normal: Vector3<f64>,
+    overlap: f64,
+    lever_i: Vector3<f64>,
+    v_t: Vector3<f64>,
+    f_n: Vector3<f64>,
+}
+
+/// Stage 1: contact geometry, relative velocity at the contact and the normal force, or `None`
+/// when the spherocylinders do not overlap.
+#[inline(always)]
+pub fn normal_stage(k: &PairKinematics, s: f64, t: f64, law: &ContactLaw) -> Option<NormalStage> {
     // Closest points relative to r_i; r_j sits at -branch.
     let p_i = k.u_i * s;
     let p_j = k.u_j * t - k.branch;
@@ -137,7 +163,6 @@ pub fn contact_force_at(k: &PairKinematics, s: f64, t: f64, law: &ContactLaw, xi
     let r2 = sep.norm_squared();
     let reach = k.rad_i + k.rad_j;
     if r2 >= reach * reach {
-        *xi = Vector3::zeros();
         return None;
     }
     let r = r2.sqrt();
@@ -153,29 +178,46 @@ pub fn contact_force_at(k: &PairKinematics, s: f64, t: f64, law: &ContactLaw, xi
     let lever_i = contact;
     let lever_j = contact + k.branch;
     let v_rel = k.dv + k.w_i.cross(&lever_i) - k.w_j.cross(&lever_j);
-    let vn_mag = v_rel.dot(&normal);
-    let v_n = normal * vn_mag;
+    let v_n = normal * v_rel.dot(&normal);
     let v_t = v_rel - v_n;
     let f_n = normal * (law.k_n * overlap) - v_n * law.c_n;
+    Some(NormalStage { s, t, normal, overlap, lever_i, v_t, f_n })
+}
 
-    // Rotate the history into the current tangent plane, keeping its length.
+/// Stage 2: the history spring rotated into the current tangent plane (its length kept), then
+/// loaded by `v_t dt`.
+#[inline(always)]
+pub fn history_stage(xi: &mut Vector3<f64>, ns: &NormalStage, law: &ContactLaw) {
     let len2 = xi.norm_squared();
     if len2 > 0.0 {
-        let proj = *xi - normal * xi.dot(&normal);
+        let proj = *xi - ns.normal * xi.dot(&ns.normal);
         let p2 = proj.norm_squared();
         *xi = if p2 > 0.0 { proj * (len2 / p2).sqrt() } else { Vector3::zeros() };
     }
-    *xi += v_t * law.dt;
-    let mut f_t = -(*xi * law.k_t) - v_t * law.c_t;
+    *xi += ns.v_t * law.dt;
+}
+
+/// Stage 3: the tangential force with Coulomb truncation (which also truncates the spring).
+#[inline(always)]
+pub fn tangential_stage(xi: &mut Vector3<f64>, ns: &NormalStage, law: &ContactLaw) -> ContactForce {
+    let mut f_t = -(*xi * law.k_t) - ns.v_t * law.c_t;
     let ft2 = f_t.norm_squared();
-    let fn_limit = law.mu * f_n.norm();
-    let truncated = ft2 > fn_limit * fn_limit;
+    let limit2 = law.mu * law.mu * ns.f_n.norm_squared();
+    let truncated = ft2 > limit2;
     if truncated {
-        f_t *= fn_limit / ft2.sqrt();
+        f_t *= (limit2 / ft2).sqrt();
         *xi = f_t * (-1.0 / law.k_t);
     }
-    let sliding = truncated && law.mu > 0.0;
-    Some(ContactForce { s_i: s, s_j: t, normal, overlap, lever_i, f_n, f_t, sliding })
+    ContactForce {
+        s_i: ns.s,
+        s_j: ns.t,
+        normal: ns.normal,
+        overlap: ns.overlap,
+        lever_i: ns.lever_i,
+        f_n: ns.f_n,
+        f_t,
+        sliding: truncated && law.mu > 0.0,
+    }
 }
 
 /// Whether a contact lies on the cylindrical side of a particle (spine parameter strictly inside

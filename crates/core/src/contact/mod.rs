@@ -3,5 +3,8 @@
 mod force_law;
 mod record;
 
-pub use force_law::{contact_force, contact_force_at, is_side_contact, ContactForce, ContactLaw, PairKinematics};
+pub use force_law::{
+    contact_force, contact_force_at, history_stage, is_side_contact, normal_stage, tangential_stage, ContactForce,
+    ContactLaw, NormalStage, PairKinematics,
+};
 pub use record::Contact;

@@ -34,6 +34,7 @@ pub struct NeighborList {
     /// first member, `2k + 1` as its second.
     pub(crate) incidence_start: Vec<u32>,
     pub(crate) incidence: Vec<u32>,
+    incidence_valid: bool,
     /// Peculiar displacement of each particle since the build, `sum dt v'`.
     pub(crate) displacement: Vec<Vector3<f64>>,
     reference_axis: Vec<Vector3<f64>>,
@@ -164,7 +165,28 @@ impl NeighborList {
         self.partner = partner;
         self.history = history;
 
-        // Incidence lists by counting sort, stable in pair order.
+        self.incidence_valid = false;
+
+        self.displacement.clear();
+        self.displacement.resize(n, Vector3::zeros());
+        self.reference_axis.clear();
+        self.reference_axis.extend_from_slice(&state.axis);
+        self.reference_strain_path = bx.strain_path();
+        self.slack = 0.0;
+        self.builds += 1;
+    }
+
+    /// Accounts for a box scaling that brought every pair closer by at most `amount`.
+    pub(crate) fn add_slack(&mut self, amount: f64) {
+        self.slack += amount;
+    }
+
+    /// Builds the per-particle incidence lists (for the parallel force pass) if the last build
+    /// has none yet: by counting sort, stable in pair order.
+    pub(crate) fn ensure_incidence(&mut self, n: usize) {
+        if self.incidence_valid {
+            return;
+        }
         self.incidence_start.clear();
         self.incidence_start.resize(n + 1, 0);
         for k in 0..self.owner.len() {
@@ -184,19 +206,7 @@ impl NeighborList {
             self.incidence[fill[j] as usize] = 2 * k as u32 + 1;
             fill[j] += 1;
         }
-
-        self.displacement.clear();
-        self.displacement.resize(n, Vector3::zeros());
-        self.reference_axis.clear();
-        self.reference_axis.extend_from_slice(&state.axis);
-        self.reference_strain_path = bx.strain_path();
-        self.slack = 0.0;
-        self.builds += 1;
-    }
-
-    /// Accounts for a box scaling that brought every pair closer by at most `amount`.
-    pub(crate) fn add_slack(&mut self, amount: f64) {
-        self.slack += amount;
+        self.incidence_valid = true;
     }
 
     /// History spring of pair `(i, j)` with `i < j`, if listed.
