@@ -1,5 +1,5 @@
 //! The `spherocyl` command line: with no arguments, a default sheared system (N = 1000,
-//! AR = 1, mu = 1, phi = 0.55, shear rate 1e-3) for a few strain units, one line per sample.
+//! AR = 1, mu = 1, phi = 0.55, shear rate 1e-3) for 3 strain units, one line per 0.1 strain.
 
 use std::process::ExitCode;
 use std::time::Instant;
@@ -27,7 +27,7 @@ struct Cli {
     #[arg(long, default_value_t = 1e-3)]
     rate: f64,
     /// Strain to run.
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = 3.0)]
     strain: f64,
     /// Strain between printed samples.
     #[arg(long, default_value_t = 0.1)]

@@ -319,13 +319,9 @@ impl Simulation {
     fn pack_geometry(&mut self) {
         let s = &self.state;
         self.packed.resize(s.len(), PackedGeometry::default());
-        for (i, g) in self.packed.iter_mut().enumerate() {
-            *g = PackedGeometry {
-                position: s.position[i],
-                axis: s.axis[i],
-                half_length: 0.5 * s.length[i],
-                radius: 0.5 * s.diameter[i],
-            };
+        let sources = s.position.iter().zip(&s.axis).zip(s.length.iter().zip(&s.diameter));
+        for (g, ((r, u), (l, d))) in self.packed.iter_mut().zip(sources) {
+            *g = PackedGeometry { position: *r, axis: *u, half_length: 0.5 * l, radius: 0.5 * d };
         }
     }
 
@@ -355,6 +351,32 @@ impl Simulation {
         }
     }
 
+    /// The geometry of every pair of a slice of the list: writes the indices (within the slice)
+    /// of the touching pairs to `touching` and, unless spheres, their spine parameters to
+    /// `params`; clears the history of the others. Returns how many touch.
+    #[inline(always)]
+    fn geometry_pass<const SPHERES: bool>(
+        bx: &LeesEdwardsBox,
+        packed: &[PackedGeometry],
+        owner: &[u32],
+        partner: &[u32],
+        history: &mut [Vector3<f64>],
+        touching: &mut [u32],
+        params: &mut [(f64, f64)],
+    ) -> usize {
+        let mut count = 0;
+        for (k, ((&i, &j), xi)) in owner.iter().zip(partner).zip(history.iter_mut()).enumerate() {
+            let (sp, tp, touch) = Self::pair_geometry::<SPHERES>(bx, &packed[i as usize], &packed[j as usize]);
+            touching[count] = k as u32;
+            if !SPHERES {
+                params[count] = (sp, tp);
+            }
+            count += touch as usize;
+            *xi = if touch { *xi } else { Vector3::zeros() };
+        }
+        count
+    }
+
     /// Two passes: the geometry of every listed pair, compacting the touching ones (clearing the
     /// history of the others), then the contact law over the touching pairs in pair order.
     fn forces_serial_for<const SPHERES: bool>(&mut self, record: bool) {
@@ -368,17 +390,7 @@ impl Simulation {
         if !SPHERES {
             params.resize(npairs, (0.0, 0.0));
         }
-        let mut count = 0;
-        let g = &self.packed;
-        for (k, ((&i, &j), xi)) in nl.owner.iter().zip(&nl.partner).zip(nl.history.iter_mut()).enumerate() {
-            let (sp, tp, touch) = Self::pair_geometry::<SPHERES>(bx, &g[i as usize], &g[j as usize]);
-            touching[count] = k as u32;
-            if !SPHERES {
-                params[count] = (sp, tp);
-            }
-            count += touch as usize;
-            *xi = if touch { *xi } else { Vector3::zeros() };
-        }
+        let count = Self::geometry_pass::<SPHERES>(bx, &self.packed, &nl.owner, &nl.partner, &mut nl.history, touching, params);
         s.force.iter_mut().for_each(|f| *f = Vector3::zeros());
         s.torque.iter_mut().for_each(|t| *t = Vector3::zeros());
         if record {
@@ -439,18 +451,11 @@ impl Simulation {
             )
                 .into_par_iter()
                 .for_each(|(owner, partner, history, out, touching, params)| {
-                    let mut count = 0;
-                    for (k, ((&i, &j), xi)) in owner.iter().zip(partner).zip(history.iter_mut()).enumerate() {
-                        let (sp, tp, touch) = Self::pair_geometry::<SPHERES>(bx, &packed[i as usize], &packed[j as usize]);
-                        touching[count] = k as u32;
-                        params[count] = (sp, tp);
-                        count += touch as usize;
-                        *xi = if touch { *xi } else { Vector3::zeros() };
-                        out[k] = PairOutput::default();
-                    }
+                    out.iter_mut().for_each(|o| *o = PairOutput::default());
+                    let count = Self::geometry_pass::<SPHERES>(bx, packed, owner, partner, history, touching, params);
                     for (c, &k) in touching[..count].iter().enumerate() {
                         let k = k as usize;
-                        let (sp, tp) = params[c];
+                        let (sp, tp) = if SPHERES { (0.0, 0.0) } else { params[c] };
                         let (i, j) = (owner[k] as usize, partner[k] as usize);
                         let kin = Self::pair_kinematics(st, bx, i, j);
                         if let Some(c) = contact_force_at(&kin, sp, tp, law, &mut history[k]) {
