@@ -136,6 +136,20 @@ pub fn contact_force_at(k: &PairKinematics, s: f64, t: f64, law: &ContactLaw, xi
         *xi = Vector3::zeros();
         return None;
     };
+    if law.mu == 0.0 {
+        // Frictionless: the Coulomb limit is zero, so the spring and its force are zero.
+        *xi = Vector3::zeros();
+        return Some(ContactForce {
+            s_i: ns.s,
+            s_j: ns.t,
+            normal: ns.normal,
+            overlap: ns.overlap,
+            lever_i: ns.lever_i,
+            f_n: ns.f_n,
+            f_t: Vector3::zeros(),
+            sliding: false,
+        });
+    }
     history_stage(xi, &ns, law);
     Some(tangential_stage(xi, &ns, law))
 }
@@ -156,10 +170,13 @@ pub struct NormalStage {
 /// when the spherocylinders do not overlap.
 #[inline(always)]
 pub fn normal_stage(k: &PairKinematics, s: f64, t: f64, law: &ContactLaw) -> Option<NormalStage> {
-    // Closest points relative to r_i; r_j sits at -branch.
-    let p_i = k.u_i * s;
-    let p_j = k.u_j * t - k.branch;
-    let sep = p_i - p_j;
+    // Closest points relative to r_i; r_j sits at -branch. Points (spheres) need no products.
+    let (p_j, sep) = if k.h_i == 0.0 && k.h_j == 0.0 {
+        (-k.branch, k.branch)
+    } else {
+        let p_j = k.u_j * t - k.branch;
+        (p_j, k.u_i * s - p_j)
+    };
     let r2 = sep.norm_squared();
     let reach = k.rad_i + k.rad_j;
     if r2 >= reach * reach {
@@ -200,7 +217,10 @@ pub fn history_stage(xi: &mut Vector3<f64>, ns: &NormalStage, law: &ContactLaw) 
 /// Stage 3: the tangential force with Coulomb truncation (which also truncates the spring).
 #[inline(always)]
 pub fn tangential_stage(xi: &mut Vector3<f64>, ns: &NormalStage, law: &ContactLaw) -> ContactForce {
-    let mut f_t = -(*xi * law.k_t) - ns.v_t * law.c_t;
+    let mut f_t = -(*xi * law.k_t);
+    if law.c_t != 0.0 {
+        f_t -= ns.v_t * law.c_t;
+    }
     let ft2 = f_t.norm_squared();
     let limit2 = law.mu * law.mu * ns.f_n.norm_squared();
     let truncated = ft2 > limit2;
