@@ -35,10 +35,8 @@ pub fn closest_points_segment_segment(
 }
 
 /// [`closest_points_segment_segment`] with the centre separation `d = c1 - c2` given directly
-/// (the minimum-image branch vector in a periodic box).
-///
-/// Branch-free: both the general and the parallel answers are computed and one is selected, so
-/// that batches of pairs pipeline (and vectorise) well.
+/// (the minimum-image branch vector in a periodic box). Branch-free but for the (rare, so
+/// well predicted) parallel case.
 #[inline(always)]
 pub fn closest_points_segment_segment_rel(
     d: &Vector3<f64>,
@@ -51,20 +49,22 @@ pub fn closest_points_segment_segment_rel(
     let c = u1.dot(d);
     let f = u2.dot(d);
     let denom = 1.0 - b * b;
+    if denom <= PARALLEL_SIN2_TOLERANCE {
+        // Parallel spines: the midpoint of the overlap of segment 1 with the projection of
+        // segment 2's ends on line 1, or the nearest end of segment 1 without overlap.
+        let half = (b * h2).abs();
+        let lo = (-c - half).max(-h1);
+        let hi = (-c + half).min(h1);
+        let s_par = if lo <= hi { 0.5 * (lo + hi) } else { (-c).max(-h1).min(h1) };
+        let t_par = (b * s_par + f).max(-h2).min(h2);
+        return (s_par, t_par);
+    }
     // General case: clamp s on the free optimum, then t, then s again if t was clamped.
     let s0 = ((b * f - c) / denom).max(-h1).min(h1);
     let t_free = b * s0 + f;
-    let t_gen = t_free.max(-h2).min(h2);
-    let s1 = (b * t_gen - c).max(-h1).min(h1);
-    let s_gen = if t_gen != t_free { s1 } else { s0 };
-    // Parallel spines: the midpoint of the overlap of segment 1 with the projection of
-    // segment 2's ends on line 1, or the nearest end of segment 1 without overlap.
-    let half = (b * h2).abs();
-    let lo = (-c - half).max(-h1);
-    let hi = (-c + half).min(h1);
-    let s_par = if lo <= hi { 0.5 * (lo + hi) } else { (-c).max(-h1).min(h1) };
-    let t_par = (b * s_par + f).max(-h2).min(h2);
-    if denom <= PARALLEL_SIN2_TOLERANCE { (s_par, t_par) } else { (s_gen, t_gen) }
+    let t = t_free.max(-h2).min(h2);
+    let s1 = (b * t - c).max(-h1).min(h1);
+    (if t != t_free { s1 } else { s0 }, t)
 }
 
 /// Distance between two segments, from [`closest_points_segment_segment_rel`].
