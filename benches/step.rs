@@ -3,14 +3,25 @@
 //! Criterion reports elements per second = particle-steps per second; memory per particle is
 //! printed beside it.
 
-use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use spherocyl::protocol::replicate;
-use spherocyl::{prepare_random, PrepareParams, SimParams, Simulation};
+use spherocyl::{PrepareParams, SimParams, Simulation, prepare_random};
 
 /// A steady sheared system of `1000 * copies` particles.
 fn steady(aspect_ratio: f64, copies: [usize; 3]) -> Simulation {
-    let (state, bx) = prepare_random(&PrepareParams { n: 1000, aspect_ratio, phi: 0.58, seed: 1, ..Default::default() }).unwrap();
-    let params = SimParams { mu: 1.0, shear_rate: 1e-3, ..SimParams::default() };
+    let (state, bx) = prepare_random(&PrepareParams {
+        n: 1000,
+        aspect_ratio,
+        phi: 0.58,
+        seed: 1,
+        ..Default::default()
+    })
+    .unwrap();
+    let params = SimParams {
+        mu: 1.0,
+        shear_rate: 1e-3,
+        ..SimParams::default()
+    };
     let mut sim = Simulation::new(state, bx.lengths(), params).unwrap();
     sim.add_shear_profile();
     // Transient: strain 0.05 (the stress has built up by then at this density).
@@ -39,7 +50,10 @@ fn report(name: &str, sim: &Simulation) {
 fn bench_step(c: &mut Criterion) {
     let mut group = c.benchmark_group("step");
     group.sample_size(20);
-    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
     for ar in [0.0, 1.0] {
         let name = format!("N1000_AR{ar}_1thread");
         let mut sim = one.install(|| steady(ar, [1, 1, 1]));

@@ -10,20 +10,39 @@
 use std::io::Write;
 use std::time::Instant;
 
-use spherocyl::{prepare_random, PrepareParams, SimParams, Simulation};
+use spherocyl::{PrepareParams, SimParams, Simulation, prepare_random};
 
 const TRANSIENT: u64 = 5000;
 const MEASURED: u64 = 10000;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let dir = std::env::args().nth(1).ok_or("usage: lammps_baseline DIR")?;
-    let (state, bx) = prepare_random(&PrepareParams { n: 1000, aspect_ratio: 0.0, phi: 0.58, seed: 1, ..Default::default() })?;
-    let params = SimParams { mu: 1.0, shear_rate: 1e-3, ..SimParams::default() };
+    let dir = std::env::args()
+        .nth(1)
+        .ok_or("usage: lammps_baseline DIR")?;
+    let (state, bx) = prepare_random(&PrepareParams {
+        n: 1000,
+        aspect_ratio: 0.0,
+        phi: 0.58,
+        seed: 1,
+        ..Default::default()
+    })?;
+    let params = SimParams {
+        mu: 1.0,
+        shear_rate: 1e-3,
+        ..SimParams::default()
+    };
     let [lx, ly, lz] = bx.lengths();
 
     let mut f = std::fs::File::create(format!("{dir}/data.spheres"))?;
-    writeln!(f, "spherocyl AR = 0 benchmark state\n\n{} atoms\n1 atom types\n", state.len())?;
-    writeln!(f, "0 {lx} xlo xhi\n0 {ly} ylo yhi\n0 {lz} zlo zhi\n0 0 0 xy xz yz\n\nAtoms # sphere\n")?;
+    writeln!(
+        f,
+        "spherocyl AR = 0 benchmark state\n\n{} atoms\n1 atom types\n",
+        state.len()
+    )?;
+    writeln!(
+        f,
+        "0 {lx} xlo xhi\n0 {ly} ylo yhi\n0 {lz} zlo zhi\n0 0 0 xy xz yz\n\nAtoms # sphere\n"
+    )?;
     for (i, (r, &d)) in state.positions().iter().zip(state.diameters()).enumerate() {
         // Unit mass whatever the size: density = 1 / (pi d^3 / 6).
         let density = 1.0 / (std::f64::consts::PI / 6.0 * d.powi(3));

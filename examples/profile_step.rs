@@ -1,6 +1,6 @@
 //! A dense sheared N = 1000 system for profiling (`perf record`):
 //! `SKIN=0.1 RATE=1e-3 cargo run --release --example profile_step -- AR STEPS`.
-use spherocyl::{prepare_random, PrepareParams, SimParams, Simulation};
+use spherocyl::{PrepareParams, SimParams, Simulation, prepare_random};
 use std::time::Instant;
 
 fn main() {
@@ -8,18 +8,35 @@ fn main() {
     let ar: f64 = args.get(1).map(|s| s.parse().unwrap()).unwrap_or(0.0);
     let steps: u64 = args.get(2).map(|s| s.parse().unwrap()).unwrap_or(5000);
     let t = Instant::now();
-    let (state, bx) = prepare_random(&PrepareParams { n: 1000, aspect_ratio: ar, phi: 0.58, seed: 1, ..Default::default() }).unwrap();
+    let (state, bx) = prepare_random(&PrepareParams {
+        n: 1000,
+        aspect_ratio: ar,
+        phi: 0.58,
+        seed: 1,
+        ..Default::default()
+    })
+    .unwrap();
     eprintln!("prepare: {:.2} s", t.elapsed().as_secs_f64());
-    let skin: f64 = std::env::var("SKIN").map(|s| s.parse().unwrap()).unwrap_or(SimParams::default().skin);
-    let rate: f64 = std::env::var("RATE").map(|s| s.parse().unwrap()).unwrap_or(1e-3);
-    let params = SimParams { mu: 1.0, shear_rate: rate, skin, ..SimParams::default() };
+    let skin: f64 = std::env::var("SKIN")
+        .map(|s| s.parse().unwrap())
+        .unwrap_or(SimParams::default().skin);
+    let rate: f64 = std::env::var("RATE")
+        .map(|s| s.parse().unwrap())
+        .unwrap_or(1e-3);
+    let params = SimParams {
+        mu: 1.0,
+        shear_rate: rate,
+        skin,
+        ..SimParams::default()
+    };
     let mut sim = Simulation::new(state, bx.lengths(), params).unwrap();
     sim.add_shear_profile();
     sim.run(2000).unwrap();
     // REP=kx,ky,kz replicates the sheared box into a bigger one.
     if let Ok(rep) = std::env::var("REP") {
         let k: Vec<usize> = rep.split(',').map(|x| x.parse().unwrap()).collect();
-        let (big, bbox) = spherocyl::protocol::replicate(sim.state(), sim.domain(), [k[0], k[1], k[2]]).unwrap();
+        let (big, bbox) =
+            spherocyl::protocol::replicate(sim.state(), sim.domain(), [k[0], k[1], k[2]]).unwrap();
         sim = Simulation::with_box(big, bbox, params).unwrap();
     }
     let n = sim.state().len() as f64;
@@ -28,5 +45,12 @@ fn main() {
     sim.run(steps).unwrap();
     let dt = t.elapsed().as_secs_f64();
     let o = sim.observe().unwrap();
-    eprintln!("{:.3e} particle-steps/s, {} builds in {steps} steps, {} contacts, {} pairs, sigma {:e}", n * steps as f64 / dt, sim.neighbors().builds() - b0, o.contacts.contacts, sim.neighbors().len(), o.shear_stress());
+    eprintln!(
+        "{:.3e} particle-steps/s, {} builds in {steps} steps, {} contacts, {} pairs, sigma {:e}",
+        n * steps as f64 / dt,
+        sim.neighbors().builds() - b0,
+        o.contacts.contacts,
+        sim.neighbors().len(),
+        o.shear_stress()
+    );
 }

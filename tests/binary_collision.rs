@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{pair, AXIS_X, AXIS_Z};
+use common::{AXIS_X, AXIS_Z, pair};
 use spherocyl::SimParams;
 
 struct Outcome {
@@ -14,9 +14,21 @@ struct Outcome {
 
 /// Particles approach along x with relative speed `v0`; returns the measured outcome.
 fn collide(pos: [[f64; 3]; 2], quat: [[f64; 4]; 2], len: [f64; 2]) -> Outcome {
-    let params = SimParams { mu: 0.0, shear_rate: 0.0, ..SimParams::default() };
+    let params = SimParams {
+        mu: 0.0,
+        shear_rate: 0.0,
+        ..SimParams::default()
+    };
     let v0 = 0.1;
-    let mut sim = pair(20.0, pos, quat, [1.0, 1.0], len, [[0.5 * v0, 0.0, 0.0], [-0.5 * v0, 0.0, 0.0]], params);
+    let mut sim = pair(
+        20.0,
+        pos,
+        quat,
+        [1.0, 1.0],
+        len,
+        [[0.5 * v0, 0.0, 0.0], [-0.5 * v0, 0.0, 0.0]],
+        params,
+    );
     let mut touching_steps = 0u64;
     let mut touched = false;
     let mut max_spin = 0.0_f64;
@@ -35,33 +47,61 @@ fn collide(pos: [[f64; 3]; 2], quat: [[f64; 4]; 2], len: [f64; 2]) -> Outcome {
     }
     assert!(touched, "the particles never met");
     let v = sim.state().velocities();
-    Outcome { restitution: (v[1].x - v[0].x) / v0, contact_time: touching_steps as f64 * params.dt, max_spin }
+    Outcome {
+        restitution: (v[1].x - v[0].x) / v0,
+        contact_time: touching_steps as f64 * params.dt,
+        max_spin,
+    }
 }
 
 fn check(name: &str, o: Outcome) {
     let p = SimParams::default();
-    assert!((o.restitution - 0.7).abs() <= 0.005, "{name}: e = {}", o.restitution);
+    assert!(
+        (o.restitution - 0.7).abs() <= 0.005,
+        "{name}: e = {}",
+        o.restitution
+    );
     let expect = p.contact_time();
-    assert!((o.contact_time / expect - 1.0).abs() <= 0.02, "{name}: contact time {} vs {expect}", o.contact_time);
-    assert!(o.max_spin < 1e-12, "{name}: head-on contact made the particles spin ({})", o.max_spin);
+    assert!(
+        (o.contact_time / expect - 1.0).abs() <= 0.02,
+        "{name}: contact time {} vs {expect}",
+        o.contact_time
+    );
+    assert!(
+        o.max_spin < 1e-12,
+        "{name}: head-on contact made the particles spin ({})",
+        o.max_spin
+    );
 }
 
 #[test]
 fn head_on_spheres() {
-    let o = collide([[9.0, 10.0, 10.0], [10.2, 10.0, 10.0]], [AXIS_Z, AXIS_Z], [0.0, 0.0]);
+    let o = collide(
+        [[9.0, 10.0, 10.0], [10.2, 10.0, 10.0]],
+        [AXIS_Z, AXIS_Z],
+        [0.0, 0.0],
+    );
     check("spheres", o);
 }
 
 #[test]
 fn spherocylinders_side_to_side() {
     // Parallel spines along z, approaching along x: the overlap-midpoint rule gives no torque.
-    let o = collide([[9.0, 10.0, 10.0], [10.2, 10.0, 10.0]], [AXIS_Z, AXIS_Z], [2.0, 2.0]);
+    let o = collide(
+        [[9.0, 10.0, 10.0], [10.2, 10.0, 10.0]],
+        [AXIS_Z, AXIS_Z],
+        [2.0, 2.0],
+    );
     check("side to side", o);
 }
 
 #[test]
 fn spherocylinders_end_to_end() {
     // Collinear spines along x, caps meeting.
-    let o = collide([[8.0, 10.0, 10.0], [11.2, 10.0, 10.0]], [AXIS_X, AXIS_X], [2.0, 2.0]);
+    let o = collide(
+        [[8.0, 10.0, 10.0], [11.2, 10.0, 10.0]],
+        [AXIS_X, AXIS_X],
+        [2.0, 2.0],
+    );
     check("end to end", o);
 }

@@ -10,7 +10,10 @@ use spherocyl::{ParticleState, SimParams, Simulation};
 /// precession on the way; returns the largest relative energy deviation.
 fn spin_top(dt: f64) -> f64 {
     // One spherocylinder of AR = 2 spinning off its axes; a second far away never touches it.
-    let q0 = nalgebra::UnitQuaternion::from_axis_angle(&Unit::new_normalize(Vector3::new(0.2, -0.7, 0.4)), 0.9);
+    let q0 = nalgebra::UnitQuaternion::from_axis_angle(
+        &Unit::new_normalize(Vector3::new(0.2, -0.7, 0.4)),
+        0.9,
+    );
     let qa = [q0.w, q0.i, q0.j, q0.k];
     let omega = [[0.31, -0.12, 0.47], [0.0; 3]];
     let state = ParticleState::from_arrays(
@@ -23,7 +26,11 @@ fn spin_top(dt: f64) -> f64 {
         1.0,
     )
     .unwrap();
-    let params = SimParams { shear_rate: 0.0, dt, ..SimParams::default() };
+    let params = SimParams {
+        shear_rate: 0.0,
+        dt,
+        ..SimParams::default()
+    };
     let mut sim = Simulation::new(state, [30.0; 3], params).unwrap();
     let (i_par, i_perp) = sim.state().inertia(0);
     assert!(i_par < i_perp);
@@ -47,7 +54,11 @@ fn spin_top(dt: f64) -> f64 {
         let err = (s.axes()[0] - expect).norm();
         // Second-order phase error grows linearly in time: (rate dt)^2 rate t / 6 rad at most.
         let bound = (rate * params.dt).powi(2) * rate * t / 6.0 + 1e-9;
-        assert!(err < bound.max(1e-7), "after {} steps the axis is {err:e} off the analytic precession (bound {bound:e})", k * steps / 100);
+        assert!(
+            err < bound.max(1e-7),
+            "after {} steps the axis is {err:e} off the analytic precession (bound {bound:e})",
+            k * steps / 100
+        );
     }
     worst_e
 }

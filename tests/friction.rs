@@ -2,8 +2,8 @@
 //! above it; in a dense sheared run no contact ever exceeds the Coulomb limit.
 
 use nalgebra::Vector3;
-use spherocyl::contact::{contact_force, ContactLaw, PairKinematics};
-use spherocyl::{prepare_random, PrepareParams, SimParams, Simulation};
+use spherocyl::contact::{ContactLaw, PairKinematics, contact_force};
+use spherocyl::{PrepareParams, SimParams, Simulation, prepare_random};
 
 /// Spheres of diameter 1 overlapping by `overlap` along x, with relative velocity `dv`.
 fn pressed(overlap: f64, dv: Vector3<f64>) -> PairKinematics {
@@ -23,23 +23,37 @@ fn pressed(overlap: f64, dv: Vector3<f64>) -> PairKinematics {
 
 #[test]
 fn pulled_at_constant_speed_the_spring_loads_then_slides_at_the_limit() {
-    let p = SimParams { mu: 0.5, ..SimParams::default() };
+    let p = SimParams {
+        mu: 0.5,
+        ..SimParams::default()
+    };
     let law = ContactLaw::from(&p);
     let (overlap, vt) = (0.02, 5e-3);
     let fn_mag = p.k_n * overlap;
     let mut xi = Vector3::zeros();
     let mut slid_at = None;
     for k in 1..=2000u32 {
-        let c = contact_force(&pressed(overlap, Vector3::new(0.0, vt, 0.0)), &law, &mut xi).unwrap();
+        let c =
+            contact_force(&pressed(overlap, Vector3::new(0.0, vt, 0.0)), &law, &mut xi).unwrap();
         assert!((c.f_n.norm() - fn_mag).abs() < 1e-15);
         let elastic = p.k_t() * vt * p.dt * k as f64;
         if elastic <= p.mu * fn_mag * (1.0 - 1e-12) {
             assert!(!c.sliding, "slid at step {k} below the limit");
-            assert!((c.f_t.y + elastic).abs() <= 1e-12 * elastic, "stick force {} vs {}", c.f_t.y, -elastic);
+            assert!(
+                (c.f_t.y + elastic).abs() <= 1e-12 * elastic,
+                "stick force {} vs {}",
+                c.f_t.y,
+                -elastic
+            );
         } else if elastic > p.mu * fn_mag * (1.0 + 1e-12) {
             assert!(c.sliding);
             slid_at.get_or_insert(k);
-            assert!((c.f_t.norm() - p.mu * fn_mag).abs() <= 1e-15, "sliding force {} vs {}", c.f_t.norm(), p.mu * fn_mag);
+            assert!(
+                (c.f_t.norm() - p.mu * fn_mag).abs() <= 1e-15,
+                "sliding force {} vs {}",
+                c.f_t.norm(),
+                p.mu * fn_mag
+            );
             assert!(c.f_t.y < 0.0, "friction opposes the motion");
         }
     }
@@ -49,7 +63,10 @@ fn pulled_at_constant_speed_the_spring_loads_then_slides_at_the_limit() {
 /// A particle of mass 1 pressed on a fixed one with a constant overlap, pushed tangentially by
 /// `push(t)`; returns the tangential velocity history.
 fn push_tangentially(mu: f64, push: impl Fn(f64) -> f64, steps: u32) -> (Vec<f64>, Vec<f64>, bool) {
-    let p = SimParams { mu, ..SimParams::default() };
+    let p = SimParams {
+        mu,
+        ..SimParams::default()
+    };
     let law = ContactLaw::from(&p);
     let overlap = 0.02;
     let (mut y, mut v) = (0.0_f64, 0.0_f64);
@@ -88,14 +105,28 @@ fn above_the_limit_it_slides_with_exactly_the_coulomb_force() {
     assert!(slid);
     for w in vs[3000..].windows(2) {
         let accel = (w[1] - w[0]) / 0.01;
-        assert!((accel - 0.02).abs() < 1e-9, "acceleration {accel} instead of 0.02");
+        assert!(
+            (accel - 0.02).abs() < 1e-9,
+            "acceleration {accel} instead of 0.02"
+        );
     }
 }
 
 #[test]
 fn dense_sheared_run_never_exceeds_the_coulomb_limit() {
-    let (state, bx) = prepare_random(&PrepareParams { n: 400, aspect_ratio: 1.0, phi: 0.58, seed: 11, ..Default::default() }).unwrap();
-    let params = SimParams { mu: 0.5, shear_rate: 1e-2, ..SimParams::default() };
+    let (state, bx) = prepare_random(&PrepareParams {
+        n: 400,
+        aspect_ratio: 1.0,
+        phi: 0.58,
+        seed: 11,
+        ..Default::default()
+    })
+    .unwrap();
+    let params = SimParams {
+        mu: 0.5,
+        shear_rate: 1e-2,
+        ..SimParams::default()
+    };
     let mut sim = Simulation::new(state, bx.lengths(), params).unwrap();
     sim.add_shear_profile();
     let mut sliding = 0usize;
@@ -103,9 +134,16 @@ fn dense_sheared_run_never_exceeds_the_coulomb_limit() {
         sim.step_recording().unwrap();
         for c in sim.contacts().unwrap() {
             let (ft, fnm) = (c.force.f_t.norm(), c.force.f_n.norm());
-            assert!(ft <= params.mu * fnm * (1.0 + 1e-12), "|f_t| = {ft} > mu |f_n| = {}", params.mu * fnm);
+            assert!(
+                ft <= params.mu * fnm * (1.0 + 1e-12),
+                "|f_t| = {ft} > mu |f_n| = {}",
+                params.mu * fnm
+            );
             sliding += c.force.sliding as usize;
         }
     }
-    assert!(sliding > 0, "no contact ever reached the limit: the check was vacuous");
+    assert!(
+        sliding > 0,
+        "no contact ever reached the limit: the check was vacuous"
+    );
 }

@@ -6,7 +6,7 @@ use std::collections::BTreeSet;
 
 use nalgebra::Vector3;
 use spherocyl::geometry::closest_points_segment_segment;
-use spherocyl::{prepare_random, LeesEdwardsBox, PrepareParams, SimParams, Simulation};
+use spherocyl::{LeesEdwardsBox, PrepareParams, SimParams, Simulation, prepare_random};
 
 /// Touching pairs by checking every pair against every image of j, and the pairs within
 /// rounding (1e-10) of touching, which either answer may classify.
@@ -25,7 +25,11 @@ fn brute_force_contacts(sim: &Simulation) -> (BTreeSet<(u32, u32)>, BTreeSet<(u3
                 for b in -1..=1 {
                     for c in -1..=1 {
                         let image = s.positions()[j]
-                            + Vector3::new(a as f64 * lx + b as f64 * delta, b as f64 * ly, c as f64 * lz);
+                            + Vector3::new(
+                                a as f64 * lx + b as f64 * delta,
+                                b as f64 * ly,
+                                c as f64 * lz,
+                            );
                         let (p, q) = (s.positions()[i], image);
                         let (ui, uj) = (s.axes()[i], s.axes()[j]);
                         let (hi, hj) = (0.5 * s.lengths()[i], 0.5 * s.lengths()[j]);
@@ -49,23 +53,49 @@ fn listed_contacts(sim: &Simulation) -> BTreeSet<(u32, u32)> {
 }
 
 fn check(aspect_ratio: f64, n: usize, phi: f64) {
-    let (state, bx) = prepare_random(&PrepareParams { n, aspect_ratio, phi, seed: 5, ..Default::default() }).unwrap();
+    let (state, bx) = prepare_random(&PrepareParams {
+        n,
+        aspect_ratio,
+        phi,
+        seed: 5,
+        ..Default::default()
+    })
+    .unwrap();
     for (k, frac) in [0.0, 0.37, 0.81].into_iter().enumerate() {
         let lx = bx.lengths()[0];
-        let domain = LeesEdwardsBox::new(bx.lengths(), 0.0).unwrap().with_offset(frac * lx);
-        let params = SimParams { mu: 0.5, shear_rate: 0.02, ..SimParams::default() };
+        let domain = LeesEdwardsBox::new(bx.lengths(), 0.0)
+            .unwrap()
+            .with_offset(frac * lx);
+        let params = SimParams {
+            mu: 0.5,
+            shear_rate: 0.02,
+            ..SimParams::default()
+        };
         let mut sim = Simulation::with_box(state.clone(), domain, params).unwrap();
         sim.add_shear_profile();
         let builds0 = sim.neighbors().builds();
         for segment in 0..8 {
             sim.run(200 + 37 * k as u64).unwrap();
             let (brute, borderline) = brute_force_contacts(&sim);
-            let listed: BTreeSet<_> = listed_contacts(&sim).difference(&borderline).copied().collect();
+            let listed: BTreeSet<_> = listed_contacts(&sim)
+                .difference(&borderline)
+                .copied()
+                .collect();
             assert!(!brute.is_empty());
-            assert!(borderline.len() <= 2, "{} pairs within rounding of touching", borderline.len());
-            assert_eq!(listed, brute, "AR {aspect_ratio}, offset {frac} Lx, segment {segment}");
+            assert!(
+                borderline.len() <= 2,
+                "{} pairs within rounding of touching",
+                borderline.len()
+            );
+            assert_eq!(
+                listed, brute,
+                "AR {aspect_ratio}, offset {frac} Lx, segment {segment}"
+            );
         }
-        assert!(sim.neighbors().builds() > builds0, "the list was never rebuilt: the test did not exercise rebuilds");
+        assert!(
+            sim.neighbors().builds() > builds0,
+            "the list was never rebuilt: the test did not exercise rebuilds"
+        );
     }
 }
 

@@ -2,25 +2,55 @@
 //! without numerical blow-up at the densities the issue asks for.
 
 use spherocyl::observables::{nematic_tensor, s2_and_director};
-use spherocyl::{prepare_random, PrepareParams, SimParams, Simulation};
+use spherocyl::{PrepareParams, SimParams, Simulation, prepare_random};
 
 /// Prepares, then checks the state and returns the deepest overlap relative to the small
 /// diameter and S2.
 fn prepared(aspect_ratio: f64, phi: f64, seed: u64) -> (f64, f64, Vec<u64>) {
     let n = 500;
-    let (state, bx) = prepare_random(&PrepareParams { n, aspect_ratio, phi, seed, ..Default::default() }).unwrap();
+    let (state, bx) = prepare_random(&PrepareParams {
+        n,
+        aspect_ratio,
+        phi,
+        seed,
+        ..Default::default()
+    })
+    .unwrap();
     let measured = state.particle_volume() / bx.volume();
-    assert!((measured / phi - 1.0).abs() < 1e-12, "phi {measured} instead of {phi}");
-    assert!(state.positions().iter().all(|r| r.iter().all(|c| c.is_finite())));
-    let sim = Simulation::new(state.clone(), bx.lengths(), SimParams { shear_rate: 0.0, ..SimParams::default() }).unwrap();
+    assert!(
+        (measured / phi - 1.0).abs() < 1e-12,
+        "phi {measured} instead of {phi}"
+    );
+    assert!(
+        state
+            .positions()
+            .iter()
+            .all(|r| r.iter().all(|c| c.is_finite()))
+    );
+    let sim = Simulation::new(
+        state.clone(),
+        bx.lengths(),
+        SimParams {
+            shear_rate: 0.0,
+            ..SimParams::default()
+        },
+    )
+    .unwrap();
     let contacts = sim.contacts().unwrap();
     let deepest = contacts.iter().map(|c| c.force.overlap).fold(0.0, f64::max);
     let mean = contacts.iter().map(|c| c.force.overlap).sum::<f64>() / contacts.len().max(1) as f64;
     // A blow-up shows as overlaps comparable to the radius; a sound dense packing keeps them to
     // a few percent of the diameter, on average well below that.
-    assert!(mean < 0.02, "mean overlap {mean} at AR {aspect_ratio}, phi {phi}");
+    assert!(
+        mean < 0.02,
+        "mean overlap {mean} at AR {aspect_ratio}, phi {phi}"
+    );
     let (s2, _) = s2_and_director(&nematic_tensor(state.axes()));
-    let bits = state.positions().iter().flat_map(|r| r.iter().map(|c| c.to_bits()).collect::<Vec<_>>()).collect();
+    let bits = state
+        .positions()
+        .iter()
+        .flat_map(|r| r.iter().map(|c| c.to_bits()).collect::<Vec<_>>())
+        .collect();
     (deepest, s2, bits)
 }
 
@@ -50,10 +80,34 @@ fn same_seed_same_state_other_seed_other_state() {
 #[test]
 fn out_of_range_parameters_are_refused_by_name() {
     for (p, field) in [
-        (PrepareParams { phi: 0.0, ..Default::default() }, "phi"),
-        (PrepareParams { phi: 0.9, ..Default::default() }, "phi"),
-        (PrepareParams { aspect_ratio: -1.0, ..Default::default() }, "aspect_ratio"),
-        (PrepareParams { n: 1, ..Default::default() }, "`n`"),
+        (
+            PrepareParams {
+                phi: 0.0,
+                ..Default::default()
+            },
+            "phi",
+        ),
+        (
+            PrepareParams {
+                phi: 0.9,
+                ..Default::default()
+            },
+            "phi",
+        ),
+        (
+            PrepareParams {
+                aspect_ratio: -1.0,
+                ..Default::default()
+            },
+            "aspect_ratio",
+        ),
+        (
+            PrepareParams {
+                n: 1,
+                ..Default::default()
+            },
+            "`n`",
+        ),
     ] {
         let e = prepare_random(&p).unwrap_err().to_string();
         assert!(e.contains(field), "{e}");

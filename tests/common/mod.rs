@@ -14,12 +14,18 @@ pub fn pair(
     vel: [[f64; 3]; 2],
     params: SimParams,
 ) -> Simulation {
-    let state = ParticleState::from_arrays(&pos, &quat, &diam, &len, Some(&vel), None, params.mass).unwrap();
+    let state = ParticleState::from_arrays(&pos, &quat, &diam, &len, Some(&vel), None, params.mass)
+        .unwrap();
     Simulation::new(state, [l; 3], params).unwrap()
 }
 
 /// Quaternion `[w, x, y, z]` turning the body z axis onto x.
-pub const AXIS_X: [f64; 4] = [std::f64::consts::FRAC_1_SQRT_2, 0.0, std::f64::consts::FRAC_1_SQRT_2, 0.0];
+pub const AXIS_X: [f64; 4] = [
+    std::f64::consts::FRAC_1_SQRT_2,
+    0.0,
+    std::f64::consts::FRAC_1_SQRT_2,
+    0.0,
+];
 /// Identity quaternion (axis along z).
 pub const AXIS_Z: [f64; 4] = [1.0, 0.0, 0.0, 0.0];
 
@@ -28,7 +34,13 @@ pub fn state_bits(sim: &Simulation) -> Vec<u64> {
     let s = sim.state();
     let mut bits = Vec::new();
     for i in 0..s.len() {
-        for v in [s.positions()[i], s.velocities()[i], s.angular_momenta()[i], s.forces()[i], s.torques()[i]] {
+        for v in [
+            s.positions()[i],
+            s.velocities()[i],
+            s.angular_momenta()[i],
+            s.forces()[i],
+            s.torques()[i],
+        ] {
             bits.extend(v.iter().map(|x| x.to_bits()));
         }
         bits.extend(s.orientations()[i].coords.iter().map(|x| x.to_bits()));

@@ -37,7 +37,9 @@ pub enum Error {
     #[error("could not prepare the initial state: {0}")]
     Preparation(String),
     /// Contacts were asked for at a step whose force evaluation did not record them.
-    #[error("no contacts recorded at step {step}: advance with step_recording() (or run()) before observing")]
+    #[error(
+        "no contacts recorded at step {step}: advance with step_recording() (or run()) before observing"
+    )]
     NotRecorded {
         /// The current step.
         step: u64,
@@ -58,7 +60,15 @@ pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {
     /// Shorthand for [`Error::InvalidParameter`].
-    pub fn invalid(field: &'static str, value: impl std::fmt::Display, allowed: impl Into<String>) -> Self {
-        Error::InvalidParameter { field, value: value.to_string(), allowed: allowed.into() }
+    pub fn invalid(
+        field: &'static str,
+        value: impl std::fmt::Display,
+        allowed: impl Into<String>,
+    ) -> Self {
+        Error::InvalidParameter {
+            field,
+            value: value.to_string(),
+            allowed: allowed.into(),
+        }
     }
 }

@@ -35,6 +35,6 @@ pub use domain::LeesEdwardsBox;
 pub use error::{Error, Result};
 pub use observables::Observation;
 pub use params::SimParams;
-pub use protocol::{prepare_random, PrepareParams};
+pub use protocol::{PrepareParams, prepare_random};
 pub use simulation::Simulation;
 pub use state::ParticleState;

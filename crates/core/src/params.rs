@@ -101,10 +101,18 @@ impl SimParams {
         finite_nonneg("mu", self.mu)?;
         finite_nonneg("skin", self.skin)?;
         if !(self.restitution > 0.0 && self.restitution <= 1.0) {
-            return Err(Error::invalid("restitution", self.restitution, "0 < e <= 1"));
+            return Err(Error::invalid(
+                "restitution",
+                self.restitution,
+                "0 < e <= 1",
+            ));
         }
         if !self.shear_rate.is_finite() {
-            return Err(Error::invalid("shear_rate", self.shear_rate, "a finite number"));
+            return Err(Error::invalid(
+                "shear_rate",
+                self.shear_rate,
+                "a finite number",
+            ));
         }
         finite_pos("dt", self.dt)?;
         // At least 20 steps per collision for the symplectic integrator to resolve it.
@@ -113,7 +121,9 @@ impl SimParams {
             return Err(Error::invalid(
                 "dt",
                 self.dt,
-                format!("0 < dt <= {dt_max:.4} (a twentieth of the contact time for these k_n, mass and restitution)"),
+                format!(
+                    "0 < dt <= {dt_max:.4} (a twentieth of the contact time for these k_n, mass and restitution)"
+                ),
             ));
         }
         if self.skin == 0.0 {
@@ -133,17 +143,38 @@ mod tests {
         assert!((p.c_n() - 0.159535).abs() < 1e-6, "{}", p.c_n());
         // About 224 steps of dt = 0.01.
         assert!((p.contact_time() / p.dt - 224.0).abs() < 1.0);
-        assert_eq!(SimParams { restitution: 1.0, ..p }.c_n(), 0.0);
+        assert_eq!(
+            SimParams {
+                restitution: 1.0,
+                ..p
+            }
+            .c_n(),
+            0.0
+        );
     }
 
     #[test]
     fn out_of_range_is_named() {
-        let p = SimParams { mu: -1.0, ..Default::default() };
+        let p = SimParams {
+            mu: -1.0,
+            ..Default::default()
+        };
         let e = p.validate().unwrap_err();
         assert!(e.to_string().contains("`mu`"), "{e}");
-        let p = SimParams { dt: 0.5, ..Default::default() };
+        let p = SimParams {
+            dt: 0.5,
+            ..Default::default()
+        };
         assert!(p.validate().unwrap_err().to_string().contains("`dt`"));
-        let p = SimParams { restitution: 0.0, ..Default::default() };
-        assert!(p.validate().unwrap_err().to_string().contains("restitution"));
+        let p = SimParams {
+            restitution: 0.0,
+            ..Default::default()
+        };
+        assert!(
+            p.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("restitution")
+        );
     }
 }

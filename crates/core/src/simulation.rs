@@ -3,13 +3,15 @@
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
-use crate::contact::{contact_force_at, Contact, ContactLaw, PairKinematics};
-use crate::geometry::closest_points_segment_segment_rel;
+use crate::contact::{Contact, ContactLaw, PairKinematics, contact_force_at};
 use crate::domain::LeesEdwardsBox;
 use crate::error::{Error, Result};
+use crate::geometry::closest_points_segment_segment_rel;
 use crate::integrate::{omega_from_angular_momentum, rotate_richardson_batch};
 use crate::neighbor::NeighborList;
-use crate::observables::{contact_stats, energies, nematic_tensor, pressure_tensor, s2_and_director, Observation};
+use crate::observables::{
+    Observation, contact_stats, energies, nematic_tensor, pressure_tensor, s2_and_director,
+};
 use crate::params::SimParams;
 use crate::state::ParticleState;
 
@@ -82,10 +84,21 @@ impl Simulation {
     }
 
     /// A simulation in a given box (its offset kept; its shear rate set from `params`).
-    pub fn with_box(mut state: ParticleState, mut domain: LeesEdwardsBox, params: SimParams) -> Result<Self> {
+    pub fn with_box(
+        mut state: ParticleState,
+        mut domain: LeesEdwardsBox,
+        params: SimParams,
+    ) -> Result<Self> {
         params.validate()?;
         if (state.mass - params.mass).abs() > 0.0 {
-            return Err(Error::invalid("mass", state.mass, format!("the state's particle mass must equal params.mass = {}", params.mass)));
+            return Err(Error::invalid(
+                "mass",
+                state.mass,
+                format!(
+                    "the state's particle mass must equal params.mass = {}",
+                    params.mass
+                ),
+            ));
         }
         domain.set_shear_rate(params.shear_rate);
         let range = NeighborList::interaction_range(&state, params.skin);
@@ -170,7 +183,10 @@ impl Simulation {
         }
         let (rebuild, bad) = self.neighbors.needs_rebuild(&self.state, &self.domain);
         if bad {
-            return Err(Error::Unstable { step: self.step + 1, reason: "a position or orientation is not finite".into() });
+            return Err(Error::Unstable {
+                step: self.step + 1,
+                reason: "a position or orientation is not finite".into(),
+            });
         }
         if rebuild {
             self.neighbors.build(&self.state, &self.domain);
@@ -250,7 +266,14 @@ impl Simulation {
         }
         const CHUNK: usize = 256;
         if serial {
-            rotate_richardson_batch(&mut s.orientation, &s.angular_momentum, &mut s.axis, &mut s.angular_velocity, &s.inv_inertia, dt);
+            rotate_richardson_batch(
+                &mut s.orientation,
+                &s.angular_momentum,
+                &mut s.axis,
+                &mut s.angular_velocity,
+                &s.inv_inertia,
+                dt,
+            );
         } else {
             (
                 s.orientation.par_chunks_mut(CHUNK),
@@ -270,17 +293,39 @@ impl Simulation {
         let half = 0.5 * dt;
         let inv_m = 1.0 / self.state.mass;
         let s = &mut self.state;
-        let kernel = |v: &mut Vector3<f64>, j: &mut Vector3<f64>, w: &mut Vector3<f64>, u: &Vector3<f64>, f: &Vector3<f64>, tau: &Vector3<f64>, ii: &[f64; 2]| {
+        let kernel = |v: &mut Vector3<f64>,
+                      j: &mut Vector3<f64>,
+                      w: &mut Vector3<f64>,
+                      u: &Vector3<f64>,
+                      f: &Vector3<f64>,
+                      tau: &Vector3<f64>,
+                      ii: &[f64; 2]| {
             *v += f * (half * inv_m);
             *j += tau * half;
             *w = omega_from_angular_momentum(j, u, *ii);
         };
         if !parallel {
             for i in 0..s.len() {
-                kernel(&mut s.velocity[i], &mut s.angular_momentum[i], &mut s.angular_velocity[i], &s.axis[i], &s.force[i], &s.torque[i], &s.inv_inertia[i]);
+                kernel(
+                    &mut s.velocity[i],
+                    &mut s.angular_momentum[i],
+                    &mut s.angular_velocity[i],
+                    &s.axis[i],
+                    &s.force[i],
+                    &s.torque[i],
+                    &s.inv_inertia[i],
+                );
             }
         } else {
-            (&mut s.velocity, &mut s.angular_momentum, &mut s.angular_velocity, &s.axis, &s.force, &s.torque, &s.inv_inertia)
+            (
+                &mut s.velocity,
+                &mut s.angular_momentum,
+                &mut s.angular_velocity,
+                &s.axis,
+                &s.force,
+                &s.torque,
+                &s.inv_inertia,
+            )
                 .into_par_iter()
                 .with_min_len(256)
                 .for_each(|(v, j, w, u, f, tau, ii)| kernel(v, j, w, u, f, tau, ii));
@@ -305,29 +350,57 @@ impl Simulation {
     /// Geometry of a listed pair: the spine parameters of its closest points and whether the
     /// spherocylinders overlap. Branch-free; spheres skip the closest-point search.
     #[inline(always)]
-    fn pair_geometry<const SPHERES: bool>(bx: &LeesEdwardsBox, gi: &PackedGeometry, gj: &PackedGeometry) -> (f64, f64, bool) {
+    fn pair_geometry<const SPHERES: bool>(
+        bx: &LeesEdwardsBox,
+        gi: &PackedGeometry,
+        gj: &PackedGeometry,
+    ) -> (f64, f64, bool) {
         let (branch, _) = bx.minimum_image(&(gi.position - gj.position));
         let touch = gi.radius + gj.radius;
         if SPHERES {
             return (0.0, 0.0, branch.norm_squared() < touch * touch);
         }
-        let (sp, tp) = closest_points_segment_segment_rel(&branch, &gi.axis, gi.half_length, &gj.axis, gj.half_length);
-        (sp, tp, (branch + gi.axis * sp - gj.axis * tp).norm_squared() < touch * touch)
+        let (sp, tp) = closest_points_segment_segment_rel(
+            &branch,
+            &gi.axis,
+            gi.half_length,
+            &gj.axis,
+            gj.half_length,
+        );
+        (
+            sp,
+            tp,
+            (branch + gi.axis * sp - gj.axis * tp).norm_squared() < touch * touch,
+        )
     }
 
     /// Refreshes the packed per-particle geometry from the state.
     fn pack_geometry(&mut self) {
         let s = &self.state;
         self.packed.resize(s.len(), PackedGeometry::default());
-        let sources = s.position.iter().zip(&s.axis).zip(s.length.iter().zip(&s.diameter));
+        let sources = s
+            .position
+            .iter()
+            .zip(&s.axis)
+            .zip(s.length.iter().zip(&s.diameter));
         for (g, ((r, u), (l, d))) in self.packed.iter_mut().zip(sources) {
-            *g = PackedGeometry { position: *r, axis: *u, half_length: 0.5 * l, radius: 0.5 * d };
+            *g = PackedGeometry {
+                position: *r,
+                axis: *u,
+                half_length: 0.5 * l,
+                radius: 0.5 * d,
+            };
         }
     }
 
     /// Kinematics of listed pair `(i, j)` relative to i, through the minimum image.
     #[inline(always)]
-    fn pair_kinematics(s: &ParticleState, bx: &LeesEdwardsBox, i: usize, j: usize) -> PairKinematics {
+    fn pair_kinematics(
+        s: &ParticleState,
+        bx: &LeesEdwardsBox,
+        i: usize,
+        j: usize,
+    ) -> PairKinematics {
         let (branch, image) = bx.minimum_image(&(s.position[i] - s.position[j]));
         PairKinematics {
             branch,
@@ -365,8 +438,14 @@ impl Simulation {
         params: &mut [(f64, f64)],
     ) -> usize {
         let mut count = 0;
-        for (k, ((&i, &j), xi)) in owner.iter().zip(partner).zip(history.iter_mut()).enumerate() {
-            let (sp, tp, touch) = Self::pair_geometry::<SPHERES>(bx, &packed[i as usize], &packed[j as usize]);
+        for (k, ((&i, &j), xi)) in owner
+            .iter()
+            .zip(partner)
+            .zip(history.iter_mut())
+            .enumerate()
+        {
+            let (sp, tp, touch) =
+                Self::pair_geometry::<SPHERES>(bx, &packed[i as usize], &packed[j as usize]);
             touching[count] = k as u32;
             if !SPHERES {
                 params[count] = (sp, tp);
@@ -390,7 +469,15 @@ impl Simulation {
         if !SPHERES {
             params.resize(npairs, (0.0, 0.0));
         }
-        let count = Self::geometry_pass::<SPHERES>(bx, &self.packed, &nl.owner, &nl.partner, &mut nl.history, touching, params);
+        let count = Self::geometry_pass::<SPHERES>(
+            bx,
+            &self.packed,
+            &nl.owner,
+            &nl.partner,
+            &mut nl.history,
+            touching,
+            params,
+        );
         s.force.iter_mut().for_each(|f| *f = Vector3::zeros());
         s.torque.iter_mut().for_each(|t| *t = Vector3::zeros());
         if record {
@@ -410,7 +497,9 @@ impl Simulation {
                 s.torque[i] += c.torque_i();
                 s.torque[j] += c.torque_j(&kin.branch);
                 if record {
-                    self.contacts.push(Contact::new(i as u32, j as u32, kin.branch, c, *xi, kin.h_i, kin.h_j));
+                    self.contacts.push(Contact::new(
+                        i as u32, j as u32, kin.branch, c, *xi, kin.h_i, kin.h_j,
+                    ));
                 }
             }
         }
@@ -452,36 +541,46 @@ impl Simulation {
                 .into_par_iter()
                 .for_each(|(owner, partner, history, out, touching, params)| {
                     out.iter_mut().for_each(|o| *o = PairOutput::default());
-                    let count = Self::geometry_pass::<SPHERES>(bx, packed, owner, partner, history, touching, params);
+                    let count = Self::geometry_pass::<SPHERES>(
+                        bx, packed, owner, partner, history, touching, params,
+                    );
                     for (c, &k) in touching[..count].iter().enumerate() {
                         let k = k as usize;
                         let (sp, tp) = if SPHERES { (0.0, 0.0) } else { params[c] };
                         let (i, j) = (owner[k] as usize, partner[k] as usize);
                         let kin = Self::pair_kinematics(st, bx, i, j);
                         if let Some(c) = contact_force_at(&kin, sp, tp, law, &mut history[k]) {
-                            out[k] = PairOutput { force: c.force(), torque_i: c.torque_i(), torque_j: c.torque_j(&kin.branch) };
+                            out[k] = PairOutput {
+                                force: c.force(),
+                                torque_i: c.torque_i(),
+                                torque_j: c.torque_j(&kin.branch),
+                            };
                         }
                     }
                 });
         }
         let out = &self.pair_output;
         let (start, inc) = (&nl.incidence_start, &nl.incidence);
-        (&mut s.force, &mut s.torque).into_par_iter().enumerate().with_min_len(256).for_each(|(p, (f, t))| {
-            let mut fs = Vector3::zeros();
-            let mut ts = Vector3::zeros();
-            for &e in &inc[start[p] as usize..start[p + 1] as usize] {
-                let o = &out[(e >> 1) as usize];
-                if e & 1 == 0 {
-                    fs += o.force;
-                    ts += o.torque_i;
-                } else {
-                    fs += -o.force;
-                    ts += o.torque_j;
+        (&mut s.force, &mut s.torque)
+            .into_par_iter()
+            .enumerate()
+            .with_min_len(256)
+            .for_each(|(p, (f, t))| {
+                let mut fs = Vector3::zeros();
+                let mut ts = Vector3::zeros();
+                for &e in &inc[start[p] as usize..start[p + 1] as usize] {
+                    let o = &out[(e >> 1) as usize];
+                    if e & 1 == 0 {
+                        fs += o.force;
+                        ts += o.torque_i;
+                    } else {
+                        fs += -o.force;
+                        ts += o.torque_j;
+                    }
                 }
-            }
-            *f = fs;
-            *t = ts;
-        });
+                *f = fs;
+                *t = ts;
+            });
     }
 
     /// Contacts of the last recorded force evaluation ([`Simulation::step_recording`]).
@@ -550,12 +649,16 @@ impl Simulation {
         // A pair that can touch was at most range / factor apart before: it came closer by at
         // most (1/factor - 1) range. Expansion brings no pair closer.
         let range = NeighborList::interaction_range(&self.state, self.params.skin);
-        self.neighbors.add_slack((1.0 / factor - 1.0).max(0.0) * range);
+        self.neighbors
+            .add_slack((1.0 / factor - 1.0).max(0.0) * range);
     }
 
     /// Sets the shear rate from now on (velocities are left as they are).
     pub fn set_shear_rate(&mut self, shear_rate: f64) -> Result<()> {
-        let p = SimParams { shear_rate, ..self.params };
+        let p = SimParams {
+            shear_rate,
+            ..self.params
+        };
         p.validate()?;
         self.params = p;
         self.domain.set_shear_rate(shear_rate);

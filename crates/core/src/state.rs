@@ -32,7 +32,15 @@ pub struct ParticleState {
 /// Diameters of the 50:50 bidisperse mixture: the first half small (`D = 1`), the second big
 /// (`D = 1.4`); with an odd `n` the extra particle is small.
 pub fn bidisperse_diameters(n: usize) -> Vec<f64> {
-    (0..n).map(|i| if i < n.div_ceil(2) { DIAMETER_SMALL } else { DIAMETER_BIG }).collect()
+    (0..n)
+        .map(|i| {
+            if i < n.div_ceil(2) {
+                DIAMETER_SMALL
+            } else {
+                DIAMETER_BIG
+            }
+        })
+        .collect()
 }
 
 impl ParticleState {
@@ -73,11 +81,15 @@ impl ParticleState {
         if !(mass.is_finite() && mass > 0.0) {
             return Err(Error::invalid("mass", mass, "a finite number > 0"));
         }
-        let finite3 = |field: &'static str, a: &[[f64; 3]]| {
-            match a.iter().position(|x| !x.iter().all(|c| c.is_finite())) {
-                None => Ok(()),
-                Some(i) => Err(Error::InvalidArray { field, reason: format!("entry {i} is not finite") }),
-            }
+        let finite3 = |field: &'static str, a: &[[f64; 3]]| match a
+            .iter()
+            .position(|x| !x.iter().all(|c| c.is_finite()))
+        {
+            None => Ok(()),
+            Some(i) => Err(Error::InvalidArray {
+                field,
+                reason: format!("entry {i} is not finite"),
+            }),
         };
         finite3("positions", positions)?;
         if let Some(v) = velocities {
@@ -88,12 +100,18 @@ impl ParticleState {
         }
         for (i, &d) in diameters.iter().enumerate() {
             if !(d.is_finite() && d > 0.0) {
-                return Err(Error::InvalidArray { field: "diameters", reason: format!("entry {i} = {d}, must be > 0") });
+                return Err(Error::InvalidArray {
+                    field: "diameters",
+                    reason: format!("entry {i} = {d}, must be > 0"),
+                });
             }
         }
         for (i, &l) in lengths.iter().enumerate() {
             if !(l.is_finite() && l >= 0.0) {
-                return Err(Error::InvalidArray { field: "lengths", reason: format!("entry {i} = {l}, must be >= 0") });
+                return Err(Error::InvalidArray {
+                    field: "lengths",
+                    reason: format!("entry {i} = {l}, must be >= 0"),
+                });
             }
         }
         let mut orientation = Vec::with_capacity(n);
@@ -101,7 +119,10 @@ impl ParticleState {
             let q = Quaternion::new(q[0], q[1], q[2], q[3]);
             let norm = q.norm();
             if !(norm.is_finite() && norm > 1e-12) {
-                return Err(Error::InvalidArray { field: "quaternions", reason: format!("entry {i} has norm {norm}") });
+                return Err(Error::InvalidArray {
+                    field: "quaternions",
+                    reason: format!("entry {i} has norm {norm}"),
+                });
             }
             orientation.push(q / norm);
         }
@@ -114,7 +135,11 @@ impl ParticleState {
             })
             .collect();
         let axis: Vec<Vector3<f64>> = orientation.iter().map(axis_of).collect();
-        let to_v = |a: &[[f64; 3]]| a.iter().map(|x| Vector3::new(x[0], x[1], x[2])).collect::<Vec<_>>();
+        let to_v = |a: &[[f64; 3]]| {
+            a.iter()
+                .map(|x| Vector3::new(x[0], x[1], x[2]))
+                .collect::<Vec<_>>()
+        };
         let zero = vec![Vector3::zeros(); n];
         let velocity = velocities.map(to_v).unwrap_or_else(|| zero.clone());
         let angular_velocity = angular_velocities.map(to_v).unwrap_or_else(|| zero.clone());
@@ -219,7 +244,11 @@ impl ParticleState {
 
     /// Total particle volume `sum_i v_i`.
     pub fn particle_volume(&self) -> f64 {
-        self.diameter.iter().zip(&self.length).map(|(&d, &l)| spherocylinder_volume(d, l)).sum()
+        self.diameter
+            .iter()
+            .zip(&self.length)
+            .map(|(&d, &l)| spherocylinder_volume(d, l))
+            .sum()
     }
 
     /// Largest spine half-length and largest radius.

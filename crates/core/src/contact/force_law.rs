@@ -39,7 +39,14 @@ pub struct ContactLaw {
 
 impl From<&SimParams> for ContactLaw {
     fn from(p: &SimParams) -> Self {
-        ContactLaw { k_n: p.k_n, c_n: p.c_n(), k_t: p.k_t(), c_t: p.c_t, mu: p.mu, dt: p.dt }
+        ContactLaw {
+            k_n: p.k_n,
+            c_n: p.c_n(),
+            k_t: p.k_t(),
+            c_t: p.c_t,
+            mu: p.mu,
+            dt: p.dt,
+        }
     }
 }
 
@@ -121,7 +128,11 @@ impl ContactForce {
 ///
 /// Returns `None` (and clears `xi`) when the spherocylinders do not overlap.
 #[inline]
-pub fn contact_force(k: &PairKinematics, law: &ContactLaw, xi: &mut Vector3<f64>) -> Option<ContactForce> {
+pub fn contact_force(
+    k: &PairKinematics,
+    law: &ContactLaw,
+    xi: &mut Vector3<f64>,
+) -> Option<ContactForce> {
     let (s, t) = closest_points_segment_segment_rel(&k.branch, &k.u_i, k.h_i, &k.u_j, k.h_j);
     contact_force_at(k, s, t, law, xi)
 }
@@ -131,7 +142,13 @@ pub fn contact_force(k: &PairKinematics, law: &ContactLaw, xi: &mut Vector3<f64>
 ///
 /// The law runs in three stages: [`normal_stage`], [`history_stage`], [`tangential_stage`].
 #[inline(always)]
-pub fn contact_force_at(k: &PairKinematics, s: f64, t: f64, law: &ContactLaw, xi: &mut Vector3<f64>) -> Option<ContactForce> {
+pub fn contact_force_at(
+    k: &PairKinematics,
+    s: f64,
+    t: f64,
+    law: &ContactLaw,
+    xi: &mut Vector3<f64>,
+) -> Option<ContactForce> {
     let Some(ns) = normal_stage(k, s, t, law) else {
         *xi = Vector3::zeros();
         return None;
@@ -198,7 +215,15 @@ pub fn normal_stage(k: &PairKinematics, s: f64, t: f64, law: &ContactLaw) -> Opt
     let v_n = normal * v_rel.dot(&normal);
     let v_t = v_rel - v_n;
     let f_n = normal * (law.k_n * overlap) - v_n * law.c_n;
-    Some(NormalStage { s, t, normal, overlap, lever_i, v_t, f_n })
+    Some(NormalStage {
+        s,
+        t,
+        normal,
+        overlap,
+        lever_i,
+        v_t,
+        f_n,
+    })
 }
 
 /// Stage 2: the history spring rotated into the current tangent plane (its length kept), then
@@ -209,7 +234,11 @@ pub fn history_stage(xi: &mut Vector3<f64>, ns: &NormalStage, law: &ContactLaw) 
     if len2 > 0.0 {
         let proj = *xi - ns.normal * xi.dot(&ns.normal);
         let p2 = proj.norm_squared();
-        *xi = if p2 > 0.0 { proj * (len2 / p2).sqrt() } else { Vector3::zeros() };
+        *xi = if p2 > 0.0 {
+            proj * (len2 / p2).sqrt()
+        } else {
+            Vector3::zeros()
+        };
     }
     *xi += ns.v_t * law.dt;
 }
@@ -281,7 +310,10 @@ mod tests {
 
     #[test]
     fn coulomb_truncation_keeps_the_spring_consistent() {
-        let law = ContactLaw::from(&SimParams { mu: 0.5, ..Default::default() });
+        let law = ContactLaw::from(&SimParams {
+            mu: 0.5,
+            ..Default::default()
+        });
         let mut xi = Vector3::new(0.0, 1.0, 0.0);
         let c = contact_force(&spheres(0.01), &law, &mut xi).unwrap();
         assert!(c.sliding);

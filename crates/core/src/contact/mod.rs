@@ -4,7 +4,7 @@ mod force_law;
 mod record;
 
 pub use force_law::{
-    contact_force, contact_force_at, history_stage, is_side_contact, normal_stage, tangential_stage, ContactForce,
-    ContactLaw, NormalStage, PairKinematics,
+    ContactForce, ContactLaw, NormalStage, PairKinematics, contact_force, contact_force_at,
+    history_stage, is_side_contact, normal_stage, tangential_stage,
 };
 pub use record::Contact;

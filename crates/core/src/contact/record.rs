@@ -3,7 +3,7 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use super::force_law::{is_side_contact, ContactForce};
+use super::force_law::{ContactForce, is_side_contact};
 
 /// One contact, with `i < j`. Vectors are lab-frame; forces act on i (j receives the opposite).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -37,7 +37,15 @@ impl Contact {
 
     /// Builds the record of a touching pair with spine half-lengths `h_i`, `h_j`.
     #[inline]
-    pub fn new(i: u32, j: u32, branch: Vector3<f64>, force: ContactForce, history: Vector3<f64>, h_i: f64, h_j: f64) -> Self {
+    pub fn new(
+        i: u32,
+        j: u32,
+        branch: Vector3<f64>,
+        force: ContactForce,
+        history: Vector3<f64>,
+        h_i: f64,
+        h_j: f64,
+    ) -> Self {
         Contact {
             i,
             j,

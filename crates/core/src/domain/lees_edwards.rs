@@ -42,7 +42,13 @@ impl LeesEdwardsBox {
         if !shear_rate.is_finite() {
             return Err(Error::invalid("shear_rate", shear_rate, "a finite number"));
         }
-        Ok(LeesEdwardsBox { lengths, inverse: lengths.map(|l| 1.0 / l), shear_rate, offset: 0.0, strain_path: 0.0 })
+        Ok(LeesEdwardsBox {
+            lengths,
+            inverse: lengths.map(|l| 1.0 / l),
+            shear_rate,
+            offset: 0.0,
+            strain_path: 0.0,
+        })
     }
 
     /// Box lengths `(Lx, Ly, Lz)`.
@@ -224,21 +230,31 @@ mod tests {
 
     #[test]
     fn minimum_image_across_the_sheared_boundary() {
-        let b = LeesEdwardsBox::new([10.0, 10.0, 10.0], 0.1).unwrap().with_offset(3.0);
+        let b = LeesEdwardsBox::new([10.0, 10.0, 10.0], 0.1)
+            .unwrap()
+            .with_offset(3.0);
         // i near the top, j near the bottom: j's image above is at x_j + 3.
         let ri = Vector3::new(4.0, 9.5, 5.0);
         let rj = Vector3::new(1.2, 0.3, 5.0);
         let (d, im) = b.minimum_image(&(ri - rj));
         assert_eq!(im.shift_y, 1);
-        assert!((d - Vector3::new(4.0 - 4.2, 9.5 - 10.3, 0.0)).norm() < 1e-12, "{d}");
+        assert!(
+            (d - Vector3::new(4.0 - 4.2, 9.5 - 10.3, 0.0)).norm() < 1e-12,
+            "{d}"
+        );
         assert_eq!(b.image_velocity(im).x, 0.1 * 10.0);
     }
 
     #[test]
     fn fast_rounding_and_wrapping_agree_with_std() {
-        for x in [-2.7, -2.5, -1.5, -0.5, -0.2, 0.0, 0.49, 0.5, 1.5, 2.5001, 3.7] {
+        for x in [
+            -2.7, -2.5, -1.5, -0.5, -0.2, 0.0, 0.49, 0.5, 1.5, 2.5001, 3.7,
+        ] {
             let r = round_to_integer(x);
-            assert!((r - x.round()).abs() <= 1.0 && (r - x).abs() <= 0.5, "{x}: {r}");
+            assert!(
+                (r - x.round()).abs() <= 1.0 && (r - x).abs() <= 0.5,
+                "{x}: {r}"
+            );
         }
         for x in [-9.99, -3.0, -1e-17, 0.0, 4.2, 10.0, 19.9] {
             let w = wrap_periodic(x, 10.0);

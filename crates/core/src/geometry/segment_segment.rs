@@ -55,7 +55,11 @@ pub fn closest_points_segment_segment_rel(
         let half = (b * h2).abs();
         let lo = (-c - half).max(-h1);
         let hi = (-c + half).min(h1);
-        let s_par = if lo <= hi { 0.5 * (lo + hi) } else { (-c).max(-h1).min(h1) };
+        let s_par = if lo <= hi {
+            0.5 * (lo + hi)
+        } else {
+            (-c).max(-h1).min(h1)
+        };
         let t_par = (b * s_par + f).max(-h2).min(h2);
         return (s_par, t_par);
     }

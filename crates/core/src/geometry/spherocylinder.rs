@@ -69,7 +69,17 @@ mod tests {
         }
         let (ip, it) = spherocylinder_inertia(1.0, d, l);
         assert!((vol / spherocylinder_volume(d, l) - 1.0).abs() < 2e-3);
-        assert!((ipar / vol / ip - 1.0).abs() < 5e-3, "{} vs {}", ipar / vol, ip);
-        assert!((iperp / vol / it - 1.0).abs() < 5e-3, "{} vs {}", iperp / vol, it);
+        assert!(
+            (ipar / vol / ip - 1.0).abs() < 5e-3,
+            "{} vs {}",
+            ipar / vol,
+            ip
+        );
+        assert!(
+            (iperp / vol / it - 1.0).abs() < 5e-3,
+            "{} vs {}",
+            iperp / vol,
+            it
+        );
     }
 }

@@ -6,4 +6,6 @@
 
 mod rotation;
 
-pub use rotation::{axis_of, omega_from_angular_momentum, rotate_richardson, rotate_richardson_batch};
+pub use rotation::{
+    axis_of, omega_from_angular_momentum, rotate_richardson, rotate_richardson_batch,
+};

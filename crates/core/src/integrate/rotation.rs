@@ -10,13 +10,21 @@ use nalgebra::{Quaternion, Vector3};
 #[inline]
 pub fn axis_of(q: &Quaternion<f64>) -> Vector3<f64> {
     let (w, x, y, z) = (q.w, q.i, q.j, q.k);
-    Vector3::new(2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y))
+    Vector3::new(
+        2.0 * (x * z + w * y),
+        2.0 * (y * z - w * x),
+        1.0 - 2.0 * (x * x + y * y),
+    )
 }
 
 /// Space-frame angular velocity of an axisymmetric body with axis `u`, from its space-frame
 /// angular momentum `j` and inverse principal moments `[1/I_par, 1/I_perp]`.
 #[inline]
-pub fn omega_from_angular_momentum(j: &Vector3<f64>, u: &Vector3<f64>, inv_inertia: [f64; 2]) -> Vector3<f64> {
+pub fn omega_from_angular_momentum(
+    j: &Vector3<f64>,
+    u: &Vector3<f64>,
+    inv_inertia: [f64; 2],
+) -> Vector3<f64> {
     let [inv_par, inv_perp] = inv_inertia;
     j * inv_perp + u * ((inv_par - inv_perp) * u.dot(j))
 }
@@ -35,7 +43,12 @@ fn quaternion_euler_step(q: &Quaternion<f64>, w: &Vector3<f64>, h: f64) -> Quate
 /// One full first-order step and two half steps (re-evaluating `w` in between), combined by
 /// Richardson extrapolation `q = normalize(2 q_half - q_full)`, second-order accurate.
 #[inline]
-pub fn rotate_richardson(q: &Quaternion<f64>, j: &Vector3<f64>, inv_inertia: [f64; 2], dt: f64) -> Quaternion<f64> {
+pub fn rotate_richardson(
+    q: &Quaternion<f64>,
+    j: &Vector3<f64>,
+    inv_inertia: [f64; 2],
+    dt: f64,
+) -> Quaternion<f64> {
     let w = omega_from_angular_momentum(j, &axis_of(q), inv_inertia);
     let q_full = quaternion_euler_step(q, &w, 0.5 * dt);
     let q_half = quaternion_euler_step(q, &w, 0.25 * dt);
@@ -91,11 +104,14 @@ pub fn rotate_richardson_batch(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{UnitQuaternion, Unit};
+    use nalgebra::{Unit, UnitQuaternion};
 
     #[test]
     fn axis_matches_nalgebra_rotation() {
-        let uq = UnitQuaternion::from_axis_angle(&Unit::new_normalize(Vector3::new(0.3, -1.0, 0.4)), 1.1);
+        let uq = UnitQuaternion::from_axis_angle(
+            &Unit::new_normalize(Vector3::new(0.3, -1.0, 0.4)),
+            1.1,
+        );
         let u = axis_of(uq.quaternion());
         assert!((u - uq * Vector3::z()).norm() < 1e-15);
     }
@@ -109,9 +125,13 @@ mod tests {
                 *UnitQuaternion::from_axis_angle(&a, 0.1 * k as f64).quaternion()
             })
             .collect();
-        let j: Vec<Vector3<f64>> = (0..n).map(|k| Vector3::new(0.1, -0.02 * k as f64, 0.3)).collect();
+        let j: Vec<Vector3<f64>> = (0..n)
+            .map(|k| Vector3::new(0.1, -0.02 * k as f64, 0.3))
+            .collect();
         let inv: Vec<[f64; 2]> = (0..n).map(|k| [2.0 + k as f64, 1.0]).collect();
-        let expect: Vec<Quaternion<f64>> = (0..n).map(|k| rotate_richardson(&q[k], &j[k], inv[k], 0.01)).collect();
+        let expect: Vec<Quaternion<f64>> = (0..n)
+            .map(|k| rotate_richardson(&q[k], &j[k], inv[k], 0.01))
+            .collect();
         let (mut u, mut w) = (vec![Vector3::zeros(); n], vec![Vector3::zeros(); n]);
         rotate_richardson_batch(&mut q, &j, &mut u, &mut w, &inv, 0.01);
         assert_eq!(q, expect);
@@ -135,6 +155,9 @@ mod tests {
         let (e1, e2) = (spin_error(0.02), spin_error(0.01));
         assert!(e2 < 1e-4, "{e2}");
         let order = (e1 / e2).log2();
-        assert!((order - 2.0).abs() < 0.2, "observed order {order} ({e1}, {e2})");
+        assert!(
+            (order - 2.0).abs() < 0.2,
+            "observed order {order} ({e1}, {e2})"
+        );
     }
 }

@@ -59,7 +59,12 @@ impl CellList {
     /// Calls `f(j)` for every particle in the cells that can hold a Lees-Edwards image of any
     /// point within one cell width of `r` (possibly more than once when a dimension has fewer
     /// than three cells).
-    pub fn for_each_candidate(&self, r: &Vector3<f64>, bx: &LeesEdwardsBox, mut f: impl FnMut(u32)) {
+    pub fn for_each_candidate(
+        &self,
+        r: &Vector3<f64>,
+        bx: &LeesEdwardsBox,
+        mut f: impl FnMut(u32),
+    ) {
         let [nx, ny, nz] = self.dims.map(|n| n as i64);
         let lx = bx.lengths()[0];
         let cy0 = self.coord(r.y, 1) as i64;

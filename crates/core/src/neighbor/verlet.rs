@@ -48,7 +48,10 @@ pub struct NeighborList {
 impl NeighborList {
     /// An empty list with the given skin; call [`NeighborList::build`] before use.
     pub fn new(skin: f64) -> Self {
-        NeighborList { skin, ..Default::default() }
+        NeighborList {
+            skin,
+            ..Default::default()
+        }
     }
 
     /// Verlet skin.
@@ -103,7 +106,8 @@ impl NeighborList {
     pub fn build(&mut self, state: &ParticleState, bx: &LeesEdwardsBox) {
         let n = state.len();
         let skin = self.skin;
-        self.cells.build(&state.position, bx, Self::interaction_range(state, skin));
+        self.cells
+            .build(&state.position, bx, Self::interaction_range(state, skin));
         let cells = &self.cells;
         let spheres = state.length.iter().all(|&l| l == 0.0);
         let rows: Vec<Vec<u32>> = (0..n)
@@ -126,7 +130,13 @@ impl NeighborList {
                     } else {
                         let reach = cut + hi + hj;
                         d.norm_squared() < reach * reach
-                            && distance_segment_segment_rel(&d, &state.axis[i], hi, &state.axis[j], hj) < cut
+                            && distance_segment_segment_rel(
+                                &d,
+                                &state.axis[i],
+                                hi,
+                                &state.axis[j],
+                                hj,
+                            ) < cut
                     };
                     if near {
                         row.push(j as u32);
@@ -151,7 +161,10 @@ impl NeighborList {
                 {
                     old += 1;
                 }
-                let xi = if old < self.owner.len() && self.owner[old] as usize == i && self.partner[old] == j {
+                let xi = if old < self.owner.len()
+                    && self.owner[old] as usize == i
+                    && self.partner[old] == j
+                {
                     self.history[old]
                 } else {
                     Vector3::zeros()
@@ -213,7 +226,10 @@ impl NeighborList {
     pub fn history_of(&self, i: u32, j: u32) -> Option<Vector3<f64>> {
         let start = self.owner.partition_point(|&o| o < i);
         let end = self.owner.partition_point(|&o| o <= i);
-        self.partner[start..end].binary_search(&j).ok().map(|k| self.history[start + k])
+        self.partner[start..end]
+            .binary_search(&j)
+            .ok()
+            .map(|k| self.history[start + k])
     }
 
     /// Bytes held by the list's arrays.
@@ -224,6 +240,7 @@ impl NeighborList {
             + self.history.capacity() * size_of::<Vector3<f64>>()
             + self.incidence_start.capacity() * 4
             + self.incidence.capacity() * 4
-            + (self.displacement.capacity() + self.reference_axis.capacity()) * size_of::<Vector3<f64>>()
+            + (self.displacement.capacity() + self.reference_axis.capacity())
+                * size_of::<Vector3<f64>>()
     }
 }

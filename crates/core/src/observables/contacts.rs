@@ -51,7 +51,11 @@ pub fn contact_stats(contacts: &[Contact], n: usize) -> ContactStats {
         side_per_particle: side as f64 / nf,
         end_per_particle: end as f64 / nf,
         side_end_ratio: ratio,
-        sliding_fraction: if contacts.is_empty() { 0.0 } else { sliding as f64 / contacts.len() as f64 },
+        sliding_fraction: if contacts.is_empty() {
+            0.0
+        } else {
+            sliding as f64 / contacts.len() as f64
+        },
         underconnected: z.iter().filter(|&&k| k < 2).count(),
     }
 }

@@ -30,9 +30,20 @@ impl Energies {
 }
 
 /// Energies of a state given its contacts from the last force evaluation.
-pub fn energies(state: &ParticleState, bx: &LeesEdwardsBox, contacts: &[Contact], params: &SimParams) -> Energies {
+pub fn energies(
+    state: &ParticleState,
+    bx: &LeesEdwardsBox,
+    contacts: &[Contact],
+    params: &SimParams,
+) -> Energies {
     let m = state.mass;
-    let mut e = Energies { translational: 0.0, translational_peculiar: 0.0, rotational: 0.0, elastic_normal: 0.0, elastic_tangential: 0.0 };
+    let mut e = Energies {
+        translational: 0.0,
+        translational_peculiar: 0.0,
+        rotational: 0.0,
+        elastic_normal: 0.0,
+        elastic_tangential: 0.0,
+    };
     for i in 0..state.len() {
         let v = state.velocity[i];
         e.translational += 0.5 * m * v.norm_squared();

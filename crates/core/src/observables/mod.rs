@@ -7,10 +7,12 @@ mod nematic;
 mod stress;
 
 pub use alignment::{beta_xy, beta_xy_histogram};
-pub use contacts::{contact_stats, ContactStats};
-pub use energy::{energies, Energies};
+pub use contacts::{ContactStats, contact_stats};
+pub use energy::{Energies, energies};
 pub use nematic::{local_alignment, nematic_tensor, s2_and_director};
-pub use stress::{contact_pressure_tensor, kinetic_pressure_tensor, pressure_tensor, PressureTensor};
+pub use stress::{
+    PressureTensor, contact_pressure_tensor, kinetic_pressure_tensor, pressure_tensor,
+};
 
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};

@@ -67,7 +67,11 @@ pub fn contact_pressure_tensor(contacts: &[Contact], volume: f64) -> Matrix3<f64
 }
 
 /// Both parts of the pressure tensor.
-pub fn pressure_tensor(state: &ParticleState, bx: &LeesEdwardsBox, contacts: &[Contact]) -> PressureTensor {
+pub fn pressure_tensor(
+    state: &ParticleState,
+    bx: &LeesEdwardsBox,
+    contacts: &[Contact],
+) -> PressureTensor {
     PressureTensor {
         kinetic: kinetic_pressure_tensor(state, bx),
         contact: contact_pressure_tensor(contacts, bx.volume()),

@@ -3,5 +3,5 @@
 mod prepare;
 mod replicate;
 
-pub use prepare::{prepare_random, random_quaternion, PrepareParams, PHI_MAX};
+pub use prepare::{PHI_MAX, PrepareParams, prepare_random, random_quaternion};
 pub use replicate::replicate;

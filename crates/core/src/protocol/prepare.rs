@@ -19,7 +19,7 @@ use crate::geometry::{distance_segment_segment_rel, spherocylinder_volume};
 use crate::integrate::axis_of;
 use crate::params::SimParams;
 use crate::simulation::Simulation;
-use crate::state::{bidisperse_diameters, ParticleState};
+use crate::state::{ParticleState, bidisperse_diameters};
 
 /// Largest volume fraction [`prepare_random`] accepts (beyond it overlaps become deep).
 pub const PHI_MAX: f64 = 0.76;
@@ -72,22 +72,49 @@ impl PrepareParams {
             return Err(Error::invalid("n", self.n, "at least 2 particles"));
         }
         if !(self.aspect_ratio.is_finite() && self.aspect_ratio >= 0.0) {
-            return Err(Error::invalid("aspect_ratio", self.aspect_ratio, "a finite number >= 0"));
+            return Err(Error::invalid(
+                "aspect_ratio",
+                self.aspect_ratio,
+                "a finite number >= 0",
+            ));
         }
         if !(self.phi > 0.0 && self.phi <= PHI_MAX) {
-            return Err(Error::invalid("phi", self.phi, format!("0 < phi <= {PHI_MAX}")));
+            return Err(Error::invalid(
+                "phi",
+                self.phi,
+                format!("0 < phi <= {PHI_MAX}"),
+            ));
         }
         if !(self.phi_insert > 0.0 && self.phi_insert <= 0.3) {
-            return Err(Error::invalid("phi_insert", self.phi_insert, "0 < phi_insert <= 0.3"));
+            return Err(Error::invalid(
+                "phi_insert",
+                self.phi_insert,
+                "0 < phi_insert <= 0.3",
+            ));
         }
-        if !(self.compression_rate.is_finite() && self.compression_rate > 0.0 && self.compression_rate <= 1.0) {
-            return Err(Error::invalid("compression_rate", self.compression_rate, "0 < rate <= 1 per time unit"));
+        if !(self.compression_rate.is_finite()
+            && self.compression_rate > 0.0
+            && self.compression_rate <= 1.0)
+        {
+            return Err(Error::invalid(
+                "compression_rate",
+                self.compression_rate,
+                "0 < rate <= 1 per time unit",
+            ));
         }
         if !(self.damping.is_finite() && self.damping > 0.0) {
-            return Err(Error::invalid("damping", self.damping, "a finite number > 0"));
+            return Err(Error::invalid(
+                "damping",
+                self.damping,
+                "a finite number > 0",
+            ));
         }
         if !(self.relax_kinetic_energy.is_finite() && self.relax_kinetic_energy > 0.0) {
-            return Err(Error::invalid("relax_kinetic_energy", self.relax_kinetic_energy, "a finite number > 0"));
+            return Err(Error::invalid(
+                "relax_kinetic_energy",
+                self.relax_kinetic_energy,
+                "a finite number > 0",
+            ));
         }
         Ok(())
     }
@@ -97,19 +124,31 @@ impl PrepareParams {
 pub fn random_quaternion(rng: &mut impl Rng) -> Quaternion<f64> {
     let (u1, u2, u3): (f64, f64, f64) = (rng.random(), rng.random(), rng.random());
     let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
-    Quaternion::new(b * (2.0 * PI * u3).cos(), a * (2.0 * PI * u2).sin(), a * (2.0 * PI * u2).cos(), b * (2.0 * PI * u3).sin())
+    Quaternion::new(
+        b * (2.0 * PI * u3).cos(),
+        a * (2.0 * PI * u2).sin(),
+        a * (2.0 * PI * u2).cos(),
+        b * (2.0 * PI * u3).sin(),
+    )
 }
 
 /// Random sequential addition of `diameters.len()` spherocylinders into a cube of side `l`.
-fn insert_random(diameters: &[f64], lengths: &[f64], l: f64, rng: &mut impl Rng) -> Result<(Vec<[f64; 3]>, Vec<[f64; 4]>)> {
+fn insert_random(
+    diameters: &[f64],
+    lengths: &[f64],
+    l: f64,
+    rng: &mut impl Rng,
+) -> Result<(Vec<[f64; 3]>, Vec<[f64; 4]>)> {
     let n = diameters.len();
     let bx = LeesEdwardsBox::new([l; 3], 0.0)?;
-    let reach = lengths.iter().fold(0.0_f64, |m, &x| m.max(x)) + diameters.iter().fold(0.0_f64, |m, &x| m.max(x));
+    let reach = lengths.iter().fold(0.0_f64, |m, &x| m.max(x))
+        + diameters.iter().fold(0.0_f64, |m, &x| m.max(x));
     let g = ((l / reach).floor() as usize).max(1);
     let brute = g < 3;
     let w = l / g as f64;
     let mut grid: Vec<Vec<u32>> = vec![Vec::new(); g * g * g];
-    let cell = |r: &Vector3<f64>| -> [usize; 3] { [r.x, r.y, r.z].map(|c| ((c / w) as usize).min(g - 1)) };
+    let cell =
+        |r: &Vector3<f64>| -> [usize; 3] { [r.x, r.y, r.z].map(|c| ((c / w) as usize).min(g - 1)) };
     let mut pos: Vec<Vector3<f64>> = Vec::with_capacity(n);
     let mut axes: Vec<Vector3<f64>> = Vec::with_capacity(n);
     let mut quats = Vec::with_capacity(n);
@@ -124,27 +163,37 @@ fn insert_random(diameters: &[f64], lengths: &[f64], l: f64, rng: &mut impl Rng)
             attempts += 1;
             if attempts > max_attempts {
                 return Err(Error::Preparation(format!(
-                    "random insertion placed only {} of {n} particles; lower phi_insert", pos.len()
+                    "random insertion placed only {} of {n} particles; lower phi_insert",
+                    pos.len()
                 )));
             }
-            let r = Vector3::new(rng.random::<f64>() * l, rng.random::<f64>() * l, rng.random::<f64>() * l);
+            let r = Vector3::new(
+                rng.random::<f64>() * l,
+                rng.random::<f64>() * l,
+                rng.random::<f64>() * l,
+            );
             let q = random_quaternion(rng);
             let u = axis_of(&q);
             let overlaps = |k: usize| {
                 let o = placed[k];
                 let (d, _) = bx.minimum_image(&(r - pos[o]));
                 let cut = 0.5 * (diameters[p] + diameters[k]);
-                distance_segment_segment_rel(&d, &u, 0.5 * lengths[p], &axes[o], 0.5 * lengths[k]) < cut
+                distance_segment_segment_rel(&d, &u, 0.5 * lengths[p], &axes[o], 0.5 * lengths[k])
+                    < cut
             };
             let mut hit = false;
             if brute {
-                hit = order.iter().take_while(|&&k| placed[k] != usize::MAX).any(|&k| overlaps(k));
+                hit = order
+                    .iter()
+                    .take_while(|&&k| placed[k] != usize::MAX)
+                    .any(|&k| overlaps(k));
             } else {
                 let c = cell(&r);
                 'search: for dx in [g - 1, 0, 1] {
                     for dy in [g - 1, 0, 1] {
                         for dz in [g - 1, 0, 1] {
-                            let idx = (((c[0] + dx) % g) * g + (c[1] + dy) % g) * g + (c[2] + dz) % g;
+                            let idx =
+                                (((c[0] + dx) % g) * g + (c[1] + dy) % g) * g + (c[2] + dz) % g;
                             if grid[idx].iter().any(|&k| overlaps(k as usize)) {
                                 hit = true;
                                 break 'search;
@@ -167,10 +216,12 @@ fn insert_random(diameters: &[f64], lengths: &[f64], l: f64, rng: &mut impl Rng)
         }
     }
     let positions = (0..n).map(|p| pos[placed[p]].into()).collect();
-    let quaternions = (0..n).map(|p| {
-        let q = quats[placed[p]];
-        [q.w, q.i, q.j, q.k]
-    }).collect();
+    let quaternions = (0..n)
+        .map(|p| {
+            let q = quats[placed[p]];
+            [q.w, q.i, q.j, q.k]
+        })
+        .collect();
     Ok((positions, quaternions))
 }
 
@@ -181,13 +232,29 @@ pub fn prepare_random(params: &PrepareParams) -> Result<(ParticleState, LeesEdwa
     let n = params.n;
     let diameters = bidisperse_diameters(n);
     let lengths: Vec<f64> = diameters.iter().map(|d| params.aspect_ratio * d).collect();
-    let volume: f64 = diameters.iter().zip(&lengths).map(|(&d, &l)| spherocylinder_volume(d, l)).sum();
+    let volume: f64 = diameters
+        .iter()
+        .zip(&lengths)
+        .map(|(&d, &l)| spherocylinder_volume(d, l))
+        .sum();
     let phi0 = params.phi_insert.min(params.phi);
     let l0 = (volume / phi0).cbrt();
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
     let (positions, quaternions) = insert_random(&diameters, &lengths, l0, &mut rng)?;
-    let dyn_params = SimParams { mu: 0.0, shear_rate: 0.0, ..SimParams::default() };
-    let state = ParticleState::from_arrays(&positions, &quaternions, &diameters, &lengths, None, None, dyn_params.mass)?;
+    let dyn_params = SimParams {
+        mu: 0.0,
+        shear_rate: 0.0,
+        ..SimParams::default()
+    };
+    let state = ParticleState::from_arrays(
+        &positions,
+        &quaternions,
+        &diameters,
+        &lengths,
+        None,
+        None,
+        dyn_params.mass,
+    )?;
     let mut sim = Simulation::new(state, [l0; 3], dyn_params)?;
     let damp = (-params.damping * dyn_params.dt).exp();
     // Compress: each step scales lengths by (1 + rate dt)^(-1/3).
@@ -216,8 +283,20 @@ pub fn prepare_random(params: &PrepareParams) -> Result<(ParticleState, LeesEdwa
     }
     let s = sim.state();
     let positions: Vec<[f64; 3]> = s.positions().iter().map(|r| [r.x, r.y, r.z]).collect();
-    let quats: Vec<[f64; 4]> = s.orientations().iter().map(|q| [q.w, q.i, q.j, q.k]).collect();
-    let state = ParticleState::from_arrays(&positions, &quats, &diameters, &lengths, None, None, dyn_params.mass)?;
+    let quats: Vec<[f64; 4]> = s
+        .orientations()
+        .iter()
+        .map(|q| [q.w, q.i, q.j, q.k])
+        .collect();
+    let state = ParticleState::from_arrays(
+        &positions,
+        &quats,
+        &diameters,
+        &lengths,
+        None,
+        None,
+        dyn_params.mass,
+    )?;
     let bx = LeesEdwardsBox::new(sim.domain().lengths(), 0.0)?;
     Ok((state, bx))
 }

@@ -10,9 +10,17 @@ use crate::state::ParticleState;
 /// by `c Delta`, and the new box's offset is `ky Delta`. Velocities keep their peculiar part and
 /// get the shear profile of the bigger box at the same shear rate. Contact histories are not
 /// carried (the result is a fresh state).
-pub fn replicate(state: &ParticleState, bx: &LeesEdwardsBox, copies: [usize; 3]) -> Result<(ParticleState, LeesEdwardsBox)> {
+pub fn replicate(
+    state: &ParticleState,
+    bx: &LeesEdwardsBox,
+    copies: [usize; 3],
+) -> Result<(ParticleState, LeesEdwardsBox)> {
     if copies.iter().any(|&k| k == 0) {
-        return Err(Error::invalid("copies", format!("{copies:?}"), "at least 1 copy in every direction"));
+        return Err(Error::invalid(
+            "copies",
+            format!("{copies:?}"),
+            "at least 1 copy in every direction",
+        ));
     }
     let [lx, ly, lz] = bx.lengths();
     let [kx, ky, kz] = copies;
@@ -20,7 +28,12 @@ pub fn replicate(state: &ParticleState, bx: &LeesEdwardsBox, copies: [usize; 3])
     let delta = bx.offset();
     let gd = bx.shear_rate();
     let n = state.len() * kx * ky * kz;
-    let (mut pos, mut quat, mut vel, mut omega) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+    let (mut pos, mut quat, mut vel, mut omega) = (
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+    );
     let (mut diam, mut len) = (Vec::with_capacity(n), Vec::with_capacity(n));
     for a in 0..kx {
         for c in 0..ky {
@@ -44,7 +57,15 @@ pub fn replicate(state: &ParticleState, bx: &LeesEdwardsBox, copies: [usize; 3])
             }
         }
     }
-    let new_state = ParticleState::from_arrays(&pos, &quat, &diam, &len, Some(&vel), Some(&omega), state.mass)?;
+    let new_state = ParticleState::from_arrays(
+        &pos,
+        &quat,
+        &diam,
+        &len,
+        Some(&vel),
+        Some(&omega),
+        state.mass,
+    )?;
     let offset = ky as f64 * delta;
     let new_box = LeesEdwardsBox::new(big, gd)?.with_offset(offset);
     Ok((new_state, new_box))
