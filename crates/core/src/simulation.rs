@@ -20,7 +20,8 @@ use crate::state::ParticleState;
 /// paths give the same bits, so this choice does not affect results.
 pub const PARALLEL_MIN_PARTICLES: usize = 4096;
 
-/// What the geometry pass needs of one particle, in one cache line.
+/// What the force passes need of one particle: the geometry pass reads the first cache line,
+/// the contact law both.
 #[derive(Debug, Clone, Copy, Default)]
 #[repr(C, align(64))]
 struct PackedGeometry {
@@ -28,6 +29,8 @@ struct PackedGeometry {
     axis: Vector3<f64>,
     half_length: f64,
     radius: f64,
+    velocity: Vector3<f64>,
+    angular_velocity: Vector3<f64>,
 }
 
 /// Per-pair result of the parallel force pass, summed per particle afterwards; zero for pairs
@@ -374,45 +377,39 @@ impl Simulation {
         )
     }
 
-    /// Refreshes the packed per-particle geometry from the state.
+    /// Refreshes the packed per-particle data from the state.
     fn pack_geometry(&mut self) {
         let s = &self.state;
         self.packed.resize(s.len(), PackedGeometry::default());
-        let sources = s
-            .position
-            .iter()
-            .zip(&s.axis)
-            .zip(s.length.iter().zip(&s.diameter));
-        for (g, ((r, u), (l, d))) in self.packed.iter_mut().zip(sources) {
+        let shape = s.position.iter().zip(&s.axis).zip(s.length.iter().zip(&s.diameter));
+        let motion = s.velocity.iter().zip(&s.angular_velocity);
+        for (g, (((r, u), (l, d)), (v, w))) in self.packed.iter_mut().zip(shape.zip(motion)) {
             *g = PackedGeometry {
                 position: *r,
                 axis: *u,
                 half_length: 0.5 * l,
                 radius: 0.5 * d,
+                velocity: *v,
+                angular_velocity: *w,
             };
         }
     }
 
     /// Kinematics of listed pair `(i, j)` relative to i, through the minimum image.
     #[inline(always)]
-    fn pair_kinematics(
-        s: &ParticleState,
-        bx: &LeesEdwardsBox,
-        i: usize,
-        j: usize,
-    ) -> PairKinematics {
-        let (branch, image) = bx.minimum_image(&(s.position[i] - s.position[j]));
+    fn pair_kinematics(bx: &LeesEdwardsBox, gi: &PackedGeometry, gj: &PackedGeometry) -> PairKinematics {
+        let (branch, image) = bx.minimum_image(&(gi.position - gj.position));
         PairKinematics {
             branch,
-            dv: s.velocity[i] - s.velocity[j] - bx.image_velocity(image),
-            u_i: s.axis[i],
-            u_j: s.axis[j],
-            h_i: 0.5 * s.length[i],
-            h_j: 0.5 * s.length[j],
-            rad_i: 0.5 * s.diameter[i],
-            rad_j: 0.5 * s.diameter[j],
-            w_i: s.angular_velocity[i],
-            w_j: s.angular_velocity[j],
+            dv: gi.velocity - gj.velocity - bx.image_velocity(image),
+            u_i: gi.axis,
+            u_j: gj.axis,
+            h_i: gi.half_length,
+            h_j: gj.half_length,
+            rad_i: gi.radius,
+            rad_j: gj.radius,
+            w_i: gi.angular_velocity,
+            w_j: gj.angular_velocity,
         }
     }
 
@@ -488,7 +485,7 @@ impl Simulation {
             let k = k as usize;
             let (sp, tp) = if SPHERES { (0.0, 0.0) } else { params[c] };
             let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
-            let kin = Self::pair_kinematics(s, bx, i, j);
+            let kin = Self::pair_kinematics(bx, &self.packed[i], &self.packed[j]);
             let xi = &mut nl.history[k];
             if let Some(c) = contact_force_at(&kin, sp, tp, law, xi) {
                 let f = c.force();
@@ -529,7 +526,6 @@ impl Simulation {
         self.touching.resize(npairs, 0);
         self.touching_params.resize(npairs, (0.0, 0.0));
         {
-            let st: &ParticleState = s;
             (
                 nl.owner.par_chunks(CHUNK),
                 nl.partner.par_chunks(CHUNK),
@@ -548,7 +544,7 @@ impl Simulation {
                         let k = k as usize;
                         let (sp, tp) = if SPHERES { (0.0, 0.0) } else { params[c] };
                         let (i, j) = (owner[k] as usize, partner[k] as usize);
-                        let kin = Self::pair_kinematics(st, bx, i, j);
+                        let kin = Self::pair_kinematics(bx, &packed[i], &packed[j]);
                         if let Some(c) = contact_force_at(&kin, sp, tp, law, &mut history[k]) {
                             out[k] = PairOutput {
                                 force: c.force(),
