@@ -33,9 +33,7 @@ struct PackedGeometry {
     angular_velocity: Vector3<f64>,
 }
 
-/// Per-pair result of the parallel force pass, summed per particle afterwards; zero for pairs
-/// that do not touch (adding +0 to a sum that starts at +0 never changes its bits, so the
-/// per-particle sums equal the serial pass's, which skips those pairs).
+/// Result of the parallel force pass for one touching pair, summed per particle afterwards.
 #[derive(Debug, Clone, Copy, Default)]
 struct PairOutput {
     force: Vector3<f64>,
@@ -65,7 +63,10 @@ pub struct Simulation {
     strain: f64,
     contacts: Vec<Contact>,
     contacts_step: u64,
-    pair_output: Vec<PairOutput>,
+    /// Outputs of the touching pairs of each chunk of the parallel pass, in pair order.
+    chunk_output: Vec<Vec<PairOutput>>,
+    /// For each listed pair, its index in its chunk's outputs, or `NO_OUTPUT`.
+    pair_slot: Vec<u32>,
     pending_scale: f64,
     /// Touching pairs of the serial force pass: pair index and spine parameters.
     touching: Vec<u32>,
@@ -125,7 +126,8 @@ impl Simulation {
             strain: 0.0,
             contacts: Vec::new(),
             contacts_step: 0,
-            pair_output: Vec::new(),
+            chunk_output: Vec::new(),
+            pair_slot: Vec::new(),
             pending_scale: 1.0,
             touching: Vec::new(),
             touching_params: Vec::new(),
@@ -381,7 +383,11 @@ impl Simulation {
     fn pack_geometry(&mut self) {
         let s = &self.state;
         self.packed.resize(s.len(), PackedGeometry::default());
-        let shape = s.position.iter().zip(&s.axis).zip(s.length.iter().zip(&s.diameter));
+        let shape = s
+            .position
+            .iter()
+            .zip(&s.axis)
+            .zip(s.length.iter().zip(&s.diameter));
         let motion = s.velocity.iter().zip(&s.angular_velocity);
         for (g, (((r, u), (l, d)), (v, w))) in self.packed.iter_mut().zip(shape.zip(motion)) {
             *g = PackedGeometry {
@@ -397,7 +403,11 @@ impl Simulation {
 
     /// Kinematics of listed pair `(i, j)` relative to i, through the minimum image.
     #[inline(always)]
-    fn pair_kinematics(bx: &LeesEdwardsBox, gi: &PackedGeometry, gj: &PackedGeometry) -> PairKinematics {
+    fn pair_kinematics(
+        bx: &LeesEdwardsBox,
+        gi: &PackedGeometry,
+        gj: &PackedGeometry,
+    ) -> PairKinematics {
         let (branch, image) = bx.minimum_image(&(gi.position - gj.position));
         PairKinematics {
             branch,
@@ -511,10 +521,11 @@ impl Simulation {
     }
 
     /// Pairs in chunks of a fixed size (whatever the thread count), each chunk run as the
-    /// serial two passes but writing one output per pair; then each particle sums its pairs'
-    /// outputs in pair order.
+    /// serial two passes but keeping the outputs of its touching pairs; then each particle sums
+    /// its touching pairs' outputs in pair order, as the serial pass does.
     fn forces_parallel_for<const SPHERES: bool>(&mut self) {
         const CHUNK: usize = 2048;
+        const NO_OUTPUT: u32 = u32::MAX;
         self.neighbors.ensure_incidence(self.state.len());
         let s = &mut self.state;
         let nl = &mut self.neighbors;
@@ -522,40 +533,43 @@ impl Simulation {
         let law = &self.law;
         let packed = &self.packed;
         let npairs = nl.owner.len();
-        self.pair_output.resize(npairs, PairOutput::default());
+        self.chunk_output
+            .resize_with(npairs.div_ceil(CHUNK), Vec::new);
+        self.pair_slot.resize(npairs, NO_OUTPUT);
         self.touching.resize(npairs, 0);
         self.touching_params.resize(npairs, (0.0, 0.0));
-        {
-            (
-                nl.owner.par_chunks(CHUNK),
-                nl.partner.par_chunks(CHUNK),
-                nl.history.par_chunks_mut(CHUNK),
-                self.pair_output.par_chunks_mut(CHUNK),
-                self.touching.par_chunks_mut(CHUNK),
-                self.touching_params.par_chunks_mut(CHUNK),
-            )
-                .into_par_iter()
-                .for_each(|(owner, partner, history, out, touching, params)| {
-                    out.iter_mut().for_each(|o| *o = PairOutput::default());
-                    let count = Self::geometry_pass::<SPHERES>(
-                        bx, packed, owner, partner, history, touching, params,
-                    );
-                    for (c, &k) in touching[..count].iter().enumerate() {
-                        let k = k as usize;
-                        let (sp, tp) = if SPHERES { (0.0, 0.0) } else { params[c] };
-                        let (i, j) = (owner[k] as usize, partner[k] as usize);
-                        let kin = Self::pair_kinematics(bx, &packed[i], &packed[j]);
-                        if let Some(c) = contact_force_at(&kin, sp, tp, law, &mut history[k]) {
-                            out[k] = PairOutput {
-                                force: c.force(),
-                                torque_i: c.torque_i(),
-                                torque_j: c.torque_j(&kin.branch),
-                            };
-                        }
+        (
+            nl.owner.par_chunks(CHUNK),
+            nl.partner.par_chunks(CHUNK),
+            nl.history.par_chunks_mut(CHUNK),
+            self.chunk_output.par_iter_mut(),
+            self.pair_slot.par_chunks_mut(CHUNK),
+            self.touching.par_chunks_mut(CHUNK),
+            self.touching_params.par_chunks_mut(CHUNK),
+        )
+            .into_par_iter()
+            .for_each(|(owner, partner, history, out, slot, touching, params)| {
+                slot.iter_mut().for_each(|x| *x = NO_OUTPUT);
+                out.clear();
+                let count = Self::geometry_pass::<SPHERES>(
+                    bx, packed, owner, partner, history, touching, params,
+                );
+                for (c, &k) in touching[..count].iter().enumerate() {
+                    let k = k as usize;
+                    let (sp, tp) = if SPHERES { (0.0, 0.0) } else { params[c] };
+                    let (i, j) = (owner[k] as usize, partner[k] as usize);
+                    let kin = Self::pair_kinematics(bx, &packed[i], &packed[j]);
+                    if let Some(c) = contact_force_at(&kin, sp, tp, law, &mut history[k]) {
+                        slot[k] = out.len() as u32;
+                        out.push(PairOutput {
+                            force: c.force(),
+                            torque_i: c.torque_i(),
+                            torque_j: c.torque_j(&kin.branch),
+                        });
                     }
-                });
-        }
-        let out = &self.pair_output;
+                }
+            });
+        let (out, slot) = (&self.chunk_output, &self.pair_slot);
         let (start, inc) = (&nl.incidence_start, &nl.incidence);
         (&mut s.force, &mut s.torque)
             .into_par_iter()
@@ -565,7 +579,11 @@ impl Simulation {
                 let mut fs = Vector3::zeros();
                 let mut ts = Vector3::zeros();
                 for &e in &inc[start[p] as usize..start[p + 1] as usize] {
-                    let o = &out[(e >> 1) as usize];
+                    let k = (e >> 1) as usize;
+                    if slot[k] == NO_OUTPUT {
+                        continue;
+                    }
+                    let o = &out[k / CHUNK][slot[k] as usize];
                     if e & 1 == 0 {
                         fs += o.force;
                         ts += o.torque_i;
@@ -706,7 +724,12 @@ impl Simulation {
         let per = 7 * v3 + size_of::<nalgebra::Quaternion<f64>>() + 2 * 8 + 16;
         s.len() * per
             + self.neighbors.memory_bytes()
-            + self.pair_output.capacity() * size_of::<PairOutput>()
+            + self
+                .chunk_output
+                .iter()
+                .map(|c| c.capacity() * size_of::<PairOutput>())
+                .sum::<usize>()
+            + self.pair_slot.capacity() * size_of::<u32>()
             + self.touching.capacity() * size_of::<u32>()
             + self.touching_params.capacity() * size_of::<(f64, f64)>()
             + self.packed.capacity() * size_of::<PackedGeometry>()
