@@ -33,15 +33,9 @@ fn elastic_gas_conserves_energy_and_momentum() {
         }
     }
     let s = prepared;
-    let pos: Vec<[f64; 3]> = s.positions().iter().map(|r| [r.x, r.y, r.z]).collect();
-    let quat: Vec<[f64; 4]> = s
-        .orientations()
-        .iter()
-        .map(|q| [q.w, q.i, q.j, q.k])
-        .collect();
     let state = ParticleState::from_arrays(
-        &pos,
-        &quat,
+        &s.position_arrays(),
+        &s.quaternion_arrays(),
         s.diameters(),
         s.lengths(),
         Some(&vel),

@@ -242,6 +242,20 @@ impl ParticleState {
         (1.0 / self.inv_inertia[i][0], 1.0 / self.inv_inertia[i][1])
     }
 
+    /// Positions as plain arrays `[x, y, z]` (the layout [`ParticleState::from_arrays`] takes).
+    pub fn position_arrays(&self) -> Vec<[f64; 3]> {
+        self.position.iter().map(|r| [r.x, r.y, r.z]).collect()
+    }
+
+    /// Orientations as plain arrays `[w, x, y, z]` (the layout [`ParticleState::from_arrays`]
+    /// takes).
+    pub fn quaternion_arrays(&self) -> Vec<[f64; 4]> {
+        self.orientation
+            .iter()
+            .map(|q| [q.w, q.i, q.j, q.k])
+            .collect()
+    }
+
     /// Total particle volume `sum_i v_i`.
     pub fn particle_volume(&self) -> f64 {
         self.diameter

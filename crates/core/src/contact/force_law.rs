@@ -156,16 +156,7 @@ pub fn contact_force_at(
     if law.mu == 0.0 {
         // Frictionless: the Coulomb limit is zero, so the spring and its force are zero.
         *xi = Vector3::zeros();
-        return Some(ContactForce {
-            s_i: ns.s,
-            s_j: ns.t,
-            normal: ns.normal,
-            overlap: ns.overlap,
-            lever_i: ns.lever_i,
-            f_n: ns.f_n,
-            f_t: Vector3::zeros(),
-            sliding: false,
-        });
+        return Some(ns.with_tangential(Vector3::zeros(), false));
     }
     history_stage(xi, &ns, law);
     Some(tangential_stage(xi, &ns, law))
@@ -181,6 +172,23 @@ pub struct NormalStage {
     lever_i: Vector3<f64>,
     v_t: Vector3<f64>,
     f_n: Vector3<f64>,
+}
+
+impl NormalStage {
+    /// The law's output once the tangential force is known.
+    #[inline(always)]
+    fn with_tangential(&self, f_t: Vector3<f64>, sliding: bool) -> ContactForce {
+        ContactForce {
+            s_i: self.s,
+            s_j: self.t,
+            normal: self.normal,
+            overlap: self.overlap,
+            lever_i: self.lever_i,
+            f_n: self.f_n,
+            f_t,
+            sliding,
+        }
+    }
 }
 
 /// Stage 1: contact geometry, relative velocity at the contact and the normal force, or `None`
@@ -257,16 +265,7 @@ pub fn tangential_stage(xi: &mut Vector3<f64>, ns: &NormalStage, law: &ContactLa
         f_t *= (limit2 / ft2).sqrt();
         *xi = f_t * (-1.0 / law.k_t);
     }
-    ContactForce {
-        s_i: ns.s,
-        s_j: ns.t,
-        normal: ns.normal,
-        overlap: ns.overlap,
-        lever_i: ns.lever_i,
-        f_n: ns.f_n,
-        f_t,
-        sliding: truncated && law.mu > 0.0,
-    }
+    ns.with_tangential(f_t, truncated && law.mu > 0.0)
 }
 
 /// Whether a contact lies on the cylindrical side of a particle (spine parameter strictly inside

@@ -282,15 +282,9 @@ pub fn prepare_random(params: &PrepareParams) -> Result<(ParticleState, LeesEdwa
         }
     }
     let s = sim.state();
-    let positions: Vec<[f64; 3]> = s.positions().iter().map(|r| [r.x, r.y, r.z]).collect();
-    let quats: Vec<[f64; 4]> = s
-        .orientations()
-        .iter()
-        .map(|q| [q.w, q.i, q.j, q.k])
-        .collect();
     let state = ParticleState::from_arrays(
-        &positions,
-        &quats,
+        &s.position_arrays(),
+        &s.quaternion_arrays(),
         &diameters,
         &lengths,
         None,
