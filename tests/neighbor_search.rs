@@ -113,3 +113,56 @@ fn short_spherocylinders_match_brute_force() {
 fn long_spherocylinders_match_brute_force() {
     check(2.0, 400, 0.5);
 }
+
+/// A regression test for the rebuild criterion: two spheres carried by the shear flow alone
+/// (no peculiar motion) close their gap only through the affine term; the list must be rebuilt
+/// in time for the contact to be seen at the first step the spheres overlap.
+#[test]
+fn affine_approach_is_caught_at_the_first_overlapping_step() {
+    use spherocyl::ParticleState;
+    let l = [10.0, 10.0, 10.0];
+    let gd = 0.1;
+    let ri = [2.0, 5.9, 5.0];
+    let rj = [5.0, 5.0, 5.0];
+    let stream = |y: f64| gd * (y - 0.5 * l[1]);
+    let state = ParticleState::from_arrays(
+        &[ri, rj],
+        &[[1.0, 0.0, 0.0, 0.0]; 2],
+        &[1.0, 1.0],
+        &[0.0, 0.0],
+        Some(&[[stream(ri[1]), 0.0, 0.0], [stream(rj[1]), 0.0, 0.0]]),
+        None,
+        1.0,
+    )
+    .unwrap();
+    let params = SimParams {
+        shear_rate: gd,
+        mu: 0.0,
+        ..SimParams::default()
+    };
+    let mut sim = Simulation::new(state, l, params).unwrap();
+    assert!(
+        sim.neighbors().is_empty(),
+        "the pair must start outside the list"
+    );
+    let mut met = false;
+    for _ in 0..5000 {
+        sim.step_recording().unwrap();
+        let s = sim.state();
+        let (d, _) = sim
+            .domain()
+            .minimum_image(&(s.positions()[0] - s.positions()[1]));
+        let touching = d.norm() < 1.0;
+        assert_eq!(
+            !sim.contacts().unwrap().is_empty(),
+            touching,
+            "at step {}",
+            sim.step_count()
+        );
+        if touching {
+            met = true;
+            break;
+        }
+    }
+    assert!(met, "the spheres never met");
+}

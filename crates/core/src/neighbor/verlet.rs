@@ -41,6 +41,8 @@ pub struct NeighborList {
     reference_strain_path: f64,
     /// Largest decrease of any pair distance from box scaling since the build.
     slack: f64,
+    /// Interaction range of the last build, [`NeighborList::interaction_range`].
+    range: f64,
     cells: CellList,
     builds: u64,
 }
@@ -97,8 +99,7 @@ impl NeighborList {
             bad |= !e2.is_finite();
             max_e = max_e.max(e2);
         }
-        let y_reach = Self::interaction_range(state, self.skin) + self.skin;
-        let affine = (bx.strain_path() - self.reference_strain_path) * y_reach;
+        let affine = (bx.strain_path() - self.reference_strain_path) * (self.range + self.skin);
         (2.0 * max_e.sqrt() + affine + self.slack > self.skin, bad)
     }
 
@@ -106,8 +107,8 @@ impl NeighborList {
     pub fn build(&mut self, state: &ParticleState, bx: &LeesEdwardsBox) {
         let n = state.len();
         let skin = self.skin;
-        self.cells
-            .build(&state.position, bx, Self::interaction_range(state, skin));
+        self.range = Self::interaction_range(state, skin);
+        self.cells.build(&state.position, bx, self.range);
         let cells = &self.cells;
         let spheres = state.length.iter().all(|&l| l == 0.0);
         let rows: Vec<Vec<u32>> = (0..n)
