@@ -242,6 +242,20 @@ impl ParticleState {
         (1.0 / self.inv_inertia[i][0], 1.0 / self.inv_inertia[i][1])
     }
 
+    /// The same particles, positions and orientations at rest: zero velocities, angular
+    /// momenta, forces and torques.
+    pub fn at_rest(&self) -> ParticleState {
+        let zero = vec![Vector3::zeros(); self.len()];
+        ParticleState {
+            velocity: zero.clone(),
+            angular_momentum: zero.clone(),
+            angular_velocity: zero.clone(),
+            force: zero.clone(),
+            torque: zero,
+            ..self.clone()
+        }
+    }
+
     /// Positions as plain arrays `[x, y, z]` (the layout [`ParticleState::from_arrays`] takes).
     pub fn position_arrays(&self) -> Vec<[f64; 3]> {
         self.position.iter().map(|r| [r.x, r.y, r.z]).collect()

@@ -281,16 +281,7 @@ pub fn prepare_random(params: &PrepareParams) -> Result<(ParticleState, LeesEdwa
             break;
         }
     }
-    let s = sim.state();
-    let state = ParticleState::from_arrays(
-        &s.position_arrays(),
-        &s.quaternion_arrays(),
-        &diameters,
-        &lengths,
-        None,
-        None,
-        dyn_params.mass,
-    )?;
+    let state = sim.state().at_rest();
     let bx = LeesEdwardsBox::new(sim.domain().lengths(), 0.0)?;
     Ok((state, bx))
 }
