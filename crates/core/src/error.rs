@@ -55,7 +55,7 @@ pub enum Error {
     },
 }
 
-/// Result with the core's [`Error`].
+/// Result with the core's [`enum@Error`].
 pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {
