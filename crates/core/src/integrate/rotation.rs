@@ -64,7 +64,8 @@ pub fn rotate_richardson(
 const LANES: usize = 8;
 
 /// [`rotate_richardson`] over many particles, bit-for-bit the same per particle, also updating
-/// each axis `u` and the angular velocity `w` from the new orientation.
+/// each axis `u` and the angular velocity `w` from the new orientation. On entry `u[p]` must be
+/// the axis of `q[p]` (as [`axis_of`] gives it).
 pub fn rotate_richardson_batch(
     q: &mut [Quaternion<f64>],
     j: &[Vector3<f64>],
@@ -81,7 +82,8 @@ pub fn rotate_richardson_batch(
         let mut q_half = [Quaternion::identity(); LANES];
         for k in 0..m {
             let p = start + k;
-            let wk = omega_from_angular_momentum(&j[p], &axis_of(&q[p]), inv_inertia[p]);
+            // u[p] holds the axis of q[p] on entry.
+            let wk = omega_from_angular_momentum(&j[p], &u[p], inv_inertia[p]);
             q_full[k] = quaternion_euler_step(&q[p], &wk, 0.5 * dt);
             q_half[k] = quaternion_euler_step(&q[p], &wk, 0.25 * dt);
         }
@@ -132,7 +134,8 @@ mod tests {
         let expect: Vec<Quaternion<f64>> = (0..n)
             .map(|k| rotate_richardson(&q[k], &j[k], inv[k], 0.01))
             .collect();
-        let (mut u, mut w) = (vec![Vector3::zeros(); n], vec![Vector3::zeros(); n]);
+        let mut u: Vec<Vector3<f64>> = q.iter().map(axis_of).collect();
+        let mut w = vec![Vector3::zeros(); n];
         rotate_richardson_batch(&mut q, &j, &mut u, &mut w, &inv, 0.01);
         assert_eq!(q, expect);
         assert_eq!(u[3], axis_of(&expect[3]));
