@@ -148,15 +148,14 @@ impl Simulation {
         self.refresh_forces();
     }
 
-    /// Evaluates forces, torques and contacts of the current state without advancing the
-    /// tangential histories (as LAMMPS does at setup): only time steps load the springs.
+    /// Evaluates forces, torques and contacts of the current state without loading the
+    /// tangential springs (as LAMMPS does at setup): the law runs with a zero time step, so each
+    /// spring is only turned into the current tangent plane and held to the Coulomb limit.
     fn refresh_forces(&mut self) {
-        let saved = self.neighbors.history.clone();
+        let law = self.law;
+        self.law.dt = 0.0;
         self.compute_forces(true);
-        self.neighbors.history = saved;
-        for c in &mut self.contacts {
-            c.history = self.neighbors.history_of(c.i, c.j).unwrap_or_default();
-        }
+        self.law = law;
         self.contacts_step = self.step;
     }
 
@@ -643,7 +642,7 @@ impl Simulation {
         if !(factor.is_finite() && factor > 0.0 && total.is_finite()) {
             return Err(Error::invalid("factor", factor, "a finite number > 0"));
         }
-        let range = NeighborList::interaction_range(&self.state, self.params.skin);
+        let range = self.neighbors.range();
         let lengths = self.domain.lengths().map(|l| l * total);
         if lengths.iter().any(|&l| range >= 0.5 * l) {
             return Err(Error::BoxTooSmall { range, lengths });

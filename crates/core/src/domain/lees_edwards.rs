@@ -19,6 +19,7 @@ pub struct LeesEdwardsBox {
     offset: f64,
     /// Strain path `sum |gd| dt`, for the neighbour-list criterion (it grows whatever the sign
     /// of the shear rate, so a reversal cannot hide a shift).
+    #[serde(default)]
     strain_path: f64,
 }
 

@@ -21,9 +21,10 @@ use crate::state::ParticleState;
 /// `(D_i + D_j)/2 + skin`; before it first touches, `|d_y|` stays below its centre distance at
 /// contact, `2 h_max + 2 r_max`, plus the peculiar motion `4 max|A| <= 2 skin` in between. It
 /// therefore cannot touch while `2 max_i e_i + Gamma (2 h_max + 2 r_max + 2 skin) <= skin`,
-/// with `e_i` the largest peculiar displacement of a spine end of i;
-/// [`NeighborList::needs_rebuild`] checks exactly that. Unlike absolute displacements, this
-/// does not grow with the box height.
+/// with `e_i` the largest peculiar displacement of a spine end of i. An affine scaling of the box
+/// by `f < 1` brings such pairs closer by at most `(1/f - 1) (2 h_max + 2 r_max + 2 skin)`, added
+/// as slack to the left side. [`NeighborList::needs_rebuild`] checks exactly that. Unlike
+/// absolute displacements, this does not grow with the box height.
 #[derive(Debug, Clone, Default)]
 pub struct NeighborList {
     skin: f64,
@@ -85,6 +86,11 @@ impl NeighborList {
     pub fn interaction_range(state: &ParticleState, skin: f64) -> f64 {
         let (h, r) = state.max_half_length_and_radius();
         2.0 * h + 2.0 * r + skin
+    }
+
+    /// Interaction range of the last build (0 before the first).
+    pub fn range(&self) -> f64 {
+        self.range
     }
 
     /// Whether some pair not listed may now touch (see the type's doc). Also returns whether a

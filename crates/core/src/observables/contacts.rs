@@ -18,7 +18,8 @@ pub struct ContactStats {
     /// `R_con = side / end` (infinite when there are side contacts and no end contact, NaN-free:
     /// 0 when there is no contact at all).
     pub side_end_ratio: f64,
-    /// Fraction of contacts at the Coulomb limit.
+    /// Fraction of contacts at the Coulomb limit (0 when `mu = 0`: frictionless contacts carry
+    /// no tangential force and are not counted as sliding).
     pub sliding_fraction: f64,
     /// Particles with fewer than 2 contacts (rattlers in the jamming sense use a stricter
     /// count; this is the raw number of particles with 0 or 1 contact).
