@@ -6,7 +6,7 @@ use rayon::prelude::*;
 use crate::contact::{Contact, ContactLaw, PairKinematics, contact_force_at};
 use crate::domain::LeesEdwardsBox;
 use crate::error::{Error, Result};
-use crate::geometry::closest_points_segment_segment_rel;
+use crate::geometry::closest_points_segment_segment_lanes;
 use crate::integrate::{omega_from_angular_momentum, rotate_richardson_batch};
 use crate::neighbor::NeighborList;
 use crate::observables::{
@@ -351,31 +351,12 @@ impl Simulation {
         }
     }
 
-    /// Geometry of a listed pair: the spine parameters of its closest points and whether the
-    /// spherocylinders overlap. Branch-free; spheres skip the closest-point search.
+    /// Whether two spheres (zero-length spines) overlap, through the minimum image.
     #[inline(always)]
-    fn pair_geometry<const SPHERES: bool>(
-        bx: &LeesEdwardsBox,
-        gi: &PackedGeometry,
-        gj: &PackedGeometry,
-    ) -> (f64, f64, bool) {
+    fn spheres_touch(bx: &LeesEdwardsBox, gi: &PackedGeometry, gj: &PackedGeometry) -> bool {
         let (branch, _) = bx.minimum_image(&(gi.position - gj.position));
         let touch = gi.radius + gj.radius;
-        if SPHERES {
-            return (0.0, 0.0, branch.norm_squared() < touch * touch);
-        }
-        let (sp, tp) = closest_points_segment_segment_rel(
-            &branch,
-            &gi.axis,
-            gi.half_length,
-            &gj.axis,
-            gj.half_length,
-        );
-        (
-            sp,
-            tp,
-            (branch + gi.axis * sp - gj.axis * tp).norm_squared() < touch * touch,
-        )
+        branch.norm_squared() < touch * touch
     }
 
     /// Refreshes the packed per-particle data from the state.
@@ -443,6 +424,11 @@ impl Simulation {
         touching: &mut [u32],
         params: &mut [(f64, f64)],
     ) -> usize {
+        if !SPHERES {
+            return Self::geometry_pass_lanes(
+                bx, packed, owner, partner, history, touching, params,
+            );
+        }
         let mut count = 0;
         for (k, ((&i, &j), xi)) in owner
             .iter()
@@ -450,14 +436,65 @@ impl Simulation {
             .zip(history.iter_mut())
             .enumerate()
         {
-            let (sp, tp, touch) =
-                Self::pair_geometry::<SPHERES>(bx, &packed[i as usize], &packed[j as usize]);
+            let touch = Self::spheres_touch(bx, &packed[i as usize], &packed[j as usize]);
             touching[count] = k as u32;
-            if !SPHERES {
-                params[count] = (sp, tp);
-            }
             count += touch as usize;
             *xi = if touch { *xi } else { Vector3::zeros() };
+        }
+        count
+    }
+
+    /// [`Simulation::geometry_pass`] for spherocylinders: the closest points of four pairs at a
+    /// time, in lanes (about 15% faster at AR = 1 than one pair at a time; eight lanes were
+    /// slower).
+    #[inline(always)]
+    fn geometry_pass_lanes(
+        bx: &LeesEdwardsBox,
+        packed: &[PackedGeometry],
+        owner: &[u32],
+        partner: &[u32],
+        history: &mut [Vector3<f64>],
+        touching: &mut [u32],
+        params: &mut [(f64, f64)],
+    ) -> usize {
+        const GL: usize = 4;
+        let mut count = 0;
+        let n = owner.len();
+        let mut start = 0;
+        while start < n {
+            let m = GL.min(n - start);
+            let mut d = [[0.0; GL]; 3];
+            let mut u1 = [[0.0; GL]; 3];
+            let mut u2 = [[0.0; GL]; 3];
+            let (mut h1, mut h2, mut reach) = ([0.0; GL], [0.0; GL], [0.0; GL]);
+            for l in 0..m {
+                let (gi, gj) = (
+                    &packed[owner[start + l] as usize],
+                    &packed[partner[start + l] as usize],
+                );
+                let (branch, _) = bx.minimum_image(&(gi.position - gj.position));
+                for c in 0..3 {
+                    d[c][l] = branch[c];
+                    u1[c][l] = gi.axis[c];
+                    u2[c][l] = gj.axis[c];
+                }
+                (h1[l], h2[l]) = (gi.half_length, gj.half_length);
+                reach[l] = gi.radius + gj.radius;
+            }
+            let (sp, tp) = closest_points_segment_segment_lanes::<GL>(&d, &u1, &h1, &u2, &h2);
+            for l in 0..m {
+                let k = start + l;
+                let sep = Vector3::new(d[0][l], d[1][l], d[2][l])
+                    + Vector3::new(u1[0][l], u1[1][l], u1[2][l]) * sp[l]
+                    - Vector3::new(u2[0][l], u2[1][l], u2[2][l]) * tp[l];
+                let touch = sep.norm_squared() < reach[l] * reach[l];
+                touching[count] = k as u32;
+                params[count] = (sp[l], tp[l]);
+                count += touch as usize;
+                let xi = &mut history[k];
+                *xi = if touch { *xi } else { Vector3::zeros() };
+            }
+            start += m;
         }
         count
     }

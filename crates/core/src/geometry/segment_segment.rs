@@ -35,8 +35,7 @@ pub fn closest_points_segment_segment(
 }
 
 /// [`closest_points_segment_segment`] with the centre separation `d = c1 - c2` given directly
-/// (the minimum-image branch vector in a periodic box). Branch-free but for the (rare, so
-/// well predicted) parallel case.
+/// (the minimum-image branch vector in a periodic box).
 #[inline(always)]
 pub fn closest_points_segment_segment_rel(
     d: &Vector3<f64>,
@@ -45,11 +44,38 @@ pub fn closest_points_segment_segment_rel(
     u2: &Vector3<f64>,
     h2: f64,
 ) -> (f64, f64) {
-    let b = u1.dot(u2);
-    let c = u1.dot(d);
-    let f = u2.dot(d);
-    let denom = 1.0 - b * b;
-    if denom <= PARALLEL_SIN2_TOLERANCE {
+    let lane = |v: &Vector3<f64>| [[v.x], [v.y], [v.z]];
+    let (s, t) =
+        closest_points_segment_segment_lanes::<1>(&lane(d), &lane(u1), &[h1], &lane(u2), &[h2]);
+    (s[0], t[0])
+}
+
+/// [`closest_points_segment_segment_rel`] for `L` pairs at once, vectors given as components
+/// `[x, y, z]` of `L` lanes each. Branch-free (both the general and the parallel answers are
+/// computed and one is selected) so that the lanes vectorise; every lane gives the bits the
+/// one-pair function gives, which is this function with one lane.
+#[inline(always)]
+pub fn closest_points_segment_segment_lanes<const L: usize>(
+    d: &[[f64; L]; 3],
+    u1: &[[f64; L]; 3],
+    h1: &[f64; L],
+    u2: &[[f64; L]; 3],
+    h2: &[f64; L],
+) -> ([f64; L], [f64; L]) {
+    let mut s = [0.0; L];
+    let mut t = [0.0; L];
+    for l in 0..L {
+        let b = u1[0][l] * u2[0][l] + u1[1][l] * u2[1][l] + u1[2][l] * u2[2][l];
+        let c = u1[0][l] * d[0][l] + u1[1][l] * d[1][l] + u1[2][l] * d[2][l];
+        let f = u2[0][l] * d[0][l] + u2[1][l] * d[1][l] + u2[2][l] * d[2][l];
+        let (h1, h2) = (h1[l], h2[l]);
+        let denom = 1.0 - b * b;
+        // General case: clamp s on the free optimum, then t, then s again if t was clamped.
+        let s0 = ((b * f - c) / denom).max(-h1).min(h1);
+        let t_free = b * s0 + f;
+        let t_gen = t_free.max(-h2).min(h2);
+        let s1 = (b * t_gen - c).max(-h1).min(h1);
+        let s_gen = if t_gen != t_free { s1 } else { s0 };
         // Parallel spines: the midpoint of the overlap of segment 1 with the projection of
         // segment 2's ends on line 1, or the nearest end of segment 1 without overlap.
         let half = (b * h2).abs();
@@ -61,14 +87,11 @@ pub fn closest_points_segment_segment_rel(
             (-c).max(-h1).min(h1)
         };
         let t_par = (b * s_par + f).max(-h2).min(h2);
-        return (s_par, t_par);
+        let parallel = denom <= PARALLEL_SIN2_TOLERANCE;
+        s[l] = if parallel { s_par } else { s_gen };
+        t[l] = if parallel { t_par } else { t_gen };
     }
-    // General case: clamp s on the free optimum, then t, then s again if t was clamped.
-    let s0 = ((b * f - c) / denom).max(-h1).min(h1);
-    let t_free = b * s0 + f;
-    let t = t_free.max(-h2).min(h2);
-    let s1 = (b * t - c).max(-h1).min(h1);
-    (if t != t_free { s1 } else { s0 }, t)
+    (s, t)
 }
 
 /// Distance between two segments, from [`closest_points_segment_segment_rel`].
