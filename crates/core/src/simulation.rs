@@ -351,14 +351,6 @@ impl Simulation {
         }
     }
 
-    /// Whether two spheres (zero-length spines) overlap, through the minimum image.
-    #[inline(always)]
-    fn spheres_touch(bx: &LeesEdwardsBox, gi: &PackedGeometry, gj: &PackedGeometry) -> bool {
-        let (branch, _) = bx.minimum_image(&(gi.position - gj.position));
-        let touch = gi.radius + gj.radius;
-        branch.norm_squared() < touch * touch
-    }
-
     /// Refreshes the packed per-particle data from the state.
     fn pack_geometry(&mut self) {
         let s = &self.state;
@@ -413,42 +405,11 @@ impl Simulation {
 
     /// The geometry of every pair of a slice of the list: writes the indices (within the slice)
     /// of the touching pairs to `touching` and, unless spheres, their spine parameters to
-    /// `params`; clears the history of the others. Returns how many touch.
+    /// `params`; clears the history of the others. Returns how many touch. Spherocylinders get
+    /// the closest points of four pairs at a time, in lanes (about 15% faster at AR = 1 than one
+    /// pair at a time; eight lanes were slower); spheres skip them.
     #[inline(always)]
     fn geometry_pass<const SPHERES: bool>(
-        bx: &LeesEdwardsBox,
-        packed: &[PackedGeometry],
-        owner: &[u32],
-        partner: &[u32],
-        history: &mut [Vector3<f64>],
-        touching: &mut [u32],
-        params: &mut [(f64, f64)],
-    ) -> usize {
-        if !SPHERES {
-            return Self::geometry_pass_lanes(
-                bx, packed, owner, partner, history, touching, params,
-            );
-        }
-        let mut count = 0;
-        for (k, ((&i, &j), xi)) in owner
-            .iter()
-            .zip(partner)
-            .zip(history.iter_mut())
-            .enumerate()
-        {
-            let touch = Self::spheres_touch(bx, &packed[i as usize], &packed[j as usize]);
-            touching[count] = k as u32;
-            count += touch as usize;
-            *xi = if touch { *xi } else { Vector3::zeros() };
-        }
-        count
-    }
-
-    /// [`Simulation::geometry_pass`] for spherocylinders: the closest points of four pairs at a
-    /// time, in lanes (about 15% faster at AR = 1 than one pair at a time; eight lanes were
-    /// slower).
-    #[inline(always)]
-    fn geometry_pass_lanes(
         bx: &LeesEdwardsBox,
         packed: &[PackedGeometry],
         owner: &[u32],
@@ -481,7 +442,11 @@ impl Simulation {
                 (h1[l], h2[l]) = (gi.half_length, gj.half_length);
                 reach[l] = gi.radius + gj.radius;
             }
-            let (sp, tp) = closest_points_segment_segment_lanes::<GL>(&d, &u1, &h1, &u2, &h2);
+            let (sp, tp) = if SPHERES {
+                ([0.0; GL], [0.0; GL])
+            } else {
+                closest_points_segment_segment_lanes::<GL>(&d, &u1, &h1, &u2, &h2)
+            };
             for l in 0..m {
                 let k = start + l;
                 let sep = Vector3::new(d[0][l], d[1][l], d[2][l])
@@ -489,7 +454,9 @@ impl Simulation {
                     - Vector3::new(u2[0][l], u2[1][l], u2[2][l]) * tp[l];
                 let touch = sep.norm_squared() < reach[l] * reach[l];
                 touching[count] = k as u32;
-                params[count] = (sp[l], tp[l]);
+                if !SPHERES {
+                    params[count] = (sp[l], tp[l]);
+                }
                 count += touch as usize;
                 let xi = &mut history[k];
                 *xi = if touch { *xi } else { Vector3::zeros() };
