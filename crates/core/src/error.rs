@@ -53,6 +53,14 @@ pub enum Error {
         /// What was detected.
         reason: String,
     },
+    /// A protocol's output sink failed (a file could not be written, for instance).
+    #[error("output failed at step {step}: {message}")]
+    Output {
+        /// Step at which the output was due.
+        step: u64,
+        /// What the sink reported.
+        message: String,
+    },
 }
 
 /// Result with the core's [`enum@Error`].

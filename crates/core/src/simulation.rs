@@ -53,21 +53,22 @@ struct PairOutput {
 /// does.
 #[derive(Debug, Clone)]
 pub struct Simulation {
-    params: SimParams,
-    law: ContactLaw,
-    state: ParticleState,
-    domain: LeesEdwardsBox,
-    neighbors: NeighborList,
-    step: u64,
-    time: f64,
-    strain: f64,
+    pub(crate) params: SimParams,
+    pub(crate) law: ContactLaw,
+    pub(crate) state: ParticleState,
+    pub(crate) domain: LeesEdwardsBox,
+    pub(crate) neighbors: NeighborList,
+    pub(crate) step: u64,
+    pub(crate) time: f64,
+    pub(crate) strain: f64,
     contacts: Vec<Contact>,
-    contacts_step: u64,
+    pub(crate) contacts_step: u64,
     /// Outputs of the touching pairs of each chunk of the parallel pass, in pair order.
     chunk_output: Vec<Vec<PairOutput>>,
     /// For each listed pair, its index in its chunk's outputs, or `NO_OUTPUT`.
     pair_slot: Vec<u32>,
-    pending_scale: f64,
+    /// Box scaling per axis waiting for the next step's drift.
+    pub(crate) pending_scale: [f64; 3],
     /// Touching pairs of the serial force pass: pair index and spine parameters.
     touching: Vec<u32>,
     /// Their spine parameters (not kept for spheres on the serial pass).
@@ -75,7 +76,7 @@ pub struct Simulation {
     /// Positions, axes and sizes packed for the geometry pass.
     packed: Vec<PackedGeometry>,
     /// Whether every spine has zero length (AR = 0).
-    spheres: bool,
+    pub(crate) spheres: bool,
 }
 
 impl Simulation {
@@ -128,7 +129,7 @@ impl Simulation {
             contacts_step: 0,
             chunk_output: Vec::new(),
             pair_slot: Vec::new(),
-            pending_scale: 1.0,
+            pending_scale: [1.0; 3],
             touching: Vec::new(),
             touching_params: Vec::new(),
             packed: Vec::new(),
@@ -137,6 +138,39 @@ impl Simulation {
         sim.neighbors.build(&sim.state, &sim.domain);
         sim.refresh_forces();
         Ok(sim)
+    }
+
+    /// A simulation assembled from restored parts (see [`crate::restart`]); work buffers start
+    /// empty and the recorded contacts are invalid until the next recording step.
+    pub(crate) fn from_parts(
+        params: SimParams,
+        law: ContactLaw,
+        state: ParticleState,
+        domain: LeesEdwardsBox,
+        neighbors: NeighborList,
+        (step, time, strain): (u64, f64, f64),
+        pending_scale: [f64; 3],
+    ) -> Simulation {
+        let spheres = state.length.iter().all(|&l| l == 0.0);
+        Simulation {
+            params,
+            law,
+            state,
+            domain,
+            neighbors,
+            step,
+            time,
+            strain,
+            contacts: Vec::new(),
+            contacts_step: u64::MAX,
+            chunk_output: Vec::new(),
+            pair_slot: Vec::new(),
+            pending_scale,
+            touching: Vec::new(),
+            touching_params: Vec::new(),
+            packed: Vec::new(),
+            spheres,
+        }
     }
 
     /// Adds the linear profile `v_x += gd (y - Ly/2)` to every velocity (start of a shear run)
@@ -182,7 +216,7 @@ impl Simulation {
         let dt = self.params.dt;
         self.domain.advance(dt);
         self.kick_drift(dt);
-        if self.pending_scale != 1.0 {
+        if self.pending_scale != [1.0; 3] {
             self.apply_scale();
         }
         let (rebuild, bad) = self.neighbors.needs_rebuild(&self.state, &self.domain);
@@ -222,6 +256,7 @@ impl Simulation {
                          j: &mut Vector3<f64>,
                          w: &mut Vector3<f64>,
                          disp: &mut Vector3<f64>,
+                         img: &mut [i32; 3],
                          f: &Vector3<f64>,
                          tau: &Vector3<f64>,
                          inv_i: &[f64; 2]| {
@@ -232,7 +267,10 @@ impl Simulation {
             peculiar.x -= bx.streaming_velocity(r.y) * dt;
             *r += dr;
             *disp += peculiar;
-            bx.wrap(r, v);
+            let k = bx.wrap_image(r, v);
+            for d in 0..3 {
+                img[d] += k[d];
+            }
             if spheres {
                 *w = *j * inv_i[1];
             }
@@ -245,6 +283,7 @@ impl Simulation {
                     &mut s.angular_momentum[i],
                     &mut s.angular_velocity[i],
                     &mut self.neighbors.displacement[i],
+                    &mut s.image[i],
                     &s.force[i],
                     &s.torque[i],
                     &s.inv_inertia[i],
@@ -257,13 +296,16 @@ impl Simulation {
                 &mut s.angular_momentum,
                 &mut s.angular_velocity,
                 &mut self.neighbors.displacement,
+                &mut s.image,
                 &s.force,
                 &s.torque,
                 &s.inv_inertia,
             )
                 .into_par_iter()
                 .with_min_len(256)
-                .for_each(|(r, v, j, w, d, f, tau, ii)| translate(r, v, j, w, d, f, tau, ii));
+                .for_each(|(r, v, j, w, d, img, f, tau, ii)| {
+                    translate(r, v, j, w, d, img, f, tau, ii)
+                });
         }
         if spheres {
             return;
@@ -642,13 +684,25 @@ impl Simulation {
     /// Scales the box and every position by `factor` (affine compression for `factor < 1`)
     /// during the next step, right after the drift, so that its forces see the scaled box.
     pub fn scale_box(&mut self, factor: f64) -> Result<()> {
-        let total = self.pending_scale * factor;
-        if !(factor.is_finite() && factor > 0.0 && total.is_finite()) {
-            return Err(Error::invalid("factor", factor, "a finite number > 0"));
+        self.scale_box_axes([factor; 3])
+    }
+
+    /// Scales each box length and position coordinate by its own factor (x, y, z) during the
+    /// next step, right after the drift. The Lees-Edwards offset scales with x; velocities are
+    /// kept. Factors of successive calls before a step multiply.
+    pub fn scale_box_axes(&mut self, factors: [f64; 3]) -> Result<()> {
+        let mut total = self.pending_scale;
+        for d in 0..3 {
+            let f = factors[d];
+            if !(f.is_finite() && f > 0.0) {
+                return Err(Error::invalid("factor", f, "a finite number > 0"));
+            }
+            total[d] *= f;
         }
         let range = self.neighbors.range();
-        let lengths = self.domain.lengths().map(|l| l * total);
-        if lengths.iter().any(|&l| range >= 0.5 * l) {
+        let old = self.domain.lengths();
+        let lengths = [0, 1, 2].map(|d| old[d] * total[d]);
+        if lengths.iter().any(|&l| !(l.is_finite() && range < 0.5 * l)) {
             return Err(Error::BoxTooSmall { range, lengths });
         }
         self.pending_scale = total;
@@ -656,18 +710,23 @@ impl Simulation {
     }
 
     fn apply_scale(&mut self) {
-        let factor = std::mem::replace(&mut self.pending_scale, 1.0);
-        self.domain.scale(factor);
+        let factors = std::mem::replace(&mut self.pending_scale, [1.0; 3]);
+        self.domain.scale_axes(factors);
+        let f = Vector3::from(factors);
         for i in 0..self.state.len() {
-            self.state.position[i] *= factor;
+            self.state.position[i].component_mul_assign(&f);
             let (r, v) = (&mut self.state.position[i], &mut self.state.velocity[i]);
-            self.domain.wrap(r, v);
+            let k = self.domain.wrap_image(r, v);
+            for d in 0..3 {
+                self.state.image[i][d] += k[d];
+            }
         }
-        // A pair that can touch was at most range / factor apart before: it came closer by at
-        // most (1/factor - 1) range. Expansion brings no pair closer.
+        // A pair that can touch was at most range / f_min apart before: it came closer by at
+        // most (1/f_min - 1) range. Expansion brings no pair closer.
+        let f_min = factors.iter().copied().fold(f64::INFINITY, f64::min);
         let range = NeighborList::interaction_range(&self.state, self.params.skin);
         self.neighbors
-            .add_slack((1.0 / factor - 1.0).max(0.0) * range);
+            .add_slack((1.0 / f_min - 1.0).max(0.0) * range);
     }
 
     /// Sets the shear rate from now on (velocities are left as they are).

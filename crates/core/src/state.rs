@@ -27,6 +27,9 @@ pub struct ParticleState {
     /// `(1/I_par, 1/I_perp)` of each particle.
     pub(crate) inv_inertia: Vec<[f64; 2]>,
     pub(crate) mass: f64,
+    /// Periodic image of each particle: box crossings counted per axis since the start (the
+    /// x count excludes the Lees-Edwards shifts of y crossings).
+    pub(crate) image: Vec<[i32; 3]>,
 }
 
 /// Diameters of the 50:50 bidisperse mixture: the first half small (`D = 1`), the second big
@@ -166,6 +169,7 @@ impl ParticleState {
             length: lengths.to_vec(),
             inv_inertia,
             mass,
+            image: vec![[0; 3]; n],
         };
         s.update_angular_velocities();
         Ok(s)
@@ -254,6 +258,11 @@ impl ParticleState {
             torque: zero,
             ..self.clone()
         }
+    }
+
+    /// Periodic image counters (see the field's doc).
+    pub fn images(&self) -> &[[i32; 3]] {
+        &self.image
     }
 
     /// Positions as plain arrays `[x, y, z]` (the layout [`ParticleState::from_arrays`] takes).

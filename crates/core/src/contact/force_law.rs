@@ -76,7 +76,7 @@ pub struct PairKinematics {
 }
 
 /// Everything the law computed for one touching pair.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct ContactForce {
     /// Spine parameter of the closest point on i, in `[-h_i, h_i]`.
     pub s_i: f64,

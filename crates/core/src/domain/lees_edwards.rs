@@ -13,14 +13,14 @@ use crate::error::{Error, Result};
 /// A periodic box with a Lees-Edwards shear offset in y.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LeesEdwardsBox {
-    lengths: [f64; 3],
-    inverse: [f64; 3],
-    shear_rate: f64,
-    offset: f64,
+    pub(crate) lengths: [f64; 3],
+    pub(crate) inverse: [f64; 3],
+    pub(crate) shear_rate: f64,
+    pub(crate) offset: f64,
     /// Strain path `sum |gd| dt`, for the neighbour-list criterion (it grows whatever the sign
     /// of the shear rate, so a reversal cannot hide a shift).
     #[serde(default)]
-    strain_path: f64,
+    pub(crate) strain_path: f64,
 }
 
 /// Which periodic image of particle j a branch vector refers to: the y image index (-1, 0 or +1
@@ -121,11 +121,31 @@ impl LeesEdwardsBox {
 
     /// Scales the box (and the offset) by `factor` in every direction.
     pub fn scale(&mut self, factor: f64) {
-        for l in &mut self.lengths {
-            *l *= factor;
+        self.scale_axes([factor; 3]);
+    }
+
+    /// Scales each box length by its own factor; the offset (an x distance) scales with x.
+    pub fn scale_axes(&mut self, factors: [f64; 3]) {
+        for (l, f) in self.lengths.iter_mut().zip(factors) {
+            *l *= f;
         }
         self.inverse = self.lengths.map(|l| 1.0 / l);
-        self.offset *= factor;
+        self.offset *= factors[0];
+    }
+
+    /// [`LeesEdwardsBox::wrap`], returning the number of box lengths subtracted along each axis
+    /// (for x, not counting the offset shift of a y crossing).
+    #[inline]
+    pub fn wrap_image(&self, r: &mut Vector3<f64>, v: &mut Vector3<f64>) -> [i32; 3] {
+        let r0 = *r;
+        self.wrap(r, v);
+        if r0 == *r {
+            return [0; 3];
+        }
+        let ny = ((r0.y - r.y) * self.inverse[1]).round();
+        let nx = ((r0.x - ny * self.offset - r.x) * self.inverse[0]).round();
+        let nz = ((r0.z - r.z) * self.inverse[2]).round();
+        [nx as i32, ny as i32, nz as i32]
     }
 
     /// Wraps a position into the box, applying the Lees-Edwards shift to x and `vx`.
@@ -212,6 +232,20 @@ fn wrap_periodic(x: f64, l: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn image_counters_follow_crossings() {
+        let b = LeesEdwardsBox::new([10.0, 8.0, 6.0], 0.01).unwrap().with_offset(7.5);
+        let mut v = Vector3::zeros();
+        // Through the top (x shifted by -7.5 lands below 0: one more x image) and the -z face.
+        let mut r = Vector3::new(5.0, 8.1, -0.2);
+        assert_eq!(b.wrap_image(&mut r, &mut v), [-1, 1, -1]);
+        assert!((r.x - 7.5).abs() < 1e-12 && (r.z - 5.8).abs() < 1e-12);
+        let mut r = Vector3::new(10.3, 4.0, 3.0);
+        assert_eq!(b.wrap_image(&mut r, &mut v), [1, 0, 0]);
+        let mut r = Vector3::new(1.0, 4.0, 3.0);
+        assert_eq!(b.wrap_image(&mut r, &mut v), [0, 0, 0]);
+    }
 
     #[test]
     fn crossing_the_top_shifts_by_offset_and_jump() {

@@ -27,7 +27,7 @@ use crate::state::ParticleState;
 /// absolute displacements, this does not grow with the box height.
 #[derive(Debug, Clone, Default)]
 pub struct NeighborList {
-    skin: f64,
+    pub(crate) skin: f64,
     pub(crate) owner: Vec<u32>,
     pub(crate) partner: Vec<u32>,
     pub(crate) history: Vec<Vector3<f64>>,
@@ -35,17 +35,17 @@ pub struct NeighborList {
     /// first member, `2k + 1` as its second.
     pub(crate) incidence_start: Vec<u32>,
     pub(crate) incidence: Vec<u32>,
-    incidence_valid: bool,
+    pub(crate) incidence_valid: bool,
     /// Peculiar displacement of each particle since the build, `sum dt v'`.
     pub(crate) displacement: Vec<Vector3<f64>>,
-    reference_axis: Vec<Vector3<f64>>,
-    reference_strain_path: f64,
+    pub(crate) reference_axis: Vec<Vector3<f64>>,
+    pub(crate) reference_strain_path: f64,
     /// Largest decrease of any pair distance from box scaling since the build.
-    slack: f64,
+    pub(crate) slack: f64,
     /// Interaction range of the last build, [`NeighborList::interaction_range`].
-    range: f64,
+    pub(crate) range: f64,
     cells: CellList,
-    builds: u64,
+    pub(crate) builds: u64,
 }
 
 impl NeighborList {

@@ -60,3 +60,47 @@ pub fn contact_stats(contacts: &[Contact], n: usize) -> ContactStats {
         underconnected: z.iter().filter(|&&k| k < 2).count(),
     }
 }
+
+/// Mean coordination number of the non-rattler particles, and the number of rattlers.
+///
+/// Rattlers are removed iteratively: a particle with fewer than `min_contacts` contacts among
+/// the remaining particles is a rattler, and its contacts no longer count for its partners.
+/// `min_contacts = d + 1 = 4` is the usual choice for frictionless jamming. Returns
+/// `(Z, rattlers)`; `Z = 0` when every particle is a rattler.
+pub fn coordination_without_rattlers(
+    contacts: &[Contact],
+    n: usize,
+    min_contacts: u32,
+) -> (f64, usize) {
+    let mut z = vec![0u32; n];
+    for c in contacts {
+        z[c.i as usize] += 1;
+        z[c.j as usize] += 1;
+    }
+    let mut rattler = vec![false; n];
+    loop {
+        let mut changed = false;
+        for i in 0..n {
+            if !rattler[i] && z[i] < min_contacts {
+                rattler[i] = true;
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+        z.iter_mut().for_each(|k| *k = 0);
+        for c in contacts {
+            let (i, j) = (c.i as usize, c.j as usize);
+            if !rattler[i] && !rattler[j] {
+                z[i] += 1;
+                z[j] += 1;
+            }
+        }
+    }
+    let rattlers = rattler.iter().filter(|&&r| r).count();
+    let kept = n - rattlers;
+    let links: u64 = z.iter().map(|&k| k as u64).sum();
+    let zbar = if kept == 0 { 0.0 } else { links as f64 / kept as f64 };
+    (zbar, rattlers)
+}

@@ -44,6 +44,10 @@ pub struct PrepareParams {
     pub damping: f64,
     /// Final relaxation stops when the kinetic energy per particle is below this. Default 1e-10.
     pub relax_kinetic_energy: f64,
+    /// Diameter of the big particles over the small ones (`D_s = 1`). Default 1.4.
+    pub size_ratio: f64,
+    /// Number fraction of big particles, in [0, 1]. Default 0.5.
+    pub big_fraction: f64,
     /// Cap on final relaxation steps. Default 5000 (jammed states creep for much longer; their
     /// remaining motion is far slower than any shear run's).
     pub max_relax_steps: u64,
@@ -61,6 +65,8 @@ impl Default for PrepareParams {
             damping: 0.5,
             relax_kinetic_energy: 1e-10,
             max_relax_steps: 5_000,
+            size_ratio: crate::units::DIAMETER_BIG,
+            big_fraction: 0.5,
         }
     }
 }
@@ -108,6 +114,12 @@ impl PrepareParams {
                 self.damping,
                 "a finite number > 0",
             ));
+        }
+        if !(self.size_ratio.is_finite() && (1.0..=5.0).contains(&self.size_ratio)) {
+            return Err(Error::invalid("size_ratio", self.size_ratio, "1 <= ratio <= 5"));
+        }
+        if !(0.0..=1.0).contains(&self.big_fraction) {
+            return Err(Error::invalid("big_fraction", self.big_fraction, "0 <= fraction <= 1"));
         }
         if !(self.relax_kinetic_energy.is_finite() && self.relax_kinetic_energy > 0.0) {
             return Err(Error::invalid(
@@ -230,7 +242,14 @@ fn insert_random(
 pub fn prepare_random(params: &PrepareParams) -> Result<(ParticleState, LeesEdwardsBox)> {
     params.validate()?;
     let n = params.n;
-    let diameters = bidisperse_diameters(n);
+    let diameters = if params.size_ratio == crate::units::DIAMETER_BIG && params.big_fraction == 0.5 {
+        bidisperse_diameters(n)
+    } else {
+        let small = n - (params.big_fraction * n as f64).round() as usize;
+        (0..n)
+            .map(|i| if i < small { crate::units::DIAMETER_SMALL } else { params.size_ratio })
+            .collect()
+    };
     let lengths: Vec<f64> = diameters.iter().map(|d| params.aspect_ratio * d).collect();
     let volume: f64 = diameters
         .iter()

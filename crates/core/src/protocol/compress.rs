@@ -1,0 +1,355 @@
+//! Isotropic compression-decompression cycle without shear, and the jamming density.
+//!
+//! The volume fraction goes from `phi_min` up to `phi_max` and back in steps of `phi_step`
+//! (the last step up and down shortened to land on the ends). At each stage the box and every
+//! position are scaled affinely to the new `phi` in one step, then the system relaxes with the
+//! contact dissipation plus a velocity damping `v, J *= exp(-damping dt)` per step (a
+//! protocol device, as in the preparation; it is not part of the shear physics) until the
+//! kinetic energy per particle falls below `relax_kinetic_energy`, or `max_relax_steps` steps
+//! (the stage is then reported as not converged). Each stage records the pressure, the
+//! coordination number with and without rattlers, side and end contacts.
+//!
+//! Jamming density: on the decompression branch the pressure of the linear contacts vanishes
+//! linearly at `phi_c`. Among the stages with `p > jammed_pressure`, the two of lowest `phi`
+//! are extrapolated linearly to `p = 0`; the result is kept inside the interval between the
+//! lowest jammed stage and the highest unjammed one below it (the midpoint of that interval
+//! when only one jammed stage exists). No estimate is given if the branch never unjams.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::observables::{contact_stats, coordination_without_rattlers};
+use crate::protocol::PHI_MAX;
+use crate::simulation::Simulation;
+
+/// Parameters of [`CompressRun`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CompressParams {
+    /// Lowest volume fraction (the start and end of the cycle). Default 0.64.
+    pub phi_min: f64,
+    /// Highest volume fraction. Default 0.74.
+    pub phi_max: f64,
+    /// Increment of phi between stages. Default 0.005.
+    pub phi_step: f64,
+    /// A stage is relaxed when the kinetic energy per particle is below this, in `k_n D_s^2`.
+    /// Default 1e-12.
+    pub relax_kinetic_energy: f64,
+    /// Step cap per stage. Default 200000.
+    pub max_relax_steps: u64,
+    /// Velocity damping rate during relaxation, in `1/t`. Default 0.1.
+    pub damping: f64,
+    /// Steps between two kinetic-energy checks. Default 100.
+    pub check_every: u64,
+    /// A stage is jammed when its pressure exceeds this, in `k_n / D_s`. Default 1e-6.
+    pub jammed_pressure: f64,
+    /// Particles with fewer contacts than this (iteratively) are rattlers. Default 4 (d + 1).
+    pub rattler_contacts: u32,
+}
+
+impl Default for CompressParams {
+    fn default() -> Self {
+        CompressParams {
+            phi_min: 0.64,
+            phi_max: 0.74,
+            phi_step: 0.005,
+            relax_kinetic_energy: 1e-12,
+            max_relax_steps: 200_000,
+            damping: 0.1,
+            check_every: 100,
+            jammed_pressure: 1e-6,
+            rattler_contacts: 4,
+        }
+    }
+}
+
+impl CompressParams {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.phi_min > 0.0 && self.phi_min < self.phi_max) {
+            return Err(Error::invalid(
+                "compress.phi_min",
+                self.phi_min,
+                format!("0 < phi_min < compress.phi_max = {}", self.phi_max),
+            ));
+        }
+        if !(self.phi_max <= PHI_MAX) {
+            return Err(Error::invalid(
+                "compress.phi_max",
+                self.phi_max,
+                format!("phi_min < phi_max <= {PHI_MAX}"),
+            ));
+        }
+        if !(self.phi_step > 0.0 && self.phi_step <= self.phi_max - self.phi_min) {
+            return Err(Error::invalid(
+                "compress.phi_step",
+                self.phi_step,
+                format!("0 < phi_step <= phi_max - phi_min = {}", self.phi_max - self.phi_min),
+            ));
+        }
+        if !(self.relax_kinetic_energy.is_finite() && self.relax_kinetic_energy > 0.0) {
+            return Err(Error::invalid(
+                "compress.relax_kinetic_energy",
+                self.relax_kinetic_energy,
+                "a finite number > 0",
+            ));
+        }
+        if self.max_relax_steps == 0 || self.check_every == 0 {
+            return Err(Error::invalid(
+                "compress.max_relax_steps / check_every",
+                format!("{} / {}", self.max_relax_steps, self.check_every),
+                "at least 1 step each",
+            ));
+        }
+        if !(self.damping.is_finite() && self.damping >= 0.0) {
+            return Err(Error::invalid("compress.damping", self.damping, "a finite rate >= 0"));
+        }
+        if !(self.jammed_pressure.is_finite() && self.jammed_pressure > 0.0) {
+            return Err(Error::invalid(
+                "compress.jammed_pressure",
+                self.jammed_pressure,
+                "a finite number > 0",
+            ));
+        }
+        Ok(())
+    }
+
+    /// The volume fractions of the stages: up from `phi_min` to `phi_max`, then back down.
+    pub fn stages(&self) -> Vec<f64> {
+        let n = ((self.phi_max - self.phi_min) / self.phi_step - 1e-9).ceil() as usize;
+        let up: Vec<f64> = (0..=n)
+            .map(|k| (self.phi_min + k as f64 * self.phi_step).min(self.phi_max))
+            .collect();
+        let mut all = up.clone();
+        all.extend(up.iter().rev().skip(1));
+        all
+    }
+}
+
+/// The relaxed state at one stage of the cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Stage {
+    /// Volume fraction.
+    pub phi: f64,
+    /// Whether phi was increasing (compression branch).
+    pub compressing: bool,
+    /// Pressure `tr P / 3`.
+    pub pressure: f64,
+    /// Mean coordination number, all particles.
+    pub coordination: f64,
+    /// Mean coordination number without rattlers.
+    pub coordination_no_rattlers: f64,
+    /// Number of rattlers.
+    pub rattlers: usize,
+    /// Side contacts per particle.
+    pub side_per_particle: f64,
+    /// End contacts per particle.
+    pub end_per_particle: f64,
+    /// Kinetic energy per particle at the end of relaxation.
+    pub kinetic_energy: f64,
+    /// Relaxation steps taken.
+    pub relax_steps: u64,
+    /// Whether the kinetic-energy threshold was reached before the step cap.
+    pub converged: bool,
+    /// Simulation step at the end of the stage.
+    pub step: u64,
+}
+
+/// A compression-decompression cycle in progress.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CompressRun {
+    /// Parameters.
+    pub params: CompressParams,
+    /// Index of the stage in progress.
+    pub stage: usize,
+    /// Relaxation steps done in it.
+    pub relax_steps: u64,
+    /// Whether its box scaling has been applied.
+    pub scaled: bool,
+    /// Finished stages.
+    pub done: Vec<Stage>,
+}
+
+fn kinetic_per_particle(sim: &Simulation) -> f64 {
+    let s = sim.state();
+    let m = s.mass();
+    let mut e = 0.0;
+    for i in 0..s.len() {
+        e += 0.5 * m * s.velocities()[i].norm_squared()
+            + 0.5 * s.angular_momenta()[i].dot(&s.angular_velocities()[i]);
+    }
+    e / s.len() as f64
+}
+
+impl CompressRun {
+    /// A cycle not yet started. The simulation it drives must start at `phi_min` with shear
+    /// rate 0.
+    pub fn new(params: CompressParams) -> Result<Self> {
+        params.validate()?;
+        Ok(CompressRun {
+            params,
+            stage: 0,
+            relax_steps: 0,
+            scaled: false,
+            done: Vec::new(),
+        })
+    }
+
+    /// Stages done and total.
+    pub fn progress(&self) -> (usize, usize) {
+        (self.done.len(), self.params.stages().len())
+    }
+
+    /// Whether every stage is done.
+    pub fn finished(&self) -> bool {
+        self.done.len() >= self.params.stages().len()
+    }
+
+    /// Advances at most `max_steps` steps. Returns whether the cycle is finished.
+    pub fn advance(&mut self, sim: &mut Simulation, max_steps: u64) -> Result<bool> {
+        if sim.params().shear_rate != 0.0 {
+            return Err(Error::invalid(
+                "shear_rate",
+                sim.params().shear_rate,
+                "0 for a compression cycle",
+            ));
+        }
+        let stages = self.params.stages();
+        let p = self.params;
+        let damp = (-p.damping * sim.params().dt).exp();
+        let mut left = max_steps;
+        while left > 0 && !self.finished() {
+            let target = stages[self.stage];
+            if !self.scaled {
+                let phi = sim.volume_fraction();
+                if (phi - target).abs() > 1e-12 * target {
+                    sim.scale_box((phi / target).cbrt())?;
+                }
+                self.scaled = true;
+            }
+            let check = (self.relax_steps + 1) % p.check_every == 0
+                || self.relax_steps + 1 == p.max_relax_steps;
+            if check {
+                sim.step_recording()?;
+            } else {
+                sim.step()?;
+            }
+            sim.damp_velocities(damp);
+            self.relax_steps += 1;
+            left -= 1;
+            if check {
+                crate::protocol::sample::check_stability(sim, 0.5)?;
+                let ke = kinetic_per_particle(sim);
+                let converged = ke < p.relax_kinetic_energy;
+                if converged || self.relax_steps >= p.max_relax_steps {
+                    self.finish_stage(sim, target, ke, converged)?;
+                }
+            }
+        }
+        Ok(self.finished())
+    }
+
+    fn finish_stage(&mut self, sim: &Simulation, phi: f64, ke: f64, converged: bool) -> Result<()> {
+        let contacts = sim.contacts()?;
+        let n = sim.state().len();
+        let stats = contact_stats(contacts, n);
+        let (z, rattlers) = coordination_without_rattlers(contacts, n, self.params.rattler_contacts);
+        let pressure =
+            crate::observables::pressure_tensor(sim.state(), sim.domain(), contacts).pressure();
+        let up = self.params.stages().len().div_ceil(2);
+        self.done.push(Stage {
+            phi,
+            compressing: self.stage < up,
+            pressure,
+            coordination: stats.coordination,
+            coordination_no_rattlers: z,
+            rattlers,
+            side_per_particle: stats.side_per_particle,
+            end_per_particle: stats.end_per_particle,
+            kinetic_energy: ke,
+            relax_steps: self.relax_steps,
+            converged,
+            step: sim.step_count(),
+        });
+        self.stage += 1;
+        self.relax_steps = 0;
+        self.scaled = false;
+        Ok(())
+    }
+
+    /// Jamming density from the decompression branch (see the module doc), if it unjams.
+    pub fn jamming_density(&self) -> Option<f64> {
+        let pj = self.params.jammed_pressure;
+        let mut down: Vec<&Stage> = self.done.iter().filter(|s| !s.compressing).collect();
+        if let Some(top) = self.done.iter().filter(|s| s.compressing).last() {
+            down.insert(0, top);
+        }
+        // Down the branch: find the first unjammed stage after a jammed one.
+        let k = down.iter().position(|s| s.pressure <= pj)?;
+        if k == 0 {
+            return None;
+        }
+        let (jam, free) = (down[k - 1], down[k]);
+        let est = if k >= 2 {
+            let (a, b) = (down[k - 2], down[k - 1]);
+            b.phi - b.pressure * (a.phi - b.phi) / (a.pressure - b.pressure)
+        } else {
+            f64::NAN
+        };
+        Some(if est.is_finite() {
+            est.clamp(free.phi, jam.phi)
+        } else {
+            0.5 * (free.phi + jam.phi)
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stages_go_up_and_back() {
+        let p = CompressParams {
+            phi_min: 0.6,
+            phi_max: 0.62,
+            phi_step: 0.008,
+            ..Default::default()
+        };
+        let s = p.stages();
+        let want = [0.6, 0.608, 0.616, 0.62, 0.616, 0.608, 0.6];
+        assert_eq!(s.len(), want.len());
+        for (a, b) in s.iter().zip(want) {
+            assert!((a - b).abs() < 1e-12, "{s:?}");
+        }
+    }
+
+    #[test]
+    fn jamming_density_extrapolates_the_decompression_branch() {
+        let stage = |phi: f64, compressing, pressure| Stage {
+            phi,
+            compressing,
+            pressure,
+            coordination: 0.0,
+            coordination_no_rattlers: 0.0,
+            rattlers: 0,
+            side_per_particle: 0.0,
+            end_per_particle: 0.0,
+            kinetic_energy: 0.0,
+            relax_steps: 0,
+            converged: true,
+            step: 0,
+        };
+        let mut run = CompressRun::new(CompressParams::default()).unwrap();
+        // p = 0.5 (phi - 0.655) above phi_c = 0.655.
+        let p = |phi: f64| (0.5 * (phi - 0.655)).max(0.0);
+        for phi in [0.64, 0.65, 0.66, 0.67] {
+            run.done.push(stage(phi, true, p(phi)));
+        }
+        for phi in [0.66, 0.65, 0.64] {
+            run.done.push(stage(phi, false, p(phi)));
+        }
+        let phic = run.jamming_density().unwrap();
+        assert!((phic - 0.655).abs() < 1e-12, "{phic}");
+    }
+}

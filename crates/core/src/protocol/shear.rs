@@ -1,0 +1,401 @@
+//! Steady shear at fixed volume fraction, or at fixed pressure with a box-height feedback.
+//!
+//! A [`ShearRun`] is data: its parameters, where it stands and what it has measured. It drives
+//! a [`Simulation`] in bounded chunks ([`ShearRun::advance`]), so that a caller can checkpoint
+//! between any two chunks; the trajectory does not depend on how the run is chunked.
+//!
+//! Schedule, in protocol steps `k` counted from the start (`dgamma = |gd| dt` per step): the
+//! linear velocity profile is added at `k = 0`; a sample is taken every `sample_interval /
+//! dgamma` steps; samples with strain at most `transient` are kept in the time series but left
+//! out of the averages; the run ends after `(transient + strain) / dgamma` steps. Snapshots are
+//! written at `k = 0`, every `snapshot_interval` strain, and at the end.
+//!
+//! Pressure control (MODEL.md leaves it to the protocol): every `feedback_every` steps the
+//! instantaneous pressure `p = tr P / 3` is measured and the box height and y coordinates are
+//! scaled affinely by `exp(c)`, `c = gain * dgamma_fb * (p - p0) / p0`, clamped to
+//! `|c| <= max_step`, with `dgamma_fb` the strain between updates. The box dilates when the
+//! pressure is too high, so `phi` drifts to the value where the mean pressure is `p0`; the
+//! reported `phi` is the average over the measured samples. This is the usual relaxation of a
+//! barostat on one box length, as in pressure-controlled sheared jamming studies.
+
+use nalgebra::{Matrix3, SymmetricEigen};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::observables::beta_xy_histogram;
+use crate::protocol::sample::{
+    RunSink, SCALAR_NAMES, Sample, block_average, check_stability,
+};
+use crate::simulation::Simulation;
+
+/// Number of bins of the time-averaged `P(beta_xy)` histogram over (-90, 90] degrees.
+pub const BETA_BINS: usize = 36;
+
+/// Parameters of a steady shear run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ShearParams {
+    /// Strain discarded before measuring. Default 1.
+    pub transient: f64,
+    /// Strain measured after the transient. Default 3.
+    pub strain: f64,
+    /// Strain between samples. Default 0.01.
+    pub sample_interval: f64,
+    /// Strain between snapshots of the particles; 0 writes only the first and last. Default 0.5.
+    pub snapshot_interval: f64,
+    /// Blocks for the error bars of the averages. Default 10.
+    pub blocks: usize,
+    /// A contact deeper than this fraction of its smaller diameter stops the run as unstable.
+    /// Default 0.3.
+    pub max_overlap: f64,
+}
+
+impl Default for ShearParams {
+    fn default() -> Self {
+        ShearParams {
+            transient: 1.0,
+            strain: 3.0,
+            sample_interval: 0.01,
+            snapshot_interval: 0.5,
+            blocks: 10,
+            max_overlap: 0.3,
+        }
+    }
+}
+
+/// Pressure control of [`ShearRun`] (a `pressure-shear` run).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PressureControl {
+    /// Target pressure `p0 > 0`, in `k_n / D_s`. Default 1e-3.
+    pub pressure: f64,
+    /// Relaxation gain per unit strain. Default 1.
+    pub gain: f64,
+    /// Steps between two feedback updates. Default 10.
+    pub feedback_every: u64,
+    /// Largest `|ln|` change of the box height per update. Default 1e-4.
+    pub max_step: f64,
+}
+
+impl Default for PressureControl {
+    fn default() -> Self {
+        PressureControl {
+            pressure: 1e-3,
+            gain: 1.0,
+            feedback_every: 10,
+            max_step: 1e-4,
+        }
+    }
+}
+
+impl PressureControl {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.pressure.is_finite() && self.pressure > 0.0) {
+            return Err(Error::invalid("pressure_shear.pressure", self.pressure, "a finite number > 0"));
+        }
+        if !(self.gain.is_finite() && self.gain > 0.0) {
+            return Err(Error::invalid("pressure_shear.gain", self.gain, "a finite number > 0"));
+        }
+        if self.feedback_every == 0 {
+            return Err(Error::invalid("pressure_shear.feedback_every", 0, "at least 1 step"));
+        }
+        if !(self.max_step > 0.0 && self.max_step <= 0.01) {
+            return Err(Error::invalid("pressure_shear.max_step", self.max_step, "0 < max_step <= 0.01"));
+        }
+        Ok(())
+    }
+}
+
+impl ShearParams {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.transient.is_finite() && self.transient >= 0.0) {
+            return Err(Error::invalid("shear.transient", self.transient, "a finite strain >= 0"));
+        }
+        if !(self.strain.is_finite() && self.strain > 0.0) {
+            return Err(Error::invalid("shear.strain", self.strain, "a finite strain > 0"));
+        }
+        if !(self.sample_interval.is_finite()
+            && self.sample_interval > 0.0
+            && self.sample_interval <= self.strain)
+        {
+            return Err(Error::invalid(
+                "shear.sample_interval",
+                self.sample_interval,
+                format!("0 < interval <= shear.strain = {}", self.strain),
+            ));
+        }
+        if !(self.snapshot_interval.is_finite() && self.snapshot_interval >= 0.0) {
+            return Err(Error::invalid(
+                "shear.snapshot_interval",
+                self.snapshot_interval,
+                "a finite strain >= 0 (0: first and last only)",
+            ));
+        }
+        if self.blocks < 2 {
+            return Err(Error::invalid("shear.blocks", self.blocks, "at least 2"));
+        }
+        if !(self.max_overlap > 0.0 && self.max_overlap <= 1.0) {
+            return Err(Error::invalid("shear.max_overlap", self.max_overlap, "0 < fraction <= 1"));
+        }
+        Ok(())
+    }
+}
+
+/// Averages of a finished (or partial) shear run over its measured samples.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ShearResults {
+    /// Number of samples averaged.
+    pub samples: usize,
+    /// Mean of every scalar of [`SCALAR_NAMES`], in that order.
+    pub mean: Vec<f64>,
+    /// Block-averaged standard error of each mean (NaN with too few samples).
+    pub error: Vec<f64>,
+    /// Time-averaged nematic tensor (row-major).
+    pub nematic_tensor: [f64; 9],
+    /// `S2`: largest eigenvalue of the time-averaged nematic tensor.
+    pub s2: f64,
+    /// Block error of `S2` (spread of the blocks' S2).
+    pub s2_error: f64,
+    /// Director: eigenvector of `S2`, sign chosen with a non-negative x component.
+    pub director: [f64; 3],
+    /// Time-averaged `P(beta_xy)`, a probability density per degree over [`BETA_BINS`] bins
+    /// covering (-90, 90].
+    pub beta_xy_histogram: Vec<f64>,
+}
+
+impl ShearResults {
+    /// Mean and error of a named scalar.
+    pub fn get(&self, name: &str) -> Option<(f64, f64)> {
+        crate::protocol::sample::scalar_index(name).map(|k| (self.mean[k], self.error[k]))
+    }
+}
+
+/// S2 and director of a (symmetric) nematic tensor given row-major.
+fn s2_of(t: &[f64; 9]) -> (f64, [f64; 3]) {
+    let m = Matrix3::from_row_slice(t);
+    let m = 0.5 * (m + m.transpose());
+    let e = SymmetricEigen::new(m);
+    let k = e.eigenvalues.imax();
+    let mut d = e.eigenvectors.column(k).into_owned();
+    if d.x < 0.0 {
+        d = -d;
+    }
+    (e.eigenvalues[k], [d.x, d.y, d.z])
+}
+
+/// A steady shear run (fixed volume, or fixed pressure with [`PressureControl`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ShearRun {
+    /// Parameters.
+    pub params: ShearParams,
+    /// Pressure control, for a `pressure-shear` run.
+    pub control: Option<PressureControl>,
+    /// Step of the simulation at which the protocol started (profile added).
+    pub start_step: Option<u64>,
+    /// Every sample so far, transient included.
+    pub samples: Vec<Sample>,
+    /// Sum of the `P(beta_xy)` histograms of the measured samples.
+    pub beta_sum: Vec<f64>,
+    /// Strain per step `|gd| dt` of the run (set at the start).
+    pub dgamma_recorded: f64,
+}
+
+impl ShearRun {
+    /// A run not yet started.
+    pub fn new(params: ShearParams, control: Option<PressureControl>) -> Result<Self> {
+        params.validate()?;
+        if let Some(c) = &control {
+            c.validate()?;
+        }
+        Ok(ShearRun {
+            params,
+            control,
+            start_step: None,
+            samples: Vec::new(),
+            beta_sum: vec![0.0; BETA_BINS],
+            dgamma_recorded: f64::NAN,
+        })
+    }
+
+    fn dgamma(sim: &Simulation) -> Result<f64> {
+        let p = sim.params();
+        let d = p.shear_rate.abs() * p.dt;
+        if d > 0.0 {
+            Ok(d)
+        } else {
+            Err(Error::invalid("shear_rate", p.shear_rate, "a shear run needs a rate != 0"))
+        }
+    }
+
+    fn steps_for(strain: f64, dgamma: f64) -> u64 {
+        (strain / dgamma).round() as u64
+    }
+
+    /// `(steps between samples, transient steps, total steps, steps between snapshots)`.
+    pub fn schedule(&self, sim: &Simulation) -> Result<(u64, u64, u64, u64)> {
+        let dg = Self::dgamma(sim)?;
+        let p = &self.params;
+        let every = Self::steps_for(p.sample_interval, dg).max(1);
+        let transient = Self::steps_for(p.transient, dg);
+        let total = Self::steps_for(p.transient + p.strain, dg).max(1);
+        let snap = if p.snapshot_interval > 0.0 {
+            Self::steps_for(p.snapshot_interval, dg).max(1)
+        } else {
+            u64::MAX
+        };
+        Ok((every, transient, total, snap))
+    }
+
+    /// Protocol steps done and total.
+    pub fn progress(&self, sim: &Simulation) -> Result<(u64, u64)> {
+        let (_, _, total, _) = self.schedule(sim)?;
+        let done = self.start_step.map_or(0, |s| sim.step_count() - s);
+        Ok((done, total))
+    }
+
+    /// Whether every step is done.
+    pub fn finished(&self, sim: &Simulation) -> Result<bool> {
+        let (done, total) = self.progress(sim)?;
+        Ok(self.start_step.is_some() && done >= total)
+    }
+
+    /// Advances at most `max_steps` steps (fewer at the end), sampling and writing snapshots
+    /// as scheduled. Returns whether the run is finished.
+    pub fn advance(
+        &mut self,
+        sim: &mut Simulation,
+        max_steps: u64,
+        sink: &mut dyn RunSink,
+    ) -> Result<bool> {
+        let (every, transient, total, snap) = self.schedule(sim)?;
+        let start = match self.start_step {
+            Some(s) => s,
+            None => {
+                sim.add_shear_profile();
+                self.dgamma_recorded = Self::dgamma(sim)?;
+                let s = sim.step_count();
+                self.start_step = Some(s);
+                sink.snapshot(sim).map_err(|m| Error::Output { step: s, message: m })?;
+                s
+            }
+        };
+        let fb_every = self.control.map_or(u64::MAX, |c| c.feedback_every);
+        let mut left = max_steps;
+        while left > 0 {
+            let k = sim.step_count() - start;
+            if k >= total {
+                break;
+            }
+            let next = k + 1;
+            let sample = next % every == 0 || next == total;
+            let feedback = next % fb_every == 0;
+            if sample || feedback {
+                sim.step_recording()?;
+            } else {
+                sim.step()?;
+            }
+            left -= 1;
+            if feedback {
+                self.feedback(sim, fb_every)?;
+            }
+            if sample {
+                check_stability(sim, self.params.max_overlap)?;
+                let (s, _) = Sample::of(sim)?;
+                if next > transient {
+                    let h = beta_xy_histogram(sim.state().axes(), BETA_BINS);
+                    for (acc, v) in self.beta_sum.iter_mut().zip(h) {
+                        *acc += v;
+                    }
+                }
+                let step = sim.step_count();
+                sink.sample(sim, &s).map_err(|m| Error::Output { step, message: m })?;
+                self.samples.push(s);
+            }
+            if next % snap == 0 || next == total {
+                let step = sim.step_count();
+                sink.snapshot(sim).map_err(|m| Error::Output { step, message: m })?;
+            }
+        }
+        self.finished(sim)
+    }
+
+    fn feedback(&self, sim: &mut Simulation, every: u64) -> Result<()> {
+        let c = self.control.expect("feedback only under pressure control");
+        let p = crate::observables::pressure_tensor(sim.state(), sim.domain(), sim.contacts()?)
+            .pressure();
+        let dg = Self::dgamma(sim)? * every as f64;
+        let x = (c.gain * dg * (p - c.pressure) / c.pressure).clamp(-c.max_step, c.max_step);
+        if !x.is_finite() {
+            return Err(Error::Unstable {
+                step: sim.step_count(),
+                reason: format!("pressure {p} is not finite"),
+            });
+        }
+        sim.scale_box_axes([1.0, x.exp(), 1.0])
+    }
+
+    /// The measured samples: strain beyond the transient.
+    pub fn measured(&self) -> impl Iterator<Item = &Sample> {
+        let start = self.start_step.unwrap_or(0);
+        let (transient, dgamma) = (self.params.transient, self.dgamma_recorded);
+        self.samples.iter().filter(move |s| {
+            // The same integer rule as the schedule: measured when past the transient steps.
+            s.step - start > (transient / dgamma).round() as u64
+        })
+    }
+
+    /// Averages over the measured samples so far.
+    pub fn results(&self) -> ShearResults {
+        let m: Vec<&Sample> = self.measured().collect();
+        let blocks = self.params.blocks;
+        let mut mean = Vec::with_capacity(SCALAR_NAMES.len());
+        let mut error = Vec::with_capacity(SCALAR_NAMES.len());
+        for k in 0..SCALAR_NAMES.len() {
+            let x: Vec<f64> = m.iter().map(|s| s.scalars[k]).collect();
+            let (a, e) = block_average(&x, blocks);
+            mean.push(a);
+            error.push(e);
+        }
+        let nem = crate::protocol::sample::TENSOR_NAMES
+            .iter()
+            .position(|&n| n == "nematic_tensor")
+            .expect("nematic tensor is recorded");
+        let avg = |ss: &[&Sample]| {
+            let mut t = [0.0; 9];
+            for s in ss {
+                for (a, v) in t.iter_mut().zip(&s.tensors[nem]) {
+                    *a += v;
+                }
+            }
+            t.map(|a| a / ss.len().max(1) as f64)
+        };
+        let tensor = avg(&m);
+        let (s2, director) = if m.is_empty() {
+            (f64::NAN, [f64::NAN; 3])
+        } else {
+            s2_of(&tensor)
+        };
+        let b = blocks.min(m.len());
+        let s2_error = if b >= 2 {
+            let size = m.len() / b;
+            let s: Vec<f64> = (0..b).map(|k| s2_of(&avg(&m[k * size..(k + 1) * size])).0).collect();
+            let sm = s.iter().sum::<f64>() / b as f64;
+            (s.iter().map(|v| (v - sm).powi(2)).sum::<f64>() / ((b - 1) * b) as f64).sqrt()
+        } else {
+            f64::NAN
+        };
+        let n = m.len().max(1) as f64;
+        ShearResults {
+            samples: m.len(),
+            mean,
+            error,
+            nematic_tensor: tensor,
+            s2,
+            s2_error,
+            director,
+            beta_xy_histogram: self.beta_sum.iter().map(|v| v / n).collect(),
+        }
+    }
+}
