@@ -1,119 +1,301 @@
-//! The `spherocyl` command line: with no arguments, a default sheared system (N = 1000,
-//! AR = 1, mu = 1, phi = 0.55, shear rate 1e-3) for 3 strain units, one line per 0.1 strain.
+//! The `spherocyl` command line. `spherocyl shear` with no flags runs the paper's AR = 1,
+//! mu = 1 system (N = 1000, phi = 0.58, shear rate 1e-3) and writes `run.h5`.
 
+use std::io::Write;
+use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Instant;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
-use clap::Parser;
-use spherocyl::{PrepareParams, SimParams, Simulation, prepare_random};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use spherocyl::config::{Config, ProtocolKind};
+use spherocyl::info::read_info;
+use spherocyl::io::xyz::export_xyz;
+use spherocyl::run::{Outcome, Report, RunOptions, resume, start};
+use spherocyl::sweep::{PointStatus, run_sweep};
 
-/// Steady shear of bidisperse spherocylinders under Lees-Edwards boundaries.
+/// Discrete-element simulation of dense sheared spherocylinders (frictional capsules under
+/// Lees-Edwards shear), writing H5MD files.
 #[derive(Debug, Parser)]
 #[command(version, about)]
 struct Cli {
-    /// Number of particles.
-    #[arg(long, default_value_t = 1000)]
-    n: usize,
-    /// Aspect ratio L/D.
-    #[arg(long, default_value_t = 1.0)]
-    ar: f64,
-    /// Friction coefficient.
-    #[arg(long, default_value_t = 1.0)]
-    mu: f64,
-    /// Volume fraction.
-    #[arg(long, default_value_t = 0.55)]
-    phi: f64,
-    /// Shear rate.
-    #[arg(long, default_value_t = 1e-3)]
-    rate: f64,
-    /// Strain to run.
-    #[arg(long, default_value_t = 3.0)]
-    strain: f64,
-    /// Strain between printed samples.
-    #[arg(long, default_value_t = 0.1)]
-    sample: f64,
-    /// Seed of the initial state.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
-    /// Worker threads (0: all cores).
-    #[arg(long, default_value_t = 0)]
-    threads: usize,
+    #[command(subcommand)]
+    command: Command,
 }
 
-fn run(cli: &Cli) -> Result<(), Box<dyn std::error::Error>> {
-    if cli.threads > 0 {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(cli.threads)
-            .build_global()?;
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Steady shear at fixed volume fraction.
+    Shear(RunArgs),
+    /// Steady shear at fixed pressure (the box height follows the pressure).
+    PressureShear(RunArgs),
+    /// Isotropic compression-decompression cycle and the jamming density.
+    Compress(RunArgs),
+    /// Runs every point of a sweep file (see examples/sweep.toml).
+    Sweep {
+        /// The sweep file.
+        file: PathBuf,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Continues an interrupted run from its checkpoint.
+    Resume {
+        /// The run file.
+        file: PathBuf,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
+        /// One line per sample instead of a progress bar.
+        #[arg(long)]
+        lines: bool,
+    },
+    /// Prints a run's parameters, progress and results.
+    Info {
+        /// The run file.
+        file: PathBuf,
+        /// Results as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Prints the full effective configuration (TOML) for the given file and flags.
+    ShowConfig(RunArgs),
+    /// Writes a run's snapshots in another format.
+    Export {
+        /// The run file.
+        file: PathBuf,
+        /// Output format.
+        #[arg(long, value_enum, default_value_t = Format::Xyz)]
+        format: Format,
+        /// Output file (default: the run file with the format's extension).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum Format {
+    /// Extended XYZ for OVITO (orientations and spherocylinder shapes).
+    Xyz,
+}
+
+/// Flags shared by the run commands; each overrides its configuration key.
+#[derive(Debug, Args)]
+struct RunArgs {
+    /// Configuration file (TOML); missing keys take the defaults.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Sets any key, e.g. `--set shear.sample_interval=0.02` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// system.n: number of particles.
+    #[arg(long)]
+    n: Option<usize>,
+    /// system.aspect_ratio: L/D.
+    #[arg(long)]
+    ar: Option<f64>,
+    /// dynamics.mu: friction coefficient.
+    #[arg(long)]
+    mu: Option<f64>,
+    /// system.phi: volume fraction (the initial one for pressure-shear).
+    #[arg(long)]
+    phi: Option<f64>,
+    /// dynamics.shear_rate.
+    #[arg(long)]
+    rate: Option<f64>,
+    /// shear.strain: measured strain.
+    #[arg(long)]
+    strain: Option<f64>,
+    /// shear.transient: strain discarded first.
+    #[arg(long)]
+    transient: Option<f64>,
+    /// pressure_shear.pressure: target pressure.
+    #[arg(long)]
+    pressure: Option<f64>,
+    /// compress.phi_min.
+    #[arg(long)]
+    phi_min: Option<f64>,
+    /// compress.phi_max.
+    #[arg(long)]
+    phi_max: Option<f64>,
+    /// system.seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// output.threads (0: every core).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// output.path: the run file.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// output.checkpoint_interval, in wall-clock seconds.
+    #[arg(long)]
+    checkpoint_interval: Option<f64>,
+    /// No progress output.
+    #[arg(long)]
+    quiet: bool,
+    /// One line per sample instead of a progress bar.
+    #[arg(long)]
+    lines: bool,
+}
+
+impl RunArgs {
+    fn config(&self) -> Result<Config, Box<dyn std::error::Error>> {
+        let mut c = match &self.config {
+            Some(p) => Config::from_file(p)?,
+            None => Config::default(),
+        };
+        for kv in &self.set {
+            let (k, v) = kv
+                .split_once('=')
+                .ok_or_else(|| format!("--set `{kv}`: expected KEY=VALUE"))?;
+            c.set(k.trim(), v.trim())?;
+        }
+        macro_rules! over {
+            ($flag:expr, $field:expr) => {
+                if let Some(v) = $flag.clone() {
+                    $field = v;
+                }
+            };
+        }
+        over!(self.n, c.system.n);
+        over!(self.ar, c.system.aspect_ratio);
+        over!(self.mu, c.dynamics.mu);
+        over!(self.phi, c.system.phi);
+        over!(self.rate, c.dynamics.shear_rate);
+        over!(self.strain, c.shear.strain);
+        over!(self.transient, c.shear.transient);
+        over!(self.pressure, c.pressure_shear.pressure);
+        over!(self.phi_min, c.compress.phi_min);
+        over!(self.phi_max, c.compress.phi_max);
+        over!(self.seed, c.system.seed);
+        over!(self.threads, c.output.threads);
+        over!(self.out, c.output.path);
+        over!(self.checkpoint_interval, c.output.checkpoint_interval);
+        Ok(c)
     }
-    if !(cli.rate.is_finite() && cli.rate > 0.0) {
-        return Err(format!(
-            "invalid value for `rate`: {} (allowed: a finite number > 0)",
-            cli.rate
-        )
-        .into());
+
+    fn report(&self) -> Report {
+        report(self.quiet, self.lines)
     }
-    if !(cli.strain.is_finite() && cli.strain > 0.0)
-        || !(cli.sample.is_finite() && cli.sample > 0.0)
-    {
-        return Err("`strain` and `sample` must be finite numbers > 0".into());
+}
+
+fn report(quiet: bool, lines: bool) -> Report {
+    if quiet {
+        Report::Quiet
+    } else if lines {
+        Report::Lines
+    } else {
+        Report::Auto
     }
-    let prep = PrepareParams {
-        n: cli.n,
-        aspect_ratio: cli.ar,
-        phi: cli.phi,
-        seed: cli.seed,
-        ..Default::default()
-    };
-    eprintln!(
-        "preparing N = {} AR = {} at phi = {} (seed {}) ...",
-        cli.n, cli.ar, cli.phi, cli.seed
-    );
-    let (state, bx) = prepare_random(&prep)?;
-    let params = SimParams {
-        mu: cli.mu,
-        shear_rate: cli.rate,
-        ..Default::default()
-    };
-    let mut sim = Simulation::new(state, bx.lengths(), params)?;
-    sim.add_shear_profile();
-    let steps_per_sample = ((cli.sample / (cli.rate * params.dt)).round() as u64).max(1);
-    let samples = ((cli.strain / cli.sample).round() as u64).max(1);
-    println!(
-        "# N = {} AR = {} mu = {} phi = {:.4} rate = {:e} dt = {}",
-        cli.n,
-        cli.ar,
-        cli.mu,
-        sim.volume_fraction(),
-        cli.rate,
-        params.dt
-    );
-    println!(
-        "# {:>8} {:>13} {:>13} {:>8} {:>7} {:>12}",
-        "strain", "shear_stress", "pressure", "S2", "Z", "pstep/s"
-    );
-    for _ in 0..samples {
-        let t0 = Instant::now();
-        sim.run(steps_per_sample)?;
-        let rate = (steps_per_sample * cli.n as u64) as f64 / t0.elapsed().as_secs_f64();
-        let o = sim.observe()?;
-        println!(
-            "{:>10.4} {:>13.6e} {:>13.6e} {:>8.4} {:>7.3} {:>12.4e}",
-            o.strain,
-            o.shear_stress(),
-            o.pressure(),
-            o.s2,
-            o.contacts.coordination,
-            rate
-        );
+}
+
+fn signals() -> Result<Arc<AtomicBool>, Box<dyn std::error::Error>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        // A second signal while the first is being handled ends the process at once.
+        signal_hook::flag::register_conditional_shutdown(sig, 130, stop.clone())?;
+        signal_hook::flag::register(sig, stop.clone())?;
+    }
+    Ok(stop)
+}
+
+fn threads(n: usize) -> Result<(), Box<dyn std::error::Error>> {
+    if n > 0 {
+        rayon::ThreadPoolBuilder::new().num_threads(n).build_global()?;
     }
     Ok(())
 }
 
+fn outcome_code(o: Outcome) -> ExitCode {
+    match o {
+        Outcome::Finished => ExitCode::SUCCESS,
+        Outcome::AlreadyFinished => {
+            eprintln!("the run is already finished");
+            ExitCode::SUCCESS
+        }
+        Outcome::Interrupted => ExitCode::from(130),
+    }
+}
+
+fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
+    let run = |args: &RunArgs, kind: ProtocolKind| -> Result<ExitCode, Box<dyn std::error::Error>> {
+        let config = args.config()?;
+        config.validate(kind)?;
+        threads(config.output.threads)?;
+        let opts = RunOptions {
+            report: args.report(),
+            stop: signals()?,
+        };
+        Ok(outcome_code(start(&config, kind, &opts)?))
+    };
+    match cli.command {
+        Command::Shear(a) => run(&a, ProtocolKind::Shear),
+        Command::PressureShear(a) => run(&a, ProtocolKind::PressureShear),
+        Command::Compress(a) => run(&a, ProtocolKind::Compress),
+        Command::ShowConfig(a) => {
+            print!("{}", a.config()?.to_toml());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Resume { file, quiet, lines } => {
+            let (_, text) = spherocyl::run::read_run_config(&file)?;
+            let config = Config::from_toml(&text, &file.display().to_string())?;
+            threads(config.output.threads)?;
+            let opts = RunOptions {
+                report: report(quiet, lines),
+                stop: signals()?,
+            };
+            Ok(outcome_code(resume(&file, &opts)?))
+        }
+        Command::Sweep { file, quiet } => {
+            let opts = RunOptions {
+                report: report(quiet, true),
+                stop: signals()?,
+            };
+            let (points, summary) = run_sweep(&file, &opts)?;
+            let failed = points
+                .iter()
+                .filter(|(_, s)| matches!(s, PointStatus::Failed(_)))
+                .count();
+            let interrupted = points.iter().any(|(_, s)| *s == PointStatus::Interrupted);
+            if !quiet {
+                eprintln!("summary: {}", summary.display());
+            }
+            Ok(if failed > 0 {
+                eprintln!("{failed} of {} runs failed (see the summary)", points.len());
+                ExitCode::FAILURE
+            } else if interrupted {
+                ExitCode::from(130)
+            } else {
+                ExitCode::SUCCESS
+            })
+        }
+        Command::Info { file, json } => {
+            let info = read_info(&file)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&info.to_json())?);
+            } else {
+                print!("{}", info.to_text());
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Export { file, format, out } => {
+            let Format::Xyz = format;
+            let out = out.unwrap_or_else(|| file.with_extension("xyz"));
+            let f = std::fs::File::create(&out)
+                .map_err(|e| format!("{}: cannot create: {e}", out.display()))?;
+            let mut w = std::io::BufWriter::new(f);
+            let frames = export_xyz(&file, &mut w)?;
+            w.flush().map_err(|e| format!("{}: cannot write: {e}", out.display()))?;
+            eprintln!("{frames} frames written to {}", out.display());
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    match run(&cli) {
-        Ok(()) => ExitCode::SUCCESS,
+    match main_inner(cli) {
+        Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::FAILURE

@@ -20,6 +20,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::observables::{contact_stats, coordination_without_rattlers};
 use crate::protocol::PHI_MAX;
+use crate::protocol::sample::RunSink;
 use crate::simulation::Simulation;
 
 /// Parameters of [`CompressRun`].
@@ -206,7 +207,12 @@ impl CompressRun {
     }
 
     /// Advances at most `max_steps` steps. Returns whether the cycle is finished.
-    pub fn advance(&mut self, sim: &mut Simulation, max_steps: u64) -> Result<bool> {
+    pub fn advance(
+        &mut self,
+        sim: &mut Simulation,
+        max_steps: u64,
+        sink: &mut dyn RunSink,
+    ) -> Result<bool> {
         if sim.params().shear_rate != 0.0 {
             return Err(Error::invalid(
                 "shear_rate",
@@ -243,6 +249,11 @@ impl CompressRun {
                 let converged = ke < p.relax_kinetic_energy;
                 if converged || self.relax_steps >= p.max_relax_steps {
                     self.finish_stage(sim, target, ke, converged)?;
+                    let stage = *self.done.last().expect("just pushed");
+                    let step = sim.step_count();
+                    sink.stage(sim, &stage)
+                        .and_then(|_| sink.snapshot(sim))
+                        .map_err(|message| Error::Output { step, message })?;
                 }
             }
         }

@@ -164,6 +164,14 @@ pub trait RunSink {
     fn sample(&mut self, sim: &Simulation, sample: &Sample) -> std::result::Result<(), String>;
     /// A snapshot of the particles is due.
     fn snapshot(&mut self, sim: &Simulation) -> std::result::Result<(), String>;
+    /// A compression stage is finished (its relaxed state is `sim`'s).
+    fn stage(
+        &mut self,
+        _sim: &Simulation,
+        _stage: &crate::protocol::Stage,
+    ) -> std::result::Result<(), String> {
+        Ok(())
+    }
 }
 
 /// A sink that keeps nothing (for tests and dry runs).

@@ -1,0 +1,91 @@
+//! Extended XYZ export of a run's snapshots, for OVITO.
+//!
+//! One frame per snapshot. The comment line carries the cell as `Lattice` with the
+//! Lees-Edwards offset as the x component of the y cell vector (the sheared image the offset
+//! describes), `Origin`, `pbc`, `Time` and `step`. Columns: `species` (S small, B big), `pos`,
+//! `orientation` as OVITO's quaternion order `x y z w`, `aspherical_shape` as
+//! `(radius, radius, spine length)`: OVITO's spherocylinder shape takes the radius from X and
+//! the cylinder length from Z, along the body z axis, which is the spine axis here. Select the
+//! "Spherocylinder" shape in OVITO's Particles visual element to see capsules.
+
+use std::io::Write;
+use std::path::Path;
+
+use hdf5::File;
+
+use super::h5md::{Ctx, IoError, IoResult, read_row};
+
+/// Writes every snapshot of the run file `input` as extended XYZ to `out`. Returns the number
+/// of frames.
+pub fn export_xyz(input: &Path, out: &mut dyn Write) -> IoResult<usize> {
+    let file = File::open(input).ctx(input, "cannot open the run file")?;
+    let fs_err = |source: std::io::Error| IoError::Fs {
+        path: input.to_path_buf(),
+        action: "cannot write the XYZ output".into(),
+        source,
+    };
+    let frames = file
+        .dataset("particles/all/position/step")
+        .ctx(input, "not a spherocyl run file (no particles/all/position)")?
+        .shape()[0];
+    let steps: Vec<i64> = file
+        .dataset("particles/all/position/step")
+        .and_then(|d| d.read_raw())
+        .ctx(input, "cannot read snapshot steps")?;
+    let times: Vec<f64> = file
+        .dataset("particles/all/position/time")
+        .and_then(|d| d.read_raw())
+        .ctx(input, "cannot read snapshot times")?;
+    for k in 0..frames {
+        let read = |name: &str| read_row::<f64>(&file, name, k).ctx(input, &format!("cannot read {name}"));
+        let pos = read("position")?;
+        let q = read("orientation")?;
+        let d = read("diameter")?;
+        let l = read("length")?;
+        let v = read("velocity")?;
+        let species = read_row::<i32>(&file, "species", k).ctx(input, "cannot read species")?;
+        let edges = {
+            let e = file.dataset("particles/all/box/edges/value").ctx(input, "no box edges")?;
+            e.read_slice::<f64, _, ndarray::Ix1>(ndarray::s![k, ..])
+                .ctx(input, "cannot read box edges")?
+                .to_vec()
+        };
+        let offset: f64 = file
+            .dataset("particles/all/box/lees_edwards_offset/value")
+            .and_then(|e| e.read_slice::<f64, _, ndarray::Ix1>(ndarray::s![k..k + 1]))
+            .ctx(input, "cannot read the Lees-Edwards offset")?[0];
+        let n = d.len();
+        writeln!(out, "{n}").map_err(fs_err)?;
+        writeln!(
+            out,
+            "Lattice=\"{} 0 0 {} {} 0 0 0 {}\" Origin=\"0 0 0\" pbc=\"T T T\" \
+             Properties=species:S:1:pos:R:3:orientation:R:4:aspherical_shape:R:3:velo:R:3 \
+             Time={} step={}",
+            edges[0], offset, edges[1], edges[2], times[k], steps[k]
+        )
+        .map_err(fs_err)?;
+        for i in 0..n {
+            let r = 0.5 * d[i];
+            writeln!(
+                out,
+                "{} {} {} {} {} {} {} {} {} {} {} {} {} {}",
+                if species[i] == 0 { "S" } else { "B" },
+                pos[3 * i],
+                pos[3 * i + 1],
+                pos[3 * i + 2],
+                q[4 * i + 1],
+                q[4 * i + 2],
+                q[4 * i + 3],
+                q[4 * i],
+                r,
+                r,
+                l[i],
+                v[3 * i],
+                v[3 * i + 1],
+                v[3 * i + 2],
+            )
+            .map_err(fs_err)?;
+        }
+    }
+    Ok(frames)
+}

@@ -1,0 +1,300 @@
+//! Sweeps: the Cartesian product of lists of parameters, one run file per point plus one
+//! summary table, run in parallel over cores; finished points are skipped on restart and
+//! interrupted ones resumed from their checkpoints.
+//!
+//! A sweep file is a configuration (the base of every point) plus a `[sweep]` table:
+//! ```toml
+//! [shear]
+//! strain = 2.0
+//! [sweep]
+//! protocol = "shear"          # or "pressure-shear", "compress"
+//! aspect_ratio = [0.5, 1.0]   # system.aspect_ratio
+//! mu = [0.0, 1.0]             # dynamics.mu
+//! phi = [0.55]                # system.phi
+//! shear_rate = [1e-3, 1e-4]   # dynamics.shear_rate
+//! seed = [1]                  # system.seed
+//! out_dir = "sweep"
+//! jobs = 0                    # runs at once, 0 for every core
+//! ```
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::Ordering;
+
+use rayon::prelude::*;
+use serde::Deserialize;
+
+use crate::config::{Config, ConfigError, ProtocolKind};
+use crate::info::read_info;
+use crate::io::{IoError, checkpoint_path};
+use crate::run::{Outcome, Report, RunError, RunOptions, resume, results_complete, start};
+
+/// The `[sweep]` table.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepSpec {
+    /// Protocol of every point. Default shear.
+    #[serde(default = "default_protocol")]
+    pub protocol: ProtocolKind,
+    /// Aspect ratios (default: the base's).
+    pub aspect_ratio: Option<Vec<f64>>,
+    /// Friction coefficients.
+    pub mu: Option<Vec<f64>>,
+    /// Volume fractions.
+    pub phi: Option<Vec<f64>>,
+    /// Shear rates.
+    pub shear_rate: Option<Vec<f64>>,
+    /// Seeds.
+    pub seed: Option<Vec<u64>>,
+    /// Directory of the run files and `summary.csv`. Default `sweep`.
+    #[serde(default = "default_dir")]
+    pub out_dir: PathBuf,
+    /// Runs at once; 0 for every core. Default 0.
+    #[serde(default)]
+    pub jobs: usize,
+}
+
+fn default_protocol() -> ProtocolKind {
+    ProtocolKind::Shear
+}
+
+fn default_dir() -> PathBuf {
+    PathBuf::from("sweep")
+}
+
+/// One point of a sweep.
+#[derive(Debug, Clone)]
+pub struct SweepPoint {
+    /// Its configuration (output path inside the sweep directory).
+    pub config: Config,
+}
+
+/// Reads a sweep file: the base configuration and the sweep table.
+pub fn read_sweep(path: &Path) -> Result<(Config, SweepSpec), ConfigError> {
+    let origin = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut table: toml::Table = toml::from_str(&text).map_err(|e| ConfigError::Parse {
+        origin: origin.clone(),
+        message: e.to_string(),
+    })?;
+    let spec = table.remove("sweep").ok_or_else(|| ConfigError::Parse {
+        origin: origin.clone(),
+        message: "missing the [sweep] table".into(),
+    })?;
+    let spec: SweepSpec = spec.try_into().map_err(|e: toml::de::Error| ConfigError::Parse {
+        origin: format!("{origin} [sweep]"),
+        message: e.to_string(),
+    })?;
+    let base: Config = toml::Value::Table(table)
+        .try_into()
+        .map_err(|e: toml::de::Error| ConfigError::Parse {
+            origin: origin.clone(),
+            message: e.to_string(),
+        })?;
+    Ok((base, spec))
+}
+
+/// The points of the Cartesian product, in a fixed order (seed fastest).
+pub fn expand(base: &Config, spec: &SweepSpec) -> Result<Vec<SweepPoint>, ConfigError> {
+    let or = |v: &Option<Vec<f64>>, d: f64| v.clone().unwrap_or_else(|| vec![d]);
+    let ars = or(&spec.aspect_ratio, base.system.aspect_ratio);
+    let mus = or(&spec.mu, base.dynamics.mu);
+    let phis = or(&spec.phi, base.system.phi);
+    let rates = or(&spec.shear_rate, base.dynamics.shear_rate);
+    let seeds = spec.seed.clone().unwrap_or_else(|| vec![base.system.seed]);
+    for (name, len) in [
+        ("sweep.aspect_ratio", ars.len()),
+        ("sweep.mu", mus.len()),
+        ("sweep.phi", phis.len()),
+        ("sweep.shear_rate", rates.len()),
+        ("sweep.seed", seeds.len()),
+    ] {
+        if len == 0 {
+            return Err(ConfigError::OutOfRange {
+                key: name.into(),
+                value: "[]".into(),
+                allowed: "a non-empty list".into(),
+            });
+        }
+    }
+    let mut points = Vec::new();
+    for &ar in &ars {
+        for &mu in &mus {
+            for &phi in &phis {
+                for &rate in &rates {
+                    for &seed in &seeds {
+                        let mut c = base.clone();
+                        c.system.aspect_ratio = ar;
+                        c.dynamics.mu = mu;
+                        c.system.phi = phi;
+                        c.dynamics.shear_rate = rate;
+                        c.system.seed = seed;
+                        c.output.threads = 1;
+                        let name = format!(
+                            "{}_ar{ar}_mu{mu}_phi{phi}_rate{rate:e}_seed{seed}.h5",
+                            spec.protocol.name()
+                        );
+                        c.output.path = spec.out_dir.join(name);
+                        c.validate(spec.protocol)?;
+                        points.push(SweepPoint { config: c });
+                    }
+                }
+            }
+        }
+    }
+    Ok(points)
+}
+
+/// Status of one point after [`run_sweep`].
+#[derive(Debug, Clone, PartialEq)]
+pub enum PointStatus {
+    /// Run now and finished.
+    Ran,
+    /// Already finished before.
+    Skipped,
+    /// Stopped by a signal (checkpoint written).
+    Interrupted,
+    /// Failed with this message.
+    Failed(String),
+}
+
+/// Runs every point not yet finished, then writes `summary.csv` in the sweep directory.
+/// Returns each point's status and the summary path.
+pub fn run_sweep(
+    path: &Path,
+    opts: &RunOptions,
+) -> Result<(Vec<(SweepPoint, PointStatus)>, PathBuf), RunError> {
+    let (base, spec) = read_sweep(path)?;
+    let points = expand(&base, &spec)?;
+    std::fs::create_dir_all(&spec.out_dir).map_err(|source| IoError::Fs {
+        path: spec.out_dir.clone(),
+        action: "cannot create the sweep directory".into(),
+        source,
+    })?;
+    let jobs = if spec.jobs == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        spec.jobs
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .map_err(|e| ConfigError::Parse {
+            origin: "sweep.jobs".into(),
+            message: e.to_string(),
+        })?;
+    let quiet = opts.report == Report::Quiet;
+    let total = points.len();
+    let inner = RunOptions {
+        report: Report::Quiet,
+        stop: opts.stop.clone(),
+    };
+    let statuses: Vec<PointStatus> = pool.install(|| {
+        points
+            .par_iter()
+            .with_max_len(1)
+            .map(|p| {
+                let out = &p.config.output.path;
+                if results_complete(out) {
+                    return PointStatus::Skipped;
+                }
+                if opts.stop.load(Ordering::SeqCst) {
+                    return PointStatus::Interrupted;
+                }
+                let r = if checkpoint_path(out).exists() {
+                    resume(out, &inner)
+                } else {
+                    start(&p.config, spec.protocol, &inner)
+                };
+                let status = match r {
+                    Ok(Outcome::Finished) => PointStatus::Ran,
+                    Ok(Outcome::AlreadyFinished) => PointStatus::Skipped,
+                    Ok(Outcome::Interrupted) => PointStatus::Interrupted,
+                    Err(e) => PointStatus::Failed(e.to_string()),
+                };
+                if !quiet {
+                    eprintln!("[sweep of {total}] {}: {status:?}", out.display());
+                }
+                status
+            })
+            .collect()
+    });
+    let summary = spec.out_dir.join("summary.csv");
+    write_summary(&summary, &points, &statuses)?;
+    Ok((points.into_iter().zip(statuses).collect(), summary))
+}
+
+/// Columns of the summary taken from each run's results (mean and error for pairs).
+const SUMMARY_RESULTS: [&str; 11] = [
+    "shear_stress",
+    "pressure",
+    "s2",
+    "coordination_number",
+    "side_contacts_per_particle",
+    "end_contacts_per_particle",
+    "side_end_ratio",
+    "sliding_fraction",
+    "volume_fraction",
+    "bagnold_viscosity",
+    "jamming_density",
+];
+
+fn write_summary(path: &Path, points: &[SweepPoint], statuses: &[PointStatus]) -> Result<(), RunError> {
+    let fs = |source| IoError::Fs {
+        path: path.to_path_buf(),
+        action: "cannot write the sweep summary".into(),
+        source,
+    };
+    let mut out = std::io::BufWriter::new(std::fs::File::create(path).map_err(fs)?);
+    let mut header = vec!["file", "aspect_ratio", "mu", "phi", "shear_rate", "seed", "status"]
+        .into_iter()
+        .map(String::from)
+        .collect::<Vec<_>>();
+    for r in SUMMARY_RESULTS {
+        header.push(r.into());
+        header.push(format!("{r}_error"));
+    }
+    header.push("particle_steps_per_second".into());
+    writeln!(out, "{}", header.join(",")).map_err(fs)?;
+    for (p, s) in points.iter().zip(statuses) {
+        let c = &p.config;
+        let status = match s {
+            PointStatus::Ran | PointStatus::Skipped => "done".to_string(),
+            PointStatus::Interrupted => "interrupted".to_string(),
+            PointStatus::Failed(m) => format!("\"failed: {}\"", m.replace('"', "'")),
+        };
+        let mut row = vec![
+            c.output.path.file_name().map_or(String::new(), |f| f.to_string_lossy().into_owned()),
+            c.system.aspect_ratio.to_string(),
+            c.dynamics.mu.to_string(),
+            c.system.phi.to_string(),
+            c.dynamics.shear_rate.to_string(),
+            c.system.seed.to_string(),
+            status,
+        ];
+        let info = read_info(&c.output.path).ok().filter(|i| i.complete);
+        for r in SUMMARY_RESULTS {
+            let v = info.as_ref().and_then(|i| i.results.get(r));
+            let (m, e) = match v {
+                Some(serde_json::Value::Object(o)) => (o.get("mean").cloned(), o.get("error").cloned()),
+                Some(x) => (Some(x.clone()), None),
+                None => (None, None),
+            };
+            let show = |x: Option<serde_json::Value>| x.and_then(|v| v.as_f64()).map_or(String::new(), |f| f.to_string());
+            row.push(show(m));
+            row.push(show(e));
+        }
+        let rate = info
+            .as_ref()
+            .and_then(|i| i.results.get("particle_steps_per_second"))
+            .and_then(|v| v.as_f64())
+            .map_or(String::new(), |f| format!("{f:.4e}"));
+        row.push(rate);
+        writeln!(out, "{}", row.join(",")).map_err(fs)?;
+    }
+    out.flush().map_err(fs)?;
+    Ok(())
+}
