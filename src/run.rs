@@ -97,7 +97,7 @@ pub fn start(config: &Config, kind: ProtocolKind, opts: &RunOptions) -> Result<O
     }
     let config_toml = config.to_toml();
     // Create the file first: an unwritable path fails before the preparation.
-    let writer = H5mdWriter::create(&path, &config_toml, kind.name(), system.n)?;
+    let writer = H5mdWriter::create(&path, &config_toml, kind.name(), system.n, kind != ProtocolKind::Compress)?;
     if opts.report != Report::Quiet {
         eprintln!(
             "preparing {} particles, AR = {}, phi = {} (seed {})",
@@ -262,7 +262,9 @@ fn describe(run: &Running) -> String {
 
 fn drive(mut run: Running, opts: &RunOptions) -> Result<Outcome, RunError> {
     let n = run.sim.state().len() as u64;
-    let chunk = (1_000_000 / n.max(1)).clamp(1, 10_000);
+    // About 0.05 s of work per chunk: signals and the checkpoint clock are checked between
+    // chunks, and the trajectory does not depend on the chunking.
+    let chunk = (200_000 / n.max(1)).clamp(1, 10_000);
     let interval = run.config.output.checkpoint_interval;
     let report = match opts.report {
         Report::Auto if std::io::stderr().is_terminal() => Report::Auto,

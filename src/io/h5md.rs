@@ -277,9 +277,11 @@ pub struct H5mdWriter {
     particles: Vec<Element>,
     edges: Element,
     offset: Element,
+    /// Sample series (shear runs), empty otherwise.
     scalars: Vec<Element>,
     tensors: Vec<Element>,
-    strain: Element,
+    strain: Option<Element>,
+    /// Stage series (compression runs), empty otherwise.
     stages: Vec<Element>,
     n: usize,
 }
@@ -290,11 +292,16 @@ fn flat3(v: &[nalgebra::Vector3<f64>]) -> Vec<f64> {
 
 impl H5mdWriter {
     /// Creates (truncating) the run file of a run with configuration text `config_toml`.
+    ///
+    /// Only the series a protocol produces are created: samples (`with_samples`) or stages.
+    /// MDAnalysis reads row k of every observable with snapshot k, so each series has at
+    /// least as many rows as there are snapshots.
     pub fn create(
         path: &Path,
         config_toml: &str,
         protocol: &str,
         n: usize,
+        with_samples: bool,
     ) -> IoResult<H5mdWriter> {
         let file = File::create(path).ctx(path, "cannot create the run file")?;
         let w = (|| -> hdf5::Result<H5mdWriter> {
@@ -343,20 +350,21 @@ impl H5mdWriter {
                 "0: small (D = 1), 1: big",
             )?;
             let obs = file.create_group("observables")?;
-            let scalars = SCALAR_NAMES
-                .iter()
-                .map(|name| Element::create::<f64>(&obs, name, &[]))
-                .collect::<hdf5::Result<Vec<_>>>()?;
-            let tensors = TENSOR_NAMES
-                .iter()
-                .map(|name| Element::create::<f64>(&obs, name, &[3, 3]))
-                .collect::<hdf5::Result<Vec<_>>>()?;
-            let strain = Element::create::<f64>(&obs, "strain", &[])?;
-            let st = obs.create_group("stages")?;
-            let stages = STAGE_FIELDS
-                .iter()
-                .map(|name| Element::create::<f64>(&st, name, &[]))
-                .collect::<hdf5::Result<Vec<_>>>()?;
+            let (mut scalars, mut tensors, mut strain, mut stages) = (vec![], vec![], None, vec![]);
+            if with_samples {
+                for name in SCALAR_NAMES {
+                    scalars.push(Element::create::<f64>(&obs, name, &[])?);
+                }
+                for name in TENSOR_NAMES {
+                    tensors.push(Element::create::<f64>(&obs, name, &[3, 3])?);
+                }
+                strain = Some(Element::create::<f64>(&obs, "strain", &[])?);
+            } else {
+                let st = obs.create_group("stages")?;
+                for name in STAGE_FIELDS {
+                    stages.push(Element::create::<f64>(&st, name, &[])?);
+                }
+            }
 
             let params = file.create_group("parameters")?;
             text_dataset(&params, "config", config_toml)?;
@@ -407,34 +415,28 @@ impl H5mdWriter {
             let all = file.group("particles/all")?;
             let bx = all.group("box")?;
             let obs = file.group("observables")?;
-            let st = obs.group("stages")?;
             let particles = PARTICLE_ELEMENTS
                 .iter()
                 .map(|n| Element::open(&all, n))
                 .collect::<hdf5::Result<Vec<_>>>()?;
             let n = particles[0].value().shape()[1];
+            let with_samples = obs.link_exists("strain");
+            let open_all = |g: &Group, names: &[&str]| {
+                names.iter().map(|n| Element::open(g, n)).collect::<hdf5::Result<Vec<_>>>()
+            };
             let w = H5mdWriter {
                 path: path.to_path_buf(),
                 particles,
                 edges: Element::open(&bx, "edges")?,
                 offset: Element::open(&bx, "lees_edwards_offset")?,
-                scalars: SCALAR_NAMES
-                    .iter()
-                    .map(|n| Element::open(&obs, n))
-                    .collect::<hdf5::Result<Vec<_>>>()?,
-                tensors: TENSOR_NAMES
-                    .iter()
-                    .map(|n| Element::open(&obs, n))
-                    .collect::<hdf5::Result<Vec<_>>>()?,
-                strain: Element::open(&obs, "strain")?,
-                stages: STAGE_FIELDS
-                    .iter()
-                    .map(|n| Element::open(&st, n))
-                    .collect::<hdf5::Result<Vec<_>>>()?,
+                scalars: if with_samples { open_all(&obs, &SCALAR_NAMES)? } else { vec![] },
+                tensors: if with_samples { open_all(&obs, &TENSOR_NAMES)? } else { vec![] },
+                strain: if with_samples { Some(Element::open(&obs, "strain")?) } else { None },
+                stages: if with_samples { vec![] } else { open_all(&obs.group("stages")?, &STAGE_FIELDS)? },
                 n,
                 file: file.clone(),
             };
-            for e in w.scalars.iter().chain(&w.tensors).chain([&w.strain]) {
+            for e in w.scalars.iter().chain(&w.tensors).chain(&w.strain) {
                 e.truncate(samples)?;
             }
             for e in &w.stages {
@@ -459,12 +461,12 @@ impl H5mdWriter {
 
     /// Samples written.
     pub fn samples(&self) -> usize {
-        self.strain.len()
+        self.strain.as_ref().map_or(0, Element::len)
     }
 
     /// Stages written.
     pub fn stages(&self) -> usize {
-        self.stages[0].len()
+        self.stages.first().map_or(0, Element::len)
     }
 
     /// The file's path.
@@ -523,7 +525,8 @@ impl H5mdWriter {
             e.write(k, step, time, &t[..])?;
         }
         // The strain last: its length is the sample count.
-        self.strain.write(k, step, time, &[sample.strain])?;
+        let strain = self.strain.as_ref().ok_or("this run file has no sample series")?;
+        strain.write(k, step, time, &[sample.strain])?;
         self.file.flush()
     }
 

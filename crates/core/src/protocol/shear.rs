@@ -126,11 +126,15 @@ impl ShearParams {
                 format!("0 < interval <= shear.strain = {}", self.strain),
             ));
         }
-        if !(self.snapshot_interval.is_finite() && self.snapshot_interval >= 0.0) {
+        let snap = self.snapshot_interval;
+        if !(snap.is_finite() && (snap == 0.0 || snap >= self.sample_interval)) {
             return Err(Error::invalid(
                 "shear.snapshot_interval",
-                self.snapshot_interval,
-                "a finite strain >= 0 (0: first and last only)",
+                snap,
+                format!(
+                    "0 (first and last only) or a strain >= shear.sample_interval = {}",
+                    self.sample_interval
+                ),
             ));
         }
         if self.blocks < 2 {
@@ -277,6 +281,11 @@ impl ShearRun {
                 self.dgamma_recorded = Self::dgamma(sim)?;
                 let s = sim.step_count();
                 self.start_step = Some(s);
+                // The initial state is sample 0 (never averaged) and snapshot 0, so that
+                // every snapshot has a sample at the same index (as MDAnalysis assumes).
+                let (first, _) = Sample::of(sim)?;
+                sink.sample(sim, &first).map_err(|m| Error::Output { step: s, message: m })?;
+                self.samples.push(first);
                 sink.snapshot(sim).map_err(|m| Error::Output { step: s, message: m })?;
                 s
             }

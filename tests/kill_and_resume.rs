@@ -1,0 +1,115 @@
+//! A run killed at several points (SIGKILL, and SIGTERM once) and resumed each time ends with
+//! a run file bit-identical to the same run done in one go: every snapshot, every sample of
+//! every observable, and the results.
+
+mod cli;
+
+use std::process::{Child, Stdio};
+use std::thread::sleep;
+use std::time::{Duration, Instant};
+
+use cli::{bin, dataset_bits, run_in, scratch, stderr};
+
+const ARGS: [&str; 20] = [
+    "shear", "--n", "150", "--ar", "1.0", "--phi", "0.5", "--rate", "1e-2", "--transient",
+    "0.2", "--strain", "2.0", "--set", "shear.snapshot_interval=0.2", "--seed", "4",
+    "--checkpoint-interval", "0.02", "--quiet",
+];
+
+fn spawn(dir: &std::path::Path, extra: &[&str]) -> Child {
+    bin()
+        .current_dir(dir)
+        .args(extra)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+#[test]
+fn killed_and_resumed_run_is_bit_identical() {
+    let dir = scratch("kill_and_resume");
+    let mut whole: Vec<&str> = ARGS.to_vec();
+    whole.extend(["--out", "whole.h5"]);
+    let t0 = Instant::now();
+    let o = run_in(&dir, &whole);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let one_go = t0.elapsed();
+
+    let mut cut: Vec<&str> = ARGS.to_vec();
+    cut.extend(["--out", "cut.h5"]);
+    // Kill points as fractions of the one-go wall time: early (maybe in the preparation),
+    // then spread over the run. Each resume is killed again.
+    let fractions = [0.05, 0.3, 0.25, 0.35, 0.2];
+    let mut child = spawn(&dir, &cut);
+    let mut kills = 0;
+    let mut terms = 0;
+    for (k, f) in fractions.iter().enumerate() {
+        sleep(one_go.mul_f64(*f));
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        if k == 2 {
+            // Once as Ctrl-C / SIGTERM would: the run checkpoints and exits with 130.
+            let pid = child.id().to_string();
+            assert!(std::process::Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
+            let out = child.wait_with_output().unwrap();
+            let err = String::from_utf8_lossy(&out.stderr).into_owned();
+            assert_eq!(out.status.code(), Some(130), "{err}");
+            assert!(dir.join("cut.h5.checkpoint").exists());
+            terms += 1;
+        } else {
+            child.kill().unwrap();
+            child.wait().unwrap();
+            kills += 1;
+        }
+        // A killed run leaves a readable file.
+        let info = run_in(&dir, &["info", "cut.h5", "--json"]);
+        assert!(info.status.success(), "{}", stderr(&info));
+        child = spawn(&dir, &["resume", "cut.h5", "--quiet"]);
+    }
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(kills >= 3 && terms == 1, "the run ended before the kills ({kills} kills)");
+    assert!(!dir.join("cut.h5.checkpoint").exists(), "a finished run removes its checkpoint");
+
+    // The stored configurations differ only in output.path.
+    let keep = |v: Vec<(String, Vec<u64>)>| {
+        v.into_iter().filter(|(n, _)| n != "/parameters/config").collect::<Vec<_>>()
+    };
+    let a = keep(dataset_bits(&dir.join("whole.h5")));
+    let b = keep(dataset_bits(&dir.join("cut.h5")));
+    let names = |v: &[(String, Vec<u64>)]| v.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&a), names(&b));
+    for ((name, x), (_, y)) in a.iter().zip(&b) {
+        assert!(x == y, "`{name}` differs between the one-go and the interrupted run");
+    }
+    assert!(a.iter().any(|(n, v)| n == "/observables/shear_stress/value" && v.len() == 221));
+    // 2.2 strain at 0.01 per sample, plus the initial sample.
+    // Resuming a finished run changes nothing.
+    let again = run_in(&dir, &["resume", "cut.h5"]);
+    assert!(again.status.success());
+    assert!(stderr(&again).contains("already finished"));
+}
+
+#[test]
+fn corrupt_checkpoint_is_reported_and_kept() {
+    let dir = scratch("corrupt_checkpoint");
+    let mut args: Vec<&str> = ARGS.to_vec();
+    args.extend(["--out", "c.h5"]);
+    let mut child = spawn(&dir, &args);
+    // Wait for a first checkpoint, then stop the run.
+    let t0 = Instant::now();
+    while !dir.join("c.h5.checkpoint").exists() {
+        assert!(t0.elapsed() < Duration::from_secs(60), "no checkpoint written");
+        sleep(Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    std::fs::write(dir.join("c.h5.checkpoint"), b"not a checkpoint").unwrap();
+    let o = run_in(&dir, &["resume", "c.h5"]);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(e.contains("c.h5.checkpoint") && e.contains("checkpoint"), "{e}");
+    assert_eq!(std::fs::read(dir.join("c.h5.checkpoint")).unwrap(), b"not a checkpoint");
+}
