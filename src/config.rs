@@ -99,11 +99,7 @@ impl Default for Config {
     /// at 1e-3.
     fn default() -> Self {
         Config {
-            system: PrepareParams {
-                phi: 0.58,
-                seed: 1,
-                ..PrepareParams::default()
-            },
+            system: PrepareParams::default(),
             dynamics: SimParams::default(),
             shear: ShearParams::default(),
             pressure_shear: PressureControl::default(),

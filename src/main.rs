@@ -89,46 +89,46 @@ struct RunArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
     /// system.n: number of particles.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     n: Option<usize>,
     /// system.aspect_ratio: L/D.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     ar: Option<f64>,
     /// dynamics.mu: friction coefficient.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     mu: Option<f64>,
     /// system.phi: volume fraction (the initial one for pressure-shear).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     phi: Option<f64>,
     /// dynamics.shear_rate.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     rate: Option<f64>,
     /// shear.strain: measured strain.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     strain: Option<f64>,
     /// shear.transient: strain discarded first.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     transient: Option<f64>,
     /// pressure_shear.pressure: target pressure.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pressure: Option<f64>,
     /// compress.phi_min.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     phi_min: Option<f64>,
     /// compress.phi_max.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     phi_max: Option<f64>,
     /// system.seed.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     seed: Option<u64>,
     /// output.threads (0: every core).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     threads: Option<usize>,
     /// output.path: the run file.
     #[arg(long)]
     out: Option<PathBuf>,
     /// output.checkpoint_interval, in wall-clock seconds.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     checkpoint_interval: Option<f64>,
     /// No progress output.
     #[arg(long)]

@@ -198,22 +198,22 @@ pub fn run_sweep(
             .with_max_len(1)
             .map(|p| {
                 let out = &p.config.output.path;
-                if results_complete(out) {
-                    return PointStatus::Skipped;
-                }
-                if opts.stop.load(Ordering::SeqCst) {
-                    return PointStatus::Interrupted;
-                }
-                let r = if checkpoint_path(out).exists() {
-                    resume(out, &inner)
+                let status = if results_complete(out) {
+                    PointStatus::Skipped
+                } else if opts.stop.load(Ordering::SeqCst) {
+                    PointStatus::Interrupted
                 } else {
-                    start(&p.config, spec.protocol, &inner)
-                };
-                let status = match r {
-                    Ok(Outcome::Finished) => PointStatus::Ran,
-                    Ok(Outcome::AlreadyFinished) => PointStatus::Skipped,
-                    Ok(Outcome::Interrupted) => PointStatus::Interrupted,
-                    Err(e) => PointStatus::Failed(e.to_string()),
+                    let r = if checkpoint_path(out).exists() {
+                        resume(out, &inner)
+                    } else {
+                        start(&p.config, spec.protocol, &inner)
+                    };
+                    match r {
+                        Ok(Outcome::Finished) => PointStatus::Ran,
+                        Ok(Outcome::AlreadyFinished) => PointStatus::Skipped,
+                        Ok(Outcome::Interrupted) => PointStatus::Interrupted,
+                        Err(e) => PointStatus::Failed(e.to_string()),
+                    }
                 };
                 if !quiet {
                     eprintln!("[sweep of {total}] {}: {status:?}", out.display());

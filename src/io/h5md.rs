@@ -112,7 +112,7 @@ pub(crate) fn text_dataset(g: &Group, name: &str, value: &str) -> hdf5::Result<(
 }
 
 /// Reads a scalar text dataset.
-pub(crate) fn read_text(g: &Group, name: &str) -> hdf5::Result<String> {
+pub fn read_text(g: &Group, name: &str) -> hdf5::Result<String> {
     let v: VarLenUnicode = g.dataset(name)?.read_scalar()?;
     Ok(v.as_str().to_string())
 }

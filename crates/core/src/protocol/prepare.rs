@@ -32,9 +32,9 @@ pub struct PrepareParams {
     pub n: usize,
     /// Aspect ratio `AR = L/D >= 0` of every particle. Default 1.
     pub aspect_ratio: f64,
-    /// Target volume fraction, in `(0, PHI_MAX]`. Default 0.55.
+    /// Target volume fraction, in `(0, PHI_MAX]`. Default 0.58.
     pub phi: f64,
-    /// Seed of the random insertion. Default 0.
+    /// Seed of the random insertion. Default 1.
     pub seed: u64,
     /// Volume fraction of the random insertion (the target if lower). Default 0.2.
     pub phi_insert: f64,
@@ -58,8 +58,8 @@ impl Default for PrepareParams {
         PrepareParams {
             n: 1000,
             aspect_ratio: 1.0,
-            phi: 0.55,
-            seed: 0,
+            phi: 0.58,
+            seed: 1,
             phi_insert: 0.2,
             compression_rate: 0.02,
             damping: 0.5,

@@ -1,0 +1,51 @@
+//! Compression-decompression of frictionless bidisperse spheres: the pressure rises above
+//! jamming and vanishes below it, the jammed packing is at least isostatic once rattlers are
+//! removed (Z >= 2d = 6 for frictionless spheres), and the jamming density from the
+//! decompression branch is that of random close packing of this mixture (about 0.648 for a
+//! 50:50 mixture of size ratio 1.4; O'Hern et al., PRE 68, 011306, 2003, give 0.639-0.648
+//! depending on N and protocol).
+
+mod cli;
+
+use cli::{run_in, scratch, stderr};
+
+#[test]
+fn pressure_appears_above_jamming_and_vanishes_below() {
+    let dir = scratch("compression_cycle");
+    let o = run_in(
+        &dir,
+        &[
+            "compress", "--n", "150", "--ar", "0", "--mu", "0", "--phi-min", "0.6", "--phi-max",
+            "0.7", "--set", "compress.phi_step=0.025", "--set", "compress.max_relax_steps=40000",
+            "--set", "compress.relax_kinetic_energy=1e-11", "--seed", "2", "--out", "c.h5",
+            "--quiet",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let f = hdf5::File::open(dir.join("c.h5")).unwrap();
+    let series = |name: &str| -> Vec<f64> {
+        f.dataset(&format!("observables/stages/{name}/value")).unwrap().read_raw().unwrap()
+    };
+    let (phi, p, z) = (series("phi"), series("pressure"), series("coordination_number_no_rattlers"));
+    let compressing = series("compressing");
+    assert_eq!(phi.len(), 9);
+    let top = 4;
+    assert!((phi[top] - 0.7).abs() < 1e-12 && compressing[top] == 1.0);
+    let jammed = 1e-6;
+    // Far above jamming: a finite pressure and an (at least) isostatic contact network.
+    assert!(p[top] > 1e3 * jammed, "p(0.70) = {}", p[top]);
+    assert!(z[top] >= 5.9, "Z without rattlers = {}", z[top]);
+    // Below jamming, on both branches: no pressure left once relaxed.
+    for k in [0, phi.len() - 1] {
+        assert!((phi[k] - 0.6).abs() < 1e-12);
+        assert!(p[k] < jammed, "p({}) = {}", phi[k], p[k]);
+    }
+    // Pressure grows with phi above jamming on the decompression branch.
+    assert!(p[top] > p[top + 1], "{p:?}");
+    let phic: Vec<f64> = f.dataset("results/jamming_density").unwrap().read_raw().unwrap();
+    assert!(
+        (0.635..=0.665).contains(&phic[0]),
+        "phi_c = {} (stages {phi:?}, pressures {p:?})",
+        phic[0]
+    );
+}
