@@ -19,8 +19,9 @@ use spherocyl::sweep::{PointStatus, run_sweep};
 #[derive(Debug, Parser)]
 #[command(version, about)]
 struct Cli {
+    /// What to do; with none, `shear` with the built-in defaults.
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -80,7 +81,7 @@ enum Format {
 }
 
 /// Flags shared by the run commands; each overrides its configuration key.
-#[derive(Debug, Args)]
+#[derive(Debug, Default, Args)]
 struct RunArgs {
     /// Configuration file (TOML); missing keys take the defaults.
     #[arg(long)]
@@ -228,7 +229,7 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
         };
         Ok(outcome_code(start(&config, kind, &opts)?))
     };
-    match cli.command {
+    match cli.command.unwrap_or_else(|| Command::Shear(RunArgs::default())) {
         Command::Shear(a) => run(&a, ProtocolKind::Shear),
         Command::PressureShear(a) => run(&a, ProtocolKind::PressureShear),
         Command::Compress(a) => run(&a, ProtocolKind::Compress),

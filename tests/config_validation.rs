@@ -83,3 +83,20 @@ fn show_config_prints_the_effective_configuration() {
         assert!(text.contains(table), "{table} missing from:\n{text}");
     }
 }
+
+#[test]
+fn example_configurations_are_valid() {
+    use spherocyl::config::{Config, ProtocolKind};
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples");
+    for (file, kind) in [
+        ("shear.toml", ProtocolKind::Shear),
+        ("pressure_shear.toml", ProtocolKind::PressureShear),
+        ("compress.toml", ProtocolKind::Compress),
+    ] {
+        let c = Config::from_file(&root.join(file)).unwrap();
+        c.validate(kind).unwrap_or_else(|e| panic!("{file}: {e}"));
+    }
+    let (base, spec) = spherocyl::sweep::read_sweep(&root.join("sweep.toml")).unwrap();
+    let points = spherocyl::sweep::expand(&base, &spec).unwrap();
+    assert_eq!(points.len(), 18);
+}

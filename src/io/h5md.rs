@@ -379,7 +379,7 @@ impl H5mdWriter {
                             toml::Value::Float(x) => attr_f64(&g, k, *x)?,
                             toml::Value::Integer(x) => attr_i64(&g, k, *x)?,
                             toml::Value::Boolean(x) => attr_i64(&g, k, *x as i64)?,
-                            other => attr_str(&g, k, &other.to_string().trim_matches('"'))?,
+                            other => attr_str(&g, k, other.to_string().trim_matches('"'))?,
                         }
                     }
                 }

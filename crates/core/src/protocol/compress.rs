@@ -74,7 +74,7 @@ impl CompressParams {
                 format!("0 < phi_min < compress.phi_max = {}", self.phi_max),
             ));
         }
-        if !(self.phi_max <= PHI_MAX) {
+        if self.phi_max.is_nan() || self.phi_max > PHI_MAX {
             return Err(Error::invalid(
                 "compress.phi_max",
                 self.phi_max,
@@ -292,7 +292,7 @@ impl CompressRun {
     pub fn jamming_density(&self) -> Option<f64> {
         let pj = self.params.jammed_pressure;
         let mut down: Vec<&Stage> = self.done.iter().filter(|s| !s.compressing).collect();
-        if let Some(top) = self.done.iter().filter(|s| s.compressing).last() {
+        if let Some(top) = self.done.iter().rev().find(|s| s.compressing) {
             down.insert(0, top);
         }
         // Down the branch: find the first unjammed stage after a jammed one.
