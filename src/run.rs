@@ -131,6 +131,8 @@ pub fn start(config: &Config, kind: ProtocolKind, opts: &RunOptions) -> Result<O
 pub fn resume(path: &Path, opts: &RunOptions) -> Result<Outcome, RunError> {
     let (kind, config_toml) = read_run_config(path)?;
     if results_complete(path) {
+        // A kill between the results and the removal of the checkpoint leaves a stale one.
+        let _ = std::fs::remove_file(checkpoint_path(path));
         return Ok(Outcome::AlreadyFinished);
     }
     let mut config = Config::from_toml(&config_toml, &path.display().to_string())?;

@@ -73,7 +73,9 @@ pub struct PressureControl {
     pub gain: f64,
     /// Steps between two feedback updates. Default 10.
     pub feedback_every: u64,
-    /// Largest `|ln|` change of the box height per update. Default 1e-4.
+    /// Largest change of `ln Ly` per update. Default 1e-3 (ten times the relative error
+    /// that the default gain and interval give; a tighter clamp biases the mean pressure low,
+    /// since only fluctuations above the target can be clipped).
     pub max_step: f64,
 }
 
@@ -83,7 +85,7 @@ impl Default for PressureControl {
             pressure: 1e-3,
             gain: 1.0,
             feedback_every: 10,
-            max_step: 1e-4,
+            max_step: 1e-3,
         }
     }
 }
