@@ -166,16 +166,7 @@ impl Simulation {
         let pairs = c.pair_owner.len();
         check("pair_partner", c.pair_partner.len(), pairs)?;
         check("pair_history", c.pair_history.len(), pairs)?;
-        let finite3 = |field: &'static str, v: &[[f64; 3]]| match v
-            .iter()
-            .position(|x| !x.iter().all(|c| c.is_finite()))
-        {
-            None => Ok(()),
-            Some(i) => Err(Error::InvalidArray {
-                field,
-                reason: format!("entry {i} is not finite"),
-            }),
-        };
+        let finite3 = crate::state::check_finite3;
         finite3("position", &c.position)?;
         finite3("velocity", &c.velocity)?;
         finite3("angular_momentum", &c.angular_momentum)?;

@@ -46,6 +46,17 @@ pub fn bidisperse_diameters(n: usize) -> Vec<f64> {
         .collect()
 }
 
+/// Refuses an array of 3-vectors with a non-finite entry, naming the array and the entry.
+pub(crate) fn check_finite3(field: &'static str, a: &[[f64; 3]]) -> Result<()> {
+    match a.iter().position(|x| !x.iter().all(|c| c.is_finite())) {
+        None => Ok(()),
+        Some(i) => Err(Error::InvalidArray {
+            field,
+            reason: format!("entry {i} is not finite"),
+        }),
+    }
+}
+
 impl ParticleState {
     /// A state from explicit arrays. `quaternions` are `[w, x, y, z]` and are normalised; missing
     /// velocities and angular velocities are zero. Angular velocities are space-frame.
@@ -84,16 +95,7 @@ impl ParticleState {
         if !(mass.is_finite() && mass > 0.0) {
             return Err(Error::invalid("mass", mass, "a finite number > 0"));
         }
-        let finite3 = |field: &'static str, a: &[[f64; 3]]| match a
-            .iter()
-            .position(|x| !x.iter().all(|c| c.is_finite()))
-        {
-            None => Ok(()),
-            Some(i) => Err(Error::InvalidArray {
-                field,
-                reason: format!("entry {i} is not finite"),
-            }),
-        };
+        let finite3 = check_finite3;
         finite3("positions", positions)?;
         if let Some(v) = velocities {
             finite3("velocities", v)?;
