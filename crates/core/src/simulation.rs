@@ -268,8 +268,11 @@ impl Simulation {
             *r += dr;
             *disp += peculiar;
             let k = bx.wrap_image(r, v);
-            for d in 0..3 {
-                img[d] += k[d];
+            // Crossings are rare: leave the counter's cache line clean otherwise.
+            if k != [0; 3] {
+                for (c, dk) in img.iter_mut().zip(k) {
+                    *c += dk;
+                }
             }
             if spheres {
                 *w = *j * inv_i[1];

@@ -137,11 +137,12 @@ impl LeesEdwardsBox {
     /// (for x, not counting the offset shift of a y crossing).
     #[inline]
     pub fn wrap_image(&self, r: &mut Vector3<f64>, v: &mut Vector3<f64>) -> [i32; 3] {
-        let r0 = *r;
-        self.wrap(r, v);
-        if r0 == *r {
+        let [lx, ly, lz] = self.lengths;
+        if r.x >= 0.0 && r.x < lx && r.y >= 0.0 && r.y < ly && r.z >= 0.0 && r.z < lz {
             return [0; 3];
         }
+        let r0 = *r;
+        self.wrap(r, v);
         let ny = ((r0.y - r.y) * self.inverse[1]).round();
         let nx = ((r0.x - ny * self.offset - r.x) * self.inverse[0]).round();
         let nz = ((r0.z - r.z) * self.inverse[2]).round();
