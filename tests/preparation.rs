@@ -113,3 +113,36 @@ fn out_of_range_parameters_are_refused_by_name() {
         assert!(e.contains(field), "{e}");
     }
 }
+
+#[test]
+fn composition_sets_sizes_and_volume_fraction() {
+    let p = PrepareParams {
+        n: 200,
+        aspect_ratio: 0.5,
+        phi: 0.4,
+        size_ratio: 2.0,
+        big_fraction: 0.25,
+        ..Default::default()
+    };
+    let (state, bx) = prepare_random(&p).unwrap();
+    let d = state.diameters();
+    assert_eq!(d.iter().filter(|&&x| x == 2.0).count(), 50);
+    assert_eq!(d.iter().filter(|&&x| x == 1.0).count(), 150);
+    let volume: f64 = d
+        .iter()
+        .zip(state.lengths())
+        .map(|(&d, &l)| {
+            assert!((l - 0.5 * d).abs() < 1e-15);
+            std::f64::consts::PI * (d * d * l / 4.0 + d * d * d / 6.0)
+        })
+        .sum();
+    let phi = volume / bx.volume();
+    assert!((phi - 0.4).abs() < 1e-9, "phi = {phi}");
+    for (bad, field) in [
+        (PrepareParams { size_ratio: 0.5, ..p }, "size_ratio"),
+        (PrepareParams { big_fraction: 1.5, ..p }, "big_fraction"),
+    ] {
+        let e = prepare_random(&bad).unwrap_err().to_string();
+        assert!(e.contains(field), "{e}");
+    }
+}
