@@ -13,7 +13,7 @@
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use spherocyl_core::protocol::{CompressParams, PHI_MAX, PressureControl, ShearParams};
+use spherocyl_core::protocol::{CompressParams, PressureControl, ShearParams};
 use spherocyl_core::{PrepareParams, SimParams};
 
 /// Errors of reading or checking a configuration.
@@ -231,9 +231,6 @@ impl Config {
             }
             ProtocolKind::Compress => {
                 self.compress.validate()?;
-                if self.compress.phi_max > PHI_MAX {
-                    unreachable!("checked by CompressParams::validate");
-                }
             }
         }
         Ok(())

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use serde_json::{Value, json};
 
 use crate::io::h5md::Ctx;
-use crate::io::{IoError, checkpoint_path};
+use crate::io::checkpoint_path;
 use crate::run::{RunError, read_run_config};
 
 /// What a run file says about its run.
@@ -155,13 +155,4 @@ impl RunInfo {
         }
         out
     }
-}
-
-/// Error for a run file without results (for callers that need them).
-pub fn no_results(path: &Path) -> RunError {
-    IoError::Format {
-        path: path.to_path_buf(),
-        message: "the run has no results yet".into(),
-    }
-    .into()
 }

@@ -2,7 +2,7 @@
 //! chunks, checkpoints on a wall-clock interval and on signals, progress, and the results.
 
 use std::io::IsTerminal;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -396,9 +396,4 @@ fn write_results(run: &Running) -> Result<(), RunError> {
     })()
     .ctx(&path, "cannot write the results")?;
     Ok(())
-}
-
-/// The default output path of a protocol when none is configured.
-pub fn default_path(kind: ProtocolKind) -> PathBuf {
-    PathBuf::from(format!("{}.h5", kind.name()))
 }

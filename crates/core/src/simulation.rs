@@ -720,8 +720,8 @@ impl Simulation {
             self.state.position[i].component_mul_assign(&f);
             let (r, v) = (&mut self.state.position[i], &mut self.state.velocity[i]);
             let k = self.domain.wrap_image(r, v);
-            for d in 0..3 {
-                self.state.image[i][d] += k[d];
+            for (c, dk) in self.state.image[i].iter_mut().zip(k) {
+                *c += dk;
             }
         }
         // A pair that can touch was at most range / f_min apart before: it came closer by at
