@@ -226,6 +226,7 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
         let opts = RunOptions {
             report: args.report(),
             stop: signals()?,
+            poll: None,
         };
         Ok(outcome_code(start(&config, kind, &opts)?))
     };
@@ -244,6 +245,7 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
             let opts = RunOptions {
                 report: report(quiet, lines),
                 stop: signals()?,
+                poll: None,
             };
             Ok(outcome_code(resume(&file, &opts)?))
         }
@@ -251,6 +253,7 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
             let opts = RunOptions {
                 report: report(quiet, true),
                 stop: signals()?,
+                poll: None,
             };
             let (points, summary) = run_sweep(&file, &opts)?;
             let failed = points

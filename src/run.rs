@@ -55,12 +55,25 @@ pub enum Outcome {
 }
 
 /// Options of a run that are not part of its physics.
-#[derive(Debug, Clone)]
+#[derive(Clone)]
 pub struct RunOptions {
     /// Progress display.
     pub report: Report,
     /// Set by a signal handler to ask for a checkpoint and a clean stop.
     pub stop: Arc<AtomicBool>,
+    /// Called between chunks (about every 0.05 s); returning true asks for the same clean
+    /// stop (the Python bindings check for KeyboardInterrupt here).
+    pub poll: Option<Arc<dyn Fn() -> bool + Send + Sync>>,
+}
+
+impl std::fmt::Debug for RunOptions {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RunOptions")
+            .field("report", &self.report)
+            .field("stop", &self.stop)
+            .field("poll", &self.poll.is_some())
+            .finish()
+    }
 }
 
 impl Default for RunOptions {
@@ -68,6 +81,7 @@ impl Default for RunOptions {
         RunOptions {
             report: Report::Auto,
             stop: Arc::new(AtomicBool::new(false)),
+            poll: None,
         }
     }
 }
@@ -309,6 +323,9 @@ fn drive(mut run: Running, opts: &RunOptions) -> Result<Outcome, RunError> {
         last_reported = unit(&run);
         if finished {
             break;
+        }
+        if opts.poll.as_ref().is_some_and(|p| p()) {
+            opts.stop.store(true, Ordering::SeqCst);
         }
         if opts.stop.load(Ordering::SeqCst) {
             checkpoint(&run)?;

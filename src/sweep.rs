@@ -191,6 +191,7 @@ pub fn run_sweep(
     let inner = RunOptions {
         report: Report::Quiet,
         stop: opts.stop.clone(),
+        poll: opts.poll.clone(),
     };
     let statuses: Vec<PointStatus> = pool.install(|| {
         points

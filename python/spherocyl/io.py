@@ -1,0 +1,170 @@
+"""Reading run files (HDF5, H5MD layout) written by spherocyl, with h5py.
+
+>>> run = spherocyl.open("run.h5")            # doctest: +SKIP
+>>> run.series["shear_stress"], run.results["shear_stress"]   # doctest: +SKIP
+
+Lengths are in small-particle diameters, times in sqrt(m / k_n), stresses in k_n / D_s.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import _toml
+from .errors import InvalidParameterError
+
+PARTICLE_ELEMENTS = (
+    "position",
+    "image",
+    "velocity",
+    "orientation",
+    "angular_velocity",
+    "species",
+    "diameter",
+    "length",
+)
+
+
+def axes_from_quaternions(q: np.ndarray) -> np.ndarray:
+    """Spine axes u = q e_z q* of unit quaternions [w, x, y, z], shape (..., 4) -> (..., 3)."""
+    q = np.asarray(q, dtype=np.float64)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], axis=-1)
+
+
+@dataclass
+class Snapshot:
+    """The particles at one snapshot (arrays are copies)."""
+
+    step: int
+    time: float
+    box: np.ndarray
+    offset: float
+    positions: np.ndarray
+    images: np.ndarray
+    velocities: np.ndarray
+    quaternions: np.ndarray
+    angular_velocities: np.ndarray
+    species: np.ndarray
+    diameters: np.ndarray
+    lengths: np.ndarray
+
+    @property
+    def axes(self) -> np.ndarray:
+        """Spine axes u (N, 3)."""
+        return axes_from_quaternions(self.quaternions)
+
+
+@dataclass
+class RunFile:
+    """Everything a run file holds, read eagerly except the snapshots.
+
+    ``series`` maps each observable name (``shear_stress``, ``pressure``, ``s2``,
+    ``nematic_tensor`` (n, 3, 3), ...) to its samples, plus ``step``, ``time``, ``strain``;
+    ``stages`` the same for a compression cycle (``phi``, ``pressure``, ...); ``results`` the
+    final averages: ``(mean, error)`` tuples for averaged scalars, arrays or numbers otherwise,
+    and the attributes of the results group (``complete``, ``particle_steps_per_second``, ...).
+    """
+
+    path: str
+    protocol: str
+    config: dict[str, Any]
+    series: dict[str, np.ndarray] = field(default_factory=dict)
+    stages: dict[str, np.ndarray] = field(default_factory=dict)
+    results: dict[str, Any] = field(default_factory=dict)
+    snapshots: int = 0
+
+    @property
+    def complete(self) -> bool:
+        """Whether the run finished and wrote its results."""
+        return bool(self.results.get("complete", 0) == 1)
+
+    def snapshot(self, k: int = -1) -> Snapshot:
+        """Snapshot ``k`` (negative counts from the end)."""
+        import h5py
+
+        if self.snapshots == 0:
+            raise InvalidParameterError(f"{self.path}: the run file holds no snapshot")
+        if not -self.snapshots <= k < self.snapshots:
+            raise InvalidParameterError(
+                f"snapshot index {k} out of range: allowed -{self.snapshots} <= k < {self.snapshots}"
+            )
+        k %= self.snapshots
+        with h5py.File(self.path, "r") as f:
+            p = f["particles/all"]
+            v = {name: p[name]["value"][k] for name in PARTICLE_ELEMENTS}
+            return Snapshot(
+                step=int(p["position/step"][k]),
+                time=float(p["position/time"][k]),
+                box=p["box/edges/value"][k],
+                offset=float(p["box/lees_edwards_offset/value"][k]),
+                positions=v["position"],
+                images=v["image"],
+                velocities=v["velocity"],
+                quaternions=v["orientation"],
+                angular_velocities=v["angular_velocity"],
+                species=v["species"],
+                diameters=v["diameter"],
+                lengths=v["length"],
+            )
+
+
+def _series(group) -> dict[str, np.ndarray]:
+    out: dict[str, np.ndarray] = {}
+    for name, g in group.items():
+        if "value" not in g:
+            continue
+        out[name] = g["value"][...]
+        if "step" not in out:
+            out["step"] = g["step"][...]
+            out["time"] = g["time"][...]
+    return out
+
+
+def open(path: str | os.PathLike) -> RunFile:  # noqa: A001 (the package's reader)
+    """Reads the run file at ``path``."""
+    import h5py
+
+    path = os.fspath(path)
+    try:
+        f = h5py.File(path, "r")
+    except OSError as e:
+        raise InvalidParameterError(f"{path}: cannot open as a run file: {e}") from e
+    with f:
+        if "parameters" not in f:
+            raise InvalidParameterError(f"{path}: not a spherocyl run file (no /parameters)")
+        params = f["parameters"]
+        text = params["config"][()]
+        text = text.decode() if isinstance(text, bytes) else str(text)
+        protocol = params.attrs["protocol"]
+        protocol = protocol.decode() if isinstance(protocol, bytes) else str(protocol)
+        obs = f["observables"]
+        series = _series(obs)
+        stages = _series(obs["stages"]) if "stages" in obs else {}
+        results: dict[str, Any] = {}
+        if "results" in f:
+            g = f["results"]
+            for name, d in g.items():
+                v = d[...]
+                if "columns" in d.attrs and v.shape == (2,):
+                    results[name] = (float(v[0]), float(v[1]))
+                elif v.size == 1:
+                    results[name] = float(v.reshape(-1)[0])
+                else:
+                    results[name] = v
+            for name, a in g.attrs.items():
+                results[name] = a.decode() if isinstance(a, bytes) else (a.item() if hasattr(a, "item") else a)
+        snapshots = f["particles/all/position/value"].shape[0]
+    return RunFile(
+        path=path,
+        protocol=protocol,
+        config=_toml.loads(text),
+        series=series,
+        stages=stages,
+        results=results,
+        snapshots=snapshots,
+    )

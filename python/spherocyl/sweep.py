@@ -1,0 +1,127 @@
+"""Sweeps over any ``concurrent.futures.Executor``: a local process pool by default, or a Dask
+cluster (``distributed.Client(...).get_executor()``, also through dask-jobqueue on Slurm) with
+no change to the code.
+
+>>> table = spherocyl.sweep({"mu": [0.0, 1.0], "phi": [0.55, 0.58]}, out_dir="flow")  # doctest: +SKIP
+
+Each point is one run file in ``out_dir``; finished points are read back instead of rerun,
+interrupted ones resume from their checkpoints. The result is a pandas DataFrame with one row
+per point: its parameters, file, status and averaged results (``<name>`` and ``<name>_error``).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import itertools
+import os
+from typing import Any, Iterable
+
+from . import _core, _toml
+from .io import open as open_run
+from .runs import build_config
+
+RESULT_COLUMNS = (
+    "shear_stress",
+    "pressure",
+    "s2",
+    "coordination_number",
+    "side_contacts_per_particle",
+    "end_contacts_per_particle",
+    "side_end_ratio",
+    "sliding_fraction",
+    "volume_fraction",
+    "first_normal_stress_difference",
+    "bagnold_viscosity",
+    "jamming_density",
+    "particle_steps_per_second",
+)
+
+
+def points(grid: dict[str, Iterable[Any]]) -> list[dict[str, Any]]:
+    """The Cartesian product of ``grid`` (names as in :func:`spherocyl.runs.build_config`), in a
+    fixed order (the last name fastest)."""
+    names = list(grid)
+    values = [list(grid[n]) for n in names]
+    for n, v in zip(names, values):
+        if not v:
+            from .errors import InvalidParameterError
+
+            raise InvalidParameterError(f"sweep list `{n}` is empty")
+    return [dict(zip(names, combo)) for combo in itertools.product(*values)]
+
+
+def _name(protocol: str, point: dict[str, Any]) -> str:
+    parts = [protocol] + [f"{k.replace('__', '.')}{v}" for k, v in point.items()]
+    return "_".join(parts).replace(os.sep, "-") + ".h5"
+
+
+def _row(path: str, point: dict[str, Any], status: str) -> dict[str, Any]:
+    row: dict[str, Any] = dict(point)
+    row["file"] = path
+    row["status"] = status
+    try:
+        run = open_run(path)
+    except Exception as e:  # the file of a failed point may not exist
+        row["status"] = f"{status}; unreadable: {e}"
+        return row
+    for name in RESULT_COLUMNS:
+        v = run.results.get(name)
+        if isinstance(v, tuple):
+            row[name], row[f"{name}_error"] = v
+        elif isinstance(v, float):
+            row[name] = v
+    return row
+
+
+def run_point(protocol: str, config_toml: str, path: str, point: dict[str, Any]) -> dict[str, Any]:
+    """Runs (or resumes, or reads back) one point; returns its table row. Runs in a worker."""
+    from . import _core as core
+
+    try:
+        run = open_run(path) if os.path.exists(path) else None
+        if run is not None and run.complete:
+            return _row(path, point, "skipped")
+        if os.path.exists(path + ".checkpoint"):
+            core.resume(path, True)
+            return _row(path, point, "resumed")
+        core.run_protocol(protocol, config_toml, True)
+        return _row(path, point, "ran")
+    except Exception as e:  # report the failure in the table, keep the others going
+        return _row(path, point, f"failed: {e}")
+
+
+def sweep(
+    grid: dict[str, Iterable[Any]],
+    *,
+    base: dict[str, Any] | None = None,
+    protocol: str = "shear",
+    out_dir: str | os.PathLike = "sweep",
+    executor: cf.Executor | None = None,
+    max_workers: int | None = None,
+    **keys: Any,
+):
+    """Runs every point of ``grid`` on ``executor`` (default: a process pool of
+    ``max_workers``) and returns a pandas DataFrame, one row per point, in grid order.
+
+    ``base`` and ``keys`` give the configuration shared by every point (as in
+    :func:`spherocyl.shear`); each point's own values override it. Each run uses one thread.
+    """
+    import pandas as pd
+
+    out_dir = os.fspath(out_dir)
+    os.makedirs(out_dir, exist_ok=True)
+    jobs = []
+    for point in points(grid):
+        path = os.path.join(out_dir, _name(protocol, point))
+        c = build_config(base, **{**keys, **point, "out": path, "threads": 1})
+        text = _core.check_config(protocol, _toml.dumps(c))
+        jobs.append((protocol, text, path, point))
+    own = executor is None
+    ex = executor or cf.ProcessPoolExecutor(max_workers=max_workers)
+    try:
+        futures = [ex.submit(run_point, *job) for job in jobs]
+        rows = [f.result() for f in futures]
+    finally:
+        if own:
+            ex.shutdown()
+    return pd.DataFrame(rows)
