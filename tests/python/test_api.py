@@ -215,3 +215,22 @@ def test_compress_run_file(tmp_path):
     assert run.stages["phi"].tolist() == pytest.approx([0.62, 0.66, 0.70, 0.66, 0.62])
     assert run.stages["pressure"][2] > 1e-4 > run.stages["pressure"][-1]
     assert run.snapshots == 5
+
+
+def test_snapshot_round_trip_through_from_arrays(tmp_path):
+    run = spherocyl.shear(n=100, ar=1.5, phi=0.45, rate=1e-2, transient=0.0, strain=0.05, out=tmp_path / "r.h5")
+    snap = run.snapshot(-1)
+    system = spherocyl.System.from_arrays(
+        snap.positions, snap.quaternions, snap.diameters, snap.lengths,
+        velocities=snap.velocities, angular_velocities=snap.angular_velocities,
+        box=tuple(snap.box), offset=snap.offset,
+    )
+    sim = spherocyl.Simulation(system, mu=1.0, shear_rate=1e-2, shear_profile=False)
+    assert np.array_equal(sim.positions, snap.positions)
+    np.testing.assert_allclose(sim.quaternions, snap.quaternions, rtol=0, atol=1e-15)
+    assert np.array_equal(sim.velocities, snap.velocities)
+    np.testing.assert_allclose(sim.angular_velocities, snap.angular_velocities, rtol=1e-12, atol=1e-18)
+    assert sim.offset == snap.offset and sim.box == tuple(snap.box)
+    # Its contacts are the stored state's: the last sample's coordination number.
+    c = sim.contacts()
+    assert 2 * len(c["i"]) / 100 == run.series["coordination_number"][-1]
