@@ -34,7 +34,7 @@ Jamming: :func:`jamming_density_from_compression`, :func:`jamming_density_from_f
 import math
 import warnings
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import NamedTuple, Optional, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -69,6 +69,8 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
+#: A float for scalar input, an array otherwise.
+FloatOrArray = Union[float, FloatArray]
 
 #: The exponent of Bagnold scaling, ``sigma ~ gd**2`` (inertial flow of hard particles).
 BAGNOLD_EXPONENT = 2.0
@@ -79,7 +81,7 @@ BAGNOLD_EXPONENT = 2.0
 # ----------------------------------------------------------------------------------------------
 
 
-def _scalar_or_array(x: NDArray) -> float | FloatArray:
+def _scalar_or_array(x: NDArray) -> FloatOrArray:
     """Returns a Python float for a 0-d result, the array otherwise."""
     x = np.asarray(x, dtype=float)
     return float(x) if x.ndim == 0 else x
@@ -121,7 +123,7 @@ def _errors_from_cov(cov: FloatArray) -> FloatArray:
 # ----------------------------------------------------------------------------------------------
 
 
-def bagnold_viscosity(sigma: ArrayLike, rate: ArrayLike) -> float | FloatArray:
+def bagnold_viscosity(sigma: ArrayLike, rate: ArrayLike) -> FloatOrArray:
     """Bagnold (inertial) viscosity ``eta = sigma / rate**2``.
 
     Parameters
@@ -190,7 +192,7 @@ class HerschelBulkleyFit:
     cov: FloatArray = field(repr=False)
     chi2_per_dof: float
 
-    def __call__(self, rate: ArrayLike) -> float | FloatArray:
+    def __call__(self, rate: ArrayLike) -> FloatOrArray:
         """The fitted stress at ``rate``."""
         r = np.asarray(rate, dtype=float)
         return _scalar_or_array(self.sigma_y + self.c * r**self.exponent)
@@ -199,11 +201,13 @@ class HerschelBulkleyFit:
 def _hb_initial_guess(rate: FloatArray, sigma: FloatArray, rel: FloatArray) -> tuple[float, float, float]:
     """Starting point for the HB fit: a scan over the exponent, with the best nonnegative
     ``(sigma_y, c)`` for each in relative residuals (a linear problem)."""
-    best: tuple[float, float, float, float] | None = None
+    best: Optional[tuple[float, float, float, float]] = None
     target = 1.0 / rel
     for x in np.linspace(0.05, 3.0, 60):
         design = np.column_stack([1.0 / sigma, rate**x / sigma]) / rel[:, None]
-        coef, res = optimize.nnls(design, target)
+        scale = np.linalg.norm(design, axis=0)  # columns differ by many decades
+        coef, res = optimize.nnls(design / scale, target)
+        coef = coef / scale
         if coef[1] <= 0:
             continue
         if best is None or res < best[0]:
@@ -216,8 +220,8 @@ def _hb_initial_guess(rate: FloatArray, sigma: FloatArray, rel: FloatArray) -> t
 def fit_herschel_bulkley(
     rate: ArrayLike,
     sigma: ArrayLike,
-    sigma_err: ArrayLike | None = None,
-    p0: tuple[float, float, float] | None = None,
+    sigma_err: Optional[ArrayLike] = None,
+    p0: Optional[tuple[float, float, float]] = None,
     *,
     exponent_bounds: tuple[float, float] = (0.0, 10.0),
 ) -> HerschelBulkleyFit:
@@ -228,7 +232,7 @@ def fit_herschel_bulkley(
     residuals, and every decade weighs the same. ``c`` is fitted as ``ln c`` (so it stays
     positive and is scaled like the data) and converted back, with its covariance, at the end.
     ``sigma_y >= 0`` is a bound of the fit (below jamming the fit may sit at ``sigma_y = 0``;
-    its error is then the one-sided curvature error and should be read as an upper bound).
+    its error, from the curvature at the bound, is then only indicative).
 
     Parameters
     ----------
@@ -442,11 +446,11 @@ class ScalingCollapseFit:
     """Result of :func:`fit_scaling_collapse`.
 
     ``cov`` is the 3x3 covariance of ``(phi_c, a, b)``; the ``*_err`` fields are the square
-    roots of its diagonal. ``quality`` is the minimised measure (:func:`collapse_quality`):
-    the mean squared deviation in ``ln y``, or a reduced chi^2 (about 2 for a perfect collapse
-    of data with the given errors, since both the point and the curve it is compared with are
-    noisy) when errors were given. ``spread`` is the rms deviation in ``ln y`` (relative spread
-    of the collapse). ``n_pairs`` counts the point/curve comparisons behind it.
+    roots of its diagonal. ``quality`` is the minimised measure (:func:`collapse_quality`): the
+    mean squared deviation of ``ln y`` from the master curves (a chi^2 per point when errors
+    were given). ``spread`` is the rms deviation of ``ln y`` (the relative spread of the
+    collapse), ``n_points`` the number of points used and ``n_basis`` the number of spline
+    coefficients of the two master curves together.
     """
 
     phi_c: float
@@ -458,7 +462,8 @@ class ScalingCollapseFit:
     cov: FloatArray = field(repr=False)
     quality: float
     spread: float
-    n_pairs: int
+    n_points: int
+    n_basis: int
 
     @property
     def hb_exponent(self) -> float:
@@ -472,25 +477,17 @@ class ScalingCollapseFit:
         return 2.0 * self.b - self.a
 
 
-class _Pairs(NamedTuple):
-    """Frozen comparisons: point ``i`` of curve ``k`` against the segment ``(j, j+1)`` of
-    curve ``m`` (indices into the padded arrays of :class:`_CollapseData`)."""
-
-    k: NDArray[np.int_]
-    i: NDArray[np.int_]
-    m: NDArray[np.int_]
-    j: NDArray[np.int_]
-
-
-_NO_PAIRS = _Pairs(*(np.empty(0, dtype=int) for _ in range(4)))
-
-
 class _CollapseData:
-    """Flow curves grouped by phi (padded arrays, one row per curve), with the collapse
-    measure and its frozen-pair residuals."""
+    """Flow curves grouped by phi (padded arrays, one row per curve) and the collapse measure:
+    residuals of the rescaled points about a penalised cubic B-spline master curve per branch."""
 
     def __init__(
-        self, phi: ArrayLike, rate: ArrayLike, sigma: ArrayLike, sigma_err: ArrayLike | None
+        self,
+        phi: ArrayLike,
+        rate: ArrayLike,
+        sigma: ArrayLike,
+        sigma_err: Optional[ArrayLike],
+        intervals: Optional[int],
     ) -> None:
         p = np.asarray(phi, dtype=float).ravel()
         r = _positive_1d(rate, "rate")
@@ -506,7 +503,6 @@ class _CollapseData:
             if e.shape != s.shape or not np.all(np.isfinite(e) & (e > 0)):
                 raise ValueError("sigma_err must be finite, > 0, one per point")
             var = (e / s) ** 2
-        self.n_points = p.size
         self.phis = np.unique(p)
         groups = [np.flatnonzero(p == v) for v in self.phis]
         groups = [g[np.argsort(r[g], kind="stable")] for g in groups]
@@ -514,94 +510,109 @@ class _CollapseData:
         width = max(g.size for g in groups)
         self.lr = np.full((n_curves, width), np.nan)
         self.ls = np.full((n_curves, width), np.nan)
-        self.var = np.ones((n_curves, width))
-        self.ids = np.full((n_curves, width), -1, dtype=int)
+        self.sd = np.ones((n_curves, width))
         self.count = np.array([g.size for g in groups])
         for k, g in enumerate(groups):
             self.lr[k, : g.size] = np.log(r[g])
             self.ls[k, : g.size] = np.log(s[g])
-            self.var[k, : g.size] = var[g]
-            self.ids[k, : g.size] = g
-        self.valid = self.ids >= 0
+            self.sd[k, : g.size] = np.sqrt(var[g])
+        self.valid = np.arange(width)[None, :] < self.count[:, None]
+        self.intervals = intervals
 
-    def _xy(self, phi_c: float, a: float, b: float) -> tuple[FloatArray, FloatArray, NDArray]:
+    def _intervals(self, n: int) -> int:
+        if self.intervals is not None:
+            return int(self.intervals)
+        return min(max(round(math.sqrt(n)), 3), 10)
+
+    def evaluate(
+        self, phi_c: float, a: float, b: float, min_overlap: float
+    ) -> tuple[FloatArray, FloatArray, bool, int]:
+        """Normalised residuals (``(Y - F(X)) / sd``), raw residuals, whether the collapse is
+        admissible (two curves per branch, enough overlap) and the number of coefficients."""
         ln_d = np.log(np.abs(self.phis - phi_c))
-        return self.lr - b * ln_d[:, None], self.ls - a * ln_d[:, None], np.sign(self.phis - phi_c)
-
-    def pairs(self, phi_c: float, a: float, b: float, min_overlap: float) -> tuple[_Pairs, bool]:
-        """All comparisons at these parameters, and whether the overlap requirement holds."""
-        x, _, branch = self._xy(phi_c, a, b)
-        n_curves, width = x.shape
+        x = self.lr - b * ln_d[:, None]
+        y = self.ls - a * ln_d[:, None]
+        branch = np.sign(self.phis - phi_c)
+        rows = np.arange(x.shape[0])
+        xmin, xmax = x[:, 0], x[rows, self.count - 1]
         ok = True
+        out_n: list[FloatArray] = []
+        out_r: list[FloatArray] = []
+        n_basis = 0
         for sgn in (-1.0, 1.0):
-            if np.count_nonzero((branch == sgn) & (self.count >= 2)) < 2:
-                return _NO_PAIRS, False
-        rows = np.arange(n_curves)
-        last = np.maximum(self.count - 1, 0)
-        xmin, xmax = x[:, 0], x[rows, last]
-        xk = x[:, :, None]  # (k, i, 1)
-        inside = (
-            (xk >= xmin[None, None, :])
-            & (xk <= xmax[None, None, :])
-            & self.valid[:, :, None]
-            & (branch[:, None, None] == branch[None, None, :])
-            & (rows[:, None, None] != rows[None, None, :])
-            & (self.count[None, None, :] >= 2)
-        )
-        for sgn in (-1.0, 1.0):
-            on = branch == sgn
-            total = int(self.count[on].sum())
-            covered = int(np.count_nonzero(inside[on].any(axis=2)))
-            if total == 0 or covered < min_overlap * total:
+            on = np.flatnonzero(branch == sgn)
+            if on.size < 2:
                 ok = False
-        k, i, m = np.nonzero(inside)
-        if k.size == 0:
-            return _NO_PAIRS, False
-        # segment start: number of points of curve m at or left of the point, minus one
-        xm = x[m]  # (n_pairs, width), nan padded (nan <= v is False)
-        with np.errstate(invalid="ignore"):
-            cnt = np.sum(xm <= x[k, i][:, None], axis=1)
-        j = np.clip(cnt - 1, 0, self.count[m] - 2)
-        return _Pairs(k, i, m, j), ok
+                if on.size == 0:
+                    continue
+            # overlap: points lying inside the rate range of another curve of the branch
+            xk = x[on][:, :, None]
+            inside = (xk >= xmin[on][None, None, :]) & (xk <= xmax[on][None, None, :])
+            inside &= on[:, None, None] != on[None, None, :]
+            valid = self.valid[on]
+            covered = np.count_nonzero(inside.any(axis=2) & valid)
+            if covered < min_overlap * np.count_nonzero(valid):
+                ok = False
+            xb, yb, sb = x[on][valid], y[on][valid], self.sd[on][valid]
+            res = _spline_residuals(xb, yb, sb, self._intervals(xb.size))
+            n_basis += self._intervals(xb.size) + 3
+            out_r.append(res)
+            out_n.append(res / sb)
+        return np.concatenate(out_n), np.concatenate(out_r), ok, n_basis
 
-    def residuals(
-        self, pairs: _Pairs, phi_c: float, a: float, b: float
-    ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Residuals ``Y_point - Y_interp`` (ln), their variances (ones when unweighted) and
-        the interpolation weight ``w`` of each segment start (``1 - w`` for its end)."""
-        x, y, _ = self._xy(phi_c, a, b)
-        k, i, m, j = pairs
-        x0, x1 = x[m, j], x[m, j + 1]
-        w = (x1 - x[k, i]) / (x1 - x0)
-        res = y[k, i] - (w * y[m, j] + (1.0 - w) * y[m, j + 1])
-        if self.weighted:
-            var = self.var[k, i] + w**2 * self.var[m, j] + (1.0 - w) ** 2 * self.var[m, j + 1]
-        else:
-            var = np.ones(res.size)
-        return res, var, w
+    def measure(self, phi_c: float, a: float, b: float, min_overlap: float) -> float:
+        rn, _, ok, _ = self.evaluate(phi_c, a, b, min_overlap)
+        return float(np.mean(rn**2)) if ok else math.inf
 
-    def measure(self, phi_c: float, a: float, b: float, min_overlap: float) -> tuple[float, int]:
-        pairs, ok = self.pairs(phi_c, a, b, min_overlap)
-        if not ok:
-            return math.inf, 0
-        res, var, _ = self.residuals(pairs, phi_c, a, b)
-        return float(np.mean(res**2 / var)), int(res.size)
 
-    def noise_variance(self) -> FloatArray:
-        """Variance of ln sigma per input point (from sigma_err)."""
-        out = np.zeros(self.n_points)
-        out[self.ids[self.valid]] = self.var[self.valid]
-        return out
+def _cubic_bspline_basis(x: FloatArray, lo: float, hi: float, intervals: int) -> FloatArray:
+    """Design matrix ``(len(x), intervals + 3)`` of the uniform cubic B-splines with knots
+    ``lo + h k`` (``h = (hi - lo) / intervals``, ``k = -3 ... intervals + 3``), restricted to
+    ``[lo, hi]`` where they form a basis of the cubic splines with those interior knots."""
+    h = (hi - lo) / intervals
+    s = (x - lo) / h
+    j = np.clip(np.floor(s).astype(int), 0, intervals - 1)
+    u = s - j
+    u2 = u * u
+    u3 = u2 * u
+    out = np.zeros((x.size, intervals + 3))
+    rows = np.arange(x.size)
+    v = 1.0 - u
+    out[rows, j] = v * v * v / 6.0
+    out[rows, j + 1] = (3.0 * u3 - 6.0 * u2 + 4.0) / 6.0
+    out[rows, j + 2] = (-3.0 * u3 + 3.0 * u2 + 3.0 * u + 1.0) / 6.0
+    out[rows, j + 3] = u3 / 6.0
+    return out
 
-    def noise_matrix(self, pairs: _Pairs, w: FloatArray) -> FloatArray:
-        """M with residual noise = M e, e the noise of ln sigma at each input point."""
-        k, i, m, j = pairs
-        mat = np.zeros((k.size, self.n_points))
-        rows = np.arange(k.size)
-        np.add.at(mat, (rows, self.ids[k, i]), 1.0)
-        np.add.at(mat, (rows, self.ids[m, j]), -w)
-        np.add.at(mat, (rows, self.ids[m, j + 1]), -(1.0 - w))
-        return mat
+
+def _second_difference_penalty(n: int) -> FloatArray:
+    """``D^T D`` for the second-difference matrix ``D`` of ``n`` coefficients (cached)."""
+    got = _PENALTY_CACHE.get(n)
+    if got is None:
+        d2 = np.diff(np.eye(n), n=2, axis=0)
+        got = _PENALTY_CACHE[n] = d2.T @ d2
+    return got
+
+
+_PENALTY_CACHE: dict = {}
+
+
+def _spline_residuals(x: FloatArray, y: FloatArray, sd: FloatArray, intervals: int) -> FloatArray:
+    """Residuals ``y - F(x)`` about the weighted least-squares cubic spline ``F`` with
+    ``intervals`` equal knot intervals over the range of ``x`` and a weak second-difference
+    penalty on its B-spline coefficients (1e-6 of the data term; it only matters where an
+    interval holds no data)."""
+    lo, hi = float(np.min(x)), float(np.max(x))
+    if not hi > lo:
+        hi = lo + 1.0
+    basis = _cubic_bspline_basis(x, lo, hi, intervals)
+    w = 1.0 / sd
+    bw = basis * w[:, None]
+    normal = bw.T @ bw
+    n_b = basis.shape[1]
+    lam = 1e-6 * float(np.trace(normal)) / n_b
+    coef = np.linalg.solve(normal + lam * _second_difference_penalty(n_b), bw.T @ (y * w))
+    return y - basis @ coef
 
 
 def collapse_quality(
@@ -612,43 +623,50 @@ def collapse_quality(
     a: float,
     b: float,
     *,
-    sigma_err: ArrayLike | None = None,
+    sigma_err: Optional[ArrayLike] = None,
+    intervals: Optional[int] = None,
     min_overlap: float = 0.3,
 ) -> float:
     """Quality measure of the collapse at ``(phi_c, a, b)``; smaller is better.
 
-    Definition (a curve-against-curve measure in the spirit of Houdayer & Hartmann, Phys. Rev.
-    B 70, 014418 (2004), and Bhattacharjee & Seno, J. Phys. A 34, 6375 (2001)). The flow
-    curves are the sets of points sharing one ``phi`` value. In log-log coordinates
-    ``X = ln x``, ``Y = ln y`` of :func:`collapse_coordinates`, and separately on each branch
-    (below and above ``phi_c``, whose master curves differ), every point is compared with every
-    other curve of its branch whose ``X`` range contains the point's ``X``: the residual is the
-    point's ``Y`` minus that curve's ``Y`` linearly interpolated (in log-log) at the point's
-    ``X``. The measure is the mean of the squared residuals over all such pairs, i.e. the
-    squared relative spread of the rescaled points about the master curve that the data
-    themselves trace; with ``sigma_err`` each squared residual is divided by its variance
-    (point plus interpolated curve, in ``ln sigma``). No functional form of the master curves
-    is assumed.
+    Definition. The points are rescaled (:func:`collapse_coordinates`) and taken in log-log,
+    ``X = ln x``, ``Y = ln y``. The two branches, below and above ``phi_c``, have different
+    master curves, so each branch gets its own smooth master curve: the least-squares cubic
+    B-spline in ``X`` through all the points of that branch, with ``intervals`` equal knot
+    intervals over the branch's ``X`` range (default ``round(sqrt(n))`` clipped to [3, 10] for
+    ``n`` points on the branch) and a weak curvature penalty. The measure is the mean squared
+    deviation of ``Y`` from its branch's master curve over all points, i.e. the squared
+    relative spread of the collapse (with ``sigma_err``: each deviation divided by the error
+    of ``ln sigma``, a chi^2 per point). No functional form of the master curves is assumed
+    beyond smoothness on the scale of the knot spacing, and the measure is a smooth function
+    of ``(phi_c, a, b)``.
 
-    The collapse needs both branches: a branch with fewer than two curves, or one where fewer
-    than ``min_overlap`` of its points are compared with any other curve (which would reward
-    pushing the curves apart until they no longer overlap), gives ``inf``.
+    The collapse needs both branches and overlapping curves: fewer than two flow curves on a
+    branch, or fewer than ``min_overlap`` of a branch's points lying within the rescaled rate
+    range of another curve of that branch (curves pushed apart until they no longer overlap
+    would collapse trivially), give ``inf``. A ``phi_c`` outside the data or on a data ``phi``
+    also gives ``inf``.
     """
-    data = _CollapseData(phi, rate, sigma, sigma_err)
+    data = _CollapseData(phi, rate, sigma, sigma_err, intervals)
     if not (np.min(data.phis) < phi_c < np.max(data.phis)) or np.any(data.phis == phi_c):
         return math.inf
-    return data.measure(float(phi_c), float(a), float(b), min_overlap)[0]
+    return data.measure(float(phi_c), float(a), float(b), min_overlap)
+
+
+#: Factors on a0 and b0 of the coarse starting grid of :func:`fit_scaling_collapse`.
+_GRID_FACTORS = (0.5, 0.7, 1.0, 1.4, 2.0)
 
 
 def fit_scaling_collapse(
     phi: ArrayLike,
     rate: ArrayLike,
     sigma: ArrayLike,
-    phi_c0: float | None = None,
+    phi_c0: Optional[float] = None,
     *,
     a0: float = 1.0,
     b0: float = 2.0,
-    sigma_err: ArrayLike | None = None,
+    sigma_err: Optional[ArrayLike] = None,
+    intervals: Optional[int] = None,
     a_bounds: tuple[float, float] = (0.05, 10.0),
     b_bounds: tuple[float, float] = (0.05, 20.0),
     min_overlap: float = 0.3,
@@ -670,153 +688,130 @@ def fit_scaling_collapse(
         Starting exponents. The defaults follow the paper: ``x = a/b ~ 0.5`` and
         ``a - 2b ~ -3`` give ``a ~ 1``, ``b ~ 2``.
     sigma_err
-        Optional absolute errors of ``sigma`` (see :func:`collapse_quality`); they also make
-        the parameter errors absolute.
+        Optional absolute errors of ``sigma``; they weight the measure and make the parameter
+        errors absolute.
+    intervals, min_overlap
+        See :func:`collapse_quality`.
     a_bounds, b_bounds
         Search bounds of the exponents.
-    min_overlap
-        See :func:`collapse_quality`.
 
     Method
     ------
-    The measure of :func:`collapse_quality` is minimised by a bounded Nelder-Mead search in
-    each candidate gap (``phi_c`` strictly between two data ``phi``; the assignment of curves
-    to branches is fixed within a gap), restarted once at its end; the best gap wins. It is
-    then polished by least squares with the comparisons held fixed (which makes the residuals
-    smooth functions of the parameters), re-pairing until the set of comparisons stops
-    changing.
+    The measure of :func:`collapse_quality` is minimised in each candidate gap (``phi_c``
+    strictly between two data ``phi``, so that the assignment of curves to branches is fixed)
+    on a coarse grid (phi_c at 1/4, 1/2, 3/4 of the gap and at ``phi_c0``; ``a`` and ``b`` at
+    0.5 ... 2 times ``a0``, ``b0``; the valley of the measure is narrow along ``a/b``), then by
+    bounded least squares on the residuals from the two best grid points (results that break
+    the overlap requirement are discarded); the gap with the smallest measure wins.
 
-    Errors: at the minimum the residual vector is ``r = r0(p) + M e``, with ``e`` the noise of
-    ``ln sigma`` at each point and ``M`` the (exact) matrix of interpolation weights. With the
-    Jacobian ``J = dr/dp`` (finite differences, comparisons fixed) and the least-squares
-    solution operator ``A = (J^T W J)^-1 J^T W``, the covariance is ``A M V M^T A^T``, ``V``
-    the noise covariance: ``diag((sigma_err/sigma)^2)`` when errors are given, otherwise
-    ``s^2 I`` with ``s^2 = |r|^2 / tr(M M^T)`` (times ``n/(n-3)``), the noise level the
-    residuals imply. This accounts for every point entering many comparisons. It is a
-    statistical error only; the systematic error of a collapse (finite size, corrections to
-    scaling, the range of data used) is usually larger, as the paper warns.
+    Errors: this is a separable nonlinear least-squares problem (the spline coefficients enter
+    linearly and are projected out), so the covariance of ``(phi_c, a, b)`` is
+    ``s^2 (J^T J)^-1`` with ``J`` the Jacobian of the projected residuals (finite
+    differences) and ``s^2`` the residual variance per degree of freedom
+    (``n - n_basis - 3``), or 1 when ``sigma_err`` is given. It is a statistical error only;
+    the systematic error of a collapse (finite size, corrections to scaling, the range of the
+    data used) is usually larger, as the paper warns.
     """
-    data = _CollapseData(phi, rate, sigma, sigma_err)
+    data = _CollapseData(phi, rate, sigma, sigma_err, intervals)
     phis = data.phis
     n_curves = phis.size
-    gaps = [g for g in range(n_curves - 1) if g >= 1 and g <= n_curves - 3]
+    gaps = [g for g in range(n_curves - 1) if 1 <= g <= n_curves - 3]
     if not gaps:
         raise ValueError("the collapse needs at least two flow curves (phi values) on each side of phi_c")
     if phi_c0 is not None:
         g0 = int(np.searchsorted(phis, phi_c0, side="right")) - 1
         wanted = {g0 - 1, g0, g0 + 1}
         if phi_c0 in phis:  # on a data curve: the gaps on both sides
-            wanted |= {g0 - 2}
-        chosen = [g for g in gaps if g in wanted]
-        if not chosen:
+            wanted.add(g0 - 2)
+        gaps = [g for g in gaps if g in wanted]
+        if not gaps:
             raise ValueError("phi_c0 leaves fewer than two flow curves on one side")
-        gaps = chosen
-
-    def objective(v: FloatArray, g: int) -> float:
-        lo, hi = phis[g], phis[g + 1]
-        pc = lo + v[0] * (hi - lo)
-        return data.measure(pc, v[1], v[2], min_overlap)[0]
 
     eps = 1e-3
-    best: tuple[float, float, float, float] | None = None  # (measure, phi_c, a, b)
+    best: Optional[tuple[float, FloatArray]] = None  # (measure, (phi_c, a, b))
     for g in gaps:
-        lo, hi = phis[g], phis[g + 1]
+        lo, hi = float(phis[g]), float(phis[g + 1])
         t0 = 0.5
         if phi_c0 is not None and lo < phi_c0 < hi:
             t0 = (phi_c0 - lo) / (hi - lo)
-        start = np.array([t0, a0, b0], dtype=float)
-        bnds = [(eps, 1 - eps), a_bounds, b_bounds]
-        v = start
+
+        def objective(v: FloatArray, lo: float = lo, hi: float = hi) -> float:
+            return data.measure(lo + v[0] * (hi - lo), v[1], v[2], min_overlap)
+
+        # coarse grid first (the valley of the measure is narrow along a/b), then least
+        # squares on the residuals from the two best grid points
+        grid = [
+            np.array([t, a0 * fa, b0 * fb])
+            for t in sorted({t0, 0.25, 0.5, 0.75})
+            for fa in _GRID_FACTORS
+            for fb in _GRID_FACTORS
+            if a_bounds[0] <= a0 * fa <= a_bounds[1] and b_bounds[0] <= b0 * fb <= b_bounds[1]
+        ]
+        if not grid:
+            grid = [np.array([t0, a0, b0])]
+        scores = np.array([objective(v) for v in grid])
+
+        def fun(p: FloatArray) -> FloatArray:
+            return data.evaluate(p[0], p[1], p[2], min_overlap)[0]
+
         f = math.inf
-        for _ in range(2):
-            simplex = np.array(
-                [v, v + [0.2, 0, 0], v + [0, 0.15 * v[1], 0], v + [0, 0, 0.15 * v[2]]]
+        params = np.full(3, np.nan)
+        for start in np.argsort(scores)[:2]:
+            if not math.isfinite(scores[start]):
+                continue
+            v0 = grid[int(start)]
+            sol = optimize.least_squares(
+                fun,
+                np.array([lo + v0[0] * (hi - lo), v0[1], v0[2]]),
+                bounds=(
+                    [lo + eps * (hi - lo), a_bounds[0], b_bounds[0]],
+                    [hi - eps * (hi - lo), a_bounds[1], b_bounds[1]],
+                ),
+                x_scale=np.array([hi - lo, 1.0, 1.0]),
+                xtol=1e-12,
+                ftol=1e-12,
             )
-            if simplex[1, 0] > 1 - eps:
-                simplex[1, 0] = v[0] - 0.2
-            for q, (blo, bhi) in enumerate(bnds):
-                simplex[:, q] = np.clip(simplex[:, q], blo, bhi)
-            res = optimize.minimize(
-                objective,
-                v,
-                args=(g,),
-                method="Nelder-Mead",
-                bounds=bnds,
-                options={"initial_simplex": simplex, "xatol": 1e-5, "fatol": 1e-10, "maxfev": 3000},
-            )
-            v, f = res.x, float(res.fun)
-        if math.isfinite(f) and (best is None or f < best[0]):
-            best = (f, phis[g] + v[0] * (hi - lo), float(v[1]), float(v[2]))
+            f_new = data.measure(*sol.x, min_overlap)
+            if f_new < f:
+                params, f = sol.x, f_new
+        if not math.isfinite(f):
+            continue
+        if best is None or f < best[0]:
+            best = (f, params)
     if best is None:
         raise RuntimeError("no collapse with enough overlap between the flow curves was found")
-    f, pc, a, b = best
-    g = int(np.searchsorted(phis, pc, side="right")) - 1
-    lo, hi = phis[g], phis[g + 1]
-
-    # polish with frozen comparisons
-    params = np.array([pc, a, b])
-    lower = np.array([lo + eps * (hi - lo), a_bounds[0], b_bounds[0]])
-    upper = np.array([hi - eps * (hi - lo), a_bounds[1], b_bounds[1]])
-    for _ in range(5):
-        pairs, ok = data.pairs(*params, min_overlap)
-        if not ok:
-            break
-
-        def fun(p: FloatArray, pairs: _Pairs = pairs) -> FloatArray:
-            r, var, _ = data.residuals(pairs, *p)
-            return r / np.sqrt(var)
-
-        sol = optimize.least_squares(
-            fun, params, bounds=(lower, upper), x_scale=np.array([hi - lo, 1.0, 1.0]), xtol=1e-12
-        )
-        new = sol.x
-        f_new, _ = data.measure(*new, min_overlap)
-        if not f_new <= f:
-            break
-        params, f = new, f_new
-        new_pairs, _ = data.pairs(*params, min_overlap)
-        if new_pairs.k.size == pairs.k.size and np.array_equal(new_pairs.j, pairs.j) and np.array_equal(
-            new_pairs.i, pairs.i
-        ):
-            break
+    f, params = best
     pc, a, b = (float(v) for v in params)
 
-    # errors
-    pairs, _ = data.pairs(pc, a, b, min_overlap)
-    r, var, w = data.residuals(pairs, pc, a, b)
+    rn, rr, _, n_basis = data.evaluate(pc, a, b, min_overlap)
     dist = float(np.min(np.abs(phis - pc)))
     steps = np.array([1e-4 * dist, 1e-5 * max(1.0, abs(a)), 1e-5 * max(1.0, abs(b))])
-    jac = np.empty((r.size, 3))
+    jac = np.empty((rn.size, 3))
     for q in range(3):
         dp = np.zeros(3)
         dp[q] = steps[q]
-        rp = data.residuals(pairs, *(params + dp))[0]
-        rm = data.residuals(pairs, *(params - dp))[0]
+        rp = data.evaluate(*(params + dp), min_overlap)[0]
+        rm = data.evaluate(*(params - dp), min_overlap)[0]
         jac[:, q] = (rp - rm) / (2 * steps[q])
-    winv = 1.0 / var
-    mmat = data.noise_matrix(pairs, w)
-    used = np.any(mmat != 0, axis=0)
-    n_used = int(used.sum())
-    if data.weighted:
-        noise = data.noise_variance()
-    else:
-        s2 = float(r @ r) / float(np.sum(mmat**2))
-        if n_used > 3:
-            s2 *= n_used / (n_used - 3)
-        noise = np.full(data.n_points, s2)
-    jw = jac * winv[:, None]
+    dof = rn.size - n_basis - 3
+    s2 = 1.0 if data.weighted else (float(rn @ rn) / dof if dof > 0 else math.inf)
     try:
-        normal_inv = np.linalg.inv(jac.T @ jw)
-        op = normal_inv @ jw.T  # (3, n_pairs)
-        om = op @ mmat
-        cov = (om * noise[None, :]) @ om.T
+        cov = s2 * np.linalg.inv(jac.T @ jac)
     except np.linalg.LinAlgError:
         cov = np.full((3, 3), np.inf)
     err = _errors_from_cov(cov)
-    quality = float(np.mean(r**2 / var))
-    spread = float(np.sqrt(np.mean(r**2)))
     return ScalingCollapseFit(
-        pc, a, b, float(err[0]), float(err[1]), float(err[2]), cov, quality, spread, int(r.size)
+        pc,
+        a,
+        b,
+        float(err[0]),
+        float(err[1]),
+        float(err[2]),
+        cov,
+        float(np.mean(rn**2)),
+        float(np.sqrt(np.mean(rr**2))),
+        int(rn.size),
+        int(n_basis),
     )
 
 
@@ -879,7 +874,7 @@ def s2_and_director(tensors: ArrayLike) -> NematicOrder:
     return NematicOrder(float(vals[-1]), d)
 
 
-def local_alignment(u: ArrayLike) -> float | FloatArray:
+def local_alignment(u: ArrayLike) -> FloatOrArray:
     """Local alignment with the flow, ``s_i = (3 u_ix^2 - 1) / 2`` (paper, Eq. 4).
 
     The ``(x, x)`` entry of the particle's own order tensor: 1 along the flow direction x,
@@ -889,7 +884,7 @@ def local_alignment(u: ArrayLike) -> float | FloatArray:
     return _scalar_or_array(1.5 * a[..., 0] ** 2 - 0.5)
 
 
-def beta_xy(u: ArrayLike) -> float | FloatArray:
+def beta_xy(u: ArrayLike) -> FloatOrArray:
     """Alignment angle beta_xy in degrees, in (-90, 90].
 
     The angle between the flow direction x and the projection of the axis on the flow-gradient
@@ -985,7 +980,7 @@ def beta_xy_peak(centres: ArrayLike, density: ArrayLike) -> float:
 # ----------------------------------------------------------------------------------------------
 
 
-def side_end_ratio(side: ArrayLike, end: ArrayLike) -> float | FloatArray:
+def side_end_ratio(side: ArrayLike, end: ArrayLike) -> FloatOrArray:
     """Side-to-end contact ratio ``R_con = side / end``, elementwise.
 
     ``side`` and ``end`` are contact counts (totals or per particle; MODEL.md: a contact is on
@@ -1085,9 +1080,9 @@ class FlowCurveJammingFit:
 def jamming_density_from_flow_curves(
     phi: ArrayLike,
     sigma_y: ArrayLike,
-    sigma_y_err: ArrayLike | None = None,
+    sigma_y_err: Optional[ArrayLike] = None,
     *,
-    exponent: float | None = None,
+    exponent: Optional[float] = None,
     min_sigma_y: float = 0.0,
 ) -> FlowCurveJammingFit:
     """Jamming density under shear: where the Herschel-Bulkley yield stress vanishes.
@@ -1133,26 +1128,27 @@ def jamming_density_from_flow_curves(
     top = hi - 1e-9 * max(span, 1e-12)
     ly = np.log(y)
 
-    # start: scan phi_c, linear least squares in (ln A, alpha) for each
-    best: tuple[float, float, float, float] | None = None
-    for pc in lo + span * (1.0 - np.geomspace(1.0, 1e-4, 200)):
-        if pc >= top:
-            continue
-        lx = np.log(x - pc)
-        if exponent is None:
-            design = np.column_stack([np.ones_like(lx), lx]) / rel[:, None]
-            coef, *_ = np.linalg.lstsq(design, ly / rel, rcond=None)
-            lna, al = coef
-            if not 0 < al <= 10:
-                continue
-        else:
-            al = exponent
-            lna = float(np.sum((ly - al * lx) / rel**2) / np.sum(1 / rel**2))
-        chi = float(np.sum(((ly - lna - al * lx) / rel) ** 2))
-        if best is None or chi < best[0]:
-            best = (chi, pc, lna, al)
-    if best is None:
-        best = (math.inf, lo + 0.5 * span, float(np.mean(ly)), 1.0 if exponent is None else exponent)
+    # start: scan phi_c, weighted linear least squares in (ln A, alpha) for each candidate
+    pcs = lo + span * (1.0 - np.geomspace(1.0, 1e-4, 200))
+    pcs = pcs[pcs < top]
+    wts = 1.0 / rel**2
+    lx = np.log(x[None, :] - pcs[:, None])  # (candidates, points)
+    sw = wts.sum()
+    sx, sy = lx @ wts, float(ly @ wts)
+    if exponent is None:
+        sxx, sxy = (lx**2) @ wts, lx @ (wts * ly)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            als = (sw * sxy - sx * sy) / (sw * sxx - sx**2)
+    else:
+        als = np.full(pcs.size, float(exponent))
+    lnas = (sy - als * sx) / sw
+    chis = ((ly[None, :] - lnas[:, None] - als[:, None] * lx) ** 2) @ wts
+    chis = np.where(np.isfinite(chis) & (als > 0) & (als <= 10), chis, np.inf)
+    if pcs.size and np.isfinite(chis.min()):
+        q = int(np.argmin(chis))
+        best = (float(chis[q]), float(pcs[q]), float(lnas[q]), float(als[q]))
+    else:
+        best = (math.inf, lo + 0.5 * span, float(np.mean(ly)), 1.0 if exponent is None else float(exponent))
     _, pc0, lna0, al0 = best
 
     if exponent is None:
@@ -1206,5 +1202,13 @@ def jamming_density_from_flow_curves(
     dof = x.size - k
     chi2 = float(np.sum(resid**2) / dof) if dof > 0 else math.nan
     return FlowCurveJammingFit(
-        pc, float(err[0]), amp, float(err[1]), al, float(err[2]) if exponent is None else 0.0, cov, chi2, int(x.size)
+        pc,
+        float(err[0]),
+        amp,
+        float(err[1]),
+        al,
+        float(err[2]) if exponent is None else 0.0,
+        cov,
+        chi2,
+        int(x.size),
     )
