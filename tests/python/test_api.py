@@ -234,3 +234,21 @@ def test_snapshot_round_trip_through_from_arrays(tmp_path):
     # Its contacts are the stored state's: the last sample's coordination number.
     c = sim.contacts()
     assert 2 * len(c["i"]) / 100 == run.series["coordination_number"][-1]
+
+
+def test_core_and_analysis_observables_agree():
+    # Two independent implementations (Rust core, numpy analysis) of the same MODEL.md formulas.
+    from spherocyl import analysis
+
+    rng = np.random.default_rng(11)
+    u = rng.normal(size=(2000, 3))
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    u[:, 0] *= 3.0  # some order along x
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    np.testing.assert_allclose(spherocyl.nematic_tensor(u), analysis.nematic_tensor(u), atol=1e-13)
+    np.testing.assert_allclose(spherocyl.beta_xy(u), analysis.beta_xy(u), atol=1e-9)
+    np.testing.assert_allclose(spherocyl.local_alignment(u), analysis.local_alignment(u), atol=1e-13)
+    s_core, d_core = spherocyl.s2(u)
+    s_py, d_py = analysis.s2_and_director(analysis.nematic_tensor(u))
+    assert s_core == pytest.approx(s_py, abs=1e-12)
+    assert abs(abs(np.dot(d_core, d_py)) - 1.0) < 1e-9
