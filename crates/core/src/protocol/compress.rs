@@ -4,9 +4,12 @@
 //! (the last step up and down shortened to land on the ends). At each stage the box and every
 //! position are scaled affinely to the new `phi` in one step, then the system relaxes with the
 //! contact dissipation plus a velocity damping `v, J *= exp(-damping dt)` per step (a
-//! protocol device, as in the preparation; it is not part of the shear physics) until the
-//! kinetic energy per particle falls below `relax_kinetic_energy`, or `max_relax_steps` steps
-//! (the stage is then reported as not converged). Each stage records the pressure, the
+//! protocol device, as in the preparation; it is not part of the shear physics) until it is
+//! at rest and in force balance: the kinetic energy per particle below `relax_kinetic_energy`
+//! and the largest net force on a particle below `relax_force_ratio` times the mean normal
+//! contact force (trivially true without contacts). Kinetic energy alone is not enough: a
+//! state that starts at rest with unbalanced overlaps has almost none at first. After
+//! `max_relax_steps` steps the stage is reported as not converged. Each stage records the pressure, the
 //! coordination number with and without rattlers, side and end contacts.
 //!
 //! Jamming density: on the decompression branch the pressure of the linear contacts vanishes
@@ -36,6 +39,9 @@ pub struct CompressParams {
     /// A stage is relaxed when the kinetic energy per particle is below this, in `k_n D_s^2`.
     /// Default 1e-12.
     pub relax_kinetic_energy: f64,
+    /// A stage is in force balance when the largest net force on a particle is below this
+    /// fraction of the mean normal contact force. Default 1e-3.
+    pub relax_force_ratio: f64,
     /// Step cap per stage. Default 200000.
     pub max_relax_steps: u64,
     /// Velocity damping rate during relaxation, in `1/t`. Default 0.1.
@@ -55,6 +61,7 @@ impl Default for CompressParams {
             phi_max: 0.74,
             phi_step: 0.005,
             relax_kinetic_energy: 1e-12,
+            relax_force_ratio: 1e-3,
             max_relax_steps: 200_000,
             damping: 0.1,
             check_every: 100,
@@ -92,6 +99,13 @@ impl CompressParams {
             return Err(Error::invalid(
                 "compress.relax_kinetic_energy",
                 self.relax_kinetic_energy,
+                "a finite number > 0",
+            ));
+        }
+        if !(self.relax_force_ratio.is_finite() && self.relax_force_ratio > 0.0) {
+            return Err(Error::invalid(
+                "compress.relax_force_ratio",
+                self.relax_force_ratio,
                 "a finite number > 0",
             ));
         }
@@ -182,6 +196,23 @@ fn kinetic_per_particle(sim: &Simulation) -> f64 {
     e / s.len() as f64
 }
 
+/// Whether the largest net force on a particle is below `ratio` times the mean normal contact
+/// force of the recorded contacts (true without contacts: nothing pushes).
+fn force_balanced(sim: &Simulation, ratio: f64) -> Result<bool> {
+    let contacts = sim.contacts()?;
+    if contacts.is_empty() {
+        return Ok(true);
+    }
+    let mean = contacts.iter().map(|c| c.force.f_n.norm()).sum::<f64>() / contacts.len() as f64;
+    let max = sim
+        .state()
+        .forces()
+        .iter()
+        .map(|f| f.norm())
+        .fold(0.0_f64, f64::max);
+    Ok(max <= ratio * mean)
+}
+
 impl CompressRun {
     /// A cycle not yet started. The simulation it drives must start at `phi_min` with shear
     /// rate 0.
@@ -246,7 +277,8 @@ impl CompressRun {
             if check {
                 crate::protocol::sample::check_stability(sim, 0.5)?;
                 let ke = kinetic_per_particle(sim);
-                let converged = ke < p.relax_kinetic_energy;
+                let converged =
+                    ke < p.relax_kinetic_energy && force_balanced(sim, p.relax_force_ratio)?;
                 if converged || self.relax_steps >= p.max_relax_steps {
                     self.finish_stage(sim, target, ke, converged)?;
                     let stage = *self.done.last().expect("just pushed");
@@ -318,6 +350,42 @@ impl CompressRun {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Regression: a stage that starts at rest with a small unbalanced overlap has almost no
+    /// kinetic energy at the first check and was reported relaxed, overlap and all.
+    #[test]
+    fn at_rest_start_with_an_overlap_is_not_relaxed() {
+        use crate::params::SimParams;
+        use crate::state::ParticleState;
+        let state = ParticleState::from_arrays(
+            &[[2.0, 2.5, 2.5], [3.0 - 1e-7, 2.5, 2.5]],
+            &[[1.0, 0.0, 0.0, 0.0]; 2],
+            &[1.0, 1.0],
+            &[0.0, 0.0],
+            None,
+            None,
+            1.0,
+        )
+        .unwrap();
+        let params = SimParams { mu: 0.0, shear_rate: 0.0, ..SimParams::default() };
+        let mut sim = Simulation::new(state, [5.0; 3], params).unwrap();
+        let phi = sim.volume_fraction();
+        let mut run = CompressRun::new(CompressParams {
+            phi_min: phi,
+            phi_max: phi * 1.001,
+            phi_step: phi * 0.0005,
+            ..Default::default()
+        })
+        .unwrap();
+        while run.done.is_empty() {
+            run.advance(&mut sim, 1000, &mut crate::protocol::NullSink).unwrap();
+        }
+        let first = run.done[0];
+        assert!(first.converged);
+        assert!(first.relax_steps > 100, "relaxed after {} steps", first.relax_steps);
+        // The overlap's pressure at the start is 1e-7 / (3 V) = 2.7e-10.
+        assert!(first.pressure < 1e-14, "p = {} once relaxed", first.pressure);
+    }
 
     #[test]
     fn stages_go_up_and_back() {

@@ -1,0 +1,234 @@
+"""The figures module: every figure from the quick data set, its files and its content, and the
+command line (`python -m spherocyl.figures`).
+
+The quick data set of all figures is made once for the module (about half a minute on two
+cores); every other test reads it back.
+"""
+
+import dataclasses
+import subprocess
+import sys
+import time
+
+import matplotlib.image
+import numpy as np
+import pytest
+
+import spherocyl
+from spherocyl import figures
+
+
+@pytest.fixture(scope="module")
+def data_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("quick_data")
+    t0 = time.perf_counter()
+    table = figures.make_quick_data("all", d)
+    elapsed = time.perf_counter() - t0
+    print(f"\nquick data for all figures: {len(table)} points in {elapsed:.1f} s")
+    assert (table["status"] == "ran").all(), table[["file", "status"]]
+    return d
+
+
+@pytest.fixture(scope="module")
+def runs(data_dir):
+    return figures.load_runs(data_dir)
+
+
+@pytest.fixture(scope="module")
+def out_dir(tmp_path_factory):
+    return tmp_path_factory.mktemp("figures")
+
+
+def _lines(ax, gid):
+    return [ln for ln in ax.get_lines() if ln.get_gid() == gid]
+
+
+def _notes(fig):
+    return [t for ax in fig.axes for t in ax.texts if t.get_gid() == "note"]
+
+
+def _check_files(paths, name):
+    png, pdf = paths
+    assert png.endswith(f"{name}.png") and pdf.endswith(f"{name}.pdf")
+    for p in paths:
+        with open(p, "rb") as f:
+            head = f.read(8)
+        assert len(head) == 8
+    assert head[:5] == b"%PDF-"
+    image = matplotlib.image.imread(png)
+    w, h = figures.FIGURE_SIZES[name]
+    assert image.shape[:2] == (round(h * figures.DPI), round(w * figures.DPI))
+    # not a blank canvas
+    assert image[..., :3].std() > 0.05
+
+
+@pytest.mark.parametrize("name", figures.FIGURES)
+def test_each_figure_writes_png_and_pdf(name, data_dir, out_dir):
+    paths = getattr(figures, name)(data_dir, out_dir)
+    _check_files(paths, name)
+
+
+def test_quick_data_covers_every_figure(runs):
+    for name in figures.FIGURES:
+        assert figures.quick_datasets(name)
+    shear = runs.shear
+    assert set(shear["mu"]) == {0.0, 1.0}
+    assert {0.1, 0.5, 1.0} <= set(shear["ar"])
+    assert set(runs.compress["ar"]) == {0.0, 0.5}
+    assert not runs.skipped
+    assert (shear["sigma"] > 0).all()
+
+
+def test_flow_curves_content(runs):
+    fig = figures.draw("flow_curves", runs)
+    ax_f, ax_0, ax_c = fig.axes[:3]
+    ar1 = runs.shear[runs.shear["ar"] == 1.0]
+    groups = ar1.groupby(["mu", "phi"]).ngroups
+    for ax in (ax_f, ax_0):
+        assert ax.get_xscale() == "log" and ax.get_yscale() == "log"
+    curves_f, curves_0 = _lines(ax_f, "curve"), _lines(ax_0, "curve")
+    assert len(curves_f) + len(curves_0) == groups
+    assert len(curves_0) == ar1[ar1["mu"] == 0]["phi"].nunique()
+    # each curve is one flow curve: its points are the rates of that (mu, phi)
+    assert all(len(ln.get_xdata()) == ar1["rate"].nunique() for ln in curves_f + curves_0)
+    # the collapse: drawn (one rescaled curve per frictionless phi) or a note saying why not
+    collapsed = _lines(ax_c, "collapse")
+    if collapsed:
+        assert len(collapsed) == len(curves_0)
+        assert any(t.get_gid() == "collapse_fit" for t in ax_c.texts)
+    else:
+        assert any(t.get_gid() == "note" for t in ax_c.texts)
+
+
+def test_flow_curves_without_enough_phi_values_leave_a_note(runs):
+    few = dataclasses.replace(runs, shear=runs.shear[runs.shear["phi"] < 0.7])
+    fig = figures.draw("flow_curves", few)
+    ax_c = fig.axes[2]
+    assert not _lines(ax_c, "collapse")
+    (note,) = [t for t in ax_c.texts if t.get_gid() == "note"]
+    assert "collapse not fitted" in note.get_text()
+
+
+def test_s2_content(runs):
+    fig = figures.draw("s2", runs)
+    ar1 = runs.shear[runs.shear["ar"] == 1.0]
+    axes = fig.axes[:2]
+    assert sum(len(_lines(ax, "curve")) for ax in axes) == ar1.groupby(["mu", "phi"]).ngroups
+    for ax in axes:
+        assert ax.get_xscale() == "log"
+        for ln in _lines(ax, "curve"):
+            y = np.asarray(ln.get_ydata(), float)
+            assert np.all((y >= 0) & (y <= 1))
+        assert len(_lines(ax, "floor")) == 1
+
+
+def test_beta_xy_content(runs):
+    fig = figures.draw("beta_xy", runs)
+    top, bottom = fig.axes[:2]
+    for ax in (top, bottom):
+        (hist,) = _lines(ax, "histogram")
+        (peak,) = _lines(ax, "peak")
+        x = np.asarray(peak.get_xdata(), float)[0]
+        assert -90 < x <= 90
+        # the step curve is a normalised density per degree
+        edges = np.asarray(hist.get_xdata(), float)
+        dens = np.asarray(hist.get_ydata(), float)[:-1]
+        assert np.sum(dens * np.diff(edges)) == pytest.approx(1.0, rel=1e-6)
+    assert "0" in top.get_title() and "1" in bottom.get_title()
+
+
+def test_r_con_content(runs):
+    fig = figures.draw("r_con", runs)
+    ax = fig.axes[0]
+    sub = runs.shear[runs.shear["ar"] == 0.1]
+    curves = _lines(ax, "curve")
+    assert len(curves) == sub.groupby(["mu", "phi"]).ngroups
+    assert ax.get_xscale() == "log"
+    for ln in curves:
+        y = np.asarray(ln.get_ydata(), float)
+        assert np.all(np.isfinite(y) & (y > 0))
+    (ref,) = _lines(ax, "area_ratio")
+    assert np.asarray(ref.get_ydata(), float)[0] == pytest.approx(0.1)
+
+
+def test_eta_sigma_content(runs):
+    fig = figures.draw("eta_sigma", runs)
+    ax = fig.axes[0]
+    fr = runs.shear[runs.shear["mu"] == 1.0]
+    curves = _lines(ax, "curve")
+    assert len(curves) == fr.groupby(["ar", "phi"]).ngroups
+    assert fr["ar"].nunique() >= 2
+    assert ax.get_xscale() == "log" and ax.get_yscale() == "log"
+    for ln in curves:  # eta = sigma / rate^2 is plotted against sigma, sorted by sigma
+        x = np.asarray(ln.get_xdata(), float)
+        assert np.all(np.diff(x) >= 0)
+
+
+def test_phi_c_content(runs):
+    fig = figures.draw("phi_c", runs)
+    ax = fig.axes[1]
+    cp = runs.compress
+    finite = cp[np.isfinite(cp["phi_c"])]
+    curves = _lines(ax, "curve")
+    assert len(curves) == finite["mu"].nunique()
+    plotted = sum(len(ln.get_xdata()) for ln in curves) + len(_lines(ax, "bound"))
+    assert plotted == cp.groupby(["mu", "ar"]).ngroups
+    for ln in curves:
+        y = np.asarray(ln.get_ydata(), float)
+        assert np.all((y > 0.5) & (y < 0.8))
+
+
+def test_snapshot_draws_one_segment_per_particle(runs):
+    fig = figures.draw("snapshot", runs)
+    panels = [ax for ax in fig.axes if any(c.get_gid() == "particles" for c in ax.collections)]
+    assert 1 <= len(panels) <= 3
+    for ax in panels:
+        (lc,) = [c for c in ax.collections if c.get_gid() == "particles"]
+        segments = lc.get_segments()
+        assert len(segments) == figures.QUICK_SHEAR_KEYS["n"]
+        assert all(len(s) == 2 for s in segments)
+        widths = np.asarray(lc.get_linewidths(), float)
+        assert widths.size == len(segments) and np.all(widths > 0)
+        # two particle sizes (D = 1 and 1.4): two line widths
+        assert len(np.unique(np.round(widths, 6))) == 2
+        s = np.asarray(lc.get_array(), float)
+        assert np.all((s >= -0.5 - 1e-9) & (s <= 1 + 1e-9))
+
+
+def _cli(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "spherocyl.figures", *map(str, args)], cwd=cwd,
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_cli_quick_on_existing_data(data_dir, tmp_path):
+    # the quick data are there already: --quick reads them back, then draws
+    out = tmp_path / "cli"
+    r = _cli("s2", "--data", data_dir, "--out", out, "--quick", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "0 run" in r.stderr
+    printed = r.stdout.split()
+    assert printed == [str(out / "s2.png"), str(out / "s2.pdf")]
+    _check_files(printed, "s2")
+
+
+def test_cli_errors(tmp_path):
+    r = _cli("no_such_figure", "--data", tmp_path, "--out", tmp_path, cwd=tmp_path)
+    assert r.returncode == 2
+    assert "unknown figure `no_such_figure`" in r.stderr and "flow_curves" in r.stderr
+    assert "Traceback" not in r.stderr
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    r = _cli("s2", "--data", empty, "--out", tmp_path / "o", cwd=tmp_path)
+    assert r.returncode == 2
+    assert "no .h5 files" in r.stderr and "Traceback" not in r.stderr
+    r = _cli("s2", "--data", tmp_path / "missing", "--out", tmp_path / "o", cwd=tmp_path)
+    assert r.returncode == 2 and "does not exist" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_api_errors(tmp_path):
+    with pytest.raises(figures.FigureDataError, match="no .h5 files"):
+        figures.s2(tmp_path, tmp_path / "out")
+    with pytest.raises(spherocyl.InvalidParameterError, match="unknown figure"):
+        figures.make_quick_data("nope", tmp_path)
+    with pytest.raises(spherocyl.InvalidParameterError, match="unknown figure"):
+        figures.draw("all", tmp_path)
