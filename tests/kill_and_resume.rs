@@ -26,8 +26,12 @@ fn spawn(dir: &std::path::Path, extra: &[&str]) -> Child {
         .unwrap()
 }
 
+/// The tests of this file time real runs: one at a time.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 #[test]
 fn killed_and_resumed_run_is_bit_identical() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let dir = scratch("kill_and_resume");
     let mut whole: Vec<&str> = ARGS.to_vec();
     whole.extend(["--out", "whole.h5"]);
@@ -38,18 +42,18 @@ fn killed_and_resumed_run_is_bit_identical() {
 
     let mut cut: Vec<&str> = ARGS.to_vec();
     cut.extend(["--out", "cut.h5"]);
-    // Kill points as fractions of the one-go wall time: early (maybe in the preparation),
-    // then spread over the run. Each resume is killed again.
-    let fractions = [0.05, 0.3, 0.25, 0.35, 0.2];
+    // Interruptions after growing fractions of the one-go wall time (the first may land in
+    // the preparation, before any checkpoint), until the run gets to finish: each resume
+    // continues from the last checkpoint, so the run always progresses.
     let mut child = spawn(&dir, &cut);
     let mut kills = 0;
     let mut terms = 0;
-    for (k, f) in fractions.iter().enumerate() {
-        sleep(one_go.mul_f64(*f));
+    for k in 0..40 {
+        sleep(one_go.mul_f64(0.1 + 0.05 * k as f64));
         if child.try_wait().unwrap().is_some() {
             break;
         }
-        if k == 2 {
+        if k == 1 {
             // Once as Ctrl-C / SIGTERM would: the run checkpoints and exits with 130.
             let pid = child.id().to_string();
             assert!(std::process::Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
@@ -94,6 +98,7 @@ fn killed_and_resumed_run_is_bit_identical() {
 
 #[test]
 fn corrupt_checkpoint_is_reported_and_kept() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let dir = scratch("corrupt_checkpoint");
     let mut args: Vec<&str> = ARGS.to_vec();
     args.extend(["--out", "c.h5"]);

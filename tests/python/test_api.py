@@ -154,7 +154,7 @@ def test_run_releases_the_gil(system):
     t.start()
     running.wait()
     t0 = time.perf_counter()
-    sim.run(steps=4000, progress=False)
+    sim.run(steps=10000, progress=False)
     t1 = time.perf_counter()
     done.set()
     t.join()
