@@ -14,19 +14,11 @@ from typing import Any
 
 import numpy as np
 
-from . import _toml
+from . import _core, _toml
 from .errors import InvalidParameterError
 
-PARTICLE_ELEMENTS = (
-    "position",
-    "image",
-    "velocity",
-    "orientation",
-    "angular_velocity",
-    "species",
-    "diameter",
-    "length",
-)
+#: The time-dependent elements of ``particles/all``, as the engine writes them.
+PARTICLE_ELEMENTS = tuple(_core.series_names()["particles"])
 
 
 def axes_from_quaternions(q: np.ndarray) -> np.ndarray:

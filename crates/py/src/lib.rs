@@ -596,10 +596,17 @@ fn check_config(py: Python<'_>, protocol: &str, config_toml: &str) -> PyResult<S
     Ok(c.to_toml())
 }
 
-/// Names of the sampled scalars and tensors, in file order.
+/// Names of the sampled scalars and tensors, the particle elements of a snapshot and the
+/// fields of a compression stage, in file order.
 #[pyfunction]
 fn series_names() -> BTreeMap<&'static str, Vec<&'static str>> {
-    BTreeMap::from([("scalars", SCALAR_NAMES.to_vec()), ("tensors", TENSOR_NAMES.to_vec())])
+    use spherocyl::io::h5md::{PARTICLE_ELEMENTS, STAGE_FIELDS};
+    BTreeMap::from([
+        ("scalars", SCALAR_NAMES.to_vec()),
+        ("tensors", TENSOR_NAMES.to_vec()),
+        ("particles", PARTICLE_ELEMENTS.to_vec()),
+        ("stages", STAGE_FIELDS.to_vec()),
+    ])
 }
 
 #[pymodule]
