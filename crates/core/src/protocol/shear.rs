@@ -154,7 +154,8 @@ impl ShearParams {
 pub struct ShearResults {
     /// Number of samples averaged.
     pub samples: usize,
-    /// Mean of every scalar of [`SCALAR_NAMES`], in that order.
+    /// Mean of every scalar of [`SCALAR_NAMES`], in that order; for `side_end_ratio` the
+    /// ratio of the mean side and end contacts.
     pub mean: Vec<f64>,
     /// Block-averaged standard error of each mean (NaN with too few samples).
     pub error: Vec<f64>,
@@ -176,6 +177,36 @@ impl ShearResults {
     pub fn get(&self, name: &str) -> Option<(f64, f64)> {
         crate::protocol::sample::scalar_index(name).map(|k| (self.mean[k], self.error[k]))
     }
+}
+
+/// `mean(a) / mean(b)` and its block error (the spread of the blocks' ratios).
+fn ratio_of_means(a: &[f64], b: &[f64], blocks: usize) -> (f64, f64) {
+    let ratio = |a: &[f64], b: &[f64]| {
+        let (sa, sb) = (a.iter().sum::<f64>(), b.iter().sum::<f64>());
+        if sb > 0.0 {
+            sa / sb
+        } else if sa > 0.0 {
+            f64::INFINITY
+        } else {
+            0.0
+        }
+    };
+    let n = a.len();
+    if n == 0 {
+        return (f64::NAN, f64::NAN);
+    }
+    let value = ratio(a, b);
+    let nb = blocks.min(n);
+    if nb < 2 {
+        return (value, f64::NAN);
+    }
+    let size = n / nb;
+    let r: Vec<f64> = (0..nb)
+        .map(|k| ratio(&a[k * size..(k + 1) * size], &b[k * size..(k + 1) * size]))
+        .collect();
+    let rm = r.iter().sum::<f64>() / nb as f64;
+    let var = r.iter().map(|v| (v - rm).powi(2)).sum::<f64>() / (nb - 1) as f64;
+    (value, (var / nb as f64).sqrt())
 }
 
 /// S2 and director of a (symmetric) nematic tensor given row-major.
@@ -363,9 +394,18 @@ impl ShearRun {
         let blocks = self.params.blocks;
         let mut mean = Vec::with_capacity(SCALAR_NAMES.len());
         let mut error = Vec::with_capacity(SCALAR_NAMES.len());
-        for k in 0..SCALAR_NAMES.len() {
-            let x: Vec<f64> = m.iter().map(|s| s.scalars[k]).collect();
-            let (a, e) = block_average(&x, blocks);
+        let column = |name: &str| -> Vec<f64> {
+            let k = crate::protocol::sample::scalar_index(name).expect("a recorded scalar");
+            m.iter().map(|s| s.scalars[k]).collect()
+        };
+        for name in SCALAR_NAMES {
+            let (a, e) = if name == "side_end_ratio" {
+                // R_con is a ratio of averages: the mean of per-sample ratios is infinite as
+                // soon as one sample has no end contact.
+                ratio_of_means(&column("side_contacts_per_particle"), &column("end_contacts_per_particle"), blocks)
+            } else {
+                block_average(&column(name), blocks)
+            };
             mean.push(a);
             error.push(e);
         }
@@ -408,5 +448,21 @@ impl ShearRun {
             director,
             beta_xy_histogram: self.beta_sum.iter().map(|v| v / n).collect(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ratio_of_means;
+
+    #[test]
+    fn side_end_ratio_is_a_ratio_of_means() {
+        // One sample without end contacts would make the mean of ratios infinite.
+        let side = [1.0, 2.0, 3.0, 2.0];
+        let end = [0.0, 4.0, 6.0, 2.0];
+        let (r, _) = ratio_of_means(&side, &end, 2);
+        assert_eq!(r, 8.0 / 12.0);
+        assert_eq!(ratio_of_means(&[0.0; 3], &[0.0; 3], 2).0, 0.0);
+        assert_eq!(ratio_of_means(&[1.0; 3], &[0.0; 3], 2).0, f64::INFINITY);
     }
 }
