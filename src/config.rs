@@ -122,6 +122,16 @@ pub enum ProtocolKind {
 }
 
 impl ProtocolKind {
+    /// The protocol of a command-line spelling (`pressure_shear` is accepted too).
+    pub fn from_name(name: &str) -> Option<ProtocolKind> {
+        match name {
+            "shear" => Some(ProtocolKind::Shear),
+            "pressure-shear" | "pressure_shear" => Some(ProtocolKind::PressureShear),
+            "compress" => Some(ProtocolKind::Compress),
+            _ => None,
+        }
+    }
+
     /// The command-line spelling.
     pub fn name(self) -> &'static str {
         match self {

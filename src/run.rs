@@ -190,18 +190,10 @@ pub fn read_run_config(path: &Path) -> Result<(ProtocolKind, String), RunError> 
     let g = file.group("parameters").ctx(path, "not a spherocyl run file (no /parameters)")?;
     let kind: hdf5::types::VarLenUnicode =
         g.attr("protocol").and_then(|a| a.read_scalar()).ctx(path, "no protocol attribute")?;
-    let kind = match kind.as_str() {
-        "shear" => ProtocolKind::Shear,
-        "pressure-shear" => ProtocolKind::PressureShear,
-        "compress" => ProtocolKind::Compress,
-        other => {
-            return Err(IoError::Format {
-                path: path.to_path_buf(),
-                message: format!("unknown protocol `{other}`"),
-            }
-            .into());
-        }
-    };
+    let kind = ProtocolKind::from_name(kind.as_str()).ok_or_else(|| IoError::Format {
+        path: path.to_path_buf(),
+        message: format!("unknown protocol `{}`", kind.as_str()),
+    })?;
     let text = crate::io::h5md::read_text(&g, "config").ctx(path, "no stored configuration")?;
     Ok((kind, text))
 }

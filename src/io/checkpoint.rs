@@ -210,12 +210,8 @@ pub fn read_checkpoint(path: &Path) -> IoResult<RunCheckpoint> {
         let protocol: ProtocolState =
             rmp_serde::from_slice(&get1::<u8>(&file, "protocol_state")?).map_err(decode_err)?;
         let kind_text: hdf5::types::VarLenUnicode = file.attr("protocol")?.read_scalar()?;
-        let kind = match kind_text.as_str() {
-            "shear" => ProtocolKind::Shear,
-            "pressure-shear" => ProtocolKind::PressureShear,
-            "compress" => ProtocolKind::Compress,
-            other => return Err(format!("unknown protocol `{other}`").into()),
-        };
+        let kind = ProtocolKind::from_name(kind_text.as_str())
+            .ok_or_else(|| format!("unknown protocol `{}`", kind_text.as_str()))?;
         let count = |name: &str| -> hdf5::Result<usize> {
             let v: i64 = file.attr(name)?.read_scalar()?;
             usize::try_from(v).map_err(|_| format!("negative `{name}`").into())

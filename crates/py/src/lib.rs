@@ -521,20 +521,19 @@ fn contact_classes<'py>(
     Ok(d)
 }
 
+fn protocol_kind(py: Python<'_>, name: &str) -> PyResult<ProtocolKind> {
+    ProtocolKind::from_name(name).ok_or_else(|| {
+        invalid(py, format!("`protocol` = {name:?}: allowed: \"shear\", \"pressure-shear\", \"compress\""))
+    })
+}
+
 /// Runs a protocol (`shear`, `pressure-shear`, `compress`) with a configuration given as TOML
 /// text, writing its H5MD file (the same as the command line). The GIL is released; Ctrl-C
 /// writes a checkpoint and raises KeyboardInterrupt. Returns the run file's path.
 #[pyfunction]
 #[pyo3(signature = (protocol, config_toml, quiet=true))]
 fn run_protocol(py: Python<'_>, protocol: &str, config_toml: &str, quiet: bool) -> PyResult<String> {
-    let kind = match protocol {
-        "shear" => ProtocolKind::Shear,
-        "pressure-shear" | "pressure_shear" => ProtocolKind::PressureShear,
-        "compress" => ProtocolKind::Compress,
-        other => {
-            return Err(invalid(py, format!("`protocol` = {other:?}: allowed: \"shear\", \"pressure-shear\", \"compress\"")));
-        }
-    };
+    let kind = protocol_kind(py, protocol)?;
     let config = Config::from_toml(config_toml, "configuration").map_err(|e| invalid(py, e.to_string()))?;
     config.validate(kind).map_err(|e| invalid(py, e.to_string()))?;
     let interrupted = Arc::new(AtomicBool::new(false));
@@ -585,12 +584,7 @@ fn default_config() -> String {
 /// Checks a TOML configuration for a protocol; raises InvalidParameterError naming the key.
 #[pyfunction]
 fn check_config(py: Python<'_>, protocol: &str, config_toml: &str) -> PyResult<String> {
-    let kind = match protocol {
-        "shear" => ProtocolKind::Shear,
-        "pressure-shear" | "pressure_shear" => ProtocolKind::PressureShear,
-        "compress" => ProtocolKind::Compress,
-        other => return Err(invalid(py, format!("`protocol` = {other:?}: allowed: \"shear\", \"pressure-shear\", \"compress\""))),
-    };
+    let kind = protocol_kind(py, protocol)?;
     let c = Config::from_toml(config_toml, "configuration").map_err(|e| invalid(py, e.to_string()))?;
     c.validate(kind).map_err(|e| invalid(py, e.to_string()))?;
     Ok(c.to_toml())
