@@ -193,7 +193,9 @@ impl Config {
             )));
         }
         node.insert(last.to_string(), parsed);
-        *self = root.try_into().map_err(|e: toml::de::Error| bad(e.to_string()))?;
+        *self = root
+            .try_into()
+            .map_err(|e: toml::de::Error| bad(e.to_string()))?;
         Ok(())
     }
 
@@ -219,7 +221,9 @@ impl Config {
             .into());
         }
         if o.path.as_os_str().is_empty() {
-            return Err(spherocyl_core::Error::invalid("output.path", "\"\"", "a file path").into());
+            return Err(
+                spherocyl_core::Error::invalid("output.path", "\"\"", "a file path").into(),
+            );
         }
         match protocol {
             ProtocolKind::Shear | ProtocolKind::PressureShear => {

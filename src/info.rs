@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 
 use serde_json::{Value, json};
 
-use crate::io::h5md::Ctx;
 use crate::io::checkpoint_path;
+use crate::io::h5md::Ctx;
 use crate::run::{RunError, read_run_config};
 
 /// What a run file says about its run.
@@ -73,7 +73,10 @@ pub fn read_info(path: &Path) -> Result<RunInfo, RunError> {
             };
             results.insert(name, value);
         }
-        for name in g.attr_names().ctx(path, "cannot list the result attributes")? {
+        for name in g
+            .attr_names()
+            .ctx(path, "cannot list the result attributes")?
+        {
             let a = g.attr(&name).ctx(path, "cannot open a result attribute")?;
             let value = match a.read_scalar::<f64>() {
                 Ok(x) => num(x),

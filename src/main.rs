@@ -36,6 +36,12 @@ enum Command {
     Sweep {
         /// The sweep file.
         file: PathBuf,
+        /// Directory of the run files and summary (default: the file's sweep.out_dir).
+        #[arg(long)]
+        out_dir: Option<PathBuf>,
+        /// Lists the points and their cost in particle-steps, runs nothing.
+        #[arg(long)]
+        plan: bool,
         /// No progress output.
         #[arg(long)]
         quiet: bool,
@@ -202,7 +208,9 @@ fn signals() -> Result<Arc<AtomicBool>, Box<dyn std::error::Error>> {
 
 fn threads(n: usize) -> Result<(), Box<dyn std::error::Error>> {
     if n > 0 {
-        rayon::ThreadPoolBuilder::new().num_threads(n).build_global()?;
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()?;
     }
     Ok(())
 }
@@ -219,18 +227,22 @@ fn outcome_code(o: Outcome) -> ExitCode {
 }
 
 fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
-    let run = |args: &RunArgs, kind: ProtocolKind| -> Result<ExitCode, Box<dyn std::error::Error>> {
-        let config = args.config()?;
-        config.validate(kind)?;
-        threads(config.output.threads)?;
-        let opts = RunOptions {
-            report: args.report(),
-            stop: signals()?,
-            poll: None,
+    let run =
+        |args: &RunArgs, kind: ProtocolKind| -> Result<ExitCode, Box<dyn std::error::Error>> {
+            let config = args.config()?;
+            config.validate(kind)?;
+            threads(config.output.threads)?;
+            let opts = RunOptions {
+                report: args.report(),
+                stop: signals()?,
+                poll: None,
+            };
+            Ok(outcome_code(start(&config, kind, &opts)?))
         };
-        Ok(outcome_code(start(&config, kind, &opts)?))
-    };
-    match cli.command.unwrap_or_else(|| Command::Shear(RunArgs::default())) {
+    match cli
+        .command
+        .unwrap_or_else(|| Command::Shear(RunArgs::default()))
+    {
         Command::Shear(a) => run(&a, ProtocolKind::Shear),
         Command::PressureShear(a) => run(&a, ProtocolKind::PressureShear),
         Command::Compress(a) => run(&a, ProtocolKind::Compress),
@@ -249,13 +261,58 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
             };
             Ok(outcome_code(resume(&file, &opts)?))
         }
-        Command::Sweep { file, quiet } => {
+        Command::Sweep {
+            file,
+            out_dir,
+            plan: true,
+            ..
+        } => {
+            let (base, mut spec) = spherocyl::sweep::read_sweep(&file)?;
+            if let Some(d) = out_dir {
+                spec.out_dir = d;
+            }
+            let points = spherocyl::sweep::expand(&base, &spec)?;
+            let mut total = 0.0;
+            let mut bound = false;
+            for p in &points {
+                let (cost, exact) =
+                    spherocyl::sweep::planned_particle_steps(&p.config, spec.protocol);
+                total += cost;
+                bound |= !exact;
+                let done = if spherocyl::run::results_complete(&p.config.output.path) {
+                    "  (done)"
+                } else {
+                    ""
+                };
+                println!(
+                    "{}  {cost:.3e}{}{done}",
+                    p.config.output.path.display(),
+                    if exact { "" } else { " at most" }
+                );
+            }
+            println!(
+                "{} points, {total:.3e} particle-steps{}",
+                points.len(),
+                if bound {
+                    " at most (compression stages counted at their relaxation cap)"
+                } else {
+                    ""
+                }
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Sweep {
+            file,
+            out_dir,
+            quiet,
+            ..
+        } => {
             let opts = RunOptions {
                 report: report(quiet, true),
                 stop: signals()?,
                 poll: None,
             };
-            let (points, summary) = run_sweep(&file, &opts)?;
+            let (points, summary) = run_sweep(&file, out_dir.as_deref(), &opts)?;
             let failed = points
                 .iter()
                 .filter(|(_, s)| matches!(s, PointStatus::Failed(_)))
@@ -289,7 +346,8 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
                 .map_err(|e| format!("{}: cannot create: {e}", out.display()))?;
             let mut w = std::io::BufWriter::new(f);
             let frames = export_xyz(&file, &mut w)?;
-            w.flush().map_err(|e| format!("{}: cannot write: {e}", out.display()))?;
+            w.flush()
+                .map_err(|e| format!("{}: cannot write: {e}", out.display()))?;
             eprintln!("{frames} frames written to {}", out.display());
             Ok(ExitCode::SUCCESS)
         }

@@ -111,7 +111,13 @@ pub fn start(config: &Config, kind: ProtocolKind, opts: &RunOptions) -> Result<O
     }
     let config_toml = config.to_toml();
     // Create the file first: an unwritable path fails before the preparation.
-    let writer = H5mdWriter::create(&path, &config_toml, kind.name(), system.n, kind != ProtocolKind::Compress)?;
+    let writer = H5mdWriter::create(
+        &path,
+        &config_toml,
+        kind.name(),
+        system.n,
+        kind != ProtocolKind::Compress,
+    )?;
     if opts.report != Report::Quiet {
         eprintln!(
             "preparing {} particles, AR = {}, phi = {} (seed {})",
@@ -154,7 +160,10 @@ pub fn resume(path: &Path, opts: &RunOptions) -> Result<Outcome, RunError> {
     let ckpt = checkpoint_path(path);
     if !ckpt.exists() {
         if opts.report != Report::Quiet {
-            eprintln!("{}: no checkpoint yet, starting the run over", path.display());
+            eprintln!(
+                "{}: no checkpoint yet, starting the run over",
+                path.display()
+            );
         }
         return start(&config, kind, opts);
     }
@@ -162,7 +171,11 @@ pub fn resume(path: &Path, opts: &RunOptions) -> Result<Outcome, RunError> {
     if c.kind != kind {
         return Err(IoError::Format {
             path: ckpt,
-            message: format!("checkpoint of a `{}` run, the run file is `{}`", c.kind.name(), kind.name()),
+            message: format!(
+                "checkpoint of a `{}` run, the run file is `{}`",
+                c.kind.name(),
+                kind.name()
+            ),
         }
         .into());
     }
@@ -187,9 +200,13 @@ pub fn resume(path: &Path, opts: &RunOptions) -> Result<Outcome, RunError> {
 /// The protocol and configuration text stored in a run file.
 pub fn read_run_config(path: &Path) -> Result<(ProtocolKind, String), RunError> {
     let file = hdf5::File::open(path).ctx(path, "cannot open the run file")?;
-    let g = file.group("parameters").ctx(path, "not a spherocyl run file (no /parameters)")?;
-    let kind: hdf5::types::VarLenUnicode =
-        g.attr("protocol").and_then(|a| a.read_scalar()).ctx(path, "no protocol attribute")?;
+    let g = file
+        .group("parameters")
+        .ctx(path, "not a spherocyl run file (no /parameters)")?;
+    let kind: hdf5::types::VarLenUnicode = g
+        .attr("protocol")
+        .and_then(|a| a.read_scalar())
+        .ctx(path, "no protocol attribute")?;
     let kind = ProtocolKind::from_name(kind.as_str()).ok_or_else(|| IoError::Format {
         path: path.to_path_buf(),
         message: format!("unknown protocol `{}`", kind.as_str()),
@@ -283,9 +300,11 @@ fn drive(mut run: Running, opts: &RunOptions) -> Result<Outcome, RunError> {
     let bar = (report == Report::Auto).then(|| {
         let b = ProgressBar::new(total);
         b.set_style(
-            ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {percent:>3}% ETA {eta}  {msg}")
-                .expect("valid template")
-                .progress_chars("=> "),
+            ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:30}] {percent:>3}% ETA {eta}  {msg}",
+            )
+            .expect("valid template")
+            .progress_chars("=> "),
         );
         b.set_position(done0);
         b
@@ -370,25 +389,43 @@ fn write_results(run: &Running) -> Result<(), RunError> {
                     }
                 }
                 pair("s2", res.s2, res.s2_error)?;
-                g.new_dataset_builder().with_data(&res.director).create("director")?;
                 g.new_dataset_builder()
-                    .with_data(ndarray::ArrayView2::from_shape((3, 3), &res.nematic_tensor).expect("3x3"))
+                    .with_data(&res.director)
+                    .create("director")?;
+                g.new_dataset_builder()
+                    .with_data(
+                        ndarray::ArrayView2::from_shape((3, 3), &res.nematic_tensor).expect("3x3"),
+                    )
                     .create("nematic_tensor")?;
                 let bins = res.beta_xy_histogram.len();
-                let centres: Vec<f64> = (0..bins).map(|k| -90.0 + (k as f64 + 0.5) * 180.0 / bins as f64).collect();
-                g.new_dataset_builder().with_data(&res.beta_xy_histogram).create("beta_xy_histogram")?;
-                g.new_dataset_builder().with_data(&centres).create("beta_xy_bin_centres")?;
+                let centres: Vec<f64> = (0..bins)
+                    .map(|k| -90.0 + (k as f64 + 0.5) * 180.0 / bins as f64)
+                    .collect();
+                g.new_dataset_builder()
+                    .with_data(&res.beta_xy_histogram)
+                    .create("beta_xy_histogram")?;
+                g.new_dataset_builder()
+                    .with_data(&centres)
+                    .create("beta_xy_bin_centres")?;
                 let bagnold = res.mean[0] / run.sim.params().shear_rate.powi(2);
-                g.new_dataset_builder().with_data(&[bagnold]).create("bagnold_viscosity")?;
+                g.new_dataset_builder()
+                    .with_data(&[bagnold])
+                    .create("bagnold_viscosity")?;
                 attr_i64(&g, "samples", res.samples as i64)?;
             }
             ProtocolState::Compress(r) => {
                 let phic = r.jamming_density().unwrap_or(f64::NAN);
-                g.new_dataset_builder().with_data(&[phic]).create("jamming_density")?;
+                g.new_dataset_builder()
+                    .with_data(&[phic])
+                    .create("jamming_density")?;
                 let converged = r.done.iter().filter(|s| s.converged).count();
                 attr_i64(&g, "stages", r.done.len() as i64)?;
                 attr_i64(&g, "stages_converged", converged as i64)?;
-                attr_str(&g, "jamming_density_method", "linear extrapolation of p(phi) on the decompression branch to p = 0")?;
+                attr_str(
+                    &g,
+                    "jamming_density_method",
+                    "linear extrapolation of p(phi) on the decompression branch to p = 0",
+                )?;
             }
         }
         let rate = if run.wall_seconds > 0.0 {

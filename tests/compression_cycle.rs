@@ -15,18 +15,43 @@ fn pressure_appears_above_jamming_and_vanishes_below() {
     let o = run_in(
         &dir,
         &[
-            "compress", "--n", "150", "--ar", "0", "--mu", "0", "--phi-min", "0.6", "--phi-max",
-            "0.7", "--set", "compress.phi_step=0.025", "--set", "compress.max_relax_steps=40000",
-            "--set", "compress.relax_kinetic_energy=1e-11", "--seed", "2", "--out", "c.h5",
+            "compress",
+            "--n",
+            "150",
+            "--ar",
+            "0",
+            "--mu",
+            "0",
+            "--phi-min",
+            "0.6",
+            "--phi-max",
+            "0.7",
+            "--set",
+            "compress.phi_step=0.025",
+            "--set",
+            "compress.max_relax_steps=40000",
+            "--set",
+            "compress.relax_kinetic_energy=1e-11",
+            "--seed",
+            "2",
+            "--out",
+            "c.h5",
             "--quiet",
         ],
     );
     assert!(o.status.success(), "{}", stderr(&o));
     let f = hdf5::File::open(dir.join("c.h5")).unwrap();
     let series = |name: &str| -> Vec<f64> {
-        f.dataset(&format!("observables/stages/{name}/value")).unwrap().read_raw().unwrap()
+        f.dataset(&format!("observables/stages/{name}/value"))
+            .unwrap()
+            .read_raw()
+            .unwrap()
     };
-    let (phi, p, z) = (series("phi"), series("pressure"), series("coordination_number_no_rattlers"));
+    let (phi, p, z) = (
+        series("phi"),
+        series("pressure"),
+        series("coordination_number_no_rattlers"),
+    );
     let compressing = series("compressing");
     assert_eq!(phi.len(), 9);
     let top = 4;
@@ -42,7 +67,11 @@ fn pressure_appears_above_jamming_and_vanishes_below() {
     }
     // Pressure grows with phi above jamming on the decompression branch.
     assert!(p[top] > p[top + 1], "{p:?}");
-    let phic: Vec<f64> = f.dataset("results/jamming_density").unwrap().read_raw().unwrap();
+    let phic: Vec<f64> = f
+        .dataset("results/jamming_density")
+        .unwrap()
+        .read_raw()
+        .unwrap();
     assert!(
         (0.635..=0.665).contains(&phic[0]),
         "phi_c = {} (stages {phi:?}, pressures {p:?})",

@@ -11,9 +11,26 @@ use std::time::{Duration, Instant};
 use cli::{bin, dataset_bits, run_in, scratch, stderr};
 
 const ARGS: [&str; 20] = [
-    "shear", "--n", "150", "--ar", "1.0", "--phi", "0.5", "--rate", "1e-2", "--transient",
-    "0.2", "--strain", "2.0", "--set", "shear.snapshot_interval=0.2", "--seed", "4",
-    "--checkpoint-interval", "0.02", "--quiet",
+    "shear",
+    "--n",
+    "150",
+    "--ar",
+    "1.0",
+    "--phi",
+    "0.5",
+    "--rate",
+    "1e-2",
+    "--transient",
+    "0.2",
+    "--strain",
+    "2.0",
+    "--set",
+    "shear.snapshot_interval=0.2",
+    "--seed",
+    "4",
+    "--checkpoint-interval",
+    "0.02",
+    "--quiet",
 ];
 
 fn spawn(dir: &std::path::Path, extra: &[&str]) -> Child {
@@ -56,7 +73,13 @@ fn killed_and_resumed_run_is_bit_identical() {
         if k == 1 {
             // Once as Ctrl-C / SIGTERM would: the run checkpoints and exits with 130.
             let pid = child.id().to_string();
-            assert!(std::process::Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
+            assert!(
+                std::process::Command::new("kill")
+                    .args(["-TERM", &pid])
+                    .status()
+                    .unwrap()
+                    .success()
+            );
             let out = child.wait_with_output().unwrap();
             let err = String::from_utf8_lossy(&out.stderr).into_owned();
             assert_eq!(out.status.code(), Some(130), "{err}");
@@ -73,22 +96,40 @@ fn killed_and_resumed_run_is_bit_identical() {
         child = spawn(&dir, &["resume", "cut.h5", "--quiet"]);
     }
     let out = child.wait_with_output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    assert!(kills >= 3 && terms == 1, "the run ended before the kills ({kills} kills)");
-    assert!(!dir.join("cut.h5.checkpoint").exists(), "a finished run removes its checkpoint");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        kills >= 3 && terms == 1,
+        "the run ended before the kills ({kills} kills)"
+    );
+    assert!(
+        !dir.join("cut.h5.checkpoint").exists(),
+        "a finished run removes its checkpoint"
+    );
 
     // The stored configurations differ only in output.path.
     let keep = |v: Vec<(String, Vec<u64>)>| {
-        v.into_iter().filter(|(n, _)| n != "/parameters/config").collect::<Vec<_>>()
+        v.into_iter()
+            .filter(|(n, _)| n != "/parameters/config")
+            .collect::<Vec<_>>()
     };
     let a = keep(dataset_bits(&dir.join("whole.h5")));
     let b = keep(dataset_bits(&dir.join("cut.h5")));
     let names = |v: &[(String, Vec<u64>)]| v.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
     assert_eq!(names(&a), names(&b));
     for ((name, x), (_, y)) in a.iter().zip(&b) {
-        assert!(x == y, "`{name}` differs between the one-go and the interrupted run");
+        assert!(
+            x == y,
+            "`{name}` differs between the one-go and the interrupted run"
+        );
     }
-    assert!(a.iter().any(|(n, v)| n == "/observables/shear_stress/value" && v.len() == 221));
+    assert!(
+        a.iter()
+            .any(|(n, v)| n == "/observables/shear_stress/value" && v.len() == 221)
+    );
     // 2.2 strain at 0.01 per sample, plus the initial sample.
     // Resuming a finished run changes nothing.
     let again = run_in(&dir, &["resume", "cut.h5"]);
@@ -106,7 +147,10 @@ fn corrupt_checkpoint_is_reported_and_kept() {
     // Wait for a first checkpoint, then stop the run.
     let t0 = Instant::now();
     while !dir.join("c.h5.checkpoint").exists() {
-        assert!(t0.elapsed() < Duration::from_secs(60), "no checkpoint written");
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "no checkpoint written"
+        );
         sleep(Duration::from_millis(20));
     }
     child.kill().unwrap();
@@ -115,6 +159,12 @@ fn corrupt_checkpoint_is_reported_and_kept() {
     let o = run_in(&dir, &["resume", "c.h5"]);
     assert!(!o.status.success());
     let e = stderr(&o);
-    assert!(e.contains("c.h5.checkpoint") && e.contains("checkpoint"), "{e}");
-    assert_eq!(std::fs::read(dir.join("c.h5.checkpoint")).unwrap(), b"not a checkpoint");
+    assert!(
+        e.contains("c.h5.checkpoint") && e.contains("checkpoint"),
+        "{e}"
+    );
+    assert_eq!(
+        std::fs::read(dir.join("c.h5.checkpoint")).unwrap(),
+        b"not a checkpoint"
+    );
 }

@@ -139,8 +139,20 @@ fn composition_sets_sizes_and_volume_fraction() {
     let phi = volume / bx.volume();
     assert!((phi - 0.4).abs() < 1e-9, "phi = {phi}");
     for (bad, field) in [
-        (PrepareParams { size_ratio: 0.5, ..p }, "size_ratio"),
-        (PrepareParams { big_fraction: 1.5, ..p }, "big_fraction"),
+        (
+            PrepareParams {
+                size_ratio: 0.5,
+                ..p
+            },
+            "size_ratio",
+        ),
+        (
+            PrepareParams {
+                big_fraction: 1.5,
+                ..p
+            },
+            "big_fraction",
+        ),
     ] {
         let e = prepare_random(&bad).unwrap_err().to_string();
         assert!(e.contains(field), "{e}");

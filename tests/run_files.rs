@@ -11,9 +11,28 @@ fn small_run(dir: &std::path::Path) {
     let o = run_in(
         dir,
         &[
-            "shear", "--n", "120", "--ar", "1.5", "--mu", "0.5", "--phi", "0.45", "--rate", "1e-2",
-            "--transient", "0.1", "--strain", "0.3", "--set", "shear.sample_interval=0.02", "--set",
-            "shear.snapshot_interval=0.1", "--out", "r.h5", "--quiet",
+            "shear",
+            "--n",
+            "120",
+            "--ar",
+            "1.5",
+            "--mu",
+            "0.5",
+            "--phi",
+            "0.45",
+            "--rate",
+            "1e-2",
+            "--transient",
+            "0.1",
+            "--strain",
+            "0.3",
+            "--set",
+            "shear.sample_interval=0.02",
+            "--set",
+            "shear.snapshot_interval=0.1",
+            "--out",
+            "r.h5",
+            "--quiet",
         ],
     );
     assert!(o.status.success(), "{}", stderr(&o));
@@ -24,15 +43,39 @@ fn h5md_layout() {
     let dir = scratch("h5md_layout");
     small_run(&dir);
     let f = hdf5::File::open(dir.join("r.h5")).unwrap();
-    let version: Vec<i32> = f.group("h5md").unwrap().attr("version").unwrap().read_raw().unwrap();
+    let version: Vec<i32> = f
+        .group("h5md")
+        .unwrap()
+        .attr("version")
+        .unwrap()
+        .read_raw()
+        .unwrap();
     assert_eq!(version, [1, 1]);
-    for g in ["h5md/author", "h5md/creator", "particles/all/box", "observables", "parameters", "results"] {
+    for g in [
+        "h5md/author",
+        "h5md/creator",
+        "particles/all/box",
+        "observables",
+        "parameters",
+        "results",
+    ] {
         assert!(f.link_exists(g), "{g} missing");
     }
-    let creator: hdf5::types::VarLenUnicode =
-        f.group("h5md/creator").unwrap().attr("name").unwrap().read_scalar().unwrap();
+    let creator: hdf5::types::VarLenUnicode = f
+        .group("h5md/creator")
+        .unwrap()
+        .attr("name")
+        .unwrap()
+        .read_scalar()
+        .unwrap();
     assert_eq!(creator.as_str(), "spherocyl");
-    let dim: i32 = f.group("particles/all/box").unwrap().attr("dimension").unwrap().read_scalar().unwrap();
+    let dim: i32 = f
+        .group("particles/all/box")
+        .unwrap()
+        .attr("dimension")
+        .unwrap()
+        .read_scalar()
+        .unwrap();
     assert_eq!(dim, 3);
     // Snapshots: k = 0, every 0.1 strain, the end: 0, 0.1, ..., 0.4.
     let snaps = 5;
@@ -49,19 +92,51 @@ fn h5md_layout() {
         let base = format!("particles/all/{name}");
         let mut want = vec![snaps];
         want.extend(tail);
-        assert_eq!(f.dataset(&format!("{base}/value")).unwrap().shape(), want, "{name}");
-        assert_eq!(f.dataset(&format!("{base}/step")).unwrap().shape(), [snaps], "{name}");
-        assert_eq!(f.dataset(&format!("{base}/time")).unwrap().shape(), [snaps], "{name}");
+        assert_eq!(
+            f.dataset(&format!("{base}/value")).unwrap().shape(),
+            want,
+            "{name}"
+        );
+        assert_eq!(
+            f.dataset(&format!("{base}/step")).unwrap().shape(),
+            [snaps],
+            "{name}"
+        );
+        assert_eq!(
+            f.dataset(&format!("{base}/time")).unwrap().shape(),
+            [snaps],
+            "{name}"
+        );
     }
-    assert_eq!(f.dataset("particles/all/box/edges/value").unwrap().shape(), [snaps, 3]);
-    assert_eq!(f.dataset("particles/all/box/lees_edwards_offset/value").unwrap().shape(), [snaps]);
+    assert_eq!(
+        f.dataset("particles/all/box/edges/value").unwrap().shape(),
+        [snaps, 3]
+    );
+    assert_eq!(
+        f.dataset("particles/all/box/lees_edwards_offset/value")
+            .unwrap()
+            .shape(),
+        [snaps]
+    );
     // Orientations are unit quaternions; lengths are AR * D.
-    let q: Vec<f64> = f.dataset("particles/all/orientation/value").unwrap().read_raw().unwrap();
+    let q: Vec<f64> = f
+        .dataset("particles/all/orientation/value")
+        .unwrap()
+        .read_raw()
+        .unwrap();
     for c in q.chunks(4) {
         assert!((c.iter().map(|x| x * x).sum::<f64>() - 1.0).abs() < 1e-12);
     }
-    let d: Vec<f64> = f.dataset("particles/all/diameter/value").unwrap().read_raw().unwrap();
-    let l: Vec<f64> = f.dataset("particles/all/length/value").unwrap().read_raw().unwrap();
+    let d: Vec<f64> = f
+        .dataset("particles/all/diameter/value")
+        .unwrap()
+        .read_raw()
+        .unwrap();
+    let l: Vec<f64> = f
+        .dataset("particles/all/length/value")
+        .unwrap()
+        .read_raw()
+        .unwrap();
     assert!(d.iter().zip(&l).all(|(d, l)| (l - 1.5 * d).abs() < 1e-12));
     // Samples: the initial one plus one per 0.02 strain over 0.4.
     let samples = 21;
@@ -70,12 +145,29 @@ fn h5md_layout() {
         assert_eq!(v.shape(), [samples], "{name}");
     }
     for name in spherocyl::protocol::TENSOR_NAMES {
-        assert_eq!(f.dataset(&format!("observables/{name}/value")).unwrap().shape(), [samples, 3, 3]);
+        assert_eq!(
+            f.dataset(&format!("observables/{name}/value"))
+                .unwrap()
+                .shape(),
+            [samples, 3, 3]
+        );
     }
     // Steps are increasing and the strain is gd * t.
-    let step: Vec<i64> = f.dataset("observables/strain/step").unwrap().read_raw().unwrap();
-    let time: Vec<f64> = f.dataset("observables/strain/time").unwrap().read_raw().unwrap();
-    let strain: Vec<f64> = f.dataset("observables/strain/value").unwrap().read_raw().unwrap();
+    let step: Vec<i64> = f
+        .dataset("observables/strain/step")
+        .unwrap()
+        .read_raw()
+        .unwrap();
+    let time: Vec<f64> = f
+        .dataset("observables/strain/time")
+        .unwrap()
+        .read_raw()
+        .unwrap();
+    let strain: Vec<f64> = f
+        .dataset("observables/strain/value")
+        .unwrap()
+        .read_raw()
+        .unwrap();
     assert!(step.windows(2).all(|w| w[1] > w[0]));
     for (t, g) in time.iter().zip(&strain) {
         assert!((g - 1e-2 * t).abs() < 1e-9);
@@ -83,11 +175,24 @@ fn h5md_layout() {
     // The stored configuration is the effective one.
     let text = spherocyl::io::h5md::read_text(&f.group("parameters").unwrap(), "config").unwrap();
     let c = spherocyl::config::Config::from_toml(&text, "file").unwrap();
-    assert_eq!((c.system.n, c.system.aspect_ratio, c.dynamics.mu), (N, 1.5, 0.5));
-    let mu: f64 = f.group("parameters/dynamics").unwrap().attr("mu").unwrap().read_scalar().unwrap();
+    assert_eq!(
+        (c.system.n, c.system.aspect_ratio, c.dynamics.mu),
+        (N, 1.5, 0.5)
+    );
+    let mu: f64 = f
+        .group("parameters/dynamics")
+        .unwrap()
+        .attr("mu")
+        .unwrap()
+        .read_scalar()
+        .unwrap();
     assert_eq!(mu, 0.5);
     // Results: the mean shear stress is the mean of the measured samples (strain > 0.1).
-    let sigma: Vec<f64> = f.dataset("observables/shear_stress/value").unwrap().read_raw().unwrap();
+    let sigma: Vec<f64> = f
+        .dataset("observables/shear_stress/value")
+        .unwrap()
+        .read_raw()
+        .unwrap();
     let measured: Vec<f64> = sigma
         .iter()
         .zip(&strain)
@@ -96,12 +201,24 @@ fn h5md_layout() {
         .collect();
     assert_eq!(measured.len(), 15);
     let mean = measured.iter().sum::<f64>() / measured.len() as f64;
-    let r: Vec<f64> = f.dataset("results/shear_stress").unwrap().read_raw().unwrap();
-    assert!((r[0] - mean).abs() <= 1e-12 * mean.abs(), "{} vs {mean}", r[0]);
+    let r: Vec<f64> = f
+        .dataset("results/shear_stress")
+        .unwrap()
+        .read_raw()
+        .unwrap();
+    assert!(
+        (r[0] - mean).abs() <= 1e-12 * mean.abs(),
+        "{} vs {mean}",
+        r[0]
+    );
     assert!(r[1] > 0.0 && r[1].is_finite());
     let s2: Vec<f64> = f.dataset("results/s2").unwrap().read_raw().unwrap();
     assert!(s2[0] > 0.0 && s2[0] <= 1.0);
-    let hist: Vec<f64> = f.dataset("results/beta_xy_histogram").unwrap().read_raw().unwrap();
+    let hist: Vec<f64> = f
+        .dataset("results/beta_xy_histogram")
+        .unwrap()
+        .read_raw()
+        .unwrap();
     let total: f64 = hist.iter().sum::<f64>() * (180.0 / hist.len() as f64);
     assert!((total - 1.0).abs() < 1e-9, "P(beta) integrates to {total}");
 }
@@ -124,24 +241,42 @@ fn info_json_and_xyz_export() {
         "side_contacts_per_particle",
         "end_contacts_per_particle",
     ] {
-        assert!(r[key]["mean"].is_f64() && r[key]["error"].is_f64(), "{key}: {}", r[key]);
+        assert!(
+            r[key]["mean"].is_f64() && r[key]["error"].is_f64(),
+            "{key}: {}",
+            r[key]
+        );
     }
     assert!(r["particle_steps_per_second"].as_f64().unwrap() > 0.0);
     let text = run_in(&dir, &["info", "r.h5"]);
     assert!(String::from_utf8_lossy(&text.stdout).contains("finished"));
 
-    let o = run_in(&dir, &["export", "r.h5", "--format", "xyz", "--out", "r.xyz"]);
+    let o = run_in(
+        &dir,
+        &["export", "r.h5", "--format", "xyz", "--out", "r.xyz"],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let xyz = std::fs::read_to_string(dir.join("r.xyz")).unwrap();
     let lines: Vec<&str> = xyz.lines().collect();
     assert_eq!(lines.len(), 5 * (N + 2));
     assert_eq!(lines[0], N.to_string());
-    assert!(lines[1].contains("Lattice=\"") && lines[1].contains("orientation:R:4:aspherical_shape:R:3"));
+    assert!(
+        lines[1].contains("Lattice=\"")
+            && lines[1].contains("orientation:R:4:aspherical_shape:R:3")
+    );
     // Row 0 of the first frame against the file: OVITO's quaternion order is x y z w, the
     // shape is (radius, radius, spine length).
     let f = hdf5::File::open(dir.join("r.h5")).unwrap();
-    let q: Vec<f64> = f.dataset("particles/all/orientation/value").unwrap().read_raw().unwrap();
-    let cols: Vec<f64> = lines[2].split_whitespace().skip(1).map(|c| c.parse().unwrap()).collect();
+    let q: Vec<f64> = f
+        .dataset("particles/all/orientation/value")
+        .unwrap()
+        .read_raw()
+        .unwrap();
+    let cols: Vec<f64> = lines[2]
+        .split_whitespace()
+        .skip(1)
+        .map(|c| c.parse().unwrap())
+        .collect();
     assert_eq!(&cols[3..7], &[q[1], q[2], q[3], q[0]]);
     assert_eq!(&cols[7..10], &[0.5, 0.5, 1.5]);
 }
@@ -152,7 +287,10 @@ fn unwritable_output_fails_before_running() {
     let o = run_in(&dir, &["shear", "--n", "100", "--out", "no/such/dir/r.h5"]);
     assert!(!o.status.success());
     let e = stderr(&o);
-    assert!(e.contains("no/such/dir/r.h5") && e.contains("cannot create"), "{e}");
+    assert!(
+        e.contains("no/such/dir/r.h5") && e.contains("cannot create"),
+        "{e}"
+    );
     assert!(!e.contains("preparing"), "the run started: {e}");
 }
 
@@ -163,8 +301,24 @@ fn blown_up_run_names_step_and_particles_and_keeps_its_samples() {
     let o = run_in(
         &dir,
         &[
-            "shear", "--n", "100", "--ar", "0", "--phi", "0.62", "--rate", "1", "--transient", "0",
-            "--strain", "5", "--set", "shear.sample_interval=0.01", "--out", "b.h5", "--quiet",
+            "shear",
+            "--n",
+            "100",
+            "--ar",
+            "0",
+            "--phi",
+            "0.62",
+            "--rate",
+            "1",
+            "--transient",
+            "0",
+            "--strain",
+            "5",
+            "--set",
+            "shear.sample_interval=0.01",
+            "--out",
+            "b.h5",
+            "--quiet",
         ],
     );
     assert!(!o.status.success());

@@ -125,3 +125,56 @@ def sweep(
         if own:
             ex.shutdown()
     return pd.DataFrame(rows)
+
+
+def file_points(path: str | os.PathLike, out_dir: str | os.PathLike | None = None):
+    """The points of a sweep file (the TOML read by ``spherocyl sweep``): its protocol name and
+    a list of ``(run file path, configuration TOML)``. The expansion (``[[sweep.grid]]`` parts
+    included) and the file names are the engine's, so a sweep started from the command line
+    and one started here share their finished points."""
+    path = os.fspath(path)
+    try:
+        with open(path, encoding="utf-8") as f:
+            text = f.read()
+    except OSError as e:
+        from .errors import InvalidParameterError
+
+        raise InvalidParameterError(f"cannot read the sweep file `{path}`: {e}") from e
+    return _core.sweep_points(text, path, None if out_dir is None else os.fspath(out_dir))
+
+
+def _point_of(config_toml: str) -> dict[str, Any]:
+    c = _toml.loads(config_toml)
+    return {
+        "aspect_ratio": c["system"]["aspect_ratio"],
+        "mu": c["dynamics"]["mu"],
+        "phi": c["system"]["phi"],
+        "shear_rate": c["dynamics"]["shear_rate"],
+        "seed": c["system"]["seed"],
+    }
+
+
+def sweep_file(
+    path: str | os.PathLike,
+    *,
+    out_dir: str | os.PathLike | None = None,
+    executor: cf.Executor | None = None,
+    max_workers: int | None = None,
+):
+    """Runs a sweep file as :func:`sweep` runs a grid: every point on ``executor`` (default: a
+    process pool of ``max_workers``), finished points read back, interrupted ones resumed.
+    ``out_dir`` replaces the file's ``sweep.out_dir``. Returns the table (one row per point)."""
+    import pandas as pd
+
+    protocol, pts = file_points(path, out_dir)
+    if pts:
+        os.makedirs(os.path.dirname(pts[0][0]) or ".", exist_ok=True)
+    own = executor is None
+    ex = executor or cf.ProcessPoolExecutor(max_workers=max_workers)
+    try:
+        futures = [ex.submit(run_point, protocol, text, p, _point_of(text)) for p, text in pts]
+        rows = [f.result() for f in futures]
+    finally:
+        if own:
+            ex.shutdown()
+    return pd.DataFrame(rows)

@@ -83,7 +83,10 @@ fn put<T: H5Type, const K: usize>(g: &Group, name: &str, v: &[[T; K]]) -> hdf5::
     Ok(())
 }
 
-fn get<T: H5Type + Copy + Default, const K: usize>(g: &Group, name: &str) -> hdf5::Result<Vec<[T; K]>> {
+fn get<T: H5Type + Copy + Default, const K: usize>(
+    g: &Group,
+    name: &str,
+) -> hdf5::Result<Vec<[T; K]>> {
     let d = g.dataset(name)?;
     let shape = d.shape();
     if shape.len() != 2 || shape[1] != K {
@@ -206,7 +209,8 @@ pub fn read_checkpoint(path: &Path) -> IoResult<RunCheckpoint> {
     let read = || -> hdf5::Result<(RunCheckpoint, ())> {
         let g = file.group("simulation")?;
         let decode_err = |e: rmp_serde::decode::Error| -> hdf5::Error { e.to_string().into() };
-        let scalars: Scalars = rmp_serde::from_slice(&get1::<u8>(&g, "scalars")?).map_err(decode_err)?;
+        let scalars: Scalars =
+            rmp_serde::from_slice(&get1::<u8>(&g, "scalars")?).map_err(decode_err)?;
         let protocol: ProtocolState =
             rmp_serde::from_slice(&get1::<u8>(&file, "protocol_state")?).map_err(decode_err)?;
         let kind_text: hdf5::types::VarLenUnicode = file.attr("protocol")?.read_scalar()?;

@@ -83,7 +83,10 @@ pub(crate) fn attr_str(g: &hdf5::Location, name: &str, value: &str) -> hdf5::Res
     if g.attr(name).is_ok() {
         g.delete_attr(name)?;
     }
-    g.new_attr::<VarLenUnicode>().shape(()).create(name)?.write_scalar(&vstr(value))
+    g.new_attr::<VarLenUnicode>()
+        .shape(())
+        .create(name)?
+        .write_scalar(&vstr(value))
 }
 
 pub(crate) fn attr_f64(g: &hdf5::Location, name: &str, value: f64) -> hdf5::Result<()> {
@@ -130,11 +133,19 @@ impl Element {
     /// Creates the element `name` in `group` with rows of shape `tail`.
     pub fn create<T: H5Type>(group: &Group, name: &str, tail: &[usize]) -> hdf5::Result<Self> {
         let g = group.create_group(name)?;
-        let rows = if tail.iter().product::<usize>() > 4096 { 1 } else { 64 };
+        let rows = if tail.iter().product::<usize>() > 4096 {
+            1
+        } else {
+            64
+        };
         let step = g.new_dataset::<i64>().chunk(64).shape(0..).create("step")?;
         let time = g.new_dataset::<f64>().chunk(64).shape(0..).create("time")?;
         let value = match tail.len() {
-            0 => g.new_dataset::<T>().chunk(rows).shape(0..).create("value")?,
+            0 => g
+                .new_dataset::<T>()
+                .chunk(rows)
+                .shape(0..)
+                .create("value")?,
             1 => g
                 .new_dataset::<T>()
                 .chunk((rows, tail[0].max(1)))
@@ -306,7 +317,9 @@ impl H5mdWriter {
         let file = File::create(path).ctx(path, "cannot create the run file")?;
         let w = (|| -> hdf5::Result<H5mdWriter> {
             let h5md = file.create_group("h5md")?;
-            h5md.new_attr_builder().with_data(&[1i32, 1]).create("version")?;
+            h5md.new_attr_builder()
+                .with_data(&[1i32, 1])
+                .create("version")?;
             let author = h5md.create_group("author")?;
             let user = std::env::var("USER").unwrap_or_else(|_| "unknown".into());
             attr_str(&author, "name", &user)?;
@@ -318,7 +331,9 @@ impl H5mdWriter {
             let bx = all.create_group("box")?;
             bx.new_attr::<i32>().create("dimension")?.write_scalar(&3)?;
             let periodic: Vec<VarLenUnicode> = (0..3).map(|_| vstr("periodic")).collect();
-            bx.new_attr_builder().with_data(&periodic).create("boundary")?;
+            bx.new_attr_builder()
+                .with_data(&periodic)
+                .create("boundary")?;
             attr_str(
                 &bx,
                 "lees_edwards",
@@ -344,11 +359,7 @@ impl H5mdWriter {
                 "unit quaternion [w, x, y, z] rotating the body z axis onto the spine axis",
             )?;
             let sg = all.group("species")?;
-            attr_str(
-                &sg,
-                "convention",
-                "0: small (D = 1), 1: big",
-            )?;
+            attr_str(&sg, "convention", "0: small (D = 1), 1: big")?;
             let obs = file.create_group("observables")?;
             let (mut scalars, mut tensors, mut strain, mut stages) = (vec![], vec![], None, vec![]);
             if with_samples {
@@ -422,17 +433,36 @@ impl H5mdWriter {
             let n = particles[0].value().shape()[1];
             let with_samples = obs.link_exists("strain");
             let open_all = |g: &Group, names: &[&str]| {
-                names.iter().map(|n| Element::open(g, n)).collect::<hdf5::Result<Vec<_>>>()
+                names
+                    .iter()
+                    .map(|n| Element::open(g, n))
+                    .collect::<hdf5::Result<Vec<_>>>()
             };
             let w = H5mdWriter {
                 path: path.to_path_buf(),
                 particles,
                 edges: Element::open(&bx, "edges")?,
                 offset: Element::open(&bx, "lees_edwards_offset")?,
-                scalars: if with_samples { open_all(&obs, &SCALAR_NAMES)? } else { vec![] },
-                tensors: if with_samples { open_all(&obs, &TENSOR_NAMES)? } else { vec![] },
-                strain: if with_samples { Some(Element::open(&obs, "strain")?) } else { None },
-                stages: if with_samples { vec![] } else { open_all(&obs.group("stages")?, &STAGE_FIELDS)? },
+                scalars: if with_samples {
+                    open_all(&obs, &SCALAR_NAMES)?
+                } else {
+                    vec![]
+                },
+                tensors: if with_samples {
+                    open_all(&obs, &TENSOR_NAMES)?
+                } else {
+                    vec![]
+                },
+                strain: if with_samples {
+                    Some(Element::open(&obs, "strain")?)
+                } else {
+                    None
+                },
+                stages: if with_samples {
+                    vec![]
+                } else {
+                    open_all(&obs.group("stages")?, &STAGE_FIELDS)?
+                },
                 n,
                 file: file.clone(),
             };
@@ -451,7 +481,10 @@ impl H5mdWriter {
             file.flush()?;
             Ok(w)
         })()
-        .ctx(path, "cannot reopen the run file (written by another version, or damaged)")
+        .ctx(
+            path,
+            "cannot reopen the run file (written by another version, or damaged)",
+        )
     }
 
     /// Snapshots written.
@@ -482,7 +515,12 @@ impl H5mdWriter {
     fn write_snapshot(&mut self, sim: &Simulation) -> hdf5::Result<()> {
         let s = sim.state();
         if s.len() != self.n {
-            return Err(format!("the run file holds {} particles, the state {}", self.n, s.len()).into());
+            return Err(format!(
+                "the run file holds {} particles, the state {}",
+                self.n,
+                s.len()
+            )
+            .into());
         }
         let (step, time) = (sim.step_count(), sim.time());
         let k = self.snapshots();
@@ -497,11 +535,19 @@ impl H5mdWriter {
                     e.write(k, step, time, &v)?
                 }
                 "orientation" => {
-                    let v: Vec<f64> = s.orientations().iter().flat_map(|q| [q.w, q.i, q.j, q.k]).collect();
+                    let v: Vec<f64> = s
+                        .orientations()
+                        .iter()
+                        .flat_map(|q| [q.w, q.i, q.j, q.k])
+                        .collect();
                     e.write(k, step, time, &v)?
                 }
                 "species" => {
-                    let v: Vec<i32> = s.diameters().iter().map(|&d| (d > d_small) as i32).collect();
+                    let v: Vec<i32> = s
+                        .diameters()
+                        .iter()
+                        .map(|&d| (d > d_small) as i32)
+                        .collect();
                     e.write(k, step, time, &v)?
                 }
                 "diameter" => e.write(k, step, time, s.diameters())?,
@@ -525,7 +571,10 @@ impl H5mdWriter {
             e.write(k, step, time, &t[..])?;
         }
         // The strain last: its length is the sample count.
-        let strain = self.strain.as_ref().ok_or("this run file has no sample series")?;
+        let strain = self
+            .strain
+            .as_ref()
+            .ok_or("this run file has no sample series")?;
         strain.write(k, step, time, &[sample.strain])?;
         self.file.flush()
     }

@@ -4,5 +4,7 @@ pub mod checkpoint;
 pub mod h5md;
 pub mod xyz;
 
-pub use checkpoint::{ProtocolState, RunCheckpoint, checkpoint_path, read_checkpoint, write_checkpoint};
+pub use checkpoint::{
+    ProtocolState, RunCheckpoint, checkpoint_path, read_checkpoint, write_checkpoint,
+};
 pub use h5md::{H5mdWriter, IoError, IoResult};

@@ -26,7 +26,10 @@ pub fn export_xyz(input: &Path, out: &mut dyn Write) -> IoResult<usize> {
     };
     let frames = file
         .dataset("particles/all/position/step")
-        .ctx(input, "not a spherocyl run file (no particles/all/position)")?
+        .ctx(
+            input,
+            "not a spherocyl run file (no particles/all/position)",
+        )?
         .shape()[0];
     let steps: Vec<i64> = file
         .dataset("particles/all/position/step")
@@ -37,7 +40,8 @@ pub fn export_xyz(input: &Path, out: &mut dyn Write) -> IoResult<usize> {
         .and_then(|d| d.read_raw())
         .ctx(input, "cannot read snapshot times")?;
     for k in 0..frames {
-        let read = |name: &str| read_row::<f64>(&file, name, k).ctx(input, &format!("cannot read {name}"));
+        let read =
+            |name: &str| read_row::<f64>(&file, name, k).ctx(input, &format!("cannot read {name}"));
         let pos = read("position")?;
         let q = read("orientation")?;
         let d = read("diameter")?;
@@ -45,7 +49,9 @@ pub fn export_xyz(input: &Path, out: &mut dyn Write) -> IoResult<usize> {
         let v = read("velocity")?;
         let species = read_row::<i32>(&file, "species", k).ctx(input, "cannot read species")?;
         let edges = {
-            let e = file.dataset("particles/all/box/edges/value").ctx(input, "no box edges")?;
+            let e = file
+                .dataset("particles/all/box/edges/value")
+                .ctx(input, "no box edges")?;
             e.read_slice::<f64, _, ndarray::Ix1>(ndarray::s![k, ..])
                 .ctx(input, "cannot read box edges")?
                 .to_vec()

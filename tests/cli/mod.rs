@@ -43,11 +43,23 @@ pub fn dataset_bits(path: &Path) -> Vec<(String, Vec<u64>)> {
                 let d = g.dataset(&name).unwrap();
                 let dt = d.dtype().unwrap();
                 let bits: Vec<u64> = if dt.is::<f64>() {
-                    d.read_raw::<f64>().unwrap().iter().map(|x| x.to_bits()).collect()
+                    d.read_raw::<f64>()
+                        .unwrap()
+                        .iter()
+                        .map(|x| x.to_bits())
+                        .collect()
                 } else if dt.is::<i64>() {
-                    d.read_raw::<i64>().unwrap().iter().map(|&x| x as u64).collect()
+                    d.read_raw::<i64>()
+                        .unwrap()
+                        .iter()
+                        .map(|&x| x as u64)
+                        .collect()
                 } else if dt.is::<i32>() {
-                    d.read_raw::<i32>().unwrap().iter().map(|&x| x as i64 as u64).collect()
+                    d.read_raw::<i32>()
+                        .unwrap()
+                        .iter()
+                        .map(|&x| x as i64 as u64)
+                        .collect()
                 } else {
                     // Text (the configuration): compare its bytes.
                     let t: hdf5::types::VarLenUnicode = d.read_scalar().unwrap();

@@ -174,14 +174,11 @@ impl Simulation {
         finite3("torque", &c.torque)?;
         finite3("pair_history", &c.pair_history)?;
         for (k, (&i, &j)) in c.pair_owner.iter().zip(&c.pair_partner).enumerate() {
-            let sorted = k == 0
-                || (c.pair_owner[k - 1], c.pair_partner[k - 1]) < (i, j);
+            let sorted = k == 0 || (c.pair_owner[k - 1], c.pair_partner[k - 1]) < (i, j);
             if !(i < j && (j as usize) < n && sorted) {
                 return Err(Error::InvalidArray {
                     field: "pair_owner",
-                    reason: format!(
-                        "pair {k} = ({i}, {j}) is not a sorted pair i < j < {n}"
-                    ),
+                    reason: format!("pair {k} = ({i}, {j}) is not a sorted pair i < j < {n}"),
                 });
             }
         }
@@ -238,7 +235,13 @@ mod tests {
     fn bits(sim: &Simulation) -> Vec<u64> {
         let c = sim.checkpoint();
         let mut out = vec![c.step, c.time.to_bits(), c.offset.to_bits()];
-        for v in [&c.position, &c.velocity, &c.angular_momentum, &c.force, &c.torque] {
+        for v in [
+            &c.position,
+            &c.velocity,
+            &c.angular_momentum,
+            &c.force,
+            &c.torque,
+        ] {
             out.extend(v.iter().flatten().map(|x| x.to_bits()));
         }
         out.extend(c.orientation.iter().flatten().map(|x| x.to_bits()));
@@ -268,7 +271,10 @@ mod tests {
         assert_eq!(bits(&a), bits(&b));
         a.run(1500).unwrap();
         b.run(1500).unwrap();
-        assert!(a.neighbors().builds() > 1, "the list must rebuild in the test window");
+        assert!(
+            a.neighbors().builds() > 1,
+            "the list must rebuild in the test window"
+        );
         assert_eq!(bits(&a), bits(&b));
     }
 

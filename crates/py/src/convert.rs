@@ -44,9 +44,12 @@ pub fn rows<const C: usize>(
     name: &str,
 ) -> PyResult<Vec<[f64; C]>> {
     let np = py.import("numpy")?;
-    let arr = np
-        .call_method1("asarray", (obj, "float64"))
-        .map_err(|e| invalid(py, format!("`{name}` must be a numeric array of shape (N, {C}): {e}")))?;
+    let arr = np.call_method1("asarray", (obj, "float64")).map_err(|e| {
+        invalid(
+            py,
+            format!("`{name}` must be a numeric array of shape (N, {C}): {e}"),
+        )
+    })?;
     let a: PyReadonlyArrayDyn<'_, f64> = arr
         .extract()
         .map_err(|e| invalid(py, format!("`{name}`: {e}")))?;
@@ -71,15 +74,21 @@ pub fn rows<const C: usize>(
 /// A float64 vector from any array-like of shape `(n,)`.
 pub fn vector(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
     let np = py.import("numpy")?;
-    let arr = np
-        .call_method1("asarray", (obj, "float64"))
-        .map_err(|e| invalid(py, format!("`{name}` must be a numeric array of shape (N,): {e}")))?;
+    let arr = np.call_method1("asarray", (obj, "float64")).map_err(|e| {
+        invalid(
+            py,
+            format!("`{name}` must be a numeric array of shape (N,): {e}"),
+        )
+    })?;
     let a: PyReadonlyArrayDyn<'_, f64> = arr
         .extract()
         .map_err(|e| invalid(py, format!("`{name}`: {e}")))?;
     let v = a.as_array();
     if v.ndim() != 1 {
-        return Err(invalid(py, format!("`{name}` must have shape (N,), got {:?}", v.shape())));
+        return Err(invalid(
+            py,
+            format!("`{name}` must have shape (N,), got {:?}", v.shape()),
+        ));
     }
     Ok(v.iter().copied().collect())
 }
@@ -95,7 +104,10 @@ pub fn axes(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<
             if n.is_finite() && n > 0.0 {
                 Ok(u / n)
             } else {
-                Err(invalid(py, format!("`{name}` row {i} is not a finite non-zero vector")))
+                Err(invalid(
+                    py,
+                    format!("`{name}` row {i} is not a finite non-zero vector"),
+                ))
             }
         })
         .collect()
@@ -104,13 +116,20 @@ pub fn axes(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<
 /// `(n, 3)` array of vectors.
 pub fn vec3_array<'py>(py: Python<'py>, v: &[Vector3<f64>]) -> Bound<'py, PyArray2<f64>> {
     let flat: Vec<f64> = v.iter().flat_map(|x| [x.x, x.y, x.z]).collect();
-    Array2::from_shape_vec((v.len(), 3), flat).expect("n x 3").into_pyarray(py)
+    Array2::from_shape_vec((v.len(), 3), flat)
+        .expect("n x 3")
+        .into_pyarray(py)
 }
 
 /// `(n, k)` array from rows.
-pub fn rows_array<'py, const K: usize>(py: Python<'py>, v: &[[f64; K]]) -> Bound<'py, PyArray2<f64>> {
+pub fn rows_array<'py, const K: usize>(
+    py: Python<'py>,
+    v: &[[f64; K]],
+) -> Bound<'py, PyArray2<f64>> {
     let flat: Vec<f64> = v.iter().flatten().copied().collect();
-    Array2::from_shape_vec((v.len(), K), flat).expect("n x k").into_pyarray(py)
+    Array2::from_shape_vec((v.len(), K), flat)
+        .expect("n x k")
+        .into_pyarray(py)
 }
 
 /// 1-D array.
@@ -126,5 +145,7 @@ pub fn matrix<'py>(py: Python<'py>, m: &Matrix3<f64>) -> Bound<'py, PyArray2<f64
 /// `(n, 3, 3)` array from row-major 3x3 blocks.
 pub fn tensors<'py>(py: Python<'py>, v: &[[f64; 9]]) -> Bound<'py, PyArray3<f64>> {
     let flat: Vec<f64> = v.iter().flatten().copied().collect();
-    Array3::from_shape_vec((v.len(), 3, 3), flat).expect("n x 3 x 3").into_pyarray(py)
+    Array3::from_shape_vec((v.len(), 3, 3), flat)
+        .expect("n x 3 x 3")
+        .into_pyarray(py)
 }

@@ -16,7 +16,9 @@ use spherocyl::protocol::{SCALAR_NAMES, Sample, TENSOR_NAMES};
 use spherocyl::run::{Outcome, Report, RunOptions};
 use spherocyl::{LeesEdwardsBox, ParticleState, PrepareParams, SimParams};
 
-use convert::{array1, axes, core_err, invalid, matrix, raise, rows, rows_array, tensors, vec3_array, vector};
+use convert::{
+    array1, axes, core_err, invalid, matrix, raise, rows, rows_array, tensors, vec3_array, vector,
+};
 
 /// Particles in a Lees-Edwards box, before a simulation runs them.
 #[pyclass(name = "System", module = "spherocyl._core", frozen)]
@@ -78,14 +80,19 @@ impl PySystem {
         let q = rows::<4>(py, quaternions, "quaternions")?;
         let d = vector(py, diameters, "diameters")?;
         let l = vector(py, lengths, "lengths")?;
-        let v = velocities.map(|v| rows::<3>(py, v, "velocities")).transpose()?;
+        let v = velocities
+            .map(|v| rows::<3>(py, v, "velocities"))
+            .transpose()?;
         let w = angular_velocities
             .map(|w| rows::<3>(py, w, "angular_velocities"))
             .transpose()?;
         let state = ParticleState::from_arrays(&pos, &q, &d, &l, v.as_deref(), w.as_deref(), mass)
             .map_err(|e| core_err(py, e))?;
         if !offset.is_finite() {
-            return Err(invalid(py, format!("`offset` must be finite, got {offset}")));
+            return Err(invalid(
+                py,
+                format!("`offset` must be finite, got {offset}"),
+            ));
         }
         let domain = LeesEdwardsBox::new([r#box.0, r#box.1, r#box.2], 0.0)
             .map_err(|e| core_err(py, e))?
@@ -131,7 +138,14 @@ impl PySystem {
     }
     fn __repr__(&self) -> String {
         let l = self.domain.lengths();
-        format!("System(n={}, box=({:.4}, {:.4}, {:.4}), phi={:.4})", self.n(), l[0], l[1], l[2], self.phi())
+        format!(
+            "System(n={}, box=({:.4}, {:.4}, {:.4}), phi={:.4})",
+            self.n(),
+            l[0],
+            l[1],
+            l[2],
+            self.phi()
+        )
     }
 }
 
@@ -143,11 +157,20 @@ struct PySimulation {
 
 fn series_dict<'py>(py: Python<'py>, samples: &[Sample]) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item("step", array1(py, samples.iter().map(|s| s.step as i64).collect()))?;
+    d.set_item(
+        "step",
+        array1(py, samples.iter().map(|s| s.step as i64).collect()),
+    )?;
     d.set_item("time", array1(py, samples.iter().map(|s| s.time).collect()))?;
-    d.set_item("strain", array1(py, samples.iter().map(|s| s.strain).collect()))?;
+    d.set_item(
+        "strain",
+        array1(py, samples.iter().map(|s| s.strain).collect()),
+    )?;
     for (k, name) in SCALAR_NAMES.iter().enumerate() {
-        d.set_item(*name, array1(py, samples.iter().map(|s| s.scalars[k]).collect()))?;
+        d.set_item(
+            *name,
+            array1(py, samples.iter().map(|s| s.scalars[k]).collect()),
+        )?;
     }
     for (k, name) in TENSOR_NAMES.iter().enumerate() {
         let t: Vec<[f64; 9]> = samples.iter().map(|s| s.tensors[k]).collect();
@@ -179,10 +202,22 @@ impl PySimulation {
         if backend != "cpu" {
             return Err(invalid(
                 py,
-                format!("`backend` = {backend:?}: allowed: \"cpu\" (the GPU backend is not built yet)"),
+                format!(
+                    "`backend` = {backend:?}: allowed: \"cpu\" (the GPU backend is not built yet)"
+                ),
             ));
         }
-        let params = SimParams { dt, k_n, kt_over_kn, restitution, c_t, mu, mass, shear_rate, skin };
+        let params = SimParams {
+            dt,
+            k_n,
+            kt_over_kn,
+            restitution,
+            c_t,
+            mu,
+            mass,
+            shear_rate,
+            skin,
+        };
         let mut state = system.state.clone();
         if (state.mass() - mass).abs() > 0.0 {
             // The system's mass is a property of its arrays; rebuild it with the requested one.
@@ -224,11 +259,21 @@ impl PySimulation {
             (None, Some(g)) => {
                 let dg = p.shear_rate.abs() * p.dt;
                 if !(g.is_finite() && g > 0.0) || dg == 0.0 {
-                    return Err(invalid(py, format!("`strain` = {g}: allowed: a finite strain > 0 with a shear rate != 0")));
+                    return Err(invalid(
+                        py,
+                        format!(
+                            "`strain` = {g}: allowed: a finite strain > 0 with a shear rate != 0"
+                        ),
+                    ));
                 }
                 (g / dg).round() as u64
             }
-            _ => return Err(invalid(py, "give exactly one of `steps` and `strain`".into())),
+            _ => {
+                return Err(invalid(
+                    py,
+                    "give exactly one of `steps` and `strain`".into(),
+                ));
+            }
         };
         let every = sample_every.unwrap_or((total / 100).max(1));
         if every == 0 {
@@ -239,9 +284,11 @@ impl PySimulation {
         let bar = progress.then(|| {
             let b = indicatif::ProgressBar::new(total);
             b.set_style(
-                indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {percent:>3}% ETA {eta} {msg}")
-                    .expect("valid template")
-                    .progress_chars("=> "),
+                indicatif::ProgressStyle::with_template(
+                    "{elapsed_precise} [{bar:30}] {percent:>3}% ETA {eta} {msg}",
+                )
+                .expect("valid template")
+                .progress_chars("=> "),
             );
             b
         });
@@ -330,7 +377,14 @@ impl PySimulation {
     /// Periodic image counters (N, 3).
     #[getter]
     fn images<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray2<i32>> {
-        let flat: Vec<i32> = self.sim.state().images().iter().flatten().copied().collect();
+        let flat: Vec<i32> = self
+            .sim
+            .state()
+            .images()
+            .iter()
+            .flatten()
+            .copied()
+            .collect();
         numpy::ndarray::Array2::from_shape_vec((self.sim.state().len(), 3), flat)
             .expect("n x 3")
             .into_pyarray(py)
@@ -372,9 +426,18 @@ impl PySimulation {
         let p = self.sim.params();
         let d = PyDict::new(py);
         for (k, v) in [
-            ("dt", p.dt), ("k_n", p.k_n), ("kt_over_kn", p.kt_over_kn), ("restitution", p.restitution),
-            ("c_t", p.c_t), ("mu", p.mu), ("mass", p.mass), ("shear_rate", p.shear_rate), ("skin", p.skin),
-            ("c_n", p.c_n()), ("k_t", p.k_t()), ("contact_time", p.contact_time()),
+            ("dt", p.dt),
+            ("k_n", p.k_n),
+            ("kt_over_kn", p.kt_over_kn),
+            ("restitution", p.restitution),
+            ("c_t", p.c_t),
+            ("mu", p.mu),
+            ("mass", p.mass),
+            ("shear_rate", p.shear_rate),
+            ("skin", p.skin),
+            ("c_n", p.c_n()),
+            ("k_t", p.k_t()),
+            ("contact_time", p.contact_time()),
         ] {
             d.set_item(k, v)?;
         }
@@ -446,30 +509,48 @@ fn contact_dict<'py>(
     let d = PyDict::new(py);
     d.set_item("i", array1(py, cs.iter().map(|c| c.i as i64).collect()))?;
     d.set_item("j", array1(py, cs.iter().map(|c| c.j as i64).collect()))?;
-    let pts: Vec<Vector3<f64>> = cs.iter().map(|c| positions[c.i as usize] + c.force.lever_i).collect();
+    let pts: Vec<Vector3<f64>> = cs
+        .iter()
+        .map(|c| positions[c.i as usize] + c.force.lever_i)
+        .collect();
     d.set_item("point", vec3_array(py, &pts))?;
     let v = |f: &dyn Fn(&spherocyl::Contact) -> Vector3<f64>| cs.iter().map(f).collect::<Vec<_>>();
     d.set_item("normal", vec3_array(py, &v(&|c| c.force.normal)))?;
-    d.set_item("overlap", array1(py, cs.iter().map(|c| c.force.overlap).collect()))?;
+    d.set_item(
+        "overlap",
+        array1(py, cs.iter().map(|c| c.force.overlap).collect()),
+    )?;
     d.set_item("normal_force", vec3_array(py, &v(&|c| c.force.f_n)))?;
     d.set_item("tangential_force", vec3_array(py, &v(&|c| c.force.f_t)))?;
     d.set_item("history", vec3_array(py, &v(&|c| c.history)))?;
     d.set_item("branch", vec3_array(py, &v(&|c| c.branch)))?;
     d.set_item("side_i", array1(py, cs.iter().map(|c| c.side_i).collect()))?;
     d.set_item("side_j", array1(py, cs.iter().map(|c| c.side_j).collect()))?;
-    d.set_item("sliding", array1(py, cs.iter().map(|c| c.force.sliding).collect()))?;
+    d.set_item(
+        "sliding",
+        array1(py, cs.iter().map(|c| c.force.sliding).collect()),
+    )?;
     Ok(d)
 }
 
 /// Nematic tensor `(3/(2N)) sum (u u^T - I/3)` of unit axes u (N, 3).
 #[pyfunction]
-fn nematic_tensor<'py>(py: Python<'py>, u: &Bound<'_, PyAny>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
-    Ok(matrix(py, &spherocyl::observables::nematic_tensor(&axes(py, u, "u")?)))
+fn nematic_tensor<'py>(
+    py: Python<'py>,
+    u: &Bound<'_, PyAny>,
+) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+    Ok(matrix(
+        py,
+        &spherocyl::observables::nematic_tensor(&axes(py, u, "u")?),
+    ))
 }
 
 /// `(S2, director)` of the axes u (N, 3): the largest eigenvalue of their nematic tensor.
 #[pyfunction]
-fn s2<'py>(py: Python<'py>, u: &Bound<'_, PyAny>) -> PyResult<(f64, Bound<'py, numpy::PyArray1<f64>>)> {
+fn s2<'py>(
+    py: Python<'py>,
+    u: &Bound<'_, PyAny>,
+) -> PyResult<(f64, Bound<'py, numpy::PyArray1<f64>>)> {
     let t = spherocyl::observables::nematic_tensor(&axes(py, u, "u")?);
     let (s, d) = spherocyl::observables::s2_and_director(&t);
     Ok((s, array1(py, vec![d.x, d.y, d.z])))
@@ -477,16 +558,30 @@ fn s2<'py>(py: Python<'py>, u: &Bound<'_, PyAny>) -> PyResult<(f64, Bound<'py, n
 
 /// Local alignment `s_i = (3 u_x^2 - 1) / 2` of each axis.
 #[pyfunction]
-fn local_alignment<'py>(py: Python<'py>, u: &Bound<'_, PyAny>) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+fn local_alignment<'py>(
+    py: Python<'py>,
+    u: &Bound<'_, PyAny>,
+) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
     let u = axes(py, u, "u")?;
-    Ok(array1(py, u.iter().map(spherocyl::observables::local_alignment).collect()))
+    Ok(array1(
+        py,
+        u.iter()
+            .map(spherocyl::observables::local_alignment)
+            .collect(),
+    ))
 }
 
 /// Alignment angle `beta_xy` in degrees, in (-90, 90], of each axis.
 #[pyfunction]
-fn beta_xy<'py>(py: Python<'py>, u: &Bound<'_, PyAny>) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+fn beta_xy<'py>(
+    py: Python<'py>,
+    u: &Bound<'_, PyAny>,
+) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
     let u = axes(py, u, "u")?;
-    Ok(array1(py, u.iter().map(spherocyl::observables::beta_xy).collect()))
+    Ok(array1(
+        py,
+        u.iter().map(spherocyl::observables::beta_xy).collect(),
+    ))
 }
 
 /// Contacts of a snapshot, found geometrically: positions (N, 3), quaternions (N, 4) [w, x, y,
@@ -504,16 +599,36 @@ fn contact_classes<'py>(
     r#box: (f64, f64, f64),
     offset: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let system = PySystem::from_arrays(py, positions, quaternions, diameters, lengths, None, None, r#box, offset, 1.0)?;
-    let params = SimParams { shear_rate: 0.0, mu: 0.0, ..SimParams::default() };
-    let sim = spherocyl::Simulation::with_box(system.state, system.domain, params).map_err(|e| core_err(py, e))?;
+    let system = PySystem::from_arrays(
+        py,
+        positions,
+        quaternions,
+        diameters,
+        lengths,
+        None,
+        None,
+        r#box,
+        offset,
+        1.0,
+    )?;
+    let params = SimParams {
+        shear_rate: 0.0,
+        mu: 0.0,
+        ..SimParams::default()
+    };
+    let sim = spherocyl::Simulation::with_box(system.state, system.domain, params)
+        .map_err(|e| core_err(py, e))?;
     let cs = sim.contacts().map_err(|e| core_err(py, e))?;
     let d = contact_dict(py, cs, sim.state().positions())?;
     let n = sim.state().len();
     let (mut side, mut end) = (vec![0i64; n], vec![0i64; n]);
     for c in cs {
         for (p, s) in [(c.i, c.side_i), (c.j, c.side_j)] {
-            if s { side[p as usize] += 1 } else { end[p as usize] += 1 }
+            if s {
+                side[p as usize] += 1
+            } else {
+                end[p as usize] += 1
+            }
         }
     }
     d.set_item("side", array1(py, side))?;
@@ -523,7 +638,10 @@ fn contact_classes<'py>(
 
 fn protocol_kind(py: Python<'_>, name: &str) -> PyResult<ProtocolKind> {
     ProtocolKind::from_name(name).ok_or_else(|| {
-        invalid(py, format!("`protocol` = {name:?}: allowed: \"shear\", \"pressure-shear\", \"compress\""))
+        invalid(
+            py,
+            format!("`protocol` = {name:?}: allowed: \"shear\", \"pressure-shear\", \"compress\""),
+        )
     })
 }
 
@@ -532,10 +650,18 @@ fn protocol_kind(py: Python<'_>, name: &str) -> PyResult<ProtocolKind> {
 /// writes a checkpoint and raises KeyboardInterrupt. Returns the run file's path.
 #[pyfunction]
 #[pyo3(signature = (protocol, config_toml, quiet=true))]
-fn run_protocol(py: Python<'_>, protocol: &str, config_toml: &str, quiet: bool) -> PyResult<String> {
+fn run_protocol(
+    py: Python<'_>,
+    protocol: &str,
+    config_toml: &str,
+    quiet: bool,
+) -> PyResult<String> {
     let kind = protocol_kind(py, protocol)?;
-    let config = Config::from_toml(config_toml, "configuration").map_err(|e| invalid(py, e.to_string()))?;
-    config.validate(kind).map_err(|e| invalid(py, e.to_string()))?;
+    let config =
+        Config::from_toml(config_toml, "configuration").map_err(|e| invalid(py, e.to_string()))?;
+    config
+        .validate(kind)
+        .map_err(|e| invalid(py, e.to_string()))?;
     let interrupted = Arc::new(AtomicBool::new(false));
     let flag = interrupted.clone();
     let opts = RunOptions {
@@ -585,9 +711,42 @@ fn default_config() -> String {
 #[pyfunction]
 fn check_config(py: Python<'_>, protocol: &str, config_toml: &str) -> PyResult<String> {
     let kind = protocol_kind(py, protocol)?;
-    let c = Config::from_toml(config_toml, "configuration").map_err(|e| invalid(py, e.to_string()))?;
+    let c =
+        Config::from_toml(config_toml, "configuration").map_err(|e| invalid(py, e.to_string()))?;
     c.validate(kind).map_err(|e| invalid(py, e.to_string()))?;
     Ok(c.to_toml())
+}
+
+/// The points of a sweep file's text (`origin` names it in errors), with the run files in
+/// `out_dir` when given (else the file's `sweep.out_dir`): the protocol name and a list of
+/// `(run file path, configuration TOML)`, in sweep order. The same
+/// expansion and file names as `spherocyl sweep`.
+#[pyfunction]
+#[pyo3(signature = (text, origin = "sweep file", out_dir = None))]
+fn sweep_points(
+    py: Python<'_>,
+    text: &str,
+    origin: &str,
+    out_dir: Option<std::path::PathBuf>,
+) -> PyResult<(String, Vec<(String, String)>)> {
+    let (base, mut spec) =
+        spherocyl::sweep::parse_sweep(text, origin).map_err(|e| invalid(py, e.to_string()))?;
+    if let Some(d) = out_dir {
+        spec.out_dir = d;
+    }
+    let points = spherocyl::sweep::expand(&base, &spec).map_err(|e| invalid(py, e.to_string()))?;
+    Ok((
+        spec.protocol.name().to_string(),
+        points
+            .into_iter()
+            .map(|p| {
+                (
+                    p.config.output.path.display().to_string(),
+                    p.config.to_toml(),
+                )
+            })
+            .collect(),
+    ))
 }
 
 /// Names of the sampled scalars and tensors, the particle elements of a snapshot and the
@@ -617,6 +776,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(default_config, m)?)?;
     m.add_function(wrap_pyfunction!(check_config, m)?)?;
     m.add_function(wrap_pyfunction!(series_names, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep_points, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -236,7 +236,9 @@ mod tests {
 
     #[test]
     fn image_counters_follow_crossings() {
-        let b = LeesEdwardsBox::new([10.0, 8.0, 6.0], 0.01).unwrap().with_offset(7.5);
+        let b = LeesEdwardsBox::new([10.0, 8.0, 6.0], 0.01)
+            .unwrap()
+            .with_offset(7.5);
         let mut v = Vector3::zeros();
         // Through the top (x shifted by -7.5 lands below 0: one more x image) and the -z face.
         let mut r = Vector3::new(5.0, 8.1, -0.2);

@@ -101,6 +101,10 @@ pub fn coordination_without_rattlers(
     let rattlers = rattler.iter().filter(|&&r| r).count();
     let kept = n - rattlers;
     let links: u64 = z.iter().map(|&k| k as u64).sum();
-    let zbar = if kept == 0 { 0.0 } else { links as f64 / kept as f64 };
+    let zbar = if kept == 0 {
+        0.0
+    } else {
+        links as f64 / kept as f64
+    };
     (zbar, rattlers)
 }

@@ -92,7 +92,10 @@ impl CompressParams {
             return Err(Error::invalid(
                 "compress.phi_step",
                 self.phi_step,
-                format!("0 < phi_step <= phi_max - phi_min = {}", self.phi_max - self.phi_min),
+                format!(
+                    "0 < phi_step <= phi_max - phi_min = {}",
+                    self.phi_max - self.phi_min
+                ),
             ));
         }
         if !(self.relax_kinetic_energy.is_finite() && self.relax_kinetic_energy > 0.0) {
@@ -117,7 +120,11 @@ impl CompressParams {
             ));
         }
         if !(self.damping.is_finite() && self.damping >= 0.0) {
-            return Err(Error::invalid("compress.damping", self.damping, "a finite rate >= 0"));
+            return Err(Error::invalid(
+                "compress.damping",
+                self.damping,
+                "a finite rate >= 0",
+            ));
         }
         if !(self.jammed_pressure.is_finite() && self.jammed_pressure > 0.0) {
             return Err(Error::invalid(
@@ -296,7 +303,8 @@ impl CompressRun {
         let contacts = sim.contacts()?;
         let n = sim.state().len();
         let stats = contact_stats(contacts, n);
-        let (z, rattlers) = coordination_without_rattlers(contacts, n, self.params.rattler_contacts);
+        let (z, rattlers) =
+            coordination_without_rattlers(contacts, n, self.params.rattler_contacts);
         let pressure =
             crate::observables::pressure_tensor(sim.state(), sim.domain(), contacts).pressure();
         let up = self.params.stages().len().div_ceil(2);
@@ -367,7 +375,11 @@ mod tests {
             1.0,
         )
         .unwrap();
-        let params = SimParams { mu: 0.0, shear_rate: 0.0, ..SimParams::default() };
+        let params = SimParams {
+            mu: 0.0,
+            shear_rate: 0.0,
+            ..SimParams::default()
+        };
         let mut sim = Simulation::new(state, [5.0; 3], params).unwrap();
         let phi = sim.volume_fraction();
         let mut run = CompressRun::new(CompressParams {
@@ -378,13 +390,22 @@ mod tests {
         })
         .unwrap();
         while run.done.is_empty() {
-            run.advance(&mut sim, 1000, &mut crate::protocol::NullSink).unwrap();
+            run.advance(&mut sim, 1000, &mut crate::protocol::NullSink)
+                .unwrap();
         }
         let first = run.done[0];
         assert!(first.converged);
-        assert!(first.relax_steps > 100, "relaxed after {} steps", first.relax_steps);
+        assert!(
+            first.relax_steps > 100,
+            "relaxed after {} steps",
+            first.relax_steps
+        );
         // The overlap's pressure at the start is 1e-7 / (3 V) = 2.7e-10.
-        assert!(first.pressure < 1e-14, "p = {} once relaxed", first.pressure);
+        assert!(
+            first.pressure < 1e-14,
+            "p = {} once relaxed",
+            first.pressure
+        );
     }
 
     #[test]

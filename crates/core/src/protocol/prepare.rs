@@ -116,10 +116,18 @@ impl PrepareParams {
             ));
         }
         if !(self.size_ratio.is_finite() && (1.0..=5.0).contains(&self.size_ratio)) {
-            return Err(Error::invalid("size_ratio", self.size_ratio, "1 <= ratio <= 5"));
+            return Err(Error::invalid(
+                "size_ratio",
+                self.size_ratio,
+                "1 <= ratio <= 5",
+            ));
         }
         if !(0.0..=1.0).contains(&self.big_fraction) {
-            return Err(Error::invalid("big_fraction", self.big_fraction, "0 <= fraction <= 1"));
+            return Err(Error::invalid(
+                "big_fraction",
+                self.big_fraction,
+                "0 <= fraction <= 1",
+            ));
         }
         if !(self.relax_kinetic_energy.is_finite() && self.relax_kinetic_energy > 0.0) {
             return Err(Error::invalid(
@@ -242,12 +250,19 @@ fn insert_random(
 pub fn prepare_random(params: &PrepareParams) -> Result<(ParticleState, LeesEdwardsBox)> {
     params.validate()?;
     let n = params.n;
-    let diameters = if params.size_ratio == crate::units::DIAMETER_BIG && params.big_fraction == 0.5 {
+    let diameters = if params.size_ratio == crate::units::DIAMETER_BIG && params.big_fraction == 0.5
+    {
         bidisperse_diameters(n)
     } else {
         let small = n - (params.big_fraction * n as f64).round() as usize;
         (0..n)
-            .map(|i| if i < small { crate::units::DIAMETER_SMALL } else { params.size_ratio })
+            .map(|i| {
+                if i < small {
+                    crate::units::DIAMETER_SMALL
+                } else {
+                    params.size_ratio
+                }
+            })
             .collect()
     };
     let lengths: Vec<f64> = diameters.iter().map(|d| params.aspect_ratio * d).collect();

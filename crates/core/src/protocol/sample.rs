@@ -135,7 +135,9 @@ pub fn check_stability(sim: &Simulation, max_overlap: f64) -> Result<()> {
         if !ok {
             return Err(Error::Unstable {
                 step,
-                reason: format!("particle {i} has a non-finite position, velocity or angular momentum"),
+                reason: format!(
+                    "particle {i} has a non-finite position, velocity or angular momentum"
+                ),
             });
         }
     }

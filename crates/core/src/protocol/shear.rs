@@ -23,9 +23,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::observables::beta_xy_histogram;
-use crate::protocol::sample::{
-    RunSink, SCALAR_NAMES, Sample, block_average, check_stability,
-};
+use crate::protocol::sample::{RunSink, SCALAR_NAMES, Sample, block_average, check_stability};
 use crate::simulation::Simulation;
 
 /// Number of bins of the time-averaged `P(beta_xy)` histogram over (-90, 90] degrees.
@@ -94,16 +92,32 @@ impl PressureControl {
     /// Checks every field.
     pub fn validate(&self) -> Result<()> {
         if !(self.pressure.is_finite() && self.pressure > 0.0) {
-            return Err(Error::invalid("pressure_shear.pressure", self.pressure, "a finite number > 0"));
+            return Err(Error::invalid(
+                "pressure_shear.pressure",
+                self.pressure,
+                "a finite number > 0",
+            ));
         }
         if !(self.gain.is_finite() && self.gain > 0.0) {
-            return Err(Error::invalid("pressure_shear.gain", self.gain, "a finite number > 0"));
+            return Err(Error::invalid(
+                "pressure_shear.gain",
+                self.gain,
+                "a finite number > 0",
+            ));
         }
         if self.feedback_every == 0 {
-            return Err(Error::invalid("pressure_shear.feedback_every", 0, "at least 1 step"));
+            return Err(Error::invalid(
+                "pressure_shear.feedback_every",
+                0,
+                "at least 1 step",
+            ));
         }
         if !(self.max_step > 0.0 && self.max_step <= 0.01) {
-            return Err(Error::invalid("pressure_shear.max_step", self.max_step, "0 < max_step <= 0.01"));
+            return Err(Error::invalid(
+                "pressure_shear.max_step",
+                self.max_step,
+                "0 < max_step <= 0.01",
+            ));
         }
         Ok(())
     }
@@ -113,10 +127,18 @@ impl ShearParams {
     /// Checks every field.
     pub fn validate(&self) -> Result<()> {
         if !(self.transient.is_finite() && self.transient >= 0.0) {
-            return Err(Error::invalid("shear.transient", self.transient, "a finite strain >= 0"));
+            return Err(Error::invalid(
+                "shear.transient",
+                self.transient,
+                "a finite strain >= 0",
+            ));
         }
         if !(self.strain.is_finite() && self.strain > 0.0) {
-            return Err(Error::invalid("shear.strain", self.strain, "a finite strain > 0"));
+            return Err(Error::invalid(
+                "shear.strain",
+                self.strain,
+                "a finite strain > 0",
+            ));
         }
         if !(self.sample_interval.is_finite()
             && self.sample_interval > 0.0
@@ -143,7 +165,11 @@ impl ShearParams {
             return Err(Error::invalid("shear.blocks", self.blocks, "at least 2"));
         }
         if !(self.max_overlap > 0.0 && self.max_overlap <= 1.0) {
-            return Err(Error::invalid("shear.max_overlap", self.max_overlap, "0 < fraction <= 1"));
+            return Err(Error::invalid(
+                "shear.max_overlap",
+                self.max_overlap,
+                "0 < fraction <= 1",
+            ));
         }
         Ok(())
     }
@@ -262,7 +288,11 @@ impl ShearRun {
         if d > 0.0 {
             Ok(d)
         } else {
-            Err(Error::invalid("shear_rate", p.shear_rate, "a shear run needs a rate != 0"))
+            Err(Error::invalid(
+                "shear_rate",
+                p.shear_rate,
+                "a shear run needs a rate != 0",
+            ))
         }
     }
 
@@ -317,9 +347,15 @@ impl ShearRun {
                 // The initial state is sample 0 (never averaged) and snapshot 0, so that
                 // every snapshot has a sample at the same index (as MDAnalysis assumes).
                 let (first, _) = Sample::of(sim)?;
-                sink.sample(sim, &first).map_err(|m| Error::Output { step: s, message: m })?;
+                sink.sample(sim, &first).map_err(|m| Error::Output {
+                    step: s,
+                    message: m,
+                })?;
                 self.samples.push(first);
-                sink.snapshot(sim).map_err(|m| Error::Output { step: s, message: m })?;
+                sink.snapshot(sim).map_err(|m| Error::Output {
+                    step: s,
+                    message: m,
+                })?;
                 s
             }
         };
@@ -352,12 +388,14 @@ impl ShearRun {
                     }
                 }
                 let step = sim.step_count();
-                sink.sample(sim, &s).map_err(|m| Error::Output { step, message: m })?;
+                sink.sample(sim, &s)
+                    .map_err(|m| Error::Output { step, message: m })?;
                 self.samples.push(s);
             }
             if next % snap == 0 || next == total {
                 let step = sim.step_count();
-                sink.snapshot(sim).map_err(|m| Error::Output { step, message: m })?;
+                sink.snapshot(sim)
+                    .map_err(|m| Error::Output { step, message: m })?;
             }
         }
         self.finished(sim)
@@ -402,7 +440,11 @@ impl ShearRun {
             let (a, e) = if name == "side_end_ratio" {
                 // R_con is a ratio of averages: the mean of per-sample ratios is infinite as
                 // soon as one sample has no end contact.
-                ratio_of_means(&column("side_contacts_per_particle"), &column("end_contacts_per_particle"), blocks)
+                ratio_of_means(
+                    &column("side_contacts_per_particle"),
+                    &column("end_contacts_per_particle"),
+                    blocks,
+                )
             } else {
                 block_average(&column(name), blocks)
             };
@@ -431,7 +473,9 @@ impl ShearRun {
         let b = blocks.min(m.len());
         let s2_error = if b >= 2 {
             let size = m.len() / b;
-            let s: Vec<f64> = (0..b).map(|k| s2_of(&avg(&m[k * size..(k + 1) * size])).0).collect();
+            let s: Vec<f64> = (0..b)
+                .map(|k| s2_of(&avg(&m[k * size..(k + 1) * size])).0)
+                .collect();
             let sm = s.iter().sum::<f64>() / b as f64;
             (s.iter().map(|v| (v - sm).powi(2)).sum::<f64>() / ((b - 1) * b) as f64).sqrt()
         } else {
