@@ -25,6 +25,8 @@ r_con          ratio of side to end contacts vs strain rate (the paper: AR = 0.1
 eta_sigma      Bagnold viscosity eta = sigma / rate^2 vs stress for several aspect ratios
 phi_c          jamming density vs aspect ratio per friction coefficient, from compression-
                decompression cycles (with the pressure of the cycles alongside)
+compress_cycle one compression-decompression cycle (the paper: frictionless AR = 0.1, phi 0.64
+               to 0.74 and back): pressure, and end and side contacts per particle, vs phi
 snapshot       particles projected on the flow-gradient (xy) plane, coloured by their local
                alignment s_i = (3 u_x^2 - 1) / 2
 =============  =================================================================================
@@ -62,6 +64,7 @@ __all__ = [
     "FigureDataError",
     "QUICK",
     "beta_xy",
+    "compress_cycle",
     "draw",
     "eta_sigma",
     "flow_curves",
@@ -72,12 +75,13 @@ __all__ = [
     "phi_c",
     "quick_datasets",
     "r_con",
+    "restrict",
     "s2",
     "snapshot",
 ]
 
 #: The figure names, in the order ``all`` draws them.
-FIGURES = ("flow_curves", "s2", "beta_xy", "r_con", "eta_sigma", "phi_c", "snapshot")
+FIGURES = ("flow_curves", "s2", "beta_xy", "r_con", "eta_sigma", "phi_c", "compress_cycle", "snapshot")
 
 #: Resolution of the PNG files (dots per inch); a PNG is ``FIGURE_SIZES[name] * DPI`` pixels.
 DPI = 100
@@ -90,6 +94,7 @@ FIGURE_SIZES = {
     "r_con": (6.0, 4.2),
     "eta_sigma": (6.0, 4.5),
     "phi_c": (10.0, 4.2),
+    "compress_cycle": (10.0, 4.2),
     "snapshot": (12.0, 4.6),
 }
 
@@ -152,6 +157,8 @@ DATASETS: dict[str, Dataset] = {
                     QUICK_SHEAR_KEYS),
     # compression-decompression cycles for phi_c(AR, mu)
     "compress": Dataset("compress", {"ar": (0.0, 0.5), "mu": (0.0, 1.0)}, QUICK_COMPRESS_KEYS),
+    "compress_ar01": Dataset("compress", {"ar": (0.1,), "mu": (0.0,)},
+                             {**QUICK_COMPRESS_KEYS, "phi_min": 0.64, "phi_max": 0.74, "phi_step": 0.025}),
 }
 
 #: For each figure, the quick data sets it is drawn from.
@@ -162,6 +169,7 @@ QUICK: dict[str, tuple[str, ...]] = {
     "r_con": ("ar01",),
     "eta_sigma": ("ar1", "ar05"),
     "phi_c": ("compress",),
+    "compress_cycle": ("compress_ar01",),
     "snapshot": ("ar1", "ar05"),
 }
 
@@ -337,6 +345,21 @@ def load_runs(data_dir: str | os.PathLike) -> Runs:
         files,
         skipped,
     )
+
+
+def restrict(runs: Runs, files: Iterable[str | os.PathLike]) -> Runs:
+    """The runs of ``runs`` whose file is one of ``files`` (a figure drawn from exactly the runs
+    of its own sweep). Raises :class:`FigureDataError` if none is left."""
+    keep = {os.path.normpath(os.fspath(f)) for f in files}
+    norm = {p: os.path.normpath(p) for p in runs.files}
+    picked = {p: r for p, r in runs.files.items() if norm[p] in keep}
+    if not picked:
+        raise FigureDataError(f"none of the {len(keep)} requested run files is a complete run in `{runs.data_dir}`")
+
+    def sel(df):
+        return df[df["file"].map(lambda p: norm.get(p) in keep)].reset_index(drop=True)
+
+    return Runs(runs.data_dir, sel(runs.shear), sel(runs.compress), picked, runs.skipped)
 
 
 def _average(df, keys: Sequence[str], values: Sequence[str]):
@@ -872,6 +895,72 @@ def _draw_phi_c(runs: Runs):
     return fig
 
 
+def _draw_compress_cycle(runs: Runs, ar: float | None = 0.1, mu: float | None = 0.0):
+    from . import analysis
+
+    cp = runs.compress
+    if cp.empty:
+        raise FigureDataError(f"compress_cycle: no complete compression runs in `{runs.data_dir}`")
+    a, ar_note = _pick(cp["ar"], ar, "AR")
+    sub = cp[cp["ar"] == a]
+    m, mu_note = _pick(sub["mu"], mu, "mu")
+    row = sub[sub["mu"] == m].iloc[0]
+    run = runs.files[row.file]
+    st = run.stages
+    comp = st["compressing"] > 0
+    down = np.r_[np.flatnonzero(comp)[-1:], np.flatnonzero(~comp)]
+    up = np.flatnonzero(comp)
+    thr = float(run.config["compress"]["jammed_pressure"])
+    fig, axes = _new_figure("compress_cycle", 2)
+    ax_p, ax_z = axes[0]
+    p = np.clip(st["pressure"], 1e-12, None)
+    (l_up,) = ax_p.plot(st["phi"][up], p[up], marker="^", ls="-", color="C0", label="compression")
+    l_up.set_gid("cycle")
+    (l_dn,) = ax_p.plot(st["phi"][down], p[down], marker="v", ls="--", color="C3", mfc="none",
+                        label="decompression")
+    l_dn.set_gid("cycle")
+    ax_p.axhline(thr, color="0.5", lw=0.8, ls=":", label="jammed threshold")
+    pc = float(row.phi_c)
+    for ax in (ax_p, ax_z):
+        if math.isfinite(pc):
+            v = ax.axvline(pc, color="k", lw=1, ls="-.", label=f"$\\phi_c = {pc:.4f}$" if ax is ax_p else None)
+            v.set_gid("phi_c")
+    ax_p.set_yscale("log")
+    ax_p.set_xlabel("volume fraction $\\phi$")
+    ax_p.set_ylabel("pressure $p$")
+    ax_p.legend(fontsize=7, loc="lower right")
+    if not math.isfinite(pc):
+        _note(ax_p, f"no jamming density: $\\phi_c$ {_cycle_bound(run)} the cycle's range", "bottom")
+    # right: contacts per particle on the decompression branch (and the compression one, faint)
+    for idx, ls, alpha, tag in ((down, "-", 1.0, "decompression"), (up, ":", 0.5, "compression")):
+        phi = st["phi"][idx]
+        for name, color, what in (("end_contacts_per_particle", "C2", "end"),
+                                  ("side_contacts_per_particle", "C1", "side")):
+            (ln,) = ax_z.plot(phi, st[name][idx], marker="o", ms=3, ls=ls, color=color, alpha=alpha,
+                              label=f"{what} contacts ({tag})")
+            ln.set_gid("contacts")
+    with np.errstate(all="ignore"):
+        ratio = np.asarray(analysis.side_end_ratio(st["side_contacts_per_particle"][down],
+                                                   st["end_contacts_per_particle"][down]), float)
+    tw = ax_z.twinx()
+    (lr,) = tw.plot(st["phi"][down], ratio, marker="s", ms=3, ls="-", color="C4", label="side / end")
+    lr.set_gid("ratio")
+    tw.set_ylabel("$R_{con}$ = side / end", color="C4")
+    tw.set_ylim(0, max(0.5, float(np.nanmax(ratio)) * 1.2) if np.isfinite(ratio).any() else 1.0)
+    ax_z.set_xlabel("volume fraction $\\phi$")
+    ax_z.set_ylabel("contacts per particle")
+    ax_z.set_ylim(bottom=0)
+    ax_z.legend(fontsize=7, loc="upper left")
+    tw.legend(fontsize=7, loc="lower right")
+    step = float(run.config["compress"]["phi_step"])
+    fig.suptitle(f"Isotropic compression-decompression, {_mu_label(m)}, AR = {a:g} "
+                 f"(N = {int(row.n)}, $\\phi$ step {step:g})", fontsize=11)
+    for note in (ar_note, mu_note):
+        if note:
+            _note(ax_p, note, "top")
+    return fig
+
+
 def _outline_effect(extra: float = 1.2, color: str = "0.15"):
     """A path effect that draws every path first as a dark line ``extra`` points wider, then
     the path itself: each particle gets its own outline, in the collection's drawing order
@@ -974,6 +1063,7 @@ _DRAW: dict[str, Callable[..., Any]] = {
     "r_con": _draw_r_con,
     "eta_sigma": _draw_eta_sigma,
     "phi_c": _draw_phi_c,
+    "compress_cycle": _draw_compress_cycle,
     "snapshot": _draw_snapshot,
 }
 
@@ -1038,6 +1128,13 @@ def phi_c(data_dir, out_dir) -> list[str]:
     their pressure along the cycle). A cycle whose decompression never unjams (or that never
     jams) gives a bound, drawn as an open triangle at the end of its range."""
     return make("phi_c", data_dir, out_dir)
+
+
+def compress_cycle(data_dir, out_dir, *, ar: float | None = 0.1, mu: float | None = 0.0) -> list[str]:
+    """One compression-decompression cycle (aspect ratio nearest ``ar``, friction nearest
+    ``mu``): pressure vs phi on both branches with the jamming density, and the end and side
+    contacts per particle with their ratio along the decompression branch."""
+    return make("compress_cycle", data_dir, out_dir, ar=ar, mu=mu)
 
 
 def snapshot(data_dir, out_dir, *, mu: float | None = 1.0, rate: float | None = None) -> list[str]:

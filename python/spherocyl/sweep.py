@@ -73,12 +73,33 @@ def _row(path: str, point: dict[str, Any], status: str) -> dict[str, Any]:
     return row
 
 
+def config_difference(stored_protocol: str, stored: dict[str, Any], protocol: str, config_toml: str) -> str:
+    """Why a run file's stored protocol and configuration are not the ones a point asks for
+    (the first differing key), or "" when they are (``output.*`` is not compared)."""
+    if stored_protocol != protocol:
+        return f"a {stored_protocol} run, not {protocol}"
+    wanted = _toml.loads(config_toml)
+    for table in sorted(set(stored) | set(wanted)):
+        if table == "output":
+            continue
+        a, b = stored.get(table, {}), wanted.get(table, {})
+        for key in sorted(set(a) | set(b)):
+            if a.get(key) != b.get(key):
+                return f"{table}.{key} = {a.get(key)!r} there, {b.get(key)!r} here"
+    return ""
+
+
 def run_point(protocol: str, config_toml: str, path: str, point: dict[str, Any]) -> dict[str, Any]:
     """Runs (or resumes, or reads back) one point; returns its table row. Runs in a worker."""
     from . import _core as core
 
     try:
         run = open_run(path) if os.path.exists(path) else None
+        if run is not None:
+            differs = config_difference(run.protocol, run.config, protocol, config_toml)
+            if differs:
+                return _row(path, point, f"failed: {path} was run with another configuration ({differs}); "
+                                         "remove it or use another out_dir")
         if run is not None and run.complete:
             return _row(path, point, "skipped")
         if os.path.exists(path + ".checkpoint"):
@@ -129,7 +150,8 @@ def sweep(
 
 def file_points(path: str | os.PathLike, out_dir: str | os.PathLike | None = None):
     """The points of a sweep file (the TOML read by ``spherocyl sweep``): its protocol name and
-    a list of ``(run file path, configuration TOML)``. The expansion (``[[sweep.grid]]`` parts
+    a list of ``(run file path, configuration TOML, particle-steps, exact)`` (the cost is an
+    upper bound, ``exact`` False, for compression cycles). The expansion (``[[sweep.grid]]`` parts
     included) and the file names are the engine's, so a sweep started from the command line
     and one started here share their finished points."""
     path = os.fspath(path)
@@ -172,7 +194,7 @@ def sweep_file(
     own = executor is None
     ex = executor or cf.ProcessPoolExecutor(max_workers=max_workers)
     try:
-        futures = [ex.submit(run_point, protocol, text, p, _point_of(text)) for p, text in pts]
+        futures = [ex.submit(run_point, protocol, text, p, _point_of(text)) for p, text, _, _ in pts]
         rows = [f.result() for f in futures]
     finally:
         if own:

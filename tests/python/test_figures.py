@@ -74,7 +74,7 @@ def test_quick_data_covers_every_figure(runs):
     shear = runs.shear
     assert set(shear["mu"]) == {0.0, 1.0}
     assert {0.1, 0.5, 1.0} <= set(shear["ar"])
-    assert set(runs.compress["ar"]) == {0.0, 0.5}
+    assert set(runs.compress["ar"]) == {0.0, 0.1, 0.5}
     assert not runs.skipped
     assert (shear["sigma"] > 0).all()
 
@@ -176,6 +176,41 @@ def test_phi_c_content(runs):
     for ln in curves:
         y = np.asarray(ln.get_ydata(), float)
         assert np.all((y > 0.5) & (y < 0.8))
+
+
+def test_compress_cycle_content(runs):
+    fig = figures.draw("compress_cycle", runs)  # default: AR = 0.1, mu = 0
+    ax_p, ax_z, twin = fig.axes
+    row = runs.compress[(runs.compress["ar"] == 0.1) & (runs.compress["mu"] == 0)].iloc[0]
+    st = runs.files[row.file].stages
+    up, down = _lines(ax_p, "cycle")
+    n_up = int((st["compressing"] > 0).sum())
+    # the decompression branch starts at the top of the compression one
+    assert len(up.get_xdata()) == n_up and len(down.get_xdata()) == len(st["phi"]) - n_up + 1
+    assert np.allclose(np.sort(up.get_xdata()), np.sort(st["phi"][st["compressing"] > 0]))
+    assert ax_p.get_yscale() == "log"
+    contacts = _lines(ax_z, "contacts")
+    assert len(contacts) == 4  # end and side, both branches
+    end_down = contacts[0]
+    assert np.allclose(end_down.get_ydata(), st["end_contacts_per_particle"][np.r_[n_up - 1:len(st["phi"])]])
+    (ratio,) = _lines(twin, "ratio")
+    r = np.asarray(ratio.get_ydata(), float)
+    side = st["side_contacts_per_particle"][n_up - 1:]
+    end = st["end_contacts_per_particle"][n_up - 1:]
+    ok = end > 0
+    assert np.allclose(r[ok], side[ok] / end[ok])
+    if np.isfinite(row.phi_c):
+        marks = _lines(ax_p, "phi_c") + _lines(ax_z, "phi_c")
+        assert len(marks) == 2 and all(np.allclose(m.get_xdata(), row.phi_c) for m in marks)
+
+
+def test_restrict_keeps_only_the_named_runs(runs):
+    files = list(runs.shear[runs.shear["ar"] == 0.1]["file"])[:3]
+    sub = figures.restrict(runs, files)
+    assert sorted(sub.shear["file"]) == sorted(files) and sub.compress.empty
+    assert set(sub.files) == set(files)
+    with pytest.raises(figures.FigureDataError):
+        figures.restrict(runs, ["/no/such/file.h5"])
 
 
 def test_snapshot_draws_one_segment_per_particle(runs):

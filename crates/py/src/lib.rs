@@ -719,7 +719,8 @@ fn check_config(py: Python<'_>, protocol: &str, config_toml: &str) -> PyResult<S
 
 /// The points of a sweep file's text (`origin` names it in errors), with the run files in
 /// `out_dir` when given (else the file's `sweep.out_dir`): the protocol name and a list of
-/// `(run file path, configuration TOML)`, in sweep order. The same
+/// `(run file path, configuration TOML, particle-steps, exact)`, in sweep order; the cost is an
+/// upper bound (`exact` false) for compression cycles. The same
 /// expansion and file names as `spherocyl sweep`.
 #[pyfunction]
 #[pyo3(signature = (text, origin = "sweep file", out_dir = None))]
@@ -728,7 +729,7 @@ fn sweep_points(
     text: &str,
     origin: &str,
     out_dir: Option<std::path::PathBuf>,
-) -> PyResult<(String, Vec<(String, String)>)> {
+) -> PyResult<(String, Vec<(String, String, f64, bool)>)> {
     let (base, mut spec) =
         spherocyl::sweep::parse_sweep(text, origin).map_err(|e| invalid(py, e.to_string()))?;
     if let Some(d) = out_dir {
@@ -740,10 +741,8 @@ fn sweep_points(
         points
             .into_iter()
             .map(|p| {
-                (
-                    p.config.output.path.display().to_string(),
-                    p.config.to_toml(),
-                )
+                let (cost, exact) = spherocyl::sweep::planned_particle_steps(&p.config, spec.protocol);
+                (p.config.output.path.display().to_string(), p.config.to_toml(), cost, exact)
             })
             .collect(),
     ))

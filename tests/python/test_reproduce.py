@@ -1,0 +1,157 @@
+"""`python -m spherocyl.reproduce`: the quick budget end to end (runs, every figure, the fits,
+the results table and the report), the plan, and the checks on the sweep files.
+
+The quick budget is run once for the module (one to two minutes on two cores)."""
+
+import csv
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+import spherocyl
+from spherocyl import figures, reproduce
+from spherocyl.errors import InvalidParameterError
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce_quick")
+    p = subprocess.run([sys.executable, "-m", "spherocyl.reproduce", "--budget", "quick", "--out", str(out)],
+                       capture_output=True, text=True, timeout=1800)
+    assert p.returncode == 0, p.stderr[-3000:]
+    return out, p
+
+
+def test_every_figure_file_is_written(quick):
+    out, p = quick
+    for name in figures.FIGURES:
+        for ext in ("png", "pdf"):
+            path = out / "figures" / f"{name}.{ext}"
+            assert path.stat().st_size > 1000, path
+            assert str(path) in p.stdout
+
+
+def test_every_fit_is_finite(quick):
+    out, _ = quick
+    doc = json.loads((out / "fits.json").read_text())
+    assert doc["budget"] == "quick"
+    fits = doc["fits"]
+    assert set(fits) == set(figures.FIGURES)
+    required = 0
+    for name, values in fits.items():
+        assert values, name
+        for key, v in values.items():
+            if v.get("optional"):
+                # a detection that can be absent (no thickening on this curve), with its reason
+                assert v["value"] is None or math.isfinite(v["value"])
+                assert v["value"] is not None or v["reason"]
+                continue
+            required += 1
+            assert v["value"] is not None and math.isfinite(v["value"]), (name, key, v)
+            if v.get("error") is not None:
+                assert math.isfinite(v["error"]) and v["error"] >= 0, (name, key, v)
+    # the headline fits are there
+    for name, key in [("flow_curves", "collapse_phi_c"), ("flow_curves", "collapse_a"), ("flow_curves", "collapse_b"),
+                      ("beta_xy", "mu0.peak_angle_deg"), ("beta_xy", "mu1.peak_angle_deg"),
+                      ("compress_cycle", "mu0_ar0.1.phi_c"), ("phi_c", "mu0_ar0.phi_c"),
+                      ("eta_sigma", "ar1.eta0")]:
+        assert key in fits[name], (name, key, sorted(fits[name]))
+    assert required > 40
+
+
+def test_fits_agree_with_the_run_files(quick):
+    out, _ = quick
+    fits = json.loads((out / "fits.json").read_text())["fits"]
+    run = spherocyl.open(out / "runs" / "compress_ar0.1_mu0_phi0.58_rate0e0_seed1.h5")
+    assert fits["compress_cycle"]["mu0_ar0.1.phi_c"]["value"] == pytest.approx(run.results["jamming_density"], rel=1e-12)
+    # eta_0 of the reference curve: sigma / rate^2 at its lowest rate
+    low = spherocyl.open(out / "runs" / "shear_ar1_mu1_phi0.58_rate3e-3_seed1.h5")
+    sigma = low.results["shear_stress"][0]
+    assert fits["eta_sigma"]["ar1.eta0"]["value"] == pytest.approx(sigma / 3e-3**2, rel=1e-12)
+    # the viscosity figure keeps one volume fraction per aspect ratio
+    assert {k for k in fits["eta_sigma"] if k.endswith(".phi")} == {"ar0.5.phi", "ar1.phi"}
+
+
+def test_results_table_has_one_row_per_run(quick):
+    out, _ = quick
+    points = reproduce.plan("quick", out)
+    with open(out / "results.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == len(points) == len(list((out / "runs").glob("*.h5")))
+    by_file = {r["file"]: r for r in rows}
+    r = by_file["shear_ar1_mu0_phi0.66_rate1e-2_seed1.h5"]
+    assert r["status"] == "complete" and r["protocol"] == "shear"
+    assert float(r["system.n"]) == 120 and float(r["dynamics.mu"]) == 0 and float(r["system.phi"]) == 0.66
+    assert "flow_curves" in r["figures"] and "s2" in r["figures"]
+    run = spherocyl.open(out / "runs" / r["file"])
+    mean, err = run.results["shear_stress"]
+    assert float(r["shear_stress"]) == mean and float(r["shear_stress_error"]) == err
+    c = by_file["compress_ar0_mu1_phi0.58_rate0e0_seed1.h5"]
+    assert c["protocol"] == "compress" and c["compress.phi_min"] == "0.54"
+
+
+def test_report_lists_every_figure_and_the_compute(quick):
+    out, _ = quick
+    text = (out / "report.md").read_text()
+    for name in figures.FIGURES:
+        assert f"## {name}" in text and f"figures/{name}.png" in text
+    assert "particle-steps" in text and "collapse_phi_c" in text
+
+
+def test_a_second_call_reads_everything_back(quick):
+    out, _ = quick
+    before = {p: p.stat().st_mtime_ns for p in (out / "runs").glob("*.h5")}
+    lines = []
+    reproduce.reproduce("quick", out, max_workers=2, log=lines.append, figures=["r_con"])
+    assert lines and all(line.endswith("skipped") for line in lines)
+    assert {p: p.stat().st_mtime_ns for p in (out / "runs").glob("*.h5")} == before
+
+
+def test_plan_lists_points_and_cost(quick, capsys):
+    out, _ = quick
+    assert reproduce.main(["--budget", "standard", "--out", str(out / "std"), "--plan"]) == 0
+    text = capsys.readouterr().out
+    last = text.strip().splitlines()[-1]
+    assert last.startswith(f"{len(reproduce.plan('standard', out / 'std'))} points")
+    assert "particle-steps at most" in last  # compression cycles are bounded above
+    assert not (out / "std" / "runs").exists()  # a plan runs nothing
+
+
+def test_package_sweeps_are_the_examples():
+    # examples/paper is the package's folder (a link), so `spherocyl sweep examples/paper/...`
+    # and the module run the same sweeps
+    ex = os.path.join(ROOT, "examples", "paper")
+    if not os.path.isdir(ex):
+        pytest.skip("not a source checkout")
+    for budget in reproduce.BUDGETS:
+        for name, path in reproduce.sweep_files(budget).items():
+            with open(path) as a, open(os.path.join(ex, budget, f"{name}.toml")) as b:
+                assert a.read() == b.read()
+
+
+def test_two_configurations_for_one_file_are_refused(tmp_path):
+    sweeps = tmp_path / "sweeps"
+    shutil.copytree(os.path.dirname(reproduce.sweep_files("quick")["s2"]), sweeps / "quick")
+    s2 = sweeps / "quick" / "s2.toml"
+    s2.write_text(s2.read_text().replace("strain = 0.2", "strain = 0.3"))
+    with pytest.raises(InvalidParameterError, match=r"two configurations, in the sweeps of flow_curves and s2 \(shear.strain"):
+        reproduce.plan("quick", tmp_path / "out", sweeps_dir=sweeps)
+    assert reproduce.main(["--budget", "quick", "--out", str(tmp_path / "o"), "--sweeps", str(sweeps)]) == 2
+    with pytest.raises(InvalidParameterError, match="budget `huge`"):
+        reproduce.plan("huge", tmp_path)
+
+
+def test_a_run_file_of_another_configuration_is_not_reused(tmp_path):
+    grid = {"mu": [0.0]}
+    keys = dict(n=60, phi=0.45, rate=1e-2, strain=0.05, transient=0.01)
+    t = spherocyl.sweep(grid, out_dir=tmp_path, max_workers=1, **keys)
+    assert list(t["status"]) == ["ran"]
+    t = spherocyl.sweep(grid, out_dir=tmp_path, max_workers=1, **{**keys, "strain": 0.06})
+    assert "another configuration (shear.strain = 0.05 there, 0.06 here)" in t["status"][0]
