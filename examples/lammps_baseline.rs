@@ -20,11 +20,15 @@ use spherocyl::{PrepareParams, SimParams, Simulation, prepare_random};
 const SAMPLE_EVERY: u64 = 100;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let usage = "usage: lammps_baseline DIR [TRANSIENT MEASURED] (steps; MEASURED a multiple of 100)";
+    let usage =
+        "usage: lammps_baseline DIR [TRANSIENT MEASURED] (steps; MEASURED a multiple of 100)";
     let args: Vec<String> = std::env::args().skip(1).collect();
     let dir = args.first().ok_or(usage)?.clone();
     let steps = |k: usize, default: u64| -> Result<u64, String> {
-        args.get(k).map_or(Ok(default), |a| a.parse().map_err(|_| format!("{usage}: `{a}` is not a step count")))
+        args.get(k).map_or(Ok(default), |a| {
+            a.parse()
+                .map_err(|_| format!("{usage}: `{a}` is not a step count"))
+        })
     };
     let (transient, measured) = (steps(1, 5000)?, steps(2, 10000)?);
     if measured == 0 || measured % SAMPLE_EVERY != 0 {
@@ -81,19 +85,24 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     )?;
 
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
-    let (rate, samples) = pool.install(|| -> Result<(f64, Vec<(u64, f64, f64)>), spherocyl::Error> {
-        let mut sim = Simulation::new(state, bx.lengths(), params)?;
-        sim.add_shear_profile();
-        sim.run(transient)?;
-        let mut samples = Vec::with_capacity((measured / SAMPLE_EVERY) as usize);
-        let t = Instant::now();
-        for _ in 0..measured / SAMPLE_EVERY {
-            sim.run(SAMPLE_EVERY)?;
-            let o = sim.observe()?;
-            samples.push((o.step, o.shear_stress(), o.pressure_tensor.pressure()));
-        }
-        Ok((1000.0 * measured as f64 / t.elapsed().as_secs_f64(), samples))
-    })?;
+    let (rate, samples) = pool.install(
+        || -> Result<(f64, Vec<(u64, f64, f64)>), spherocyl::Error> {
+            let mut sim = Simulation::new(state, bx.lengths(), params)?;
+            sim.add_shear_profile();
+            sim.run(transient)?;
+            let mut samples = Vec::with_capacity((measured / SAMPLE_EVERY) as usize);
+            let t = Instant::now();
+            for _ in 0..measured / SAMPLE_EVERY {
+                sim.run(SAMPLE_EVERY)?;
+                let o = sim.observe()?;
+                samples.push((o.step, o.shear_stress(), o.pressure_tensor.pressure()));
+            }
+            Ok((
+                1000.0 * measured as f64 / t.elapsed().as_secs_f64(),
+                samples,
+            ))
+        },
+    )?;
     let mut out = std::io::BufWriter::new(std::fs::File::create(format!("{dir}/spherocyl.dat"))?);
     for (step, sigma, p) in samples {
         writeln!(out, "{step} {sigma:.10e} {p:.10e}")?;

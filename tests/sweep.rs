@@ -125,27 +125,23 @@ phi = [0.62]
         assert_eq!((p.config.shear.strain, p.config.system.n), (2.0, 200));
         assert_eq!(p.config.dynamics.mu, 1.0);
     }
+    // The error of expanding `text` with one replacement made.
+    let error_of = |from: &str, to: &str| {
+        let (b, spec) = parse_sweep(&text.replace(from, to), "test").unwrap();
+        expand(&b, &spec).unwrap_err().to_string()
+    };
     // One file name, two configurations: refused, naming the grid.
-    let clash = format!("{text}set = {{ \"shear.strain\" = 1.0 }}\n");
-    let e = expand(&base, &parse_sweep(&clash, "test").unwrap().1)
-        .unwrap_err()
-        .to_string();
+    let e = error_of(
+        "phi = [0.62]\n",
+        "phi = [0.62]\nset = { \"shear.strain\" = 1.0 }\n",
+    );
     assert!(e.contains("sweep.grid[2].set"), "{e}");
     // Overrides are checked like `--set`: an unknown key and an out-of-range value are named.
-    let bad = text.replace("\"system.n\" = 200", "\"system.nn\" = 200");
-    let e = expand(&base, &parse_sweep(&bad, "test").unwrap().1)
-        .unwrap_err()
-        .to_string();
+    let e = error_of("\"system.n\" = 200", "\"system.nn\" = 200");
     assert!(e.contains("system.nn"), "{e}");
-    let bad = text.replace("phi = [0.55]", "phi = [0.95]");
-    let e = expand(&base, &parse_sweep(&bad, "test").unwrap().1)
-        .unwrap_err()
-        .to_string();
+    let e = error_of("phi = [0.55]", "phi = [0.95]");
     assert!(e.contains("system.phi"), "{e}");
-    let bad = text.replace("phi = [0.55]", "phi = []");
-    let e = expand(&base, &parse_sweep(&bad, "test").unwrap().1)
-        .unwrap_err()
-        .to_string();
+    let e = error_of("phi = [0.55]", "phi = []");
     assert!(e.contains("sweep.grid[1].phi"), "{e}");
 }
 

@@ -741,8 +741,14 @@ fn sweep_points(
         points
             .into_iter()
             .map(|p| {
-                let (cost, exact) = spherocyl::sweep::planned_particle_steps(&p.config, spec.protocol);
-                (p.config.output.path.display().to_string(), p.config.to_toml(), cost, exact)
+                let (cost, exact) =
+                    spherocyl::sweep::planned_particle_steps(&p.config, spec.protocol);
+                (
+                    p.config.output.path.display().to_string(),
+                    p.config.to_toml(),
+                    cost,
+                    exact,
+                )
             })
             .collect(),
     ))
