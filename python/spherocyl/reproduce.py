@@ -375,6 +375,14 @@ def _fit_compress_cycle(runs) -> dict[str, Any]:
                                                    float(np.std(ratios, ddof=1)) if ratios.size > 1 else None,
                                                    note="mean over the jammed decompression stages (error: their spread)")
         out[f"{tag}.z_no_rattlers_at_jamming"] = _val(st["coordination_number_no_rattlers"][k], phi=float(st["phi"][k]))
+        # the compression branch jams earlier (each stage relaxes for a bounded time)
+        up = np.flatnonzero(st["compressing"] > 0)
+        jam_up = up[st["pressure"][up] > thr]
+        if jam_up.size:
+            k = jam_up[np.argmin(st["phi"][jam_up])]
+            out[f"{tag}.compression_jams_at"] = _val(st["phi"][k], note="first compression stage above the jammed pressure")
+            out[f"{tag}.end_contacts_compression_jam"] = _val(st["end_contacts_per_particle"][k], phi=float(st["phi"][k]))
+            out[f"{tag}.side_contacts_compression_jam"] = _val(st["side_contacts_per_particle"][k], phi=float(st["phi"][k]))
     return out
 
 
