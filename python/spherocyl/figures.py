@@ -759,7 +759,7 @@ def _draw_r_con(runs: Runs, ar: float | None = 0.1):
     return fig
 
 
-def _draw_eta_sigma(runs: Runs, mu: float | None = 1.0):
+def _draw_eta_sigma(runs: Runs, mu: float | None = 1.0, onset_window: int = 2):
     from . import analysis
 
     df = _shear(runs, "eta_sigma")
@@ -784,7 +784,8 @@ def _draw_eta_sigma(runs: Runs, mu: float | None = 1.0):
         _errorbar_line(ax, curve.sigma, curve.eta, eta_err[order], gid="curve", color=colors[a],
                        marker=markers[p], label=f"AR = {a:g}, $\\phi = {p:g}$")
         if len(g) >= 3:
-            s0 = analysis.thickening_onset_stress(g["rate"].to_numpy(float), g["sigma"].to_numpy(float))
+            s0 = analysis.thickening_onset_stress(g["rate"].to_numpy(float), g["sigma"].to_numpy(float),
+                                                  window=onset_window)
             if math.isfinite(s0):
                 onsets += 1
                 e0 = float(np.exp(np.interp(np.log(s0), np.log(curve.sigma), np.log(curve.eta))))
@@ -1116,11 +1117,13 @@ def r_con(data_dir, out_dir, *, ar: float | None = 0.1) -> list[str]:
     return make("r_con", data_dir, out_dir, ar=ar)
 
 
-def eta_sigma(data_dir, out_dir, *, mu: float | None = 1.0) -> list[str]:
+def eta_sigma(data_dir, out_dir, *, mu: float | None = 1.0, onset_window: int = 2) -> list[str]:
     """Bagnold viscosity eta = sigma / rate^2 vs sigma for every (AR, phi) with the friction
     nearest ``mu``; stars mark the shear-thickening onset stress where
-    :func:`spherocyl.analysis.thickening_onset_stress` finds one."""
-    return make("eta_sigma", data_dir, out_dir, mu=mu)
+    :func:`spherocyl.analysis.thickening_onset_stress` finds one (local exponents between
+    ``onset_window`` neighbouring rates: 2, the plain difference, suits grids of two or three
+    rates per decade)."""
+    return make("eta_sigma", data_dir, out_dir, mu=mu, onset_window=onset_window)
 
 
 def phi_c(data_dir, out_dir) -> list[str]:

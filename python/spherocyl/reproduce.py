@@ -48,13 +48,17 @@ __all__ = ["BUDGETS", "FIGURE_OPTIONS", "Point", "main", "plan", "reproduce", "s
 
 BUDGETS = ("quick", "standard", "full")
 
+#: Rates per slope of the thickening onset (:func:`spherocyl.analysis.thickening_onset_stress`):
+#: the budgets have two or three rates per decade, so neighbouring rates.
+ONSET_WINDOW = 2
+
 #: Figure name -> the options :func:`spherocyl.figures.make` draws it with.
 FIGURE_OPTIONS: dict[str, dict[str, Any]] = {
     "flow_curves": {"ar": 1.0, "mu": 1.0},
     "s2": {"ar": 1.0, "mu": 1.0},
     "beta_xy": {"ar": 1.0, "mu": 1.0},
     "r_con": {"ar": 0.1},
-    "eta_sigma": {"mu": 1.0},
+    "eta_sigma": {"mu": 1.0, "onset_window": ONSET_WINDOW},
     "phi_c": {},
     "compress_cycle": {"ar": 0.1, "mu": 0.0},
     "snapshot": {"mu": 1.0},
@@ -180,6 +184,23 @@ def _fail(reason: str, optional: bool = False) -> dict[str, Any]:
     return d
 
 
+def _onset(rate, sigma) -> dict[str, Any]:
+    """The thickening onset stress of one flow curve, or why there is none."""
+    from . import analysis
+
+    s0 = analysis.thickening_onset_stress(rate, sigma, window=ONSET_WINDOW)
+    if math.isfinite(s0):
+        return _val(s0)
+    e = analysis.local_exponent(rate, sigma, window=ONSET_WINDOW).exponent
+    thr = analysis.BAGNOLD_EXPONENT + 0.1
+    if e.size and e[0] > thr:
+        why = f"local exponent {e[0]:.2f} > {thr:g} already at the lowest rates: the onset lies below the data"
+    else:
+        top = f"{np.max(e):.2f}" if e.size else "undefined"
+        why = f"no thickening: the local exponent (at most {top}) never rises above {thr:g}"
+    return _fail(why, optional=True)
+
+
 def _curves(df, keys: list[str]):
     for k, g in df.groupby(keys):
         yield (k if isinstance(k, tuple) else (k,)), g.sort_values("rate")
@@ -201,28 +222,30 @@ def _fit_flow_curves(runs) -> dict[str, Any]:
                                                   note="d ln sigma / d ln rate between the two lowest rates")
         out[f"{tag}.exponent_max"] = _val(np.max(le.exponent) if le.exponent.size else math.nan,
                                           note="largest local exponent (> 2: shear thickening)")
-        s0 = analysis.thickening_onset_stress(rate, sig)
-        out[f"{tag}.onset_stress"] = _val(s0) if math.isfinite(s0) else _fail("no crossing of exponent 2.1 from below", optional=True)
+        out[f"{tag}.onset_stress"] = _onset(rate, sig)
         try:
             with np.errstate(all="ignore"):
                 e = np.where(np.isfinite(err) & (err > 0), err, 0.05 * sig)
                 hb = analysis.fit_herschel_bulkley(rate, sig, e)
             out[f"{tag}.hb_sigma_y"] = _val(hb.sigma_y, hb.sigma_y_err)
             out[f"{tag}.hb_exponent"] = _val(hb.exponent, hb.exponent_err)
-            hb_sy.append(hb.sigma_y)
-            hb_err.append(hb.sigma_y_err)
-            hb_phi.append(phi)
+            if hb.sigma_y > 2 * hb.sigma_y_err:  # a yield stress, not a fit at its bound 0
+                hb_sy.append(hb.sigma_y)
+                hb_err.append(hb.sigma_y_err)
+                hb_phi.append(phi)
         except Exception as ex:  # a curve the HB law does not fit
             out[f"{tag}.hb_sigma_y"] = _fail(f"Herschel-Bulkley fit failed: {ex}")
     # the onset stress relative to the yield stress of the densest frictional curve
     if hb_sy:
         k = int(np.argmax(hb_phi))
         onsets = [v["value"] for key, v in out.items() if key.endswith(".onset_stress") and v["value"]]
-        if hb_sy[k] > 0 and onsets:
+        if onsets:
             out["onset_over_yield"] = _val(min(onsets) / hb_sy[k],
                                            note=f"smallest onset stress / sigma_y at phi = {hb_phi[k]:g}")
+        else:
+            out["onset_over_yield"] = _fail("no flow curve with a thickening onset", optional=True)
         try:
-            jf = analysis.jamming_density_from_flow_curves(hb_phi, hb_sy, min_sigma_y=0.0)
+            jf = analysis.jamming_density_from_flow_curves(hb_phi, hb_sy, hb_err)
             out["frictional_phi_c_from_yield_stress"] = _val(jf.phi_c, jf.phi_c_err, exponent=_num(jf.exponent))
         except Exception as ex:
             out["frictional_phi_c_from_yield_stress"] = _fail(str(ex), optional=True)
@@ -331,8 +354,7 @@ def _fit_eta_sigma(runs) -> dict[str, Any]:
         rate, sig = g["rate"].to_numpy(float), g["sigma"].to_numpy(float)
         eta = sig / rate**2
         tag = f"ar{ar:g}_phi{phi:g}"
-        s0 = analysis.thickening_onset_stress(rate, sig)
-        out[f"{tag}.onset_stress"] = _val(s0) if math.isfinite(s0) else _fail("no crossing of exponent 2.1 from below", optional=True)
+        out[f"{tag}.onset_stress"] = _onset(rate, sig)
         out[f"{tag}.eta_max_over_eta0"] = _val(float(np.max(eta) / eta[0]),
                                                note="largest Bagnold viscosity / the lowest-rate one")
     return out
