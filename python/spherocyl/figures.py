@@ -421,8 +421,11 @@ def _note(ax, text: str, loc: str = "center") -> None:
     """A visible remark on a panel (missing data, a fit that could not be made, ...)."""
     pos = {"center": (0.5, 0.5, "center", "center"), "top": (0.5, 0.97, "center", "top"),
            "bottom": (0.5, 0.03, "center", "bottom")}[loc]
+    import textwrap
+
+    text = "\n".join(textwrap.fill(line, 58) for line in text.split("\n"))
     t = ax.text(pos[0], pos[1], text, transform=ax.transAxes, ha=pos[2], va=pos[3], fontsize=8,
-                color="0.25", wrap=True,
+                color="0.25",
                 bbox=dict(boxstyle="round", facecolor="lightyellow", edgecolor="0.7", alpha=0.9))
     t.set_gid("note")
 
