@@ -250,6 +250,11 @@ def _fit_flow_curves(runs) -> dict[str, Any]:
         except Exception as ex:
             out["frictional_phi_c_from_yield_stress"] = _fail(str(ex), optional=True)
     f0 = _average(df[df["mu"] == 0], ["phi", "rate"], ["sigma"])
+    for (phi,), g in _curves(f0, ["phi"]):
+        le = analysis.local_exponent(g["rate"].to_numpy(float), g["sigma"].to_numpy(float), window=2)
+        if le.exponent.size:
+            out[f"mu0_phi{phi:g}.exponent_max"] = _val(np.max(le.exponent),
+                                                       note="largest local exponent (> 2: shear thickening)")
     try:
         e = f0["sigma_err"].to_numpy(float)
         s = f0["sigma"].to_numpy(float)
