@@ -440,7 +440,7 @@ _FITS: dict[str, Callable[[Any], dict[str, Any]]] = {
 def results_table(points: dict[str, Point], path: str) -> dict[str, float]:
     """Writes ``results.csv`` (one row per run: protocol, file, figures, every configuration key
     as ``table.key``, every scalar result as ``name`` and ``name_error``); returns the compute
-    totals (particle-steps of the finished runs, their wall time where recorded)."""
+    totals of the finished runs (particle-steps done, their run time in single-thread seconds)."""
     from .io import open as open_run
 
     rows, config_keys, result_keys = [], [], []
@@ -477,16 +477,15 @@ def results_table(points: dict[str, Point], path: str) -> dict[str, float]:
                     result_keys.append(n)
         if run.complete:
             totals["runs"] += 1
-            steps = run.results.get("particle_steps")
-            if isinstance(steps, (int, float)):
-                totals["particle_steps"] += float(steps)
+            steps, wall = run.results.get("steps"), run.results.get("wall_seconds")
+            if isinstance(steps, (int, float)):  # steps done, times particles
+                totals["particle_steps"] += float(steps) * int(run.config["system"]["n"])
             else:
                 totals["particle_steps"] += p.particle_steps
                 if not p.exact:
                     totals["particle_steps_exact"] = 0.0
-            rate = run.results.get("particle_steps_per_second")
-            if isinstance(rate, (int, float)) and rate > 0:
-                totals["wall_seconds"] += (float(steps) if isinstance(steps, (int, float)) else p.particle_steps) / rate
+            if isinstance(wall, (int, float)):
+                totals["wall_seconds"] += float(wall)
         rows.append(row)
     head = ["file", "protocol", "figures", "status"] + config_keys + result_keys
     with open(path, "w", newline="", encoding="utf-8") as f:
@@ -517,8 +516,9 @@ def write_report(path: str, budget: str, fits: dict[str, Any], figures: dict[str
     lines = [f"# Reproduction, budget `{budget}`", ""]
     steps = totals["particle_steps"]
     bound = "" if totals["particle_steps_exact"] else " (compression cycles counted at most)"
-    lines += [f"Runs: {int(totals['runs'])}, {steps:.3e} particle-steps{bound}, "
-              f"{totals['wall_seconds'] / 3600:.2f} h of single-thread run time.", ""]
+    lines += [f"Runs: {int(totals['runs'])}, {steps:.3e} particle-steps{bound}; their wall times add up "
+              f"to {totals['wall_seconds'] / 3600:.2f} h (one thread each; more than the elapsed time "
+              "when runs share cores).", ""]
     if failed:
         lines += ["Failed points:", ""] + [f"- {f}" for f in failed] + [""]
     for name, vals in fits.items():
