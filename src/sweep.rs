@@ -164,6 +164,7 @@ pub fn expand(base: &Config, spec: &SweepSpec) -> Result<Vec<SweepPoint>, Config
     for (label, grid) in grids {
         let mut base = base.clone();
         for (key, value) in &grid.set {
+            check_override(&label, key, value)?;
             base.set(key, &value.to_string())?;
         }
         let pick = |own: &Option<Vec<f64>>, top: &Option<Vec<f64>>, d: f64| {
@@ -237,6 +238,40 @@ pub fn expand(base: &Config, spec: &SweepSpec) -> Result<Vec<SweepPoint>, Config
         }
     }
     Ok(points)
+}
+
+/// A `set` override must name one key (a dotted name in quotes: a bare `compress.phi_min`
+/// is a nested TOML table, which would replace the whole table) and not one that the grid
+/// sweeps or the sweep places (`output.*`).
+fn check_override(label: &str, key: &str, value: &toml::Value) -> Result<(), ConfigError> {
+    let bad = |allowed: &str| ConfigError::OutOfRange {
+        key: format!("{label}.set.{key}"),
+        value: value.to_string(),
+        allowed: allowed.into(),
+    };
+    if value.is_table() {
+        return Err(bad(
+            "a single value: write the dotted key in quotes, e.g. \"compress.phi_min\" = 0.64",
+        ));
+    }
+    const SWEPT: [&str; 5] = [
+        "system.aspect_ratio",
+        "dynamics.mu",
+        "system.phi",
+        "dynamics.shear_rate",
+        "system.seed",
+    ];
+    if SWEPT.contains(&key) {
+        return Err(bad(
+            "a key the grid does not sweep (give it as the grid's list instead)",
+        ));
+    }
+    if key.starts_with("output.") {
+        return Err(bad(
+            "a key outside [output] (the sweep sets each point's file and threads)",
+        ));
+    }
+    Ok(())
 }
 
 /// The run file name of a sweep point: protocol and the five swept values.
@@ -314,9 +349,10 @@ pub fn planned_particle_steps(c: &Config, protocol: ProtocolKind) -> (f64, bool)
     match protocol {
         ProtocolKind::Compress => {
             let p = &c.compress;
-            let up = ((p.phi_max - p.phi_min) / p.phi_step).round() + 1.0;
-            let stages = 2.0 * up - 1.0;
-            (n * stages * p.max_relax_steps as f64, false)
+            (
+                n * p.stages().len() as f64 * p.max_relax_steps as f64,
+                false,
+            )
         }
         _ => {
             let strain = c.shear.transient + c.shear.strain;

@@ -143,6 +143,18 @@ phi = [0.62]
     assert!(e.contains("system.phi"), "{e}");
     let e = error_of("phi = [0.55]", "phi = []");
     assert!(e.contains("sweep.grid[1].phi"), "{e}");
+    // An override must be one key that the grid does not sweep: a bare dotted key is a
+    // nested table (it would replace the whole [shear] table), a swept key would be
+    // overwritten by the grid's list.
+    let e = error_of("\"shear.strain\" = 2.0", "shear.strain = 2.0");
+    assert!(
+        e.contains("sweep.grid[1].set.shear") && e.contains("in quotes"),
+        "{e}"
+    );
+    let e = error_of("\"system.n\" = 200", "\"system.phi\" = 0.5");
+    assert!(e.contains("sweep.grid[1].set.system.phi"), "{e}");
+    let e = error_of("\"system.n\" = 200", "\"output.threads\" = 2");
+    assert!(e.contains("outside [output]"), "{e}");
 }
 
 #[test]

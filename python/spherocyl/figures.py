@@ -950,7 +950,8 @@ def _draw_compress_cycle(runs: Runs, ar: float | None = 0.1, mu: float | None = 
     (lr,) = tw.plot(st["phi"][down], ratio, marker="s", ms=3, ls="-", color="C4", label="side / end")
     lr.set_gid("ratio")
     tw.set_ylabel("$R_{con}$ = side / end", color="C4")
-    tw.set_ylim(0, max(0.5, float(np.nanmax(ratio)) * 1.2) if np.isfinite(ratio).any() else 1.0)
+    finite = ratio[np.isfinite(ratio)]
+    tw.set_ylim(0, max(0.5, float(finite.max()) * 1.2) if finite.size else 1.0)
     ax_z.set_xlabel("volume fraction $\\phi$")
     ax_z.set_ylabel("contacts per particle")
     ax_z.set_ylim(bottom=0)

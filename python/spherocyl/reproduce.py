@@ -147,7 +147,10 @@ def run_points(points: dict[str, Point], executor: cf.Executor, *, log: Callable
     rows, done, t0 = [], 0, time.perf_counter()
     for f in cf.as_completed(futures):
         p = futures[f]
-        row = f.result()
+        try:
+            row = f.result()
+        except Exception as e:  # a worker that died (killed, out of memory): report, go on
+            row = {"file": p.path, "status": f"failed: worker error: {e!r}"}
         rows.append(row)
         done += 1
         log(f"[{done}/{len(order)} {time.perf_counter() - t0:7.0f} s] {os.path.basename(p.path)}: {row['status']}")
@@ -380,33 +383,49 @@ def _fit_phi_c(runs) -> dict[str, Any]:
     return out
 
 
+def _branches(st) -> tuple[np.ndarray, np.ndarray]:
+    """Stage indices of the compression branch (increasing phi) and of the decompression
+    branch starting at the top stage (decreasing phi), as the engine and the figures count them."""
+    comp = st["compressing"] > 0
+    up = np.flatnonzero(comp)
+    return up, np.r_[up[-1:], np.flatnonzero(~comp)]
+
+
 def _fit_compress_cycle(runs) -> dict[str, Any]:
+    from .figures import _cycle_bound
+
     out: dict[str, Any] = {}
     for row in runs.compress.itertuples():
         run = runs.files[row.file]
         st = run.stages
         thr = float(run.config["compress"]["jammed_pressure"])
         tag = f"mu{row.mu:g}_ar{row.ar:g}"
-        out[f"{tag}.phi_c"] = _val(row.phi_c, float(run.config["compress"]["phi_step"]) / 2)
-        down = np.flatnonzero(st["compressing"] <= 0)
-        jammed = down[st["pressure"][down] > thr]
-        if jammed.size == 0:
-            out[f"{tag}.end_contacts_at_jamming"] = _fail("no jammed decompression stage")
+        step = float(run.config["compress"]["phi_step"])
+        if math.isfinite(row.phi_c):
+            out[f"{tag}.phi_c"] = _val(row.phi_c, step / 2, note="error: half the phi step")
+        else:
+            out[f"{tag}.phi_c"] = _fail(f"phi_c {_cycle_bound(run)} the cycle's range")
+        up, down = _branches(st)
+        jammed = st["pressure"][down] > thr
+        if not jammed[0]:
+            out[f"{tag}.end_contacts_at_jamming"] = _fail("the top of the cycle is not jammed")
             continue
-        k = jammed[np.argmin(st["phi"][jammed])]  # the jammed stage nearest phi_c
+        # the last jammed stage before the first unjammed one on the way down
+        first_free = int(np.argmin(jammed)) if not jammed.all() else jammed.size
+        k = down[first_free - 1]
         end, side = float(st["end_contacts_per_particle"][k]), float(st["side_contacts_per_particle"][k])
         out[f"{tag}.end_contacts_at_jamming"] = _val(end, phi=float(st["phi"][k]))
         out[f"{tag}.side_contacts_at_jamming"] = _val(side, phi=float(st["phi"][k]))
-        ratios = st["side_contacts_per_particle"][jammed] / st["end_contacts_per_particle"][jammed]
+        kept = down[:first_free]
+        ratios = st["side_contacts_per_particle"][kept] / st["end_contacts_per_particle"][kept]
         out[f"{tag}.side_end_ratio_jammed"] = _val(float(np.mean(ratios)),
                                                    float(np.std(ratios, ddof=1)) if ratios.size > 1 else None,
                                                    note="mean over the jammed decompression stages (error: their spread)")
         out[f"{tag}.z_no_rattlers_at_jamming"] = _val(st["coordination_number_no_rattlers"][k], phi=float(st["phi"][k]))
         # the compression branch jams earlier (each stage relaxes for a bounded time)
-        up = np.flatnonzero(st["compressing"] > 0)
-        jam_up = up[st["pressure"][up] > thr]
-        if jam_up.size:
-            k = jam_up[np.argmin(st["phi"][jam_up])]
+        jam_up = st["pressure"][up] > thr
+        if jam_up.any():
+            k = up[int(np.argmax(jam_up))]
             out[f"{tag}.compression_jams_at"] = _val(st["phi"][k], note="first compression stage above the jammed pressure")
             out[f"{tag}.end_contacts_compression_jam"] = _val(st["end_contacts_per_particle"][k], phi=float(st["phi"][k]))
             out[f"{tag}.side_contacts_compression_jam"] = _val(st["side_contacts_per_particle"][k], phi=float(st["phi"][k]))
@@ -579,8 +598,14 @@ def reproduce(
     drawn: dict[str, list[str]] = {}
     fits: dict[str, Any] = {}
     names = list(dict.fromkeys(n for p in points.values() for n in p.figures))
+    complete = {os.path.normpath(p) for p in all_runs.files}
     for name in names:
         files = [p.path for p in points.values() if name in p.figures]
+        missing = [f for f in files if os.path.normpath(f) not in complete]
+        if missing:
+            failed.append(f"figure {name}: {len(missing)} of {len(files)} runs missing or incomplete, drawn "
+                          f"without them: {', '.join(os.path.basename(f) for f in missing[:5])}"
+                          + (" ..." if len(missing) > 5 else ""))
         try:
             runs = fg.restrict(all_runs, files)
             if name == "eta_sigma":
@@ -590,9 +615,9 @@ def reproduce(
             fits[name] = _FITS[name](runs)
             if name == "eta_sigma":
                 fits[name] = {**chosen, **fits[name]}
-        except SpherocylError as e:
-            failed.append(f"figure {name}: {e}")
-            log(f"figure {name}: {e}")
+        except Exception as e:  # one figure's failure must not lose the others' numbers
+            failed.append(f"figure {name}: {type(e).__name__}: {e}")
+            log(f"figure {name}: {type(e).__name__}: {e}")
     with open(os.path.join(out_dir, "fits.json"), "w", encoding="utf-8") as f:
         json.dump({"budget": budget, "fits": fits}, f, indent=1)
     totals = results_table(points, os.path.join(out_dir, "results.csv"))

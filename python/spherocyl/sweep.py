@@ -76,9 +76,13 @@ def _row(path: str, point: dict[str, Any], status: str) -> dict[str, Any]:
 def config_difference(stored_protocol: str, stored: dict[str, Any], protocol: str, config_toml: str) -> str:
     """Why a run file's stored protocol and configuration are not the ones a point asks for
     (the first differing key), or "" when they are (``output.*`` is not compared)."""
-    if stored_protocol != protocol:
+    if stored_protocol.replace("_", "-") != protocol.replace("_", "-"):
         return f"a {stored_protocol} run, not {protocol}"
     wanted = _toml.loads(config_toml)
+    try:  # the stored text with the engine's defaults filled in (a file of an older version)
+        stored = _toml.loads(_core.check_config(stored_protocol, _toml.dumps(stored)))
+    except Exception as e:
+        return f"its stored configuration is not valid now: {e}"
     for table in sorted(set(stored) | set(wanted)):
         if table == "output":
             continue
