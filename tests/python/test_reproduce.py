@@ -155,3 +155,19 @@ def test_a_run_file_of_another_configuration_is_not_reused(tmp_path):
     assert list(t["status"]) == ["ran"]
     t = spherocyl.sweep(grid, out_dir=tmp_path, max_workers=1, **{**keys, "strain": 0.06})
     assert "another configuration (shear.strain = 0.05 there, 0.06 here)" in t["status"][0]
+
+
+def test_the_command_line_runs_on_a_dask_scheduler(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        with distributed.get_task_stream(client) as tasks:
+            code = reproduce.main(["--budget", "quick", "--out", str(tmp_path), "--figure", "beta_xy",
+                                   "--scheduler", cluster.scheduler_address])
+        assert code == 0
+    # the two points of the figure ran as tasks of the cluster
+    assert len([t for t in tasks.data if "run_point" in t["key"]]) == 2, [t["key"] for t in tasks.data]
+    assert (tmp_path / "figures" / "beta_xy.png").exists()
+    fits = json.loads((tmp_path / "fits.json").read_text())["fits"]
+    assert set(fits) == {"beta_xy"} and fits["beta_xy"]["mu0.peak_angle_deg"]["value"] is not None
+    assert len(list((tmp_path / "runs").glob("*.h5"))) == 2
