@@ -4,6 +4,7 @@ errors, GIL release, KeyboardInterrupt, and run files shared with the command li
 import _thread
 import os
 import pathlib
+import signal
 import subprocess
 import threading
 import time
@@ -163,7 +164,17 @@ def test_run_releases_the_gil(system):
     assert t1 - t0 > 0.1 and len(during) > 20, (t1 - t0, len(during))
 
 
-def test_keyboard_interrupt_leaves_a_usable_state(system):
+@pytest.fixture
+def python_sigint():
+    """Python's own SIGINT handler for the test. `_thread.interrupt_main` does nothing when
+    SIGINT is ignored, which is how a shell starts background jobs (`cmd &`), so the tests
+    would depend on how pytest was launched."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
+def test_keyboard_interrupt_leaves_a_usable_state(system, python_sigint):
     sim = spherocyl.Simulation(system, shear_rate=1e-2)
     threading.Timer(0.3, _thread.interrupt_main).start()
     with pytest.raises(KeyboardInterrupt):
@@ -175,7 +186,7 @@ def test_keyboard_interrupt_leaves_a_usable_state(system):
     assert np.isfinite(sim.positions).all()
 
 
-def test_protocol_interrupt_checkpoints_and_resumes(tmp_path):
+def test_protocol_interrupt_checkpoints_and_resumes(tmp_path, python_sigint):
     path = tmp_path / "i.h5"
     threading.Timer(1.0, _thread.interrupt_main).start()
     with pytest.raises(KeyboardInterrupt, match="resume"):
