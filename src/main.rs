@@ -279,10 +279,14 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
                     spherocyl::sweep::planned_particle_steps(&p.config, spec.protocol);
                 total += cost;
                 bound |= !exact;
-                let done = if spherocyl::run::results_complete(&p.config.output.path) {
-                    "  (done)"
+                let done = if let Some(why) =
+                    spherocyl::sweep::existing_differs(&p.config, spec.protocol)
+                {
+                    format!("  (refused: {why})")
+                } else if spherocyl::run::results_complete(&p.config.output.path) {
+                    "  (done)".to_string()
                 } else {
-                    ""
+                    String::new()
                 };
                 println!(
                     "{}  {cost:.3e}{}{done}",

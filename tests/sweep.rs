@@ -182,6 +182,15 @@ fn a_finished_point_run_with_another_configuration_is_not_reused() {
         "{out}"
     );
     std::fs::write(dir.join("sweep.toml"), sweep("0.2")).unwrap();
+    let plan = run_in(
+        &dir,
+        &["sweep", "sweep.toml", "--out-dir", "elsewhere", "--plan"],
+    );
+    let out = String::from_utf8_lossy(&plan.stdout).into_owned();
+    assert!(
+        out.contains("(refused: ") && !out.contains("(done)"),
+        "{out}"
+    );
     let o = run_in(&dir, &["sweep", "sweep.toml", "--out-dir", "elsewhere"]);
     assert!(!o.status.success());
     let summary = std::fs::read_to_string(dir.join("elsewhere/summary.csv")).unwrap();

@@ -651,7 +651,7 @@ def main(argv: list[str] | None = None) -> int:
             points = plan(a.budget, a.out, sweeps_dir=a.sweeps, figures=a.figure)
             total, bound = 0.0, False
             for p in points.values():
-                done = " (done)" if os.path.exists(p.path) and _complete(p.path) else ""
+                done = _state(p)
                 print(f"{p.path}  {p.particle_steps:.3e}{'' if p.exact else ' at most'}  [{' '.join(p.figures)}]{done}")
                 total += p.particle_steps
                 bound |= not p.exact
@@ -690,13 +690,22 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _complete(path: str) -> bool:
+def _state(p: Point) -> str:
+    """What ``--plan`` says of a point's existing file: done, refused (another configuration)
+    or nothing (to run, or to resume)."""
     from .io import open as open_run
+    from .sweep import config_difference
 
+    if not os.path.exists(p.path):
+        return ""
     try:
-        return open_run(path).complete
+        run = open_run(p.path)
     except Exception:
-        return False
+        return ""
+    differs = config_difference(run.protocol, run.config, p.protocol, p.config_toml)
+    if differs:
+        return f" (refused: another configuration, {differs})"
+    return " (done)" if run.complete else ""
 
 
 if __name__ == "__main__":
