@@ -1,0 +1,136 @@
+// Mirrors Simulation::forces_serial_for / forces_parallel_for of crates/core/src/simulation.rs:
+// the contact law over every listed pair (by its lower-index owner), then each particle sums
+// the outputs of its pairs in partner order, as the core does.
+
+// Observation record slots (host `obs` module).
+const OBS_KIN: u32 = 0u;
+const OBS_CONTACT: u32 = 9u;
+const OBS_NEMATIC: u32 = 18u;
+const OBS_CONTACTS: u32 = 27u;
+const OBS_SIDE: u32 = 28u;
+const OBS_END: u32 = 29u;
+const OBS_SLIDING: u32 = 30u;
+const OBS_UNDER: u32 = 31u;
+const OBS_E_TRANS: u32 = 32u;
+const OBS_E_PEC: u32 = 33u;
+const OBS_E_ROT: u32 = 34u;
+const OBS_E_NORMAL: u32 = 35u;
+const OBS_E_TANG: u32 = 36u;
+const OBS_MAX_OVERLAP: u32 = 37u;
+const OBS_BAD: u32 = 38u;
+
+fn law_of(b: u32) -> Law {
+    let s = sys[b];
+    return Law(s.k_n, s.c_n, s.k_t, s.c_t, s.mu, select(0.0, s.dt, ctl.history_on != 0u));
+}
+
+@compute @workgroup_size(WG)
+fn pair_forces(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= arrayLength(&psys)) { return; }
+    let b = psys[i];
+    if (sysi[b].running == 0u) { return; }
+    let law = law_of(b);
+    let spheres = sysi[b].spheres != 0u;
+    let jump = velocity_jump(b);
+    let ri = pos[i].xyz;
+    let vi = vel[i].xyz;
+    let ui = axis[i].xyz;
+    let wi = angv[i].xyz;
+    let shi = shape[i];
+    let record = ctl.record != 0u;
+    var ctens = mat3x3<real>(vec3<real>(0.0), vec3<real>(0.0), vec3<real>(0.0));
+    var ncont: real = 0.0;
+    var nside: real = 0.0;
+    var nend: real = 0.0;
+    var nslide: real = 0.0;
+    var e_n: real = 0.0;
+    var e_t: real = 0.0;
+    var max_ov: real = 0.0;
+    let nu = rown[4u * i + ROW_UP];
+    for (var k = 0u; k < nu; k++) {
+        let q = KU * i + k;
+        let j = up_j[q];
+        let shj = shape[j];
+        let mi = minimum_image(b, ri - pos[j].xyz);
+        let d = mi.d;
+        let uj = axis[j].xyz;
+        var st = vec2<real>(0.0);
+        if (!spheres) { st = closest_points(d, ui, shi.x, uj, shj.x); }
+        // The geometry pass's test (Simulation::geometry_pass), then the law's own.
+        let sep = d + ui * st.x - uj * st.y;
+        let reach = shi.y + shj.y;
+        var out: ContactOut;
+        out.touching = false;
+        if (dot(sep, sep) < reach * reach) {
+            let kin = Kinematics(d, vi - vel[j].xyz - vec3<real>(mi.shift * jump, 0.0, 0.0), ui, uj, wi,
+                                 angv[j].xyz, shi.x, shj.x, shi.y, shj.y);
+            out = contact_force_at(kin, st.x, st.y, law, hist_get(q));
+        }
+        if (!out.touching) {
+            hist_set(q, vec3<real>(0.0));
+            pout[PAIR_OUT * q + 9u] = 0.0;
+            continue;
+        }
+        hist_set(q, out.xi);
+        let f = out.f_n + out.f_t;
+        pout_set(q, 0u, f);
+        pout_set(q, 1u, cross(out.lever_i, f));
+        pout_set(q, 2u, cross(out.lever_i + d, -f));
+        pout[PAIR_OUT * q + 9u] = 1.0;
+        if (record) {
+            ctens += mat3x3<real>(d * f.x, d * f.y, d * f.z);
+            ncont += 1.0;
+            if (is_side_contact(st.x, shi.x)) { nside += 1.0; } else { nend += 1.0; }
+            if (is_side_contact(st.y, shj.x)) { nside += 1.0; } else { nend += 1.0; }
+            if (out.sliding) { nslide += 1.0; }
+            e_n += 0.5 * law.k_n * out.overlap * out.overlap;
+            e_t += 0.5 * law.k_t * dot(out.xi, out.xi);
+            max_ov = max(max_ov, out.overlap / (2.0 * min(shi.y, shj.y)));
+        }
+    }
+    if (record) {
+        let o = OBS * i;
+        // Row-major d f^T: column c of ctens is d f_c, so entry (r, c) = ctens[c][r].
+        for (var r = 0u; r < 3u; r++) {
+            for (var c = 0u; c < 3u; c++) { obs_part[o + OBS_CONTACT + 3u * r + c] = ctens[c][r]; }
+        }
+        obs_part[o + OBS_CONTACTS] = ncont;
+        obs_part[o + OBS_SIDE] = nside;
+        obs_part[o + OBS_END] = nend;
+        obs_part[o + OBS_SLIDING] = nslide;
+        obs_part[o + OBS_E_NORMAL] = e_n;
+        obs_part[o + OBS_E_TANG] = e_t;
+        obs_part[o + OBS_MAX_OVERLAP] = max_ov;
+    }
+}
+
+// Sums each particle's pair outputs in partner order: pairs (j, i) with j < i, then (i, j).
+@compute @workgroup_size(WG)
+fn gather_forces(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= arrayLength(&psys)) { return; }
+    if (sysi[psys[i]].running == 0u) { return; }
+    var f = vec3<real>(0.0);
+    var t = vec3<real>(0.0);
+    var z = 0u;
+    let nl = rown[4u * i + ROW_LO];
+    for (var k = 0u; k < nl; k++) {
+        let q = lo_ref[KL * i + k];
+        if (q == 0xffffffffu || pout[PAIR_OUT * q + 9u] == 0.0) { continue; }
+        f += -pout_get(q, 0u);
+        t += pout_get(q, 2u);
+        z += 1u;
+    }
+    let nu = rown[4u * i + ROW_UP];
+    for (var k = 0u; k < nu; k++) {
+        let q = KU * i + k;
+        if (pout[PAIR_OUT * q + 9u] == 0.0) { continue; }
+        f += pout_get(q, 0u);
+        t += pout_get(q, 1u);
+        z += 1u;
+    }
+    force[i] = vec4<real>(f, 0.0);
+    torque[i] = vec4<real>(t, 0.0);
+    if (ctl.record != 0u) { obs_part[OBS * i + OBS_UNDER] = select(real(0.0), real(1.0), z < 2u); }
+}

@@ -1,0 +1,89 @@
+//! Errors of the GPU backend.
+
+use thiserror::Error;
+
+/// Everything that can go wrong on the GPU path.
+#[derive(Debug, Error)]
+pub enum GpuError {
+    /// No adapter matched (no Vulkan driver, or none with what was asked for).
+    #[error(
+        "no usable GPU adapter: looked for {looked_for}; found {found}. Install a Vulkan driver (NVIDIA's, or Mesa's lavapipe: `apt-get install mesa-vulkan-drivers`) or use the CPU backend"
+    )]
+    NoAdapter {
+        /// What was asked for.
+        looked_for: String,
+        /// The adapters seen, or "none".
+        found: String,
+    },
+    /// The device could not be created or a limit is too low.
+    #[error("GPU device {adapter}: {reason}")]
+    Device {
+        /// Adapter name.
+        adapter: String,
+        /// What failed.
+        reason: String,
+    },
+    /// A WGSL module failed validation or a pipeline could not be made.
+    #[error("shader `{entry}`: {message}")]
+    Shader {
+        /// Entry point or module.
+        entry: String,
+        /// Validation message.
+        message: String,
+    },
+    /// An input is out of range.
+    #[error("`{field}` = {value}: {allowed}")]
+    Invalid {
+        /// Field name.
+        field: String,
+        /// Its value.
+        value: String,
+        /// The allowed range.
+        allowed: String,
+    },
+    /// A neighbour row outgrew its capacity: the run since the last check is void.
+    #[error(
+        "system {system}: a neighbour row needs {needed} slots, the capacity is {capacity}; set a larger `row_capacity`"
+    )]
+    RowOverflow {
+        /// System index.
+        system: usize,
+        /// Slots needed.
+        needed: u32,
+        /// Slots available (upper and lower rows).
+        capacity: u32,
+    },
+    /// A system blew up.
+    #[error("system {system}: unstable at step {step}: {reason}")]
+    Unstable {
+        /// System index.
+        system: usize,
+        /// Step (of that system) at which it was seen.
+        step: u64,
+        /// What was seen.
+        reason: String,
+    },
+    /// Reading results back failed.
+    #[error("reading GPU results back: {0}")]
+    Readback(String),
+    /// The core refused a state or parameters.
+    #[error(transparent)]
+    Core(#[from] spherocyl_core::Error),
+}
+
+/// Result of the GPU backend.
+pub type Result<T> = std::result::Result<T, GpuError>;
+
+impl GpuError {
+    pub(crate) fn invalid(
+        field: impl Into<String>,
+        value: impl std::fmt::Display,
+        allowed: impl Into<String>,
+    ) -> Self {
+        GpuError::Invalid {
+            field: field.into(),
+            value: value.to_string(),
+            allowed: allowed.into(),
+        }
+    }
+}
