@@ -1,0 +1,164 @@
+//! Whole steps on the device against the core: trajectories of dense sheared systems, batched
+//! ensembles against the same systems one by one, the f32 error.
+
+mod common;
+
+use nalgebra::Vector3;
+use spherocyl_core::Simulation;
+use spherocyl_gpu::{EnsembleOptions, GpuEnsemble, Precision};
+
+/// Largest difference of positions (minimum image) and of velocities between two runs.
+fn position_difference(a: &Simulation, b: &Simulation) -> f64 {
+    let bx = a.domain();
+    a.state()
+        .positions()
+        .iter()
+        .zip(b.state().positions())
+        .map(|(x, y)| bx.minimum_image(&(x - y)).0.norm())
+        .fold(0.0, f64::max)
+}
+
+fn max_diff(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y).norm()).fold(0.0, f64::max)
+}
+
+#[test]
+fn two_hundred_steps_of_dense_shear_follow_the_core_in_f64() {
+    let ctx = common::context(Precision::F64);
+    for (ar, mu, phi) in [(1.0, 1.0, 0.6), (0.0, 0.5, 0.62), (2.0, 0.0, 0.5)] {
+        let mut cpu = common::sheared(400, ar, phi, mu, 3e-2, 5, 200);
+        let builds0 = cpu.neighbors().builds();
+        let mut gpu = GpuEnsemble::new(&ctx, &[&cpu], EnsembleOptions::default()).unwrap();
+        cpu.run(200).unwrap();
+        gpu.run(200).unwrap();
+        let got = gpu.download(0).unwrap();
+        let dr = position_difference(&cpu, &got);
+        let dv = max_diff(cpu.state().velocities(), got.state().velocities());
+        let dq = cpu
+            .state()
+            .orientations()
+            .iter()
+            .zip(got.state().orientations())
+            .map(|(p, q)| (p - q).norm())
+            .fold(0.0, f64::max);
+        println!("AR {ar} mu {mu}: |dr| {dr:.2e} |dv| {dv:.2e} |dq| {dq:.2e}");
+        assert!(dr < 1e-9, "AR {ar}: positions differ by {dr}");
+        assert!(dv < 1e-9 && dq < 1e-9, "AR {ar}: {dv} {dq}");
+        assert_eq!(got.step_count(), cpu.step_count());
+        assert_eq!(got.domain().offset(), cpu.domain().offset(), "the same Lees-Edwards offset");
+        assert_eq!(got.state().images(), cpu.state().images(), "the same box crossings");
+        // The device rebuilt its list (cell list, rows, history carried) along the way.
+        assert!(gpu.builds(0).unwrap() > builds0, "AR {ar}: no rebuild in 200 steps");
+    }
+}
+
+#[test]
+fn a_batch_of_different_systems_equals_each_run_alone() {
+    let ctx = common::context(Precision::F64);
+    let systems = [
+        common::sheared(200, 0.0, 0.55, 1.0, 1e-2, 1, 100),
+        common::sheared(300, 1.0, 0.5, 0.5, 3e-3, 2, 100),
+        common::sheared(150, 2.0, 0.45, 0.0, 2e-2, 3, 100),
+        common::sheared(250, 0.5, 0.58, 1.0, -5e-3, 4, 100),
+    ];
+    let refs: Vec<&Simulation> = systems.iter().collect();
+    let mut batch = GpuEnsemble::new(&ctx, &refs, EnsembleOptions::default()).unwrap();
+    batch.run(300).unwrap();
+    let together = batch.observe().unwrap();
+    for (b, sim) in systems.iter().enumerate() {
+        let mut alone = GpuEnsemble::new(
+            &ctx,
+            &[sim],
+            EnsembleOptions {
+                // Rows as long as the batch's, so that the layout is the same.
+                row_capacity: Some(batch.row_capacity()),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        alone.run(300).unwrap();
+        let (x, y) = (batch.download_checkpoint(b).unwrap(), alone.download_checkpoint(0).unwrap());
+        assert_eq!(x, y, "system {b}: the batch changed its trajectory");
+        assert_eq!(together[b], alone.observe().unwrap()[0], "system {b}: observations");
+    }
+    // And the systems really differ from each other.
+    let s: Vec<f64> = together.iter().map(|o| o.observation.shear_stress()).collect();
+    assert!(s[0] != s[1] && s[1] != s[2], "{s:?}");
+}
+
+#[test]
+fn an_inactive_system_keeps_its_state_while_the_others_run() {
+    let ctx = common::context(Precision::F64);
+    let a = common::sheared(120, 1.0, 0.5, 1.0, 1e-2, 6, 50);
+    let b = common::sheared(120, 1.0, 0.5, 1.0, 1e-2, 7, 50);
+    let mut e = GpuEnsemble::new(&ctx, &[&a, &b], EnsembleOptions::default()).unwrap();
+    e.run(20).unwrap();
+    let frozen = e.download_checkpoint(1).unwrap();
+    e.set_active(1, false).unwrap();
+    e.run(30).unwrap();
+    assert_eq!(e.download_checkpoint(1).unwrap(), frozen);
+    assert_eq!(e.step_count(0), a.step_count() + 50);
+    assert_eq!(e.step_count(1), b.step_count() + 20);
+}
+
+#[test]
+fn observations_reduced_on_the_device_match_the_core() {
+    let ctx = common::context(Precision::F64);
+    let mut cpu = common::sheared(300, 1.0, 0.58, 1.0, 1e-2, 9, 300);
+    let mut gpu = GpuEnsemble::new(&ctx, &[&cpu], EnsembleOptions::default()).unwrap();
+    cpu.run(50).unwrap();
+    gpu.run(50).unwrap();
+    let want = cpu.observe().unwrap();
+    let got = &gpu.observe().unwrap()[0];
+    let o = &got.observation;
+    let rel = |a: f64, b: f64| (a - b).abs() / a.abs().max(b.abs()).max(1e-300);
+    let (pw, pg) = (want.pressure_tensor, o.pressure_tensor);
+    assert!((pw.kinetic - pg.kinetic).norm() <= 1e-9 * pw.kinetic.norm());
+    assert!((pw.contact - pg.contact).norm() <= 1e-9 * pw.contact.norm());
+    assert!(rel(want.shear_stress(), o.shear_stress()) < 1e-9);
+    assert!((want.nematic - o.nematic).norm() < 1e-9);
+    assert!(rel(want.s2, o.s2) < 1e-9);
+    assert_eq!(want.contacts.contacts, o.contacts.contacts);
+    assert_eq!(want.contacts.underconnected, o.contacts.underconnected);
+    assert!(rel(want.contacts.side_end_ratio, o.contacts.side_end_ratio) < 1e-12);
+    assert!(rel(want.contacts.sliding_fraction, o.contacts.sliding_fraction) < 1e-12);
+    let (ew, eg) = (want.energies, o.energies);
+    for (a, b) in [
+        (ew.translational, eg.translational),
+        (ew.translational_peculiar, eg.translational_peculiar),
+        (ew.rotational, eg.rotational),
+        (ew.elastic_normal, eg.elastic_normal),
+        (ew.elastic_tangential, eg.elastic_tangential),
+    ] {
+        assert!(rel(a, b) < 1e-9, "{a} vs {b}");
+    }
+    assert_eq!((o.step, o.time, o.strain), (want.step, want.time, want.strain));
+    let h = spherocyl_core::observables::beta_xy_histogram(cpu.state().axes(), 36);
+    let w = 5.0;
+    let moved: f64 = h.iter().zip(&got.beta_xy_histogram).map(|(a, b)| (a - b).abs()).sum::<f64>() * w * 300.0;
+    assert!(moved <= 2.0, "beta histogram: {moved} counts in other bins");
+    assert!(!got.nonfinite && got.max_overlap_ratio > 0.0 && got.max_overlap_ratio < 0.3);
+}
+
+#[test]
+fn f32_trajectories_stay_close_for_a_short_time() {
+    let ctx = common::context(Precision::F32);
+    let mut cpu = common::sheared(300, 1.0, 0.58, 1.0, 1e-2, 12, 200);
+    let mut gpu = GpuEnsemble::new(
+        &ctx,
+        &[&cpu],
+        EnsembleOptions {
+            precision: Precision::F32,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    cpu.run(200).unwrap();
+    gpu.run(200).unwrap();
+    let got = gpu.download(0).unwrap();
+    let dr = position_difference(&cpu, &got);
+    let ds = (cpu.observe().map(|o| o.shear_stress()).unwrap() - gpu.observe().unwrap()[0].observation.shear_stress()).abs();
+    println!("f32 after 200 steps: |dr| {dr:.2e}, |d sigma| {ds:.2e}");
+    // Positions near 1e1 resolve to 1e-6 in f32; 200 steps of chaotic dynamics amplify it.
+    assert!(dr < 1e-3, "{dr}");
+}
