@@ -589,7 +589,7 @@ impl H5mdWriter {
 }
 
 impl RunSink for H5mdWriter {
-    fn sample(&mut self, _sim: &Simulation, sample: &Sample) -> Result<(), String> {
+    fn sample(&mut self, sample: &Sample) -> Result<(), String> {
         self.write_sample(sample)
             .map_err(|e| format!("{}: cannot write a sample: {e}", self.path.display()))
     }

@@ -61,6 +61,14 @@ pub enum Error {
         /// What the sink reported.
         message: String,
     },
+    /// The engine that advances the system (the GPU backend) failed.
+    #[error("{backend} backend: {message}")]
+    Backend {
+        /// Which backend.
+        backend: &'static str,
+        /// What it reported.
+        message: String,
+    },
 }
 
 /// Result with the core's [`enum@Error`].

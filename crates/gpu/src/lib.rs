@@ -27,6 +27,7 @@
 
 pub mod context;
 mod device;
+pub mod engine;
 pub mod ensemble;
 pub mod error;
 pub mod layout;
@@ -34,5 +35,6 @@ pub mod probe;
 pub mod shader;
 
 pub use context::{ContextOptions, GpuContext, Precision};
+pub use engine::{GpuBatch, GpuSimulation, SystemView};
 pub use ensemble::{EnsembleOptions, GpuEnsemble, GpuObservation};
 pub use error::{GpuError, Result};

@@ -1,12 +1,14 @@
 //! Protocols: how a run is prepared and driven, as data.
 
 mod compress;
+mod engine;
 mod prepare;
 mod replicate;
 pub mod sample;
 mod shear;
 
 pub use compress::{CompressParams, CompressRun, Stage};
+pub use engine::Engine;
 pub use prepare::{PHI_MAX, PrepareParams, prepare_random, random_quaternion};
 pub use replicate::replicate;
 pub use sample::{NullSink, RunSink, SCALAR_NAMES, Sample, TENSOR_NAMES, block_average};

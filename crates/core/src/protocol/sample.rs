@@ -74,6 +74,12 @@ impl Sample {
     /// The sample of `sim`'s current step (its contacts must be recorded).
     pub fn of(sim: &Simulation) -> Result<(Sample, Observation)> {
         let o = sim.observe()?;
+        let s = Sample::from_observation(&o, sim.volume_fraction(), sim.domain().lengths()[1]);
+        Ok((s, o))
+    }
+
+    /// The sample of an observation, with the volume fraction and box height of its state.
+    pub fn from_observation(o: &Observation, volume_fraction: f64, box_ly: f64) -> Sample {
         let p = &o.pressure_tensor;
         let c = &o.contacts;
         let e = &o.energies;
@@ -97,8 +103,8 @@ impl Sample {
             e.rotational,
             e.elastic_normal,
             e.elastic_tangential,
-            sim.volume_fraction(),
-            sim.domain().lengths()[1],
+            volume_fraction,
+            box_ly,
         ];
         debug_assert_eq!(scalars.len(), SCALAR_NAMES.len());
         let tensors = vec![
@@ -107,14 +113,13 @@ impl Sample {
             row_major(&p.contact),
             row_major(&o.nematic),
         ];
-        let s = Sample {
+        Sample {
             step: o.step,
             time: o.time,
             strain: o.strain,
             scalars,
             tensors,
-        };
-        Ok((s, o))
+        }
     }
 
     /// Value of a named scalar.
@@ -163,7 +168,7 @@ pub fn check_stability(sim: &Simulation, max_overlap: f64) -> Result<()> {
 /// with [`Error::Output`].
 pub trait RunSink {
     /// A new sample (already stored in the protocol's own record).
-    fn sample(&mut self, sim: &Simulation, sample: &Sample) -> std::result::Result<(), String>;
+    fn sample(&mut self, sample: &Sample) -> std::result::Result<(), String>;
     /// A snapshot of the particles is due.
     fn snapshot(&mut self, sim: &Simulation) -> std::result::Result<(), String>;
     /// A compression stage is finished (its relaxed state is `sim`'s).
@@ -181,7 +186,7 @@ pub trait RunSink {
 pub struct NullSink;
 
 impl RunSink for NullSink {
-    fn sample(&mut self, _: &Simulation, _: &Sample) -> std::result::Result<(), String> {
+    fn sample(&mut self, _: &Sample) -> std::result::Result<(), String> {
         Ok(())
     }
     fn snapshot(&mut self, _: &Simulation) -> std::result::Result<(), String> {

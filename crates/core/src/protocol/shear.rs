@@ -22,9 +22,9 @@ use nalgebra::{Matrix3, SymmetricEigen};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::observables::beta_xy_histogram;
-use crate::protocol::sample::{RunSink, SCALAR_NAMES, Sample, block_average, check_stability};
-use crate::simulation::Simulation;
+use crate::params::SimParams;
+use crate::protocol::Engine;
+use crate::protocol::sample::{RunSink, SCALAR_NAMES, Sample, block_average};
 
 /// Number of bins of the time-averaged `P(beta_xy)` histogram over (-90, 90] degrees.
 pub const BETA_BINS: usize = 36;
@@ -282,8 +282,7 @@ impl ShearRun {
         })
     }
 
-    fn dgamma(sim: &Simulation) -> Result<f64> {
-        let p = sim.params();
+    fn dgamma(p: &SimParams) -> Result<f64> {
         let d = p.shear_rate.abs() * p.dt;
         if d > 0.0 {
             Ok(d)
@@ -301,8 +300,13 @@ impl ShearRun {
     }
 
     /// `(steps between samples, transient steps, total steps, steps between snapshots)`.
-    pub fn schedule(&self, sim: &Simulation) -> Result<(u64, u64, u64, u64)> {
-        let dg = Self::dgamma(sim)?;
+    pub fn schedule<E: Engine + ?Sized>(&self, sim: &E) -> Result<(u64, u64, u64, u64)> {
+        self.schedule_for(sim.params())
+    }
+
+    /// [`ShearRun::schedule`] for a run with parameters `p`.
+    pub fn schedule_for(&self, p: &SimParams) -> Result<(u64, u64, u64, u64)> {
+        let dg = Self::dgamma(p)?;
         let p = &self.params;
         let every = Self::steps_for(p.sample_interval, dg).max(1);
         let transient = Self::steps_for(p.transient, dg);
@@ -316,96 +320,116 @@ impl ShearRun {
     }
 
     /// Protocol steps done and total.
-    pub fn progress(&self, sim: &Simulation) -> Result<(u64, u64)> {
+    pub fn progress<E: Engine + ?Sized>(&self, sim: &E) -> Result<(u64, u64)> {
         let (_, _, total, _) = self.schedule(sim)?;
         let done = self.start_step.map_or(0, |s| sim.step_count() - s);
         Ok((done, total))
     }
 
     /// Whether every step is done.
-    pub fn finished(&self, sim: &Simulation) -> Result<bool> {
+    pub fn finished<E: Engine + ?Sized>(&self, sim: &E) -> Result<bool> {
         let (done, total) = self.progress(sim)?;
         Ok(self.start_step.is_some() && done >= total)
     }
 
+    /// Starts the run if it has not started: adds the velocity profile and takes sample 0 and
+    /// snapshot 0 of the initial state.
+    pub fn start<E: Engine + ?Sized>(&mut self, sim: &mut E, sink: &mut dyn RunSink) -> Result<()> {
+        if self.start_step.is_some() {
+            return Ok(());
+        }
+        sim.add_shear_profile()?;
+        self.dgamma_recorded = Self::dgamma(sim.params())?;
+        let s = sim.step_count();
+        self.start_step = Some(s);
+        // The initial state is sample 0 (never averaged) and snapshot 0, so that every
+        // snapshot has a sample at the same index (as MDAnalysis assumes).
+        let (first, _) = sim.sample(f64::INFINITY, BETA_BINS)?;
+        sink.sample(&first).map_err(|m| Error::Output {
+            step: s,
+            message: m,
+        })?;
+        self.samples.push(first);
+        sink.snapshot(sim.simulation()?).map_err(|m| Error::Output {
+            step: s,
+            message: m,
+        })?;
+        Ok(())
+    }
+
+    /// What the next step of a started run is: `None` when the run is over, else whether the
+    /// step must be recorded (a sample or a pressure update follows it).
+    pub fn next_step(&self, p: &SimParams, step_count: u64) -> Result<Option<bool>> {
+        let (every, _, total, _) = self.schedule_for(p)?;
+        let start = self.start_step.ok_or_else(|| Error::invalid("shear run", "not started", "call start first"))?;
+        let k = step_count - start;
+        if k >= total {
+            return Ok(None);
+        }
+        let next = k + 1;
+        let fb_every = self.control.map_or(u64::MAX, |c| c.feedback_every);
+        Ok(Some(next % every == 0 || next == total || next % fb_every == 0))
+    }
+
+    /// Everything due after a step: the pressure update, the sample, the snapshot.
+    pub fn after_step<E: Engine + ?Sized>(&mut self, sim: &mut E, sink: &mut dyn RunSink) -> Result<()> {
+        let (every, transient, total, snap) = self.schedule(sim)?;
+        let start = self.start_step.expect("a started run");
+        let k = sim.step_count() - start;
+        let fb_every = self.control.map_or(u64::MAX, |c| c.feedback_every);
+        if k % fb_every == 0 {
+            self.feedback(sim, fb_every)?;
+        }
+        if k % every == 0 || k == total {
+            let (s, h) = sim.sample(self.params.max_overlap, BETA_BINS)?;
+            if k > transient {
+                for (acc, v) in self.beta_sum.iter_mut().zip(h) {
+                    *acc += v;
+                }
+            }
+            let step = sim.step_count();
+            sink.sample(&s)
+                .map_err(|m| Error::Output { step, message: m })?;
+            self.samples.push(s);
+        }
+        if k % snap == 0 || k == total {
+            let step = sim.step_count();
+            let view = sim.simulation()?;
+            sink.snapshot(view)
+                .map_err(|m| Error::Output { step, message: m })?;
+        }
+        Ok(())
+    }
+
     /// Advances at most `max_steps` steps (fewer at the end), sampling and writing snapshots
     /// as scheduled. Returns whether the run is finished.
-    pub fn advance(
+    pub fn advance<E: Engine + ?Sized>(
         &mut self,
-        sim: &mut Simulation,
+        sim: &mut E,
         max_steps: u64,
         sink: &mut dyn RunSink,
     ) -> Result<bool> {
-        let (every, transient, total, snap) = self.schedule(sim)?;
-        let start = match self.start_step {
-            Some(s) => s,
-            None => {
-                sim.add_shear_profile();
-                self.dgamma_recorded = Self::dgamma(sim)?;
-                let s = sim.step_count();
-                self.start_step = Some(s);
-                // The initial state is sample 0 (never averaged) and snapshot 0, so that
-                // every snapshot has a sample at the same index (as MDAnalysis assumes).
-                let (first, _) = Sample::of(sim)?;
-                sink.sample(sim, &first).map_err(|m| Error::Output {
-                    step: s,
-                    message: m,
-                })?;
-                self.samples.push(first);
-                sink.snapshot(sim).map_err(|m| Error::Output {
-                    step: s,
-                    message: m,
-                })?;
-                s
-            }
-        };
-        let fb_every = self.control.map_or(u64::MAX, |c| c.feedback_every);
+        self.start(sim, sink)?;
         let mut left = max_steps;
         while left > 0 {
-            let k = sim.step_count() - start;
-            if k >= total {
+            let Some(record) = self.next_step(&sim.params().clone(), sim.step_count())? else {
                 break;
-            }
-            let next = k + 1;
-            let sample = next % every == 0 || next == total;
-            let feedback = next % fb_every == 0;
-            if sample || feedback {
+            };
+            if record {
                 sim.step_recording()?;
             } else {
                 sim.step()?;
             }
             left -= 1;
-            if feedback {
-                self.feedback(sim, fb_every)?;
-            }
-            if sample {
-                check_stability(sim, self.params.max_overlap)?;
-                let (s, _) = Sample::of(sim)?;
-                if next > transient {
-                    let h = beta_xy_histogram(sim.state().axes(), BETA_BINS);
-                    for (acc, v) in self.beta_sum.iter_mut().zip(h) {
-                        *acc += v;
-                    }
-                }
-                let step = sim.step_count();
-                sink.sample(sim, &s)
-                    .map_err(|m| Error::Output { step, message: m })?;
-                self.samples.push(s);
-            }
-            if next % snap == 0 || next == total {
-                let step = sim.step_count();
-                sink.snapshot(sim)
-                    .map_err(|m| Error::Output { step, message: m })?;
-            }
+            self.after_step(sim, sink)?;
         }
         self.finished(sim)
     }
 
-    fn feedback(&self, sim: &mut Simulation, every: u64) -> Result<()> {
+    fn feedback<E: Engine + ?Sized>(&self, sim: &mut E, every: u64) -> Result<()> {
         let c = self.control.expect("feedback only under pressure control");
-        let p = crate::observables::pressure_tensor(sim.state(), sim.domain(), sim.contacts()?)
-            .pressure();
-        let dg = Self::dgamma(sim)? * every as f64;
+        let p = sim.pressure()?;
+        let dg = Self::dgamma(sim.params())? * every as f64;
         let x = (c.gain * dg * (p - c.pressure) / c.pressure).clamp(-c.max_step, c.max_step);
         if !x.is_finite() {
             return Err(Error::Unstable {
