@@ -7,6 +7,7 @@
 
 pub use spherocyl_core::*;
 
+pub mod batch;
 pub mod config;
 pub mod info;
 pub mod io;

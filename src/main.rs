@@ -11,7 +11,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use spherocyl::config::{Config, ProtocolKind};
 use spherocyl::info::read_info;
 use spherocyl::io::xyz::export_xyz;
-use spherocyl::run::{Outcome, Report, RunOptions, resume, start};
+use spherocyl::run::{Backend, Outcome, Report, RunOptions, resume, start};
 use spherocyl::sweep::{PointStatus, run_sweep};
 
 /// Discrete-element simulation of dense sheared spherocylinders (frictional capsules under
@@ -45,11 +45,15 @@ enum Command {
         /// No progress output.
         #[arg(long)]
         quiet: bool,
+        #[command(flatten)]
+        backend: BackendArgs,
     },
     /// Continues an interrupted run from its checkpoint.
     Resume {
         /// The run file.
         file: PathBuf,
+        #[command(flatten)]
+        backend: BackendArgs,
         /// No progress output.
         #[arg(long)]
         quiet: bool,
@@ -86,9 +90,29 @@ enum Format {
     Xyz,
 }
 
+/// Which engine runs: not part of the physics, so not a configuration key.
+#[derive(Debug, Default, Args)]
+struct BackendArgs {
+    /// `cpu`, or `gpu` (wgpu compute shaders on Vulkan: shear at fixed volume; a sweep runs
+    /// its points as one batched ensemble).
+    #[arg(long, default_value = "cpu")]
+    backend: String,
+    /// Precision of the GPU backend: `f64` or `f32`.
+    #[arg(long, default_value = "f64")]
+    precision: String,
+}
+
+impl BackendArgs {
+    fn backend(&self) -> Result<Backend, Box<dyn std::error::Error>> {
+        Ok(Backend::parse(&self.backend, &self.precision)?)
+    }
+}
+
 /// Flags shared by the run commands; each overrides its configuration key.
 #[derive(Debug, Default, Args)]
 struct RunArgs {
+    #[command(flatten)]
+    engine: BackendArgs,
     /// Configuration file (TOML); missing keys take the defaults.
     #[arg(long)]
     config: Option<PathBuf>,
@@ -236,6 +260,7 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
                 report: args.report(),
                 stop: signals()?,
                 poll: None,
+                backend: args.engine.backend()?,
             };
             Ok(outcome_code(start(&config, kind, &opts)?))
         };
@@ -250,7 +275,12 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
             print!("{}", a.config()?.to_toml());
             Ok(ExitCode::SUCCESS)
         }
-        Command::Resume { file, quiet, lines } => {
+        Command::Resume {
+            file,
+            quiet,
+            lines,
+            backend,
+        } => {
             let (_, text) = spherocyl::run::read_run_config(&file)?;
             let config = Config::from_toml(&text, &file.display().to_string())?;
             threads(config.output.threads)?;
@@ -258,6 +288,7 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
                 report: report(quiet, lines),
                 stop: signals()?,
                 poll: None,
+                backend: backend.backend()?,
             };
             Ok(outcome_code(resume(&file, &opts)?))
         }
@@ -309,12 +340,14 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
             file,
             out_dir,
             quiet,
+            backend,
             ..
         } => {
             let opts = RunOptions {
                 report: report(quiet, true),
                 stop: signals()?,
                 poll: None,
+                backend: backend.backend()?,
             };
             let (points, summary) = run_sweep(&file, out_dir.as_deref(), &opts)?;
             let failed = points

@@ -8,8 +8,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
-use spherocyl_core::protocol::{CompressRun, SCALAR_NAMES, ShearRun};
-use spherocyl_core::{Simulation, prepare_random};
+use spherocyl_core::protocol::{CompressRun, Engine, SCALAR_NAMES, ShearRun};
+use spherocyl_core::{SimParams, Simulation, prepare_random};
+use spherocyl_gpu::{ContextOptions, EnsembleOptions, GpuContext, GpuSimulation, Precision};
 
 use crate::config::{Config, ConfigError, ProtocolKind};
 use crate::io::h5md::{Ctx, attr_f64, attr_i64, attr_str};
@@ -30,6 +31,9 @@ pub enum RunError {
     /// A file could not be read or written.
     #[error(transparent)]
     Io(#[from] IoError),
+    /// The backend could not run this (no GPU adapter, an unsupported protocol).
+    #[error("backend: {0}")]
+    Backend(String),
 }
 
 /// How progress is shown.
@@ -54,6 +58,142 @@ pub enum Outcome {
     AlreadyFinished,
 }
 
+/// Which engine advances the particles.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Backend {
+    /// The core's rayon-parallel CPU engine.
+    #[default]
+    Cpu,
+    /// The wgpu compute-shader engine (shear at fixed volume only), in the given precision.
+    Gpu(Precision),
+}
+
+impl Backend {
+    /// Parses `"cpu"` or `"gpu"` with a precision `"f64"` or `"f32"` (ignored for the CPU).
+    pub fn parse(name: &str, precision: &str) -> Result<Backend, ConfigError> {
+        let bad = |field: &str, value: &str, allowed: &str| ConfigError::Parse {
+            origin: field.to_string(),
+            message: format!("{value:?}: allowed: {allowed}"),
+        };
+        let p = match precision {
+            "f64" => Precision::F64,
+            "f32" => Precision::F32,
+            _ => return Err(bad("precision", precision, "\"f64\", \"f32\"")),
+        };
+        match name {
+            "cpu" => Ok(Backend::Cpu),
+            "gpu" => Ok(Backend::Gpu(p)),
+            _ => Err(bad("backend", name, "\"cpu\", \"gpu\"")),
+        }
+    }
+
+    /// Name as written to the results: `cpu`, `gpu-f64`, `gpu-f32`.
+    pub fn name(&self) -> String {
+        match self {
+            Backend::Cpu => "cpu".into(),
+            Backend::Gpu(p) => format!("gpu-{}", p.name()),
+        }
+    }
+}
+
+/// The engine of one run.
+pub(crate) enum RunEngine {
+    Cpu(Simulation),
+    Gpu(Box<GpuSimulation>, String),
+}
+
+impl RunEngine {
+    /// `sim` on `backend`; a GPU device is opened here (a clear error when there is none).
+    pub(crate) fn new(sim: Simulation, backend: Backend, kind: ProtocolKind) -> Result<Self, RunError> {
+        match backend {
+            Backend::Cpu => Ok(RunEngine::Cpu(sim)),
+            Backend::Gpu(precision) => {
+                if kind != ProtocolKind::Shear {
+                    return Err(RunError::Backend(format!(
+                        "the `{}` protocol changes the box and runs on the CPU backend; the GPU backend runs `shear`",
+                        kind.name()
+                    )));
+                }
+                let ctx = gpu_context(precision)?;
+                let adapter = ctx.describe();
+                let options = EnsembleOptions {
+                    precision,
+                    ..Default::default()
+                };
+                let g = GpuSimulation::new(ctx, sim, options).map_err(|e| RunError::Backend(e.to_string()))?;
+                Ok(RunEngine::Gpu(Box::new(g), adapter))
+            }
+        }
+    }
+
+    pub(crate) fn engine(&mut self) -> &mut dyn Engine {
+        match self {
+            RunEngine::Cpu(s) => s,
+            RunEngine::Gpu(g, _) => g.as_mut(),
+        }
+    }
+
+    pub(crate) fn cpu(&mut self) -> Option<&mut Simulation> {
+        match self {
+            RunEngine::Cpu(s) => Some(s),
+            RunEngine::Gpu(..) => None,
+        }
+    }
+
+    pub(crate) fn len(&self) -> usize {
+        match self {
+            RunEngine::Cpu(s) => s.state().len(),
+            RunEngine::Gpu(g, _) => g.len(),
+        }
+    }
+
+    pub(crate) fn step_count(&self) -> u64 {
+        match self {
+            RunEngine::Cpu(s) => s.step_count(),
+            RunEngine::Gpu(g, _) => g.step_count(),
+        }
+    }
+
+    pub(crate) fn strain(&self) -> f64 {
+        match self {
+            RunEngine::Cpu(s) => s.strain(),
+            RunEngine::Gpu(g, _) => g.strain(),
+        }
+    }
+
+    pub(crate) fn volume_fraction(&self) -> f64 {
+        match self {
+            RunEngine::Cpu(s) => s.volume_fraction(),
+            RunEngine::Gpu(g, _) => g.volume_fraction(),
+        }
+    }
+
+    pub(crate) fn params(&self) -> SimParams {
+        match self {
+            RunEngine::Cpu(s) => *s.params(),
+            RunEngine::Gpu(g, _) => *Engine::params(g.as_ref()),
+        }
+    }
+
+    /// Which backend and device, for the results.
+    pub(crate) fn describe(&self) -> String {
+        match self {
+            RunEngine::Cpu(_) => "cpu".into(),
+            RunEngine::Gpu(_, adapter) => format!("gpu: {adapter}"),
+        }
+    }
+}
+
+/// Opens the GPU device for `precision`.
+pub(crate) fn gpu_context(precision: Precision) -> Result<Arc<GpuContext>, RunError> {
+    GpuContext::new(&ContextOptions {
+        precision,
+        ..Default::default()
+    })
+    .map(Arc::new)
+    .map_err(|e| RunError::Backend(e.to_string()))
+}
+
 /// Options of a run that are not part of its physics.
 #[derive(Clone)]
 pub struct RunOptions {
@@ -64,6 +204,8 @@ pub struct RunOptions {
     /// Called between chunks (about every 0.05 s); returning true asks for the same clean
     /// stop (the Python bindings check for KeyboardInterrupt here).
     pub poll: Option<Arc<dyn Fn() -> bool + Send + Sync>>,
+    /// The engine (the results do not depend on it beyond rounding; see docs/gpu.md).
+    pub backend: Backend,
 }
 
 impl std::fmt::Debug for RunOptions {
@@ -72,6 +214,7 @@ impl std::fmt::Debug for RunOptions {
             .field("report", &self.report)
             .field("stop", &self.stop)
             .field("poll", &self.poll.is_some())
+            .field("backend", &self.backend)
             .finish()
     }
 }
@@ -82,25 +225,32 @@ impl Default for RunOptions {
             report: Report::Auto,
             stop: Arc::new(AtomicBool::new(false)),
             poll: None,
+            backend: Backend::Cpu,
         }
     }
 }
 
-struct Running {
-    kind: ProtocolKind,
-    config: Config,
-    config_toml: String,
-    sim: Simulation,
-    protocol: ProtocolState,
-    writer: H5mdWriter,
-    wall_seconds: f64,
-    timed_steps: u64,
+pub(crate) struct Running {
+    pub(crate) kind: ProtocolKind,
+    pub(crate) config: Config,
+    pub(crate) config_toml: String,
+    pub(crate) sim: RunEngine,
+    pub(crate) protocol: ProtocolState,
+    pub(crate) writer: H5mdWriter,
+    pub(crate) wall_seconds: f64,
+    pub(crate) timed_steps: u64,
 }
 
 /// Starts a run of `kind` with `config` (already validated or not), writing
 /// `config.output.path` and its checkpoint.
 pub fn start(config: &Config, kind: ProtocolKind, opts: &RunOptions) -> Result<Outcome, RunError> {
     config.validate(kind)?;
+    if opts.backend != Backend::Cpu && kind != ProtocolKind::Shear {
+        return Err(RunError::Backend(format!(
+            "the `{}` protocol changes the box and runs on the CPU backend; the GPU backend runs `shear`",
+            kind.name()
+        )));
+    }
     let path = config.output.path.clone();
     let _ = std::fs::remove_file(checkpoint_path(&path));
     let mut system = config.system;
@@ -125,7 +275,7 @@ pub fn start(config: &Config, kind: ProtocolKind, opts: &RunOptions) -> Result<O
         );
     }
     let (state, bx) = prepare_random(&system)?;
-    let sim = Simulation::with_box(state, bx, dynamics)?;
+    let sim = RunEngine::new(Simulation::with_box(state, bx, dynamics)?, opts.backend, kind)?;
     let protocol = match kind {
         ProtocolKind::Shear => ProtocolState::Shear(ShearRun::new(config.shear, None)?),
         ProtocolKind::PressureShear => {
@@ -180,7 +330,7 @@ pub fn resume(path: &Path, opts: &RunOptions) -> Result<Outcome, RunError> {
         .into());
     }
     let writer = H5mdWriter::reopen(path, c.samples, c.stages, c.snapshots)?;
-    let sim = Simulation::restore(c.sim)?;
+    let sim = RunEngine::new(Simulation::restore(c.sim)?, opts.backend, kind)?;
     if opts.report != Report::Quiet {
         eprintln!("{}: resuming at step {}", path.display(), sim.step_count());
     }
@@ -225,11 +375,12 @@ pub fn results_complete(path: &Path) -> bool {
     .unwrap_or(false)
 }
 
-fn checkpoint(run: &Running) -> Result<(), RunError> {
+pub(crate) fn checkpoint(run: &mut Running) -> Result<(), RunError> {
+    let sim = run.sim.engine().simulation()?.checkpoint();
     let c = RunCheckpoint {
         kind: run.kind,
         config_toml: run.config_toml.clone(),
-        sim: run.sim.checkpoint(),
+        sim,
         protocol: run.protocol.clone(),
         samples: run.writer.samples(),
         stages: run.writer.stages(),
@@ -241,9 +392,9 @@ fn checkpoint(run: &Running) -> Result<(), RunError> {
     Ok(())
 }
 
-fn progress_of(run: &Running) -> Result<(u64, u64), RunError> {
+pub(crate) fn progress_of(run: &mut Running) -> Result<(u64, u64), RunError> {
     Ok(match &run.protocol {
-        ProtocolState::Shear(r) => r.progress(&run.sim)?,
+        ProtocolState::Shear(r) => r.progress(run.sim.engine())?,
         ProtocolState::Compress(r) => {
             let (d, t) = r.progress();
             (d as u64, t as u64)
@@ -251,9 +402,9 @@ fn progress_of(run: &Running) -> Result<(u64, u64), RunError> {
     })
 }
 
-fn describe(run: &Running) -> String {
+pub(crate) fn describe(run: &Running) -> String {
     let rate = if run.wall_seconds > 0.0 {
-        run.timed_steps as f64 * run.sim.state().len() as f64 / run.wall_seconds
+        run.timed_steps as f64 * run.sim.len() as f64 / run.wall_seconds
     } else {
         0.0
     };
@@ -286,7 +437,7 @@ fn describe(run: &Running) -> String {
 }
 
 fn drive(mut run: Running, opts: &RunOptions) -> Result<Outcome, RunError> {
-    let n = run.sim.state().len() as u64;
+    let n = run.sim.len() as u64;
     // About 0.05 s of work per chunk: signals and the checkpoint clock are checked between
     // chunks, and the trajectory does not depend on the chunking.
     let chunk = (200_000 / n.max(1)).clamp(1, 10_000);
@@ -296,7 +447,7 @@ fn drive(mut run: Running, opts: &RunOptions) -> Result<Outcome, RunError> {
         Report::Auto => Report::Lines,
         r => r,
     };
-    let (done0, total) = progress_of(&run)?;
+    let (done0, total) = progress_of(&mut run)?;
     let bar = (report == Report::Auto).then(|| {
         let b = ProgressBar::new(total);
         b.set_style(
@@ -319,12 +470,17 @@ fn drive(mut run: Running, opts: &RunOptions) -> Result<Outcome, RunError> {
         let t0 = Instant::now();
         let s0 = run.sim.step_count();
         let finished = match &mut run.protocol {
-            ProtocolState::Shear(r) => r.advance(&mut run.sim, chunk, &mut run.writer)?,
-            ProtocolState::Compress(r) => r.advance(&mut run.sim, chunk, &mut run.writer)?,
+            ProtocolState::Shear(r) => r.advance(run.sim.engine(), chunk, &mut run.writer)?,
+            ProtocolState::Compress(r) => {
+                let sim = run.sim.cpu().ok_or_else(|| {
+                    RunError::Backend("compression runs on the CPU backend".into())
+                })?;
+                r.advance(sim, chunk, &mut run.writer)?
+            }
         };
         run.wall_seconds += t0.elapsed().as_secs_f64();
         run.timed_steps += run.sim.step_count() - s0;
-        let (done, _) = progress_of(&run)?;
+        let (done, _) = progress_of(&mut run)?;
         if let Some(b) = &bar {
             b.set_position(done);
             b.set_message(describe(&run));
@@ -339,7 +495,7 @@ fn drive(mut run: Running, opts: &RunOptions) -> Result<Outcome, RunError> {
             opts.stop.store(true, Ordering::SeqCst);
         }
         if opts.stop.load(Ordering::SeqCst) {
-            checkpoint(&run)?;
+            checkpoint(&mut run)?;
             if let Some(b) = &bar {
                 b.abandon();
             }
@@ -353,7 +509,7 @@ fn drive(mut run: Running, opts: &RunOptions) -> Result<Outcome, RunError> {
             return Ok(Outcome::Interrupted);
         }
         if last_checkpoint.elapsed().as_secs_f64() >= interval {
-            checkpoint(&run)?;
+            checkpoint(&mut run)?;
             last_checkpoint = Instant::now();
         }
     }
@@ -368,7 +524,7 @@ fn drive(mut run: Running, opts: &RunOptions) -> Result<Outcome, RunError> {
     Ok(Outcome::Finished)
 }
 
-fn write_results(run: &Running) -> Result<(), RunError> {
+pub(crate) fn write_results(run: &Running) -> Result<(), RunError> {
     let path = run.writer.path().to_path_buf();
     let file = run.writer.file();
     (|| -> hdf5::Result<()> {
@@ -429,7 +585,7 @@ fn write_results(run: &Running) -> Result<(), RunError> {
             }
         }
         let rate = if run.wall_seconds > 0.0 {
-            run.timed_steps as f64 * run.sim.state().len() as f64 / run.wall_seconds
+            run.timed_steps as f64 * run.sim.len() as f64 / run.wall_seconds
         } else {
             f64::NAN
         };
@@ -437,6 +593,7 @@ fn write_results(run: &Running) -> Result<(), RunError> {
         attr_f64(&g, "wall_seconds", run.wall_seconds)?;
         attr_i64(&g, "steps", run.sim.step_count() as i64)?;
         attr_str(&g, "protocol", run.kind.name())?;
+        attr_str(&g, "backend", &run.sim.describe())?;
         attr_i64(&g, "complete", 1)?;
         file.flush()
     })()

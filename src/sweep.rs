@@ -46,7 +46,8 @@ use crate::config::{Config, ConfigError, ProtocolKind};
 use crate::info::read_info;
 use crate::io::{IoError, checkpoint_path};
 use crate::run::{
-    Outcome, Report, RunError, RunOptions, read_run_config, results_complete, resume, start,
+    Backend, Outcome, Report, RunError, RunOptions, read_run_config, results_complete, resume,
+    start,
 };
 
 /// The `[sweep]` table.
@@ -409,10 +410,17 @@ pub fn run_sweep(
         })?;
     let quiet = opts.report == Report::Quiet;
     let total = points.len();
+    if let Backend::Gpu(precision) = opts.backend {
+        let statuses = run_sweep_batched(&points, spec.protocol, precision, opts)?;
+        let summary = spec.out_dir.join("summary.csv");
+        write_summary(&summary, &points, &statuses)?;
+        return Ok((points.into_iter().zip(statuses).collect(), summary));
+    }
     let inner = RunOptions {
         report: Report::Quiet,
         stop: opts.stop.clone(),
         poll: opts.poll.clone(),
+        backend: opts.backend,
     };
     let statuses: Vec<PointStatus> = pool.install(|| {
         points
@@ -449,6 +457,37 @@ pub fn run_sweep(
     let summary = spec.out_dir.join("summary.csv");
     write_summary(&summary, &points, &statuses)?;
     Ok((points.into_iter().zip(statuses).collect(), summary))
+}
+
+/// The points of a GPU sweep: the shear points as one batched ensemble.
+fn run_sweep_batched(
+    points: &[SweepPoint],
+    protocol: ProtocolKind,
+    precision: spherocyl_gpu::Precision,
+    opts: &RunOptions,
+) -> Result<Vec<PointStatus>, RunError> {
+    if protocol != ProtocolKind::Shear {
+        return Err(RunError::Backend(format!(
+            "a `{}` sweep changes the box and runs on the CPU backend; the GPU backend runs `shear`",
+            protocol.name()
+        )));
+    }
+    let mut statuses: Vec<Option<PointStatus>> = points
+        .iter()
+        .map(|p| existing_differs(&p.config, protocol).map(PointStatus::Failed))
+        .collect();
+    let todo: Vec<usize> = (0..points.len()).filter(|&k| statuses[k].is_none()).collect();
+    let configs: Vec<Config> = todo.iter().map(|&k| points[k].config.clone()).collect();
+    let outcomes = crate::batch::run_batch(&configs, precision, opts)?;
+    for (&k, o) in todo.iter().zip(outcomes) {
+        statuses[k] = Some(match o {
+            Ok(Outcome::Finished) => PointStatus::Ran,
+            Ok(Outcome::AlreadyFinished) => PointStatus::Skipped,
+            Ok(Outcome::Interrupted) => PointStatus::Interrupted,
+            Err(e) => PointStatus::Failed(e.to_string()),
+        });
+    }
+    Ok(statuses.into_iter().map(|s| s.expect("decided")).collect())
 }
 
 /// Columns of the summary taken from each run's results (mean and error for pairs).

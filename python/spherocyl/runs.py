@@ -78,15 +78,31 @@ def build_config(config: dict[str, Any] | None = None, **keys: Any) -> dict[str,
     return c
 
 
-def _run(protocol: str, config: dict[str, Any] | None, quiet: bool, keys: dict[str, Any]) -> RunFile:
+def _run(
+    protocol: str,
+    config: dict[str, Any] | None,
+    quiet: bool,
+    keys: dict[str, Any],
+    backend: str = "cpu",
+    precision: str = "f64",
+) -> RunFile:
     c = build_config(config, **keys)
-    path = _core.run_protocol(protocol, _toml.dumps(c), quiet)
+    path = _core.run_protocol(protocol, _toml.dumps(c), quiet, backend, precision)
     return open_run(path)
 
 
-def shear(*, config: dict[str, Any] | None = None, quiet: bool = True, **keys: Any) -> RunFile:
-    """Steady shear at fixed volume fraction; returns the finished run file."""
-    return _run("shear", config, quiet, keys)
+def shear(
+    *,
+    config: dict[str, Any] | None = None,
+    quiet: bool = True,
+    backend: str = "cpu",
+    precision: str = "f64",
+    **keys: Any,
+) -> RunFile:
+    """Steady shear at fixed volume fraction; returns the finished run file. ``backend="gpu"``
+    runs it on the GPU (wgpu compute shaders; ``precision`` "f64" or "f32"), writing the same
+    file."""
+    return _run("shear", config, quiet, keys, backend, precision)
 
 
 def pressure_shear(*, config: dict[str, Any] | None = None, quiet: bool = True, **keys: Any) -> RunFile:
@@ -99,6 +115,9 @@ def compress(*, config: dict[str, Any] | None = None, quiet: bool = True, **keys
     return _run("compress", config, quiet, keys)
 
 
-def resume(path: str | os.PathLike, quiet: bool = True) -> RunFile:
-    """Continues an interrupted run from its checkpoint; returns the finished run file."""
-    return open_run(_core.resume(os.fspath(path), quiet))
+def resume(
+    path: str | os.PathLike, quiet: bool = True, backend: str = "cpu", precision: str = "f64"
+) -> RunFile:
+    """Continues an interrupted run from its checkpoint (on ``backend``); returns the finished
+    run file."""
+    return open_run(_core.resume(os.fspath(path), quiet, backend, precision))

@@ -115,6 +115,34 @@ def run_point(protocol: str, config_toml: str, path: str, point: dict[str, Any])
         return _row(path, point, f"failed: {e}")
 
 
+def _run_batched(protocol: str, jobs: list[tuple[str, str, str, dict[str, Any]]], precision: str):
+    """The jobs ``(protocol, config TOML, path, point)`` as one batched GPU ensemble; rows."""
+    if protocol != "shear":
+        from .errors import InvalidParameterError
+
+        raise InvalidParameterError(
+            f"`backend` = \"gpu\" runs `shear` sweeps; a `{protocol}` sweep changes the box and runs on the CPU"
+        )
+    rows: list[dict[str, Any] | None] = [None] * len(jobs)
+    todo = []
+    for k, (proto, text, path, point) in enumerate(jobs):
+        if os.path.exists(path):
+            try:
+                run = open_run(path)
+                differs = config_difference(run.protocol, run.config, proto, text)
+            except Exception:  # an unreadable file is restarted, as on the CPU
+                differs = ""
+            if differs:
+                rows[k] = _row(path, point, f"failed: {path} was run with another configuration "
+                                            f"({differs}); remove it or use another out_dir")
+                continue
+        todo.append(k)
+    statuses = _core.run_batch([jobs[k][1] for k in todo], precision, True)
+    for k, status in zip(todo, statuses):
+        rows[k] = _row(jobs[k][2], jobs[k][3], status)
+    return rows
+
+
 def sweep(
     grid: dict[str, Iterable[Any]],
     *,
@@ -123,6 +151,8 @@ def sweep(
     out_dir: str | os.PathLike = "sweep",
     executor: cf.Executor | None = None,
     max_workers: int | None = None,
+    backend: str = "cpu",
+    precision: str = "f64",
     **keys: Any,
 ):
     """Runs every point of ``grid`` on ``executor`` (default: a process pool of
@@ -130,6 +160,8 @@ def sweep(
 
     ``base`` and ``keys`` give the configuration shared by every point (as in
     :func:`spherocyl.shear`); each point's own values override it. Each run uses one thread.
+    With ``backend="gpu"`` the points run as one batched ensemble on the GPU in this process
+    (``precision`` "f64" or "f32"; ``executor`` is not used), each with its own run file.
     """
     import pandas as pd
 
@@ -141,6 +173,12 @@ def sweep(
         c = build_config(base, **{**keys, **point, "out": path, "threads": 1})
         text = _core.check_config(protocol, _toml.dumps(c))
         jobs.append((protocol, text, path, point))
+    if backend == "gpu":
+        return pd.DataFrame(_run_batched(protocol, jobs, precision))
+    if backend != "cpu":
+        from .errors import InvalidParameterError
+
+        raise InvalidParameterError(f"`backend` = {backend!r}: allowed: \"cpu\", \"gpu\"")
     own = executor is None
     ex = executor or cf.ProcessPoolExecutor(max_workers=max_workers)
     try:
@@ -186,15 +224,25 @@ def sweep_file(
     out_dir: str | os.PathLike | None = None,
     executor: cf.Executor | None = None,
     max_workers: int | None = None,
+    backend: str = "cpu",
+    precision: str = "f64",
 ):
     """Runs a sweep file as :func:`sweep` runs a grid: every point on ``executor`` (default: a
     process pool of ``max_workers``), finished points read back, interrupted ones resumed.
-    ``out_dir`` replaces the file's ``sweep.out_dir``. Returns the table (one row per point)."""
+    ``out_dir`` replaces the file's ``sweep.out_dir``. Returns the table (one row per point).
+    ``backend="gpu"`` runs the points as one batched GPU ensemble (see :func:`sweep`)."""
     import pandas as pd
 
     protocol, pts = file_points(path, out_dir)
     if pts:
         os.makedirs(os.path.dirname(pts[0][0]) or ".", exist_ok=True)
+    if backend == "gpu":
+        jobs = [(protocol, text, p, _point_of(text)) for p, text, _, _ in pts]
+        return pd.DataFrame(_run_batched(protocol, jobs, precision))
+    if backend != "cpu":
+        from .errors import InvalidParameterError
+
+        raise InvalidParameterError(f"`backend` = {backend!r}: allowed: \"cpu\", \"gpu\"")
     own = executor is None
     ex = executor or cf.ProcessPoolExecutor(max_workers=max_workers)
     try:

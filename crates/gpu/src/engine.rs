@@ -141,6 +141,11 @@ impl GpuSimulation {
         self.last = None;
     }
 
+    /// The observables of the last step, which must have been recorded.
+    pub fn last_observation(&mut self) -> spherocyl_core::Result<spherocyl_core::Observation> {
+        Ok(self.observation()?.observation)
+    }
+
     fn observation(&mut self) -> spherocyl_core::Result<&GpuObservation> {
         if self.last.is_none() {
             let o = self.ensemble.observe()?.swap_remove(0);

@@ -640,6 +640,10 @@ impl GpuEnsemble {
         )?;
         let f: Vec<u32> = bytemuck::pod_collect_to_vec(&bytes[0]);
         for (b, s) in self.systems.iter().enumerate() {
+            if !s.active {
+                // A retired system keeps whatever it met; it no longer advances.
+                continue;
+            }
             let g = &f[FLAGS * b..FLAGS * (b + 1)];
             if g[FLAG_BAD] != u32::MAX {
                 return Err(GpuError::Unstable {

@@ -13,7 +13,10 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use spherocyl::config::{Config, ProtocolKind};
 use spherocyl::protocol::{SCALAR_NAMES, Sample, TENSOR_NAMES};
-use spherocyl::run::{Outcome, Report, RunOptions};
+use spherocyl::observables::Observation;
+use spherocyl::protocol::{BETA_BINS, Engine};
+use spherocyl::run::{Backend, Outcome, Report, RunOptions};
+use spherocyl_gpu::{ContextOptions, EnsembleOptions, GpuContext, GpuSimulation};
 use spherocyl::{LeesEdwardsBox, ParticleState, PrepareParams, SimParams};
 
 use convert::{
@@ -152,7 +155,16 @@ impl PySystem {
 /// A running simulation (see `spherocyl.Simulation`).
 #[pyclass(name = "Simulation", module = "spherocyl._core")]
 struct PySimulation {
+    /// The state; with the GPU backend, a mirror refreshed after each `run`.
     sim: spherocyl::Simulation,
+    gpu: Option<Box<GpuSimulation>>,
+    /// The device's observation of the last recorded step (GPU backend).
+    gpu_obs: Option<Observation>,
+}
+
+/// The backend named by `backend` and `precision`, or InvalidParameterError.
+fn backend_of(py: Python<'_>, backend: &str, precision: &str) -> PyResult<Backend> {
+    Backend::parse(backend, precision).map_err(|e| invalid(py, e.to_string()))
 }
 
 fn series_dict<'py>(py: Python<'py>, samples: &[Sample]) -> PyResult<Bound<'py, PyDict>> {
@@ -179,10 +191,35 @@ fn series_dict<'py>(py: Python<'py>, samples: &[Sample]) -> PyResult<Bound<'py, 
     Ok(d)
 }
 
+impl PySimulation {
+    /// With the GPU backend: the mirror from the device, and the last observation.
+    fn sync_mirror(&mut self, py: Python<'_>) -> PyResult<()> {
+        if let Some(g) = &mut self.gpu {
+            self.gpu_obs = g.last_observation().ok();
+            self.sim = g.simulation().map_err(|e| core_err(py, e))?.clone();
+        }
+        Ok(())
+    }
+
+    /// The observables of the last recorded step.
+    fn observation(&self, py: Python<'_>) -> PyResult<Observation> {
+        if self.gpu.is_some() {
+            return self.gpu_obs.ok_or_else(|| {
+                raise(
+                    py,
+                    "SimulationError",
+                    "no step recorded on the GPU yet: call run() first".into(),
+                )
+            });
+        }
+        self.sim.observe().map_err(|e| core_err(py, e))
+    }
+}
+
 #[pymethods]
 impl PySimulation {
     #[new]
-    #[pyo3(signature = (system, mu=1.0, shear_rate=1e-3, dt=0.01, restitution=0.7, k_n=1.0, kt_over_kn=2.0/7.0, c_t=0.0, mass=1.0, skin=0.1, backend="cpu", shear_profile=true))]
+    #[pyo3(signature = (system, mu=1.0, shear_rate=1e-3, dt=0.01, restitution=0.7, k_n=1.0, kt_over_kn=2.0/7.0, c_t=0.0, mass=1.0, skin=0.1, backend="cpu", shear_profile=true, precision="f64"))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -198,15 +235,9 @@ impl PySimulation {
         skin: f64,
         backend: &str,
         shear_profile: bool,
+        precision: &str,
     ) -> PyResult<Self> {
-        if backend != "cpu" {
-            return Err(invalid(
-                py,
-                format!(
-                    "`backend` = {backend:?}: allowed: \"cpu\" (the GPU backend is not built yet)"
-                ),
-            ));
-        }
+        let backend = backend_of(py, backend, precision)?;
         let params = SimParams {
             dt,
             k_n,
@@ -237,7 +268,28 @@ impl PySimulation {
         if shear_profile && shear_rate != 0.0 {
             sim.add_shear_profile();
         }
-        Ok(PySimulation { sim })
+        let gpu = match backend {
+            Backend::Cpu => None,
+            Backend::Gpu(precision) => {
+                let ctx = GpuContext::new(&ContextOptions {
+                    precision,
+                    ..Default::default()
+                })
+                .map_err(|e| raise(py, "SimulationError", e.to_string()))?;
+                let options = EnsembleOptions {
+                    precision,
+                    ..Default::default()
+                };
+                let g = GpuSimulation::new(Arc::new(ctx), sim.clone(), options)
+                    .map_err(|e| raise(py, "SimulationError", e.to_string()))?;
+                Some(Box::new(g))
+            }
+        };
+        Ok(PySimulation {
+            sim,
+            gpu,
+            gpu_obs: None,
+        })
     }
 
     /// Advances `steps` steps, or `strain` strain units, sampling every `sample_every` steps
@@ -296,16 +348,19 @@ impl PySimulation {
         let mut done = 0;
         while done < total {
             let todo = chunk.min(total - done);
-            let sim = &mut self.sim;
+            let engine: &mut (dyn Engine + Send) = match &mut self.gpu {
+                Some(g) => g.as_mut(),
+                None => &mut self.sim,
+            };
             let start = done;
             let result: spherocyl::Result<Vec<Sample>> = py.detach(|| {
                 let mut out = Vec::new();
                 for k in start..start + todo {
                     if (k + 1) % every == 0 || k + 1 == total {
-                        sim.step_recording()?;
-                        out.push(Sample::of(sim)?.0);
+                        engine.step_recording()?;
+                        out.push(engine.sample(f64::INFINITY, BETA_BINS)?.0);
                     } else {
-                        sim.step()?;
+                        engine.step()?;
                     }
                 }
                 Ok(out)
@@ -314,15 +369,17 @@ impl PySimulation {
             done += todo;
             if let Some(b) = &bar {
                 b.set_position(done);
-                b.set_message(format!("strain {:.4}", self.sim.strain()));
+                b.set_message(format!("strain {:.4}", samples.last().map_or(f64::NAN, |s| s.strain)));
             }
             if let Err(e) = py.check_signals() {
                 if let Some(b) = &bar {
                     b.abandon();
                 }
+                self.sync_mirror(py)?;
                 return Err(e);
             }
         }
+        self.sync_mirror(py)?;
         if let Some(b) = &bar {
             b.finish_and_clear();
         }
@@ -448,13 +505,20 @@ impl PySimulation {
     /// overlap, normal_force and tangential_force (on i), history (the tangential spring),
     /// branch (r_i - r_j, minimum image), side_i, side_j, sliding.
     fn contacts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        if self.gpu.is_some() {
+            return Err(raise(
+                py,
+                "SimulationError",
+                "per-contact arrays are not kept by the GPU backend (its contact statistics are in the samples): use backend=\"cpu\"".into(),
+            ));
+        }
         let cs = self.sim.contacts().map_err(|e| core_err(py, e))?;
         contact_dict(py, cs, self.sim.state().positions())
     }
 
     /// Pressure tensor of the last step: dict with total, kinetic and contact (3, 3).
     fn pressure_tensor<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let o = self.sim.observe().map_err(|e| core_err(py, e))?;
+        let o = self.observation(py)?;
         let d = PyDict::new(py);
         d.set_item("total", matrix(py, &o.pressure_tensor.total()))?;
         d.set_item("kinetic", matrix(py, &o.pressure_tensor.kinetic))?;
@@ -465,7 +529,7 @@ impl PySimulation {
     /// Stresses of the last step: shear_stress (-P_xy), pressure (tr P / 3), the normal-stress
     /// differences n1 = P_xx - P_yy and n2 = P_yy - P_zz (of P; sign conventions of MODEL.md).
     fn stress<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let o = self.sim.observe().map_err(|e| core_err(py, e))?;
+        let o = self.observation(py)?;
         let d = PyDict::new(py);
         d.set_item("shear_stress", o.shear_stress())?;
         d.set_item("pressure", o.pressure())?;
@@ -477,7 +541,7 @@ impl PySimulation {
     /// Energies of the last step (kinetic translational, peculiar, rotational; elastic normal
     /// and tangential), in k_n D_s^2.
     fn energies<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let e = self.sim.observe().map_err(|e| core_err(py, e))?.energies;
+        let e = self.observation(py)?.energies;
         let d = PyDict::new(py);
         d.set_item("translational", e.translational)?;
         d.set_item("translational_peculiar", e.translational_peculiar)?;
@@ -649,14 +713,17 @@ fn protocol_kind(py: Python<'_>, name: &str) -> PyResult<ProtocolKind> {
 /// text, writing its H5MD file (the same as the command line). The GIL is released; Ctrl-C
 /// writes a checkpoint and raises KeyboardInterrupt. Returns the run file's path.
 #[pyfunction]
-#[pyo3(signature = (protocol, config_toml, quiet=true))]
+#[pyo3(signature = (protocol, config_toml, quiet=true, backend="cpu", precision="f64"))]
 fn run_protocol(
     py: Python<'_>,
     protocol: &str,
     config_toml: &str,
     quiet: bool,
+    backend: &str,
+    precision: &str,
 ) -> PyResult<String> {
     let kind = protocol_kind(py, protocol)?;
+    let backend = backend_of(py, backend, precision)?;
     let config =
         Config::from_toml(config_toml, "configuration").map_err(|e| invalid(py, e.to_string()))?;
     config
@@ -674,6 +741,7 @@ fn run_protocol(
             }
             hit
         })),
+        backend,
     };
     let path = config.output.path.display().to_string();
     let outcome = py.detach(|| spherocyl::run::start(&config, kind, &opts));
@@ -689,16 +757,60 @@ fn run_protocol(
 
 /// Continues an interrupted run file from its checkpoint. Returns its path.
 #[pyfunction]
-#[pyo3(signature = (path, quiet=true))]
-fn resume(py: Python<'_>, path: &str, quiet: bool) -> PyResult<String> {
+#[pyo3(signature = (path, quiet=true, backend="cpu", precision="f64"))]
+fn resume(py: Python<'_>, path: &str, quiet: bool, backend: &str, precision: &str) -> PyResult<String> {
     let opts = RunOptions {
         report: if quiet { Report::Quiet } else { Report::Auto },
+        backend: backend_of(py, backend, precision)?,
         ..RunOptions::default()
     };
     let p = std::path::PathBuf::from(path);
     py.detach(|| spherocyl::run::resume(&p, &opts))
         .map_err(|e| raise(py, "SimulationError", e.to_string()))?;
     Ok(path.to_string())
+}
+
+/// Runs shear points, given as configuration TOML texts, as one batched ensemble on the GPU
+/// (each point keeps its own run file and checkpoint). Returns each point's status: "ran",
+/// "skipped" (already finished), "interrupted" (Ctrl-C: checkpoints written) or
+/// "failed: <reason>". Raises InvalidParameterError for a bad configuration.
+#[pyfunction]
+#[pyo3(signature = (config_tomls, precision="f64", quiet=true))]
+fn run_batch(
+    py: Python<'_>,
+    config_tomls: Vec<String>,
+    precision: &str,
+    quiet: bool,
+) -> PyResult<Vec<String>> {
+    let Backend::Gpu(precision) = backend_of(py, "gpu", precision)? else {
+        unreachable!("gpu parses to a GPU backend")
+    };
+    let mut configs = Vec::with_capacity(config_tomls.len());
+    for (k, text) in config_tomls.iter().enumerate() {
+        let c = Config::from_toml(text, &format!("configuration {k}"))
+            .map_err(|e| invalid(py, e.to_string()))?;
+        c.validate(ProtocolKind::Shear)
+            .map_err(|e| invalid(py, e.to_string()))?;
+        configs.push(c);
+    }
+    let opts = RunOptions {
+        report: if quiet { Report::Quiet } else { Report::Lines },
+        stop: Arc::new(AtomicBool::new(false)),
+        poll: Some(Arc::new(|| Python::attach(|py| py.check_signals().is_err()))),
+        backend: Backend::Gpu(precision),
+    };
+    let outcomes = py
+        .detach(|| spherocyl::batch::run_batch(&configs, precision, &opts))
+        .map_err(|e| raise(py, "SimulationError", e.to_string()))?;
+    Ok(outcomes
+        .into_iter()
+        .map(|o| match o {
+            Ok(Outcome::Finished) => "ran".to_string(),
+            Ok(Outcome::AlreadyFinished) => "skipped".to_string(),
+            Ok(Outcome::Interrupted) => "interrupted".to_string(),
+            Err(e) => format!("failed: {e}"),
+        })
+        .collect())
 }
 
 /// The full default configuration as TOML text.
@@ -778,6 +890,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(contact_classes, m)?)?;
     m.add_function(wrap_pyfunction!(run_protocol, m)?)?;
     m.add_function(wrap_pyfunction!(resume, m)?)?;
+    m.add_function(wrap_pyfunction!(run_batch, m)?)?;
     m.add_function(wrap_pyfunction!(default_config, m)?)?;
     m.add_function(wrap_pyfunction!(check_config, m)?)?;
     m.add_function(wrap_pyfunction!(series_names, m)?)?;
