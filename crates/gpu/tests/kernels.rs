@@ -191,3 +191,32 @@ fn one_step_forces_torques_and_contacts_match_the_core() {
         }
     }
 }
+
+#[test]
+fn a_missing_adapter_is_a_clear_error_not_a_hang() {
+    let t = std::time::Instant::now();
+    let e = spherocyl_gpu::GpuContext::new(&spherocyl_gpu::ContextOptions {
+        adapter: Some("no-such-gpu".into()),
+        ..Default::default()
+    })
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("looked for") && e.contains("no-such-gpu") && e.contains("found"), "{e}");
+    assert!(t.elapsed().as_secs() < 30);
+}
+
+#[test]
+fn bad_ensemble_options_are_refused_by_name() {
+    let ctx = common::context(Precision::F64);
+    let sim = common::sheared(60, 0.5, 0.3, 1.0, 1e-2, 3, 0);
+    let e = GpuEnsemble::new(&ctx, &[&sim], EnsembleOptions { row_capacity: Some(1), ..Default::default() })
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("row_capacity"), "{e}");
+    let e = GpuEnsemble::new(&ctx, &[], EnsembleOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("systems"), "{e}");
+    let e = GpuEnsemble::new(&ctx, &[&sim], EnsembleOptions { steps_per_submit: 0, ..Default::default() })
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("steps_per_submit"), "{e}");
+}

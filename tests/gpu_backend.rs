@@ -1,0 +1,127 @@
+//! The GPU backend behind the run drivers: a shear run writes the same file as on the CPU, a
+//! sweep runs as one batched ensemble whose points equal single GPU runs, and an interrupted
+//! batch resumes bit for bit. Runs on lavapipe in CI. (The command line's backend flags are
+//! tested in `gpu_cli.rs`: a child process inherits HDF5's file locks, so spawning one here
+//! would race the in-process runs.)
+
+mod cli;
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use cli::{dataset_bits, scratch};
+use spherocyl::config::{Config, ProtocolKind};
+use spherocyl::run::{Backend, Outcome, Report, RunOptions, start};
+use spherocyl::sweep::{PointStatus, run_sweep};
+use spherocyl_gpu::Precision;
+
+const SWEEP: &str = r#"
+[system]
+n = 100
+phi = 0.45
+[dynamics]
+shear_rate = 1e-2
+[shear]
+transient = 0.1
+strain = 0.3
+sample_interval = 0.01
+snapshot_interval = 0.2
+[sweep]
+protocol = "shear"
+aspect_ratio = [0.0, 1.0]
+mu = [0.0, 1.0]
+out_dir = "out"
+"#;
+
+fn gpu(report: Report) -> RunOptions {
+    RunOptions {
+        report,
+        backend: Backend::Gpu(Precision::F64),
+        ..Default::default()
+    }
+}
+
+/// Every dataset of a run file except the stored configuration (it names the file).
+fn physics_bits(path: &Path) -> Vec<(String, Vec<u64>)> {
+    dataset_bits(path)
+        .into_iter()
+        .filter(|(name, _)| !name.starts_with("/parameters"))
+        .collect()
+}
+
+fn result(path: &Path, name: &str) -> (f64, f64) {
+    let f = hdf5::File::open(path).unwrap();
+    let v: Vec<f64> = f.dataset(&format!("results/{name}")).unwrap().read_raw().unwrap();
+    (v[0], v[1])
+}
+
+fn sweep_files(dir: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir.join("out"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "h5"))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn a_gpu_sweep_is_one_batch_whose_points_equal_single_gpu_runs() {
+    let dir = scratch("gpu_sweep");
+    std::fs::write(dir.join("sweep.toml"), SWEEP).unwrap();
+    let (points, summary) = run_sweep(&dir.join("sweep.toml"), Some(&dir.join("out")), &gpu(Report::Quiet)).unwrap();
+    assert_eq!(points.len(), 4);
+    assert!(points.iter().all(|(_, s)| *s == PointStatus::Ran), "{points:?}");
+    assert!(summary.exists());
+    let files = sweep_files(&dir);
+    assert_eq!(files.len(), 4);
+    // One point alone on the device gives the same file, bit for bit.
+    let (p, _) = &points[3];
+    let mut config: Config = p.config.clone();
+    config.output.path = dir.join("alone.h5");
+    assert_eq!(start(&config, ProtocolKind::Shear, &gpu(Report::Quiet)).unwrap(), Outcome::Finished);
+    assert_eq!(physics_bits(&config.output.path), physics_bits(&p.config.output.path));
+    // And on the CPU the same system gives the same physics within its error bars.
+    config.output.path = dir.join("cpu.h5");
+    let cpu = RunOptions {
+        report: Report::Quiet,
+        ..Default::default()
+    };
+    start(&config, ProtocolKind::Shear, &cpu).unwrap();
+    for name in ["shear_stress", "pressure", "s2"] {
+        let (a, ea) = result(&config.output.path, name);
+        let (b, eb) = result(&p.config.output.path, name);
+        assert!((a - b).abs() <= 3.0 * (ea * ea + eb * eb).sqrt(), "{name}: {a} ± {ea} vs {b} ± {eb}");
+    }
+    // A second call skips every finished point.
+    let (again, _) = run_sweep(&dir.join("sweep.toml"), Some(&dir.join("out")), &gpu(Report::Quiet)).unwrap();
+    assert!(again.iter().all(|(_, s)| *s == PointStatus::Skipped), "{again:?}");
+}
+
+#[test]
+fn an_interrupted_batch_resumes_bit_for_bit() {
+    let whole = scratch("gpu_batch_whole");
+    let cut = scratch("gpu_batch_cut");
+    for d in [&whole, &cut] {
+        std::fs::write(d.join("sweep.toml"), SWEEP).unwrap();
+    }
+    run_sweep(&whole.join("sweep.toml"), Some(&whole.join("out")), &gpu(Report::Quiet)).unwrap();
+    // Stop at the second poll (after 2000 steps of the 4000).
+    let calls = Arc::new(AtomicUsize::new(0));
+    let c = calls.clone();
+    let opts = RunOptions {
+        poll: Some(Arc::new(move || c.fetch_add(1, Ordering::SeqCst) >= 1)),
+        ..gpu(Report::Quiet)
+    };
+    let (points, _) = run_sweep(&cut.join("sweep.toml"), Some(&cut.join("out")), &opts).unwrap();
+    assert!(points.iter().all(|(_, s)| *s == PointStatus::Interrupted), "{points:?}");
+    for (p, _) in &points {
+        assert!(spherocyl::io::checkpoint_path(&p.config.output.path).exists());
+    }
+    let (points, _) = run_sweep(&cut.join("sweep.toml"), Some(&cut.join("out")), &gpu(Report::Quiet)).unwrap();
+    assert!(points.iter().all(|(_, s)| *s == PointStatus::Ran), "{points:?}");
+    for (a, b) in sweep_files(&whole).iter().zip(sweep_files(&cut)) {
+        assert_eq!(physics_bits(a), physics_bits(&b), "{}", b.display());
+    }
+}
