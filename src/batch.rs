@@ -43,6 +43,7 @@ fn open_point(config: &Config) -> Result<Running, RunError> {
             writer,
             wall_seconds: c.wall_seconds,
             timed_steps: c.timed_steps,
+            backend_label: None,
         });
     }
     config.validate(kind)?;
@@ -61,6 +62,7 @@ fn open_point(config: &Config) -> Result<Running, RunError> {
         writer,
         wall_seconds: 0.0,
         timed_steps: 0,
+        backend_label: None,
     })
 }
 
@@ -143,6 +145,10 @@ pub fn run_batch(
         .iter()
         .map(|c| c.output.checkpoint_interval)
         .fold(f64::INFINITY, f64::min);
+    let label = format!("gpu ({} batch of {}): {adapter}", precision.name(), live.len());
+    for &k in &live {
+        runs[k].as_mut().expect("live").backend_label = Some(label.clone());
+    }
     let mut active = vec![true; live.len()];
     let mut last_checkpoint = Instant::now();
     let t0 = Instant::now();

@@ -239,6 +239,8 @@ pub(crate) struct Running {
     pub(crate) writer: H5mdWriter,
     pub(crate) wall_seconds: f64,
     pub(crate) timed_steps: u64,
+    /// What ran it, when not `sim`'s own backend (a batched GPU ensemble keeps CPU mirrors).
+    pub(crate) backend_label: Option<String>,
 }
 
 /// Starts a run of `kind` with `config` (already validated or not), writing
@@ -292,6 +294,7 @@ pub fn start(config: &Config, kind: ProtocolKind, opts: &RunOptions) -> Result<O
         writer,
         wall_seconds: 0.0,
         timed_steps: 0,
+        backend_label: None,
     };
     drive(run, opts)
 }
@@ -343,6 +346,7 @@ pub fn resume(path: &Path, opts: &RunOptions) -> Result<Outcome, RunError> {
         writer,
         wall_seconds: c.wall_seconds,
         timed_steps: c.timed_steps,
+        backend_label: None,
     };
     drive(run, opts)
 }
@@ -593,7 +597,8 @@ pub(crate) fn write_results(run: &Running) -> Result<(), RunError> {
         attr_f64(&g, "wall_seconds", run.wall_seconds)?;
         attr_i64(&g, "steps", run.sim.step_count() as i64)?;
         attr_str(&g, "protocol", run.kind.name())?;
-        attr_str(&g, "backend", &run.sim.describe())?;
+        let backend = run.backend_label.clone().unwrap_or_else(|| run.sim.describe());
+        attr_str(&g, "backend", &backend)?;
         attr_i64(&g, "complete", 1)?;
         file.flush()
     })()

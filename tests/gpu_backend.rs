@@ -76,6 +76,11 @@ fn a_gpu_sweep_is_one_batch_whose_points_equal_single_gpu_runs() {
     assert!(summary.exists());
     let files = sweep_files(&dir);
     assert_eq!(files.len(), 4);
+    let f = hdf5::File::open(&files[0]).unwrap();
+    let backend: hdf5::types::VarLenUnicode =
+        f.group("results").unwrap().attr("backend").unwrap().read_scalar().unwrap();
+    assert!(backend.as_str().starts_with("gpu (f64 batch of 4)"), "{}", backend.as_str());
+    drop(f);
     // One point alone on the device gives the same file, bit for bit.
     let (p, _) = &points[3];
     let mut config: Config = p.config.clone();

@@ -568,11 +568,15 @@ def reproduce(
     figures: Iterable[str] | None = None,
     sweeps_dir: str | os.PathLike | None = None,
     log: Callable[[str], None] = print,
+    backend: str = "cpu",
+    precision: str = "f64",
 ) -> dict[str, Any]:
     """Runs the missing points of ``budget`` (unless ``run`` is False), draws the figures and
     writes ``fits.json``, ``results.csv`` and ``report.md`` into ``out_dir``. Returns a dict:
     ``figures`` (name -> files), ``fits``, ``failed`` (points that failed), ``totals``.
-    A figure whose data is missing is reported in ``failed`` and the others are still drawn."""
+    A figure whose data is missing is reported in ``failed`` and the others are still drawn.
+    ``backend="gpu"`` runs every shear point as one batched GPU ensemble in this process (in
+    ``precision``); the other protocols still run on ``executor``."""
     import matplotlib
 
     if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg"):
@@ -583,14 +587,28 @@ def reproduce(
     points = plan(budget, out_dir, sweeps_dir=sweeps_dir, figures=figures)
     os.makedirs(os.path.join(out_dir, "runs"), exist_ok=True)
     failed: list[str] = []
+    if backend not in ("cpu", "gpu"):
+        raise InvalidParameterError(f"`backend` = {backend!r}: allowed: \"cpu\", \"gpu\"")
     if run:
-        own = executor is None
-        ex = executor or cf.ProcessPoolExecutor(max_workers=max_workers or _default_workers())
-        try:
-            rows = run_points(points, ex, log=log)
-        finally:
-            if own:
-                ex.shutdown()
+        rows = []
+        todo = points
+        if backend == "gpu":
+            from .sweep import _point_of, _run_batched
+
+            batched = {k: p for k, p in points.items() if p.protocol == "shear"}
+            todo = {k: p for k, p in points.items() if k not in batched}
+            if batched:
+                log(f"{len(batched)} shear points as one GPU batch ({precision})")
+                jobs = [(p.protocol, p.config_toml, p.path, _point_of(p.config_toml)) for p in batched.values()]
+                rows += _run_batched("shear", jobs, precision)
+        if todo:
+            own = executor is None
+            ex = executor or cf.ProcessPoolExecutor(max_workers=max_workers or _default_workers())
+            try:
+                rows += run_points(todo, ex, log=log)
+            finally:
+                if own:
+                    ex.shutdown()
         failed += [f"{os.path.basename(r['file'])}: {r['status']}" for r in rows
                    if "fail" in str(r["status"]) or "unreadable" in str(r["status"])]
     all_runs = fg.load_runs(os.path.join(out_dir, "runs"))
@@ -641,6 +659,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-run", action="store_true", help="draw and fit from the runs already there")
     ap.add_argument("--plan", action="store_true", help="list the points and their cost, run nothing")
     ap.add_argument("--sweeps", default=None, help="folder with <budget>/<figure>.toml (default: the package's)")
+    ap.add_argument("--backend", choices=("cpu", "gpu"), default="cpu",
+                    help="gpu: every shear point in one batched GPU ensemble (default cpu)")
+    ap.add_argument("--precision", choices=("f64", "f32"), default="f64", help="of the GPU backend")
     a = ap.parse_args(argv)
     prog = ap.prog
     if a.workers is not None and a.workers < 1:
@@ -671,7 +692,8 @@ def main(argv: list[str] | None = None) -> int:
         try:
             res = reproduce(a.budget, a.out, executor=executor, max_workers=a.workers, run=not a.no_run,
                             figures=a.figure, sweeps_dir=a.sweeps,
-                            log=lambda m: print(m, file=sys.stderr, flush=True))
+                            log=lambda m: print(m, file=sys.stderr, flush=True),
+                            backend=a.backend, precision=a.precision)
         finally:
             if client is not None:
                 client.close()

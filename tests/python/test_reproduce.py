@@ -171,3 +171,21 @@ def test_the_command_line_runs_on_a_dask_scheduler(tmp_path):
     fits = json.loads((tmp_path / "fits.json").read_text())["fits"]
     assert set(fits) == {"beta_xy"} and fits["beta_xy"]["mu0.peak_angle_deg"]["value"] is not None
     assert len(list((tmp_path / "runs").glob("*.h5"))) == 2
+
+
+def test_the_gpu_backend_batches_the_shear_points_and_agrees_with_the_cpu(quick, tmp_path):
+    cpu_out, _ = quick
+    res = reproduce.reproduce("quick", tmp_path, figures=["r_con"], backend="gpu", log=lambda m: None)
+    assert not res["failed"], res["failed"]
+    assert (tmp_path / "figures" / "r_con.png").stat().st_size > 1000
+    files = sorted((tmp_path / "runs").glob("shear_*.h5"))
+    assert len(files) == 12
+    for f in files:
+        gpu = spherocyl.open(f).results
+        cpu = spherocyl.open(cpu_out / "runs" / f.name).results
+        assert str(gpu["backend"]).startswith("gpu") and cpu["backend"] == "cpu", (gpu["backend"], cpu["backend"])
+        for name in ("shear_stress", "pressure"):
+            (a, ea), (b, eb) = gpu[name], cpu[name]
+            assert abs(a - b) <= 4 * math.hypot(ea, eb), (f.name, name, a, ea, b, eb)
+    with pytest.raises(InvalidParameterError, match="backend"):
+        reproduce.reproduce("quick", tmp_path, figures=["r_con"], backend="tpu")
