@@ -105,12 +105,21 @@ fn pair_forces(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
 }
 
-// Sums each particle's pair outputs in partner order: pairs (j, i) with j < i, then (i, j).
+// Each particle: the sum of its pair outputs in partner order (pairs (j, i) with j < i, then
+// (i, j)), the second half kick, and on a recorded step its observation record. One dispatch:
+// each of these reads only the particle's own results.
 @compute @workgroup_size(WG)
-fn gather_forces(@builtin(global_invocation_id) gid: vec3<u32>) {
+fn gather_kick(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
     if (i >= arrayLength(&psys)) { return; }
-    if (sysi[psys[i]].running == 0u) { return; }
+    let b = psys[i];
+    if (sysi[b].running == 0u) { return; }
+    gather_particle(i);
+    kick_particle(i, b);
+    if (ctl.record != 0u) { observe_particle(i, b); }
+}
+
+fn gather_particle(i: u32) {
     var f = vec3<real>(0.0);
     var t = vec3<real>(0.0);
     var z = 0u;

@@ -79,13 +79,9 @@ fn decide(@builtin(global_invocation_id) gid: vec3<u32>) {
     atomicAdd(&flags[FLAGS * b + FLAG_STEPS], 1u);
 }
 
-// Second half kick and the angular velocity of the new J.
-@compute @workgroup_size(WG)
-fn kick(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
-    if (i >= particle_count()) { return; }
-    let b = psys[i];
-    if (sysi[b].running == 0u) { return; }
+// Second half kick and the angular velocity of the new J (run by `gather_kick`, right after
+// the particle's forces are summed).
+fn kick_particle(i: u32, b: u32) {
     let s = sys[b];
     let half = 0.5 * s.dt;
     let sh = shape[i];

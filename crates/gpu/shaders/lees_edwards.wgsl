@@ -94,4 +94,8 @@ fn advance_box(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (o >= s.lx) { o -= s.lx; } else if (o < 0.0) { o += s.lx; }
     if (o >= s.lx || o < 0.0) { o = 0.0; }
     dynr[b].offset = o;
+    // A recorded step starts this system's P(beta_xy) counts afresh.
+    if (ctl.record != 0u) {
+        for (var k = 0u; k < BETA_BINS; k++) { atomicStore(&beta[BETA_BINS * b + k], 0u); }
+    }
 }

@@ -1,12 +1,9 @@
 // Mirrors crates/core/src/observables: the per-particle parts of the pressure tensor, the
 // nematic tensor and the energies, reduced per system on the device in a fixed order.
 
-@compute @workgroup_size(WG)
-fn observe_particles(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
-    if (i >= arrayLength(&psys)) { return; }
-    let b = psys[i];
-    if (sysi[b].running == 0u) { return; }
+// The kinetic, nematic and energy parts of particle i's record, and its P(beta_xy) bin, after
+// the second kick (run by `gather_kick`).
+fn observe_particle(i: u32, b: u32) {
     let o = OBS * i;
     let r = pos[i].xyz;
     let v = vel[i].xyz;
@@ -66,7 +63,3 @@ fn reduce_observations(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_inv
     }
 }
 
-@compute @workgroup_size(64)
-fn clear_beta(@builtin(global_invocation_id) gid: vec3<u32>) {
-    if (gid.x < arrayLength(&beta)) { atomicStore(&beta[gid.x], 0u); }
-}

@@ -571,11 +571,8 @@ impl GpuEnsemble {
         run("commit_rows", per_particle);
         run("lower_rows", per_particle);
         run("pair_forces", per_particle);
-        run("gather_forces", per_particle);
-        run("kick", per_particle);
+        run("gather_kick", per_particle);
         if record {
-            run("clear_beta", ((b as usize * BETA_BINS) as u32).div_ceil(64).max(1));
-            run("observe_particles", per_particle);
             run("reduce_observations", b);
         }
         drop(pass);

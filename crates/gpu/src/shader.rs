@@ -113,7 +113,7 @@ pub fn probe_source(p: Precision) -> String {
 }
 
 /// Entry points of the step module, in the order a step runs them.
-pub const STEP_ENTRIES: [&str; 17] = [
+pub const STEP_ENTRIES: [&str; 14] = [
     "advance_box",
     "kick_drift",
     "decide",
@@ -126,9 +126,6 @@ pub const STEP_ENTRIES: [&str; 17] = [
     "commit_rows",
     "lower_rows",
     "pair_forces",
-    "gather_forces",
-    "kick",
-    "clear_beta",
-    "observe_particles",
+    "gather_kick",
     "reduce_observations",
 ];
