@@ -83,6 +83,25 @@ fn pull(batch: &mut GpuBatch, b: usize, run: &mut Running) -> Result<(), RunErro
     Ok(())
 }
 
+/// Retires, with its error, every live system that the device reports in trouble (unstable,
+/// a neighbour row outgrown); an error of the device itself stops the batch.
+fn retire_failures(
+    batch: &mut GpuBatch,
+    active: &mut [bool],
+    mut fail: impl FnMut(usize, RunError),
+) -> Result<(), RunError> {
+    while let Err(e) = batch.ensemble().check() {
+        let b = match &e {
+            GpuError::Unstable { system, .. } | GpuError::RowOverflow { system, .. } => *system,
+            _ => return Err(RunError::Backend(e.to_string())),
+        };
+        active[b] = false;
+        let _ = batch.retire(b);
+        fail(b, RunError::Backend(e.to_string()));
+    }
+    Ok(())
+}
+
 /// Runs the shear points `configs` as one ensemble in `precision`. Returns each point's
 /// outcome, in order.
 pub fn run_batch(
@@ -163,38 +182,48 @@ pub fn run_batch(
         let t_chunk = Instant::now();
         // Decide this step for every live point.
         let mut record = false;
+        let mut finishing = Vec::new();
         for (b, &k) in live.iter().enumerate() {
             if !active[b] {
                 continue;
             }
             let p = *batch.ensemble().params(b);
             let step = batch.ensemble().step_count(b);
-            let run = runs[k].as_mut().expect("live");
-            match shear(run).next_step(&p, step) {
+            match shear(runs[k].as_mut().expect("live")).next_step(&p, step) {
                 Ok(Some(r)) => record |= r,
-                Ok(None) => {
-                    // Finished: results from the device state.
-                    active[b] = false;
-                    let done = batch
-                        .retire(b)
-                        .map_err(|e| RunError::Backend(e.to_string()))
-                        .and_then(|_| pull(&mut batch, b, run))
-                        .and_then(|_| write_results(run));
-                    match done {
-                        Ok(()) => {
-                            let _ = std::fs::remove_file(checkpoint_path(run.writer.path()));
-                            if !quiet {
-                                eprintln!("finished: {}", run.writer.path().display());
-                            }
-                            outcomes[k] = Some(Ok(Outcome::Finished));
-                        }
-                        Err(e) => fail(&mut outcomes, k, e),
-                    }
-                }
+                Ok(None) => finishing.push(b),
                 Err(e) => {
                     active[b] = false;
                     let _ = batch.retire(b);
                     fail(&mut outcomes, k, e.into());
+                }
+            }
+        }
+        if !finishing.is_empty() {
+            // Read finished points back from a sound device state: retire any system in
+            // trouble first.
+            retire_failures(&mut batch, &mut active, |b, e| fail(&mut outcomes, live[b], e))?;
+            for b in finishing {
+                if !active[b] {
+                    continue;
+                }
+                active[b] = false;
+                let k = live[b];
+                let run = runs[k].as_mut().expect("live");
+                let done = batch
+                    .retire(b)
+                    .map_err(|e| RunError::Backend(e.to_string()))
+                    .and_then(|_| pull(&mut batch, b, run))
+                    .and_then(|_| write_results(run));
+                match done {
+                    Ok(()) => {
+                        let _ = std::fs::remove_file(checkpoint_path(run.writer.path()));
+                        if !quiet {
+                            eprintln!("finished: {}", run.writer.path().display());
+                        }
+                        outcomes[k] = Some(Ok(Outcome::Finished));
+                    }
+                    Err(e) => fail(&mut outcomes, k, e),
                 }
             }
         }
@@ -205,15 +234,7 @@ pub fn run_batch(
         steps += 1;
         if record {
             // A system in trouble is retired with its error; the others go on.
-            while let Err(e) = batch.ensemble().check() {
-                let b = match &e {
-                    GpuError::Unstable { system, .. } | GpuError::RowOverflow { system, .. } => *system,
-                    _ => return Err(RunError::Backend(e.to_string())),
-                };
-                active[b] = false;
-                let _ = batch.retire(b);
-                fail(&mut outcomes, live[b], RunError::Backend(e.to_string()));
-            }
+            retire_failures(&mut batch, &mut active, |b, e| fail(&mut outcomes, live[b], e))?;
         }
         for (b, &k) in live.iter().enumerate() {
             if !active[b] {
@@ -243,6 +264,7 @@ pub fn run_batch(
             }
             let stop = opts.stop.load(Ordering::SeqCst);
             if stop || last_checkpoint.elapsed().as_secs_f64() >= interval {
+                retire_failures(&mut batch, &mut active, |b, e| fail(&mut outcomes, live[b], e))?;
                 for (b, &k) in live.iter().enumerate() {
                     if active[b] {
                         let run = runs[k].as_mut().expect("live");

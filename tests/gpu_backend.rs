@@ -130,3 +130,36 @@ fn an_interrupted_batch_resumes_bit_for_bit() {
         assert_eq!(physics_bits(a), physics_bits(&b), "{}", b.display());
     }
 }
+
+#[test]
+fn a_system_that_blows_up_fails_alone_while_the_batch_goes_on() {
+    let dir = scratch("gpu_batch_blowup");
+    std::fs::write(
+        dir.join("sweep.toml"),
+        r#"
+[system]
+n = 100
+aspect_ratio = 0.0
+phi = 0.62
+[shear]
+transient = 0.0
+strain = 5.0
+sample_interval = 0.01
+[sweep]
+protocol = "shear"
+out_dir = "out"
+[[sweep.grid]]
+shear_rate = [1.0]
+[[sweep.grid]]
+shear_rate = [1e-2]
+set = { "shear.strain" = 0.1 }
+"#,
+    )
+    .unwrap();
+    let (points, _) = run_sweep(&dir.join("sweep.toml"), Some(&dir.join("out")), &gpu(Report::Quiet)).unwrap();
+    match &points[0].1 {
+        PointStatus::Failed(m) => assert!(m.contains("instability") || m.contains("unstable"), "{m}"),
+        s => panic!("the rate-1 point should blow up: {s:?}"),
+    }
+    assert_eq!(points[1].1, PointStatus::Ran, "{points:?}");
+}

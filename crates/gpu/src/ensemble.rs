@@ -768,12 +768,13 @@ impl GpuEnsemble {
         Ok(Simulation::restore(self.download_checkpoint(b)?)?)
     }
 
-    /// [`GpuEnsemble::download`] as a checkpoint.
+    /// [`GpuEnsemble::download`] as a checkpoint. Checks the ensemble first, so that no
+    /// snapshot or checkpoint is ever taken of a state that went wrong since the last check.
     pub fn download_checkpoint(&mut self, b: usize) -> Result<SimulationCheckpoint> {
         if b >= self.systems.len() {
             return Err(GpuError::invalid("system", b, format!("0..{}", self.systems.len())));
         }
-        self.flush();
+        self.check()?;
         let p = self.options.precision;
         let rb = p.bytes() as u64;
         let s = self.systems[b].clone();
