@@ -15,7 +15,7 @@ fn cell_index(b: u32, cx: u32, cy: u32, cz: u32) -> u32 {
 @compute @workgroup_size(WG)
 fn cell_count_kernel(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i >= arrayLength(&psys)) { return; }
+    if (i >= arrayLength(&shape)) { return; }
     let b = psys[i];
     if (!rebuilding(b)) { return; }
     let s = sys[b];
@@ -73,7 +73,7 @@ fn scan_add(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id
 @compute @workgroup_size(WG)
 fn cell_scatter(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i >= arrayLength(&psys)) { return; }
+    if (i >= arrayLength(&shape)) { return; }
     if (!rebuilding(psys[i])) { return; }
     let c = rown[4u * i + ROW_CELL];
     let slot = atomicSub(&cell_count[c], 1u) - 1u;

@@ -28,9 +28,13 @@ struct SystemIndex {
     running: u32,
 }
 
-// Lees-Edwards state of each system that the step changes (host struct `SystemDyn`).
+// Lees-Edwards state of each system that the step changes (host struct `SystemDyn`): the
+// offset; in f32, the exact offset at the start of the submission (`offset_base`, written by
+// the host, which keeps the offset in f64); the strain path since the last list build (the
+// rebuild criterion's affine term: a difference of two absolute strain paths would stop
+// growing in f32); the scaling slack.
 struct SystemDyn {
-    offset: real, strain_path: real, ref_strain_path: real, slack: real,
+    offset: real, offset_base: real, since_build: real, slack: real,
 }
 
 // Slots of `flags`, per system.
@@ -41,6 +45,7 @@ const FLAG_OVERFLOW: u32 = 3u;  // largest neighbour row length met beyond the c
 const FLAG_STEPS: u32 = 4u;     // steps advanced on the device
 const FLAG_BUILDS: u32 = 5u;    // list builds on the device
 const FLAG_ASYM: u32 = 6u;      // pairs listed from one side only (must stay 0)
+const FLAG_BASE_STEPS: u32 = 7u; // f32: steps since the host wrote offset_base
 const FLAGS: u32 = 8u;
 
 struct Control {
@@ -56,6 +61,8 @@ struct Control {
 @group(0) @binding(2) var<storage, read_write> dynr: array<SystemDyn>;
 @group(0) @binding(3) var<storage, read_write> flags: array<atomic<u32>>;
 @group(0) @binding(4) var<storage, read> psys: array<u32>;
+// Particle count: the length of `shape` (one vec4 per particle, never padded; `psys` is
+// padded to 16 bytes).
 // (h = L/2, radius = D/2, 1/I_par, 1/I_perp)
 @group(0) @binding(5) var<storage, read> shape: array<vec4<real>>;
 @group(0) @binding(6) var<storage, read_write> pos: array<vec4<real>>;

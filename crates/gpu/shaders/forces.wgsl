@@ -27,7 +27,7 @@ fn law_of(b: u32) -> Law {
 @compute @workgroup_size(WG)
 fn pair_forces(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i >= arrayLength(&psys)) { return; }
+    if (i >= arrayLength(&shape)) { return; }
     let b = psys[i];
     if (sysi[b].running == 0u) { return; }
     let law = law_of(b);
@@ -111,7 +111,7 @@ fn pair_forces(@builtin(global_invocation_id) gid: vec3<u32>) {
 @compute @workgroup_size(WG)
 fn gather_kick(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i >= arrayLength(&psys)) { return; }
+    if (i >= arrayLength(&shape)) { return; }
     let b = psys[i];
     if (sysi[b].running == 0u) { return; }
     gather_particle(i);

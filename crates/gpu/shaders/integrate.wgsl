@@ -1,7 +1,7 @@
 // Mirrors Simulation::kick_drift and Simulation::kick of crates/core/src/simulation.rs and
 // NeighborList::needs_rebuild of crates/core/src/neighbor/verlet.rs.
 
-fn particle_count() -> u32 { return arrayLength(&psys); }
+fn particle_count() -> u32 { return arrayLength(&shape); }
 
 // First half kick of v and J, drift (with the peculiar displacement for the list criterion),
 // Lees-Edwards wrap, Richardson rotation; then this particle's part of the rebuild criterion.
@@ -68,11 +68,11 @@ fn decide(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     let s = sys[b];
     let max_e = real(bitcast<f32>(atomicExchange(&flags[FLAGS * b + FLAG_MAX_E], 0u)));
-    let affine = (dynr[b].strain_path - dynr[b].ref_strain_path) * (s.range + s.skin);
+    let affine = dynr[b].since_build * (s.range + s.skin);
     let rebuild = 2.0 * sqrt(max_e) + affine + dynr[b].slack > s.skin;
     atomicStore(&flags[FLAGS * b + FLAG_REBUILD], select(0u, 1u, rebuild));
     if (rebuild) {
-        dynr[b].ref_strain_path = dynr[b].strain_path;
+        dynr[b].since_build = 0.0;
         dynr[b].slack = 0.0;
         atomicAdd(&flags[FLAGS * b + FLAG_BUILDS], 1u);
     }

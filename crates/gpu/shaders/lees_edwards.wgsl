@@ -89,9 +89,19 @@ fn advance_box(@builtin(global_invocation_id) gid: vec3<u32>) {
     let b = gid.x;
     if (b >= arrayLength(&sysi) || sysi[b].running == 0u) { return; }
     let s = sys[b];
-    dynr[b].strain_path += s.dgamma_abs;
-    var o = dynr[b].offset + s.shift_per_step;
-    if (o >= s.lx) { o -= s.lx; } else if (o < 0.0) { o += s.lx; }
+    dynr[b].since_build += s.dgamma_abs;
+    var o: real;
+    if (OFFSET_FROM_BASE) {
+        // f32: increments far below the offset's ulp would vanish from a running sum; count
+        // them from the exact offset the host wrote at the start of the submission instead.
+        let k = atomicAdd(&flags[FLAGS * b + FLAG_BASE_STEPS], 1u) + 1u;
+        o = dynr[b].offset_base + real(k) * s.shift_per_step;
+        o -= s.lx * floor(o * s.inv_lx);
+    } else {
+        // f64: exactly the core's arithmetic (LeesEdwardsBox::advance).
+        o = dynr[b].offset + s.shift_per_step;
+        if (o >= s.lx) { o -= s.lx; } else if (o < 0.0) { o += s.lx; }
+    }
     if (o >= s.lx || o < 0.0) { o = 0.0; }
     dynr[b].offset = o;
     // A recorded step starts this system's P(beta_xy) counts afresh.

@@ -20,7 +20,7 @@ fn near_pair(bs: u32, a: u32, b: u32) -> bool {
 @compute @workgroup_size(WG)
 fn build_rows(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i >= arrayLength(&psys)) { return; }
+    if (i >= arrayLength(&shape)) { return; }
     let b = psys[i];
     if (!rebuilding(b)) { return; }
     let s = sys[b];
@@ -88,7 +88,7 @@ fn build_rows(@builtin(global_invocation_id) gid: vec3<u32>) {
 @compute @workgroup_size(WG)
 fn commit_rows(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i >= arrayLength(&psys)) { return; }
+    if (i >= arrayLength(&shape)) { return; }
     if (!rebuilding(psys[i])) { return; }
     let n = rown[4u * i + ROW_NEW];
     let base = KMAX * i;
@@ -110,7 +110,7 @@ fn commit_rows(@builtin(global_invocation_id) gid: vec3<u32>) {
 @compute @workgroup_size(WG)
 fn lower_rows(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i >= arrayLength(&psys)) { return; }
+    if (i >= arrayLength(&shape)) { return; }
     let b = psys[i];
     if (!rebuilding(b)) { return; }
     let lo = rown[4u * i + ROW_LO];

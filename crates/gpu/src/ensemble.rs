@@ -17,7 +17,7 @@ use nalgebra::{Matrix3, Vector3};
 use spherocyl_core::observables::{
     ContactStats, Energies, Observation, PressureTensor, s2_and_director,
 };
-use spherocyl_core::{SimParams, Simulation, SimulationCheckpoint};
+use spherocyl_core::{LeesEdwardsBox, SimParams, Simulation, SimulationCheckpoint};
 
 use crate::context::{GpuContext, Precision};
 use crate::device::{bind_group, layout, module, pipeline, read_ranges, storage, uniform, zeroed};
@@ -35,6 +35,7 @@ const FLAG_OVERFLOW: usize = 3;
 const FLAG_STEPS: usize = 4;
 const FLAG_BUILDS: usize = 5;
 const FLAG_ASYM: usize = 6;
+const FLAG_BASE_STEPS: usize = 7;
 /// Reals per upper slot of the pair outputs.
 const PAIR_OUT: usize = 10;
 
@@ -76,6 +77,12 @@ struct HostSystem {
     step: u64,
     time: f64,
     strain: f64,
+    /// Strain path `sum |gd| dt` of the box, kept here in f64 as `LeesEdwardsBox::advance`
+    /// keeps it (the device only needs the part since its last list build).
+    strain_path: f64,
+    /// The box advanced by the core's own `LeesEdwardsBox::advance`: the exact offset, from
+    /// which the f32 device counts its steps.
+    domain: LeesEdwardsBox,
     builds0: u64,
     active: bool,
     index: SystemIndex,
@@ -281,8 +288,8 @@ impl GpuEnsemble {
             sys_index.push(index);
             sys_dyn.push(SystemDyn {
                 offset: c.offset,
-                strain_path: c.strain_path,
-                ref_strain_path: c.reference_strain_path,
+                offset_base: c.offset,
+                since_build: c.strain_path - c.reference_strain_path,
                 slack: c.slack,
             });
             flags.extend_from_slice(&[0, 0, u32::MAX, 0, 0, 0, 0, 0]);
@@ -300,6 +307,8 @@ impl GpuEnsemble {
                 step: c.step,
                 time: c.time,
                 strain: c.strain,
+                strain_path: c.strain_path,
+                domain: LeesEdwardsBox::new(c.lengths, c.params.shear_rate)?.with_offset(c.offset),
                 builds0: c.builds,
                 active: true,
                 index,
@@ -537,6 +546,20 @@ impl GpuEnsemble {
     }
 
     fn encode_step(&mut self, record: bool) {
+        if self.encoder.is_none() && self.options.precision == Precision::F32 {
+            // A new submission: its steps count from the host's exact offsets.
+            let rb = Precision::F32.bytes() as u64;
+            for (b, s) in self.systems.iter().enumerate() {
+                let base = encode_reals(&[s.domain.offset()], Precision::F32);
+                self.queue
+                    .write_buffer(self.buffers.get(B_DYNR), (4 * b as u64 + 1) * rb, &base);
+                self.queue.write_buffer(
+                    self.buffers.get(B_FLAGS),
+                    ((FLAGS * b + FLAG_BASE_STEPS) * 4) as u64,
+                    bytemuck::bytes_of(&0u32),
+                );
+            }
+        }
         let n = self.n_total as u32;
         let b = self.systems.len() as u32;
         let cells = self.n_cells as u32;
@@ -582,6 +605,8 @@ impl GpuEnsemble {
             s.step += 1;
             s.time += dt;
             s.strain += s.params.shear_rate * dt;
+            s.strain_path += (s.params.shear_rate * dt).abs();
+            s.domain.advance(dt);
         }
         self.recorded = record;
         self.pending += 1;
@@ -665,6 +690,19 @@ impl GpuEnsemble {
             }
         }
         Ok(())
+    }
+
+    /// The Lees-Edwards offset of system `b` as the device uses it (in the ensemble's
+    /// precision; [`GpuEnsemble::download`] gives the host's exact one in f32).
+    pub fn device_offset(&mut self, b: usize) -> Result<f64> {
+        self.flush();
+        let rb = self.options.precision.bytes() as u64;
+        let bytes = read_ranges(
+            &self.device,
+            &self.queue,
+            &[(self.buffers.get(B_DYNR), 4 * b as u64 * rb, rb)],
+        )?;
+        Ok(decode_reals(&bytes[0], self.options.precision)[0])
     }
 
     /// Neighbour-list builds of system `b` so far (the core's count plus the device's).
@@ -830,8 +868,12 @@ impl GpuEnsemble {
             time: s.time,
             strain: s.strain,
             lengths: s.lengths,
-            offset: dynr[0],
-            strain_path: dynr[1],
+            // f64: the device's offset, the core's arithmetic to the bit; f32: the host's exact one.
+            offset: match p {
+                Precision::F64 => dynr[0],
+                Precision::F32 => s.domain.offset(),
+            },
+            strain_path: s.strain_path,
             pending_scale: [1.0; 3],
             mass: s.mass,
             position: v3(0),
@@ -851,7 +893,7 @@ impl GpuEnsemble {
             pair_history: history,
             displacement: v3(8),
             reference_axis: v3(9),
-            reference_strain_path: dynr[2],
+            reference_strain_path: s.strain_path - dynr[2],
             slack: dynr[3],
             range: s.range,
             builds: s.builds0 + flags[FLAG_BUILDS] as u64,

@@ -60,8 +60,8 @@ pub struct SystemIndex {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
 pub struct SystemDyn {
     pub offset: f64,
-    pub strain_path: f64,
-    pub ref_strain_path: f64,
+    pub offset_base: f64,
+    pub since_build: f64,
     pub slack: f64,
 }
 

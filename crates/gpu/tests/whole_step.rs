@@ -162,3 +162,31 @@ fn f32_trajectories_stay_close_for_a_short_time() {
     // Positions near 1e1 resolve to 1e-6 in f32; 200 steps of chaotic dynamics amplify it.
     assert!(dr < 1e-3, "{dr}");
 }
+
+#[test]
+fn the_f32_offset_keeps_increments_far_below_its_rounding() {
+    // At gd = 1e-6 one step moves the offset by about 1e-7, a fifth of an f32 ulp at 7: a
+    // plain f32 running sum would not move at all.
+    use spherocyl_core::{LeesEdwardsBox, PrepareParams, SimParams, prepare_random};
+    let ctx = common::context(Precision::F32);
+    let (state, bx) = prepare_random(&PrepareParams { n: 100, aspect_ratio: 0.5, phi: 0.4, seed: 2, ..Default::default() }).unwrap();
+    let params = SimParams { shear_rate: 1e-6, ..Default::default() };
+    let start = LeesEdwardsBox::new(bx.lengths(), 1e-6).unwrap().with_offset(7.3);
+    let mut sim = Simulation::with_box(state, start, params).unwrap();
+    sim.add_shear_profile();
+    let mut exact = *sim.domain();
+    let steps = 10_000;
+    for _ in 0..steps {
+        exact.advance(params.dt);
+    }
+    let mut gpu = GpuEnsemble::new(&ctx, &[&sim], EnsembleOptions { precision: Precision::F32, ..Default::default() }).unwrap();
+    gpu.run(steps).unwrap();
+    let got = gpu.download(0).unwrap();
+    let moved = exact.offset() - sim.domain().offset();
+    let err = (gpu.device_offset(0).unwrap() - exact.offset()).abs();
+    assert_eq!(got.domain().offset(), exact.offset());
+    println!("offset moved {moved:.3e}, f32 error {err:.1e}");
+    assert!(moved > 5e-4, "{moved}");
+    assert!(err < 2e-6, "the f32 offset is off by {err} after moving {moved}");
+    assert_eq!(got.domain().strain_path(), exact.strain_path(), "the host keeps the strain path in f64");
+}
