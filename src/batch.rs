@@ -11,11 +11,12 @@
 //! the trajectories an uninterrupted one gives (the systems of a batch are independent).
 
 use std::sync::atomic::Ordering;
+
 use std::time::Instant;
 
 use spherocyl_core::Simulation;
 use spherocyl_core::protocol::{ShearRun, prepare_random};
-use spherocyl_gpu::{EnsembleOptions, GpuBatch, GpuError, Precision};
+use spherocyl_gpu::{EnsembleOptions, GpuBatch, GpuContext, GpuError, Precision};
 
 use crate::config::{Config, ProtocolKind};
 use crate::io::{
@@ -33,6 +34,13 @@ fn open_point(config: &Config) -> Result<Running, RunError> {
     let ckpt = checkpoint_path(&path);
     if ckpt.exists() {
         let c = read_checkpoint(&ckpt)?;
+        if c.kind != kind {
+            return Err(RunError::Backend(format!(
+                "{}: a checkpoint of a `{}` run; the GPU batch runs `shear`",
+                ckpt.display(),
+                c.kind.name()
+            )));
+        }
         let writer = H5mdWriter::reopen(&path, c.samples, c.stages, c.snapshots)?;
         return Ok(Running {
             kind,
@@ -102,118 +110,201 @@ fn retire_failures(
     Ok(())
 }
 
-/// Runs the shear points `configs` as one ensemble in `precision`. Returns each point's
-/// outcome, in order.
+/// Particles that one ensemble can hold on `ctx` in `precision`: the pair outputs (particles x
+/// row capacity x 10 reals) must fit one binding; rows of 40 slots are assumed (the paper's
+/// dense systems need 24 to 32).
+fn particle_budget(ctx: &GpuContext, precision: Precision) -> usize {
+    let per_particle = 40 * 10 * precision.bytes() as u64;
+    ((ctx.max_binding_bytes() / per_particle) as usize).max(1)
+}
+
+type Outcomes = Vec<Option<Result<Outcome, RunError>>>;
+
+/// Runs the shear points `configs` on the GPU in `precision`, as few batched ensembles as the
+/// device's buffers allow (each point keeps its own run file and checkpoint). Returns each
+/// point's outcome, in order; an error is returned only when no device could be opened.
 pub fn run_batch(
     configs: &[Config],
     precision: Precision,
     opts: &RunOptions,
 ) -> Result<Vec<Result<Outcome, RunError>>, RunError> {
-    let quiet = opts.report == Report::Quiet;
-    let mut outcomes: Vec<Option<Result<Outcome, RunError>>> = Vec::with_capacity(configs.len());
-    let mut runs: Vec<Option<Running>> = Vec::new();
-    for c in configs {
-        if results_complete(&c.output.path) {
-            outcomes.push(Some(Ok(Outcome::AlreadyFinished)));
-            runs.push(None);
-            continue;
-        }
-        match open_point(c) {
-            Ok(r) => {
-                outcomes.push(None);
-                runs.push(Some(r));
-            }
-            Err(e) => {
-                outcomes.push(Some(Err(e)));
-                runs.push(None);
-            }
-        }
-    }
-    // The live points, in the batch's order.
-    let live: Vec<usize> = (0..runs.len()).filter(|&k| runs[k].is_some()).collect();
-    if live.is_empty() {
-        return Ok(outcomes.into_iter().map(|o| o.expect("decided")).collect());
-    }
     let ctx = gpu_context(precision)?;
-    let adapter = ctx.describe();
-    let sims: Vec<Simulation> = live
-        .iter()
-        .map(|&k| match &mut runs[k].as_mut().expect("live").sim {
+    let mut outcomes: Outcomes = (0..configs.len()).map(|_| None).collect();
+    let mut pending = Vec::new();
+    for (k, c) in configs.iter().enumerate() {
+        if results_complete(&c.output.path) {
+            // A kill between the results and the removal of the checkpoint leaves a stale one.
+            let _ = std::fs::remove_file(checkpoint_path(&c.output.path));
+            outcomes[k] = Some(Ok(Outcome::AlreadyFinished));
+        } else {
+            pending.push(k);
+        }
+    }
+    let budget = particle_budget(&ctx, precision);
+    let mut chunks: Vec<Vec<usize>> = Vec::new();
+    let mut filled = usize::MAX;
+    for k in pending {
+        let n = configs[k].system.n;
+        if filled.saturating_add(n) > budget {
+            chunks.push(Vec::new());
+            filled = 0;
+        }
+        chunks.last_mut().expect("pushed").push(k);
+        filled += n;
+    }
+    for chunk in chunks {
+        run_chunk(&ctx, configs, &chunk, precision, opts, &mut outcomes);
+    }
+    Ok(outcomes
+        .into_iter()
+        .map(|o| o.unwrap_or(Ok(Outcome::Interrupted)))
+        .collect())
+}
+
+/// Opens (in parallel: the preparations are independent) and runs the points `chunk` as one
+/// ensemble, halving it if the device refuses its size.
+fn run_chunk(
+    ctx: &GpuContext,
+    configs: &[Config],
+    chunk: &[usize],
+    precision: Precision,
+    opts: &RunOptions,
+    outcomes: &mut Outcomes,
+) {
+    use rayon::prelude::*;
+    if opts.stop.load(Ordering::SeqCst) {
+        return;
+    }
+    let opened: Vec<(usize, Result<Running, RunError>)> = chunk
+        .par_iter()
+        .map(|&k| (k, open_point(&configs[k])))
+        .collect();
+    let mut runs: Vec<(usize, Running)> = Vec::new();
+    for (k, r) in opened {
+        match r {
+            Ok(r) => runs.push((k, r)),
+            Err(e) => outcomes[k] = Some(Err(e)),
+        }
+    }
+    if runs.is_empty() {
+        return;
+    }
+    let sims: Vec<Simulation> = runs
+        .iter_mut()
+        .map(|(_, r)| match &mut r.sim {
             RunEngine::Cpu(s) => s.clone(),
             RunEngine::Gpu(..) => unreachable!("opened on the CPU"),
         })
         .collect();
-    let particles: usize = sims.iter().map(|s| s.state().len()).sum();
-    let mut batch = GpuBatch::new(
-        &ctx,
-        sims,
-        EnsembleOptions {
-            precision,
-            ..Default::default()
-        },
-    )
-    .map_err(|e| RunError::Backend(e.to_string()))?;
+    let options = EnsembleOptions {
+        precision,
+        row_capacity: opts.row_capacity,
+        ..Default::default()
+    };
+    let batch = match GpuBatch::new(ctx, sims, options) {
+        Ok(b) => b,
+        Err(GpuError::Invalid { field, .. }) if field == "particles" && runs.len() > 1 => {
+            // Too big for one binding: two halves (their points reopen from their files).
+            let keys: Vec<usize> = runs.iter().map(|(k, _)| *k).collect();
+            drop(runs);
+            let (a, b) = keys.split_at(keys.len() / 2);
+            run_chunk(ctx, configs, a, precision, opts, outcomes);
+            run_chunk(ctx, configs, b, precision, opts, outcomes);
+            return;
+        }
+        Err(e) => {
+            for (k, _) in &runs {
+                outcomes[*k] = Some(Err(RunError::Backend(e.to_string())));
+            }
+            return;
+        }
+    };
+    let mut batch = batch;
+    if let Err(e) = drive_chunk(ctx, &mut batch, &mut runs, configs, precision, opts, outcomes) {
+        // The device itself failed: every point still running fails with it; the finished
+        // ones keep their outcomes.
+        for (k, _) in &runs {
+            if outcomes[*k].is_none() {
+                outcomes[*k] = Some(Err(RunError::Backend(e.to_string())));
+            }
+        }
+    }
+}
+
+fn drive_chunk(
+    ctx: &GpuContext,
+    batch: &mut GpuBatch,
+    runs: &mut [(usize, Running)],
+    configs: &[Config],
+    precision: Precision,
+    opts: &RunOptions,
+    outcomes: &mut Outcomes,
+) -> Result<(), RunError> {
+    let quiet = opts.report == Report::Quiet;
+    let adapter = ctx.describe();
+    let particles: usize = runs.iter().map(|(_, r)| r.sim.len()).sum();
     if !quiet {
         eprintln!(
             "batch of {} runs, {particles} particles, on {adapter} ({})",
-            live.len(),
+            runs.len(),
             precision.name()
         );
     }
-    let interval = configs
-        .iter()
-        .map(|c| c.output.checkpoint_interval)
-        .fold(f64::INFINITY, f64::min);
-    let label = format!("gpu ({} batch of {}): {adapter}", precision.name(), live.len());
-    for &k in &live {
-        runs[k].as_mut().expect("live").backend_label = Some(label.clone());
+    let label = format!("gpu ({} batch of {}): {adapter}", precision.name(), runs.len());
+    for (_, r) in runs.iter_mut() {
+        r.backend_label = Some(label.clone());
     }
-    let mut active = vec![true; live.len()];
+    let interval = runs
+        .iter()
+        .map(|(_, r)| r.config.output.checkpoint_interval)
+        .fold(f64::INFINITY, f64::min);
+    let mut active = vec![true; runs.len()];
     let mut last_checkpoint = Instant::now();
+    let mut last_poll = Instant::now();
+    let mut last_report = Instant::now();
     let t0 = Instant::now();
     let mut steps = 0u64;
-    let fail = |outcomes: &mut Vec<Option<Result<Outcome, RunError>>>, k: usize, e: RunError| {
+    let fail = |outcomes: &mut Outcomes, k: usize, e: RunError| {
         if !quiet {
             eprintln!("{}: failed: {e}", configs[k].output.path.display());
         }
         outcomes[k] = Some(Err(e));
     };
     loop {
-        let t_chunk = Instant::now();
+        let t_step = Instant::now();
         // Decide this step for every live point.
         let mut record = false;
         let mut finishing = Vec::new();
-        for (b, &k) in live.iter().enumerate() {
+        for (b, (k, run)) in runs.iter_mut().enumerate() {
             if !active[b] {
                 continue;
             }
             let p = *batch.ensemble().params(b);
             let step = batch.ensemble().step_count(b);
-            match shear(runs[k].as_mut().expect("live")).next_step(&p, step) {
+            match shear(run).next_step(&p, step) {
                 Ok(Some(r)) => record |= r,
                 Ok(None) => finishing.push(b),
                 Err(e) => {
                     active[b] = false;
                     let _ = batch.retire(b);
-                    fail(&mut outcomes, k, e.into());
+                    fail(outcomes, *k, e.into());
                 }
             }
         }
         if !finishing.is_empty() {
             // Read finished points back from a sound device state: retire any system in
             // trouble first.
-            retire_failures(&mut batch, &mut active, |b, e| fail(&mut outcomes, live[b], e))?;
+            retire_failures(batch, &mut active, |b, e| fail(outcomes, runs[b].0, e))?;
             for b in finishing {
                 if !active[b] {
                     continue;
                 }
                 active[b] = false;
-                let k = live[b];
-                let run = runs[k].as_mut().expect("live");
+                let (k, run) = &mut runs[b];
                 let done = batch
                     .retire(b)
                     .map_err(|e| RunError::Backend(e.to_string()))
-                    .and_then(|_| pull(&mut batch, b, run))
+                    .and_then(|_| pull(batch, b, run))
                     .and_then(|_| write_results(run));
                 match done {
                     Ok(()) => {
@@ -221,26 +312,25 @@ pub fn run_batch(
                         if !quiet {
                             eprintln!("finished: {}", run.writer.path().display());
                         }
-                        outcomes[k] = Some(Ok(Outcome::Finished));
+                        outcomes[*k] = Some(Ok(Outcome::Finished));
                     }
-                    Err(e) => fail(&mut outcomes, k, e),
+                    Err(e) => fail(outcomes, *k, e),
                 }
             }
         }
         if !active.iter().any(|&a| a) {
-            break;
+            return Ok(());
         }
         batch.step(record);
         steps += 1;
         if record {
             // A system in trouble is retired with its error; the others go on.
-            retire_failures(&mut batch, &mut active, |b, e| fail(&mut outcomes, live[b], e))?;
+            retire_failures(batch, &mut active, |b, e| fail(outcomes, runs[b].0, e))?;
         }
-        for (b, &k) in live.iter().enumerate() {
+        for (b, (k, run)) in runs.iter_mut().enumerate() {
             if !active[b] {
                 continue;
             }
-            let run = runs[k].as_mut().expect("live");
             let r = match &mut run.protocol {
                 ProtocolState::Shear(r) => r.after_step(&mut batch.view(b), &mut run.writer),
                 ProtocolState::Compress(_) => unreachable!("batches hold shear runs"),
@@ -249,58 +339,57 @@ pub fn run_batch(
             if let Err(e) = r {
                 active[b] = false;
                 let _ = batch.retire(b);
-                fail(&mut outcomes, k, e.into());
+                fail(outcomes, *k, e.into());
             }
         }
-        let dt = t_chunk.elapsed().as_secs_f64();
-        for (b, &k) in live.iter().enumerate() {
+        let dt = t_step.elapsed().as_secs_f64();
+        for (b, (_, run)) in runs.iter_mut().enumerate() {
             if active[b] {
-                runs[k].as_mut().expect("live").wall_seconds += dt;
+                run.wall_seconds += dt;
             }
         }
-        if steps % 1000 == 0 {
-            if opts.poll.as_ref().is_some_and(|p| p()) {
-                opts.stop.store(true, Ordering::SeqCst);
+        // Signals and the checkpoint clock, as often as the CPU driver looks at them.
+        if last_poll.elapsed().as_secs_f64() < 0.05 {
+            continue;
+        }
+        last_poll = Instant::now();
+        if opts.poll.as_ref().is_some_and(|p| p()) {
+            opts.stop.store(true, Ordering::SeqCst);
+        }
+        let stop = opts.stop.load(Ordering::SeqCst);
+        if stop || last_checkpoint.elapsed().as_secs_f64() >= interval {
+            retire_failures(batch, &mut active, |b, e| fail(outcomes, runs[b].0, e))?;
+            for (b, (_, run)) in runs.iter_mut().enumerate() {
+                if active[b] {
+                    pull(batch, b, run)?;
+                    checkpoint(run)?;
+                }
             }
-            let stop = opts.stop.load(Ordering::SeqCst);
-            if stop || last_checkpoint.elapsed().as_secs_f64() >= interval {
-                retire_failures(&mut batch, &mut active, |b, e| fail(&mut outcomes, live[b], e))?;
-                for (b, &k) in live.iter().enumerate() {
-                    if active[b] {
-                        let run = runs[k].as_mut().expect("live");
-                        pull(&mut batch, b, run)?;
-                        checkpoint(run)?;
-                    }
+            last_checkpoint = Instant::now();
+        }
+        if stop {
+            for (b, (k, _)) in runs.iter().enumerate() {
+                if active[b] {
+                    outcomes[*k] = Some(Ok(Outcome::Interrupted));
                 }
-                last_checkpoint = Instant::now();
             }
-            if stop {
-                for (b, &k) in live.iter().enumerate() {
-                    if active[b] {
-                        outcomes[k] = Some(Ok(Outcome::Interrupted));
-                    }
-                }
-                if !quiet {
-                    eprintln!("interrupted: checkpoints written; run the sweep again to continue");
-                }
-                break;
+            if !quiet {
+                eprintln!("interrupted: checkpoints written; run the sweep again to continue");
             }
-            if opts.report == Report::Lines && steps % 10_000 == 0 {
-                let rate = steps as f64 * particles as f64 / t0.elapsed().as_secs_f64();
-                let first = live.iter().zip(&active).find(|(_, a)| **a).map(|(&k, _)| k);
-                if let Some(k) = first {
-                    eprintln!(
-                        "batch step {steps}: {} running, {rate:.3e} particle-steps/s; {}: {}",
-                        active.iter().filter(|&&a| a).count(),
-                        configs[k].output.path.display(),
-                        describe(runs[k].as_ref().expect("live"))
-                    );
-                }
+            return Ok(());
+        }
+        if opts.report == Report::Lines && last_report.elapsed().as_secs_f64() >= 10.0 {
+            last_report = Instant::now();
+            let rate = steps as f64 * particles as f64 / t0.elapsed().as_secs_f64();
+            if let Some(b) = active.iter().position(|&a| a) {
+                let (k, run) = &runs[b];
+                eprintln!(
+                    "batch step {steps}: {} running, {rate:.3e} particle-steps/s; {}: {}",
+                    active.iter().filter(|&&a| a).count(),
+                    configs[*k].output.path.display(),
+                    describe(run)
+                );
             }
         }
     }
-    Ok(outcomes
-        .into_iter()
-        .map(|o| o.unwrap_or(Ok(Outcome::Interrupted)))
-        .collect())
 }

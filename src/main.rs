@@ -100,6 +100,10 @@ struct BackendArgs {
     /// Precision of the GPU backend: `f64` or `f32`.
     #[arg(long, default_value = "f64")]
     precision: String,
+    /// GPU backend: slots of each neighbour row (default: sized from the initial lists); a run
+    /// stopped by a row overflow continues with `resume --backend gpu --row-capacity N`.
+    #[arg(long)]
+    row_capacity: Option<u32>,
 }
 
 impl BackendArgs {
@@ -261,6 +265,7 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
                 stop: signals()?,
                 poll: None,
                 backend: args.engine.backend()?,
+                row_capacity: args.engine.row_capacity,
             };
             Ok(outcome_code(start(&config, kind, &opts)?))
         };
@@ -289,6 +294,7 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
                 stop: signals()?,
                 poll: None,
                 backend: backend.backend()?,
+                row_capacity: backend.row_capacity,
             };
             Ok(outcome_code(resume(&file, &opts)?))
         }
@@ -348,6 +354,7 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
                 stop: signals()?,
                 poll: None,
                 backend: backend.backend()?,
+                row_capacity: backend.row_capacity,
             };
             let (points, summary) = run_sweep(&file, out_dir.as_deref(), &opts)?;
             let failed = points

@@ -104,7 +104,12 @@ pub(crate) enum RunEngine {
 
 impl RunEngine {
     /// `sim` on `backend`; a GPU device is opened here (a clear error when there is none).
-    pub(crate) fn new(sim: Simulation, backend: Backend, kind: ProtocolKind) -> Result<Self, RunError> {
+    pub(crate) fn new(
+        sim: Simulation,
+        backend: Backend,
+        kind: ProtocolKind,
+        row_capacity: Option<u32>,
+    ) -> Result<Self, RunError> {
         match backend {
             Backend::Cpu => Ok(RunEngine::Cpu(sim)),
             Backend::Gpu(precision) => {
@@ -118,6 +123,7 @@ impl RunEngine {
                 let adapter = ctx.describe();
                 let options = EnsembleOptions {
                     precision,
+                    row_capacity,
                     ..Default::default()
                 };
                 let g = GpuSimulation::new(ctx, sim, options).map_err(|e| RunError::Backend(e.to_string()))?;
@@ -206,6 +212,9 @@ pub struct RunOptions {
     pub poll: Option<Arc<dyn Fn() -> bool + Send + Sync>>,
     /// The engine (the results do not depend on it beyond rounding; see docs/gpu.md).
     pub backend: Backend,
+    /// GPU backend: slots of each neighbour row (`None`: sized from the initial lists). A run
+    /// stopped by a row overflow continues from its checkpoint with a larger value.
+    pub row_capacity: Option<u32>,
 }
 
 impl std::fmt::Debug for RunOptions {
@@ -226,6 +235,7 @@ impl Default for RunOptions {
             stop: Arc::new(AtomicBool::new(false)),
             poll: None,
             backend: Backend::Cpu,
+            row_capacity: None,
         }
     }
 }
@@ -277,7 +287,12 @@ pub fn start(config: &Config, kind: ProtocolKind, opts: &RunOptions) -> Result<O
         );
     }
     let (state, bx) = prepare_random(&system)?;
-    let sim = RunEngine::new(Simulation::with_box(state, bx, dynamics)?, opts.backend, kind)?;
+    let sim = RunEngine::new(
+        Simulation::with_box(state, bx, dynamics)?,
+        opts.backend,
+        kind,
+        opts.row_capacity,
+    )?;
     let protocol = match kind {
         ProtocolKind::Shear => ProtocolState::Shear(ShearRun::new(config.shear, None)?),
         ProtocolKind::PressureShear => {
@@ -333,7 +348,12 @@ pub fn resume(path: &Path, opts: &RunOptions) -> Result<Outcome, RunError> {
         .into());
     }
     let writer = H5mdWriter::reopen(path, c.samples, c.stages, c.snapshots)?;
-    let sim = RunEngine::new(Simulation::restore(c.sim)?, opts.backend, kind)?;
+    let sim = RunEngine::new(
+        Simulation::restore(c.sim)?,
+        opts.backend,
+        kind,
+        opts.row_capacity,
+    )?;
     if opts.report != Report::Quiet {
         eprintln!("{}: resuming at step {}", path.display(), sim.step_count());
     }

@@ -421,6 +421,7 @@ pub fn run_sweep(
         stop: opts.stop.clone(),
         poll: opts.poll.clone(),
         backend: opts.backend,
+        row_capacity: opts.row_capacity,
     };
     let statuses: Vec<PointStatus> = pool.install(|| {
         points

@@ -63,6 +63,7 @@ class Simulation:
         backend: str = "cpu",
         shear_profile: bool = True,
         precision: str = "f64",
+        row_capacity: int | None = None,
     ) -> None: ...
     def run(
         self,
@@ -123,10 +124,23 @@ def contact_classes(
     offset: float = 0.0,
 ) -> dict[str, npt.NDArray[Any]]: ...
 def run_protocol(
-    protocol: str, config_toml: str, quiet: bool = True, backend: str = "cpu", precision: str = "f64"
+    protocol: str,
+    config_toml: str,
+    quiet: bool = True,
+    backend: str = "cpu",
+    precision: str = "f64",
+    row_capacity: int | None = None,
 ) -> str: ...
-def resume(path: str, quiet: bool = True, backend: str = "cpu", precision: str = "f64") -> str: ...
-def run_batch(config_tomls: list[str], precision: str = "f64", quiet: bool = True) -> list[str]: ...
+def resume(
+    path: str,
+    quiet: bool = True,
+    backend: str = "cpu",
+    precision: str = "f64",
+    row_capacity: int | None = None,
+) -> str: ...
+def run_batch(
+    config_tomls: list[str], precision: str = "f64", quiet: bool = True, row_capacity: int | None = None
+) -> list[str]: ...
 def default_config() -> str: ...
 def check_config(protocol: str, config_toml: str) -> str: ...
 def series_names() -> dict[str, list[str]]: ...

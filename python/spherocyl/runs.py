@@ -85,9 +85,10 @@ def _run(
     keys: dict[str, Any],
     backend: str = "cpu",
     precision: str = "f64",
+    row_capacity: int | None = None,
 ) -> RunFile:
     c = build_config(config, **keys)
-    path = _core.run_protocol(protocol, _toml.dumps(c), quiet, backend, precision)
+    path = _core.run_protocol(protocol, _toml.dumps(c), quiet, backend, precision, row_capacity)
     return open_run(path)
 
 
@@ -97,12 +98,13 @@ def shear(
     quiet: bool = True,
     backend: str = "cpu",
     precision: str = "f64",
+    row_capacity: int | None = None,
     **keys: Any,
 ) -> RunFile:
     """Steady shear at fixed volume fraction; returns the finished run file. ``backend="gpu"``
-    runs it on the GPU (wgpu compute shaders; ``precision`` "f64" or "f32"), writing the same
-    file."""
-    return _run("shear", config, quiet, keys, backend, precision)
+    runs it on the GPU (wgpu compute shaders; ``precision`` "f64" or "f32"; ``row_capacity``
+    the neighbour-row slots, sized automatically when None), writing the same file."""
+    return _run("shear", config, quiet, keys, backend, precision, row_capacity)
 
 
 def pressure_shear(*, config: dict[str, Any] | None = None, quiet: bool = True, **keys: Any) -> RunFile:
@@ -116,8 +118,12 @@ def compress(*, config: dict[str, Any] | None = None, quiet: bool = True, **keys
 
 
 def resume(
-    path: str | os.PathLike, quiet: bool = True, backend: str = "cpu", precision: str = "f64"
+    path: str | os.PathLike,
+    quiet: bool = True,
+    backend: str = "cpu",
+    precision: str = "f64",
+    row_capacity: int | None = None,
 ) -> RunFile:
-    """Continues an interrupted run from its checkpoint (on ``backend``); returns the finished
-    run file."""
-    return open_run(_core.resume(os.fspath(path), quiet, backend, precision))
+    """Continues an interrupted run from its checkpoint (on ``backend``; a GPU run stopped by a
+    neighbour-row overflow continues with a larger ``row_capacity``); returns the run file."""
+    return open_run(_core.resume(os.fspath(path), quiet, backend, precision, row_capacity))

@@ -331,6 +331,18 @@ impl GpuEnsemble {
             ));
         }
 
+        let groups = n_total.div_ceil(WG as usize).max(cells.div_ceil(SCAN_WG as usize));
+        let max_groups = ctx.device.limits().max_compute_workgroups_per_dimension as usize;
+        if groups > max_groups {
+            return Err(GpuError::invalid(
+                "particles",
+                n_total,
+                format!(
+                    "at most {} particles (and cells) per ensemble on this device ({max_groups} workgroups of {WG})",
+                    max_groups * WG as usize
+                ),
+            ));
+        }
         // Particle arrays.
         let mut psys = Vec::with_capacity(n_total);
         let mut shape = Vec::with_capacity(4 * n_total);
@@ -654,6 +666,15 @@ impl GpuEnsemble {
     /// Waits for the device and reports the first system that became unstable, outgrew its
     /// neighbour rows, or lost list symmetry.
     pub fn check(&mut self) -> Result<()> {
+        self.check_systems(None)
+    }
+
+    /// [`GpuEnsemble::check`] of system `b` alone (another system's trouble is not its own).
+    pub fn check_system(&mut self, b: usize) -> Result<()> {
+        self.check_systems(Some(b))
+    }
+
+    fn check_systems(&mut self, only: Option<usize>) -> Result<()> {
         self.flush();
         let bytes = read_ranges(
             &self.device,
@@ -662,7 +683,7 @@ impl GpuEnsemble {
         )?;
         let f: Vec<u32> = bytemuck::pod_collect_to_vec(&bytes[0]);
         for (b, s) in self.systems.iter().enumerate() {
-            if !s.active {
+            if !s.active || only.is_some_and(|o| o != b) {
                 // A retired system keeps whatever it met; it no longer advances.
                 continue;
             }
@@ -812,7 +833,7 @@ impl GpuEnsemble {
         if b >= self.systems.len() {
             return Err(GpuError::invalid("system", b, format!("0..{}", self.systems.len())));
         }
-        self.check()?;
+        self.check_system(b)?;
         let p = self.options.precision;
         let rb = p.bytes() as u64;
         let s = self.systems[b].clone();

@@ -43,7 +43,7 @@ pub enum GpuError {
     },
     /// A neighbour row outgrew its capacity: the run since the last check is void.
     #[error(
-        "system {system}: a neighbour row needs {needed} slots, the capacity is {capacity}; set a larger `row_capacity`"
+        "system {system}: a neighbour row needs {needed} slots, the capacity is {capacity}; continue from the last checkpoint with a larger row capacity (`resume --backend gpu --row-capacity N` on the command line, `row_capacity=` in Python)"
     )]
     RowOverflow {
         /// System index.

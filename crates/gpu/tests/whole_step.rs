@@ -190,3 +190,28 @@ fn the_f32_offset_keeps_increments_far_below_its_rounding() {
     assert!(err < 2e-6, "the f32 offset is off by {err} after moving {moved}");
     assert_eq!(got.domain().strain_path(), exact.strain_path(), "the host keeps the strain path in f64");
 }
+
+#[test]
+fn an_outgrown_neighbour_row_stops_the_system_with_a_named_error() {
+    let ctx = common::context(Precision::F64);
+    let sim = common::sheared(300, 1.0, 0.6, 1.0, 3e-2, 8, 0);
+    // Rows exactly as long as the longest initial one: shear soon brings one more partner.
+    let c = sim.checkpoint();
+    let mut count = vec![0u32; 2 * sim.state().len()];
+    for (&i, &j) in c.pair_owner.iter().zip(&c.pair_partner) {
+        count[2 * i as usize] += 1;
+        count[2 * j as usize + 1] += 1;
+    }
+    let longest = *count.iter().max().unwrap();
+    let mut gpu = GpuEnsemble::new(&ctx, &[&sim], EnsembleOptions { row_capacity: Some(longest), ..Default::default() }).unwrap();
+    match gpu.run(3000) {
+        Err(spherocyl_gpu::GpuError::RowOverflow { system, needed, capacity }) => {
+            assert_eq!((system, capacity), (0, longest));
+            assert!(needed > capacity);
+        }
+        other => panic!("expected a row overflow, got {other:?}"),
+    }
+    // Nothing is read back from the void state: the error stands.
+    let e = gpu.download(0).unwrap_err().to_string();
+    assert!(e.contains("row capacity"), "{e}");
+}

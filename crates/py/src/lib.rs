@@ -203,15 +203,10 @@ impl PySimulation {
 
     /// The observables of the last recorded step.
     fn observation(&self, py: Python<'_>) -> PyResult<Observation> {
-        if self.gpu.is_some() {
-            return self.gpu_obs.ok_or_else(|| {
-                raise(
-                    py,
-                    "SimulationError",
-                    "no step recorded on the GPU yet: call run() first".into(),
-                )
-            });
+        if let (Some(_), Some(o)) = (&self.gpu, self.gpu_obs) {
+            return Ok(o);
         }
+        // The CPU state, or the GPU backend's mirror before its first run (set up on the CPU).
         self.sim.observe().map_err(|e| core_err(py, e))
     }
 }
@@ -219,7 +214,7 @@ impl PySimulation {
 #[pymethods]
 impl PySimulation {
     #[new]
-    #[pyo3(signature = (system, mu=1.0, shear_rate=1e-3, dt=0.01, restitution=0.7, k_n=1.0, kt_over_kn=2.0/7.0, c_t=0.0, mass=1.0, skin=0.1, backend="cpu", shear_profile=true, precision="f64"))]
+    #[pyo3(signature = (system, mu=1.0, shear_rate=1e-3, dt=0.01, restitution=0.7, k_n=1.0, kt_over_kn=2.0/7.0, c_t=0.0, mass=1.0, skin=0.1, backend="cpu", shear_profile=true, precision="f64", row_capacity=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -236,6 +231,7 @@ impl PySimulation {
         backend: &str,
         shear_profile: bool,
         precision: &str,
+        row_capacity: Option<u32>,
     ) -> PyResult<Self> {
         let backend = backend_of(py, backend, precision)?;
         let params = SimParams {
@@ -278,6 +274,7 @@ impl PySimulation {
                 .map_err(|e| raise(py, "SimulationError", e.to_string()))?;
                 let options = EnsembleOptions {
                     precision,
+                    row_capacity,
                     ..Default::default()
                 };
                 let g = GpuSimulation::new(Arc::new(ctx), sim.clone(), options)
@@ -365,7 +362,14 @@ impl PySimulation {
                 }
                 Ok(out)
             });
-            samples.extend(result.map_err(|e| core_err(py, e))?);
+            match result {
+                Ok(s) => samples.extend(s),
+                Err(e) => {
+                    // Leave the state readable where the device stopped (best effort).
+                    let _ = self.sync_mirror(py);
+                    return Err(core_err(py, e));
+                }
+            }
             done += todo;
             if let Some(b) = &bar {
                 b.set_position(done);
@@ -713,7 +717,7 @@ fn protocol_kind(py: Python<'_>, name: &str) -> PyResult<ProtocolKind> {
 /// text, writing its H5MD file (the same as the command line). The GIL is released; Ctrl-C
 /// writes a checkpoint and raises KeyboardInterrupt. Returns the run file's path.
 #[pyfunction]
-#[pyo3(signature = (protocol, config_toml, quiet=true, backend="cpu", precision="f64"))]
+#[pyo3(signature = (protocol, config_toml, quiet=true, backend="cpu", precision="f64", row_capacity=None))]
 fn run_protocol(
     py: Python<'_>,
     protocol: &str,
@@ -721,6 +725,7 @@ fn run_protocol(
     quiet: bool,
     backend: &str,
     precision: &str,
+    row_capacity: Option<u32>,
 ) -> PyResult<String> {
     let kind = protocol_kind(py, protocol)?;
     let backend = backend_of(py, backend, precision)?;
@@ -742,6 +747,7 @@ fn run_protocol(
             hit
         })),
         backend,
+        row_capacity,
     };
     let path = config.output.path.display().to_string();
     let outcome = py.detach(|| spherocyl::run::start(&config, kind, &opts));
@@ -757,11 +763,19 @@ fn run_protocol(
 
 /// Continues an interrupted run file from its checkpoint. Returns its path.
 #[pyfunction]
-#[pyo3(signature = (path, quiet=true, backend="cpu", precision="f64"))]
-fn resume(py: Python<'_>, path: &str, quiet: bool, backend: &str, precision: &str) -> PyResult<String> {
+#[pyo3(signature = (path, quiet=true, backend="cpu", precision="f64", row_capacity=None))]
+fn resume(
+    py: Python<'_>,
+    path: &str,
+    quiet: bool,
+    backend: &str,
+    precision: &str,
+    row_capacity: Option<u32>,
+) -> PyResult<String> {
     let opts = RunOptions {
         report: if quiet { Report::Quiet } else { Report::Auto },
         backend: backend_of(py, backend, precision)?,
+        row_capacity,
         ..RunOptions::default()
     };
     let p = std::path::PathBuf::from(path);
@@ -775,12 +789,13 @@ fn resume(py: Python<'_>, path: &str, quiet: bool, backend: &str, precision: &st
 /// "skipped" (already finished), "interrupted" (Ctrl-C: checkpoints written) or
 /// "failed: <reason>". Raises InvalidParameterError for a bad configuration.
 #[pyfunction]
-#[pyo3(signature = (config_tomls, precision="f64", quiet=true))]
+#[pyo3(signature = (config_tomls, precision="f64", quiet=true, row_capacity=None))]
 fn run_batch(
     py: Python<'_>,
     config_tomls: Vec<String>,
     precision: &str,
     quiet: bool,
+    row_capacity: Option<u32>,
 ) -> PyResult<Vec<String>> {
     let Backend::Gpu(precision) = backend_of(py, "gpu", precision)? else {
         unreachable!("gpu parses to a GPU backend")
@@ -793,15 +808,29 @@ fn run_batch(
             .map_err(|e| invalid(py, e.to_string()))?;
         configs.push(c);
     }
+    let interrupted = Arc::new(AtomicBool::new(false));
+    let flag = interrupted.clone();
     let opts = RunOptions {
         report: if quiet { Report::Quiet } else { Report::Lines },
         stop: Arc::new(AtomicBool::new(false)),
-        poll: Some(Arc::new(|| Python::attach(|py| py.check_signals().is_err()))),
+        poll: Some(Arc::new(move || {
+            let hit = Python::attach(|py| py.check_signals().is_err());
+            if hit {
+                flag.store(true, std::sync::atomic::Ordering::SeqCst);
+            }
+            hit
+        })),
         backend: Backend::Gpu(precision),
+        row_capacity,
     };
     let outcomes = py
         .detach(|| spherocyl::batch::run_batch(&configs, precision, &opts))
         .map_err(|e| raise(py, "SimulationError", e.to_string()))?;
+    if interrupted.load(std::sync::atomic::Ordering::SeqCst) {
+        return Err(pyo3::exceptions::PyKeyboardInterrupt::new_err(
+            "interrupted; checkpoints written, run the sweep again to continue",
+        ));
+    }
     Ok(outcomes
         .into_iter()
         .map(|o| match o {
