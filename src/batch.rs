@@ -23,7 +23,7 @@ use crate::io::{
     H5mdWriter, ProtocolState, checkpoint_path, read_checkpoint,
 };
 use crate::run::{
-    Outcome, Report, RunEngine, RunError, RunOptions, Running, checkpoint, describe, gpu_context,
+    Outcome, Report, RunEngine, RunError, RunOptions, Running, checkpoint, gpu_context,
     results_complete, write_results,
 };
 
@@ -382,12 +382,16 @@ fn drive_chunk(
             last_report = Instant::now();
             let rate = steps as f64 * particles as f64 / t0.elapsed().as_secs_f64();
             if let Some(b) = active.iter().position(|&a| a) {
-                let (k, run) = &runs[b];
+                // The point's own figures: its CPU mirror is only refreshed for checkpoints.
+                let (k, run) = &mut runs[b];
+                let r = shear(run);
+                let last = r.samples.last().and_then(|s| s.get("shear_stress")).unwrap_or(f64::NAN);
                 eprintln!(
-                    "batch step {steps}: {} running, {rate:.3e} particle-steps/s; {}: {}",
+                    "batch step {steps}: {} running, {rate:.3e} particle-steps/s; {}: strain {:.3}  samples {}  shear stress {last:.4e}",
                     active.iter().filter(|&&a| a).count(),
                     configs[*k].output.path.display(),
-                    describe(run)
+                    batch.ensemble().strain(b),
+                    r.samples.len(),
                 );
             }
         }
