@@ -162,6 +162,19 @@ struct PySimulation {
     gpu_obs: Option<Observation>,
 }
 
+/// The drivers' poll between chunks of steps: true (stop, writing checkpoints) once Python has
+/// a pending signal (Ctrl-C), which is then remembered in `flag` so that the caller raises
+/// KeyboardInterrupt after the checkpoints.
+fn interrupt_poll(flag: Arc<AtomicBool>) -> Arc<dyn Fn() -> bool + Send + Sync> {
+    Arc::new(move || {
+        let hit = Python::attach(|py| py.check_signals().is_err());
+        if hit {
+            flag.store(true, std::sync::atomic::Ordering::SeqCst);
+        }
+        hit
+    })
+}
+
 /// The backend named by `backend` and `precision`, or InvalidParameterError.
 fn backend_of(py: Python<'_>, backend: &str, precision: &str) -> PyResult<Backend> {
     Backend::parse(backend, precision).map_err(|e| invalid(py, e.to_string()))
@@ -735,17 +748,10 @@ fn run_protocol(
         .validate(kind)
         .map_err(|e| invalid(py, e.to_string()))?;
     let interrupted = Arc::new(AtomicBool::new(false));
-    let flag = interrupted.clone();
     let opts = RunOptions {
         report: if quiet { Report::Quiet } else { Report::Auto },
         stop: Arc::new(AtomicBool::new(false)),
-        poll: Some(Arc::new(move || {
-            let hit = Python::attach(|py| py.check_signals().is_err());
-            if hit {
-                flag.store(true, std::sync::atomic::Ordering::SeqCst);
-            }
-            hit
-        })),
+        poll: Some(interrupt_poll(interrupted.clone())),
         backend,
         row_capacity,
     };
@@ -809,17 +815,10 @@ fn run_batch(
         configs.push(c);
     }
     let interrupted = Arc::new(AtomicBool::new(false));
-    let flag = interrupted.clone();
     let opts = RunOptions {
         report: if quiet { Report::Quiet } else { Report::Lines },
         stop: Arc::new(AtomicBool::new(false)),
-        poll: Some(Arc::new(move || {
-            let hit = Python::attach(|py| py.check_signals().is_err());
-            if hit {
-                flag.store(true, std::sync::atomic::Ordering::SeqCst);
-            }
-            hit
-        })),
+        poll: Some(interrupt_poll(interrupted.clone())),
         backend: Backend::Gpu(precision),
         row_capacity,
     };
