@@ -665,6 +665,75 @@ fn beta_xy<'py>(
     ))
 }
 
+/// `P(beta_xy)` of the axes u (N, 3) over `bins` equal bins covering (-90, 90], each bin
+/// closed on its upper edge, as a density per degree (the engine's histogram).
+#[pyfunction]
+#[pyo3(signature = (u, bins=spherocyl::protocol::BETA_BINS))]
+fn beta_xy_histogram<'py>(
+    py: Python<'py>,
+    u: &Bound<'_, PyAny>,
+    bins: usize,
+) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+    if bins == 0 {
+        return Err(invalid(py, "`bins` = 0: allowed: at least 1".into()));
+    }
+    let u = axes(py, u, "u")?;
+    Ok(array1(py, spherocyl::observables::beta_xy_histogram(&u, bins)))
+}
+
+/// `(S2, director)` of a nematic tensor t (3, 3): its largest eigenvalue after symmetrising,
+/// and the eigenvector, signed so that its first component above 1e-12 in magnitude is
+/// positive.
+#[pyfunction]
+fn s2_and_director<'py>(
+    py: Python<'py>,
+    t: &Bound<'_, PyAny>,
+) -> PyResult<(f64, Bound<'py, numpy::PyArray1<f64>>)> {
+    let rows = rows::<3>(py, t, "t")?;
+    if rows.len() != 3 {
+        return Err(invalid(py, format!("`t` must have shape (3, 3), got ({}, 3)", rows.len())));
+    }
+    let m = nalgebra::Matrix3::from_fn(|r, c| rows[r][c]);
+    let (s, d) = spherocyl::observables::s2_and_director(&m);
+    Ok((s, array1(py, vec![d.x, d.y, d.z])))
+}
+
+/// `R_con = side / end` of two contact counts: infinite for side > 0 and end = 0, 0 when both
+/// are 0.
+#[pyfunction]
+fn side_end_ratio(side: f64, end: f64) -> f64 {
+    spherocyl::observables::side_end_ratio(side, end)
+}
+
+/// Jamming density of a compression-decompression cycle from its stages in run order (the
+/// engine's rule, `CompressRun::jamming_density`); NaN when the decompression branch never
+/// unjams or is unjammed at its top.
+#[pyfunction]
+#[pyo3(signature = (phi, pressure, compressing, jammed_pressure=1e-6))]
+fn jamming_density(
+    py: Python<'_>,
+    phi: &Bound<'_, PyAny>,
+    pressure: &Bound<'_, PyAny>,
+    compressing: &Bound<'_, PyAny>,
+    jammed_pressure: f64,
+) -> PyResult<f64> {
+    let phi = vector(py, phi, "phi")?;
+    let p = vector(py, pressure, "pressure")?;
+    let c: Vec<bool> = vector(py, compressing, "compressing")?.iter().map(|&x| x != 0.0).collect();
+    if p.len() != phi.len() || c.len() != phi.len() {
+        return Err(invalid(
+            py,
+            format!(
+                "`phi`, `pressure` and `compressing` need one entry per stage, got {}, {} and {}",
+                phi.len(),
+                p.len(),
+                c.len()
+            ),
+        ));
+    }
+    Ok(spherocyl::protocol::jamming_density(&phi, &p, &c, jammed_pressure).unwrap_or(f64::NAN))
+}
+
 /// Contacts of a snapshot, found geometrically: positions (N, 3), quaternions (N, 4) [w, x, y,
 /// z], diameters, lengths (N,), box and Lees-Edwards offset. Returns the contact arrays of
 /// `Simulation.contacts` (forces of the snapshot at rest) plus per-particle `side` and `end`
@@ -916,6 +985,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(local_alignment, m)?)?;
     m.add_function(wrap_pyfunction!(beta_xy, m)?)?;
     m.add_function(wrap_pyfunction!(contact_classes, m)?)?;
+    m.add_function(wrap_pyfunction!(beta_xy_histogram, m)?)?;
+    m.add_function(wrap_pyfunction!(s2_and_director, m)?)?;
+    m.add_function(wrap_pyfunction!(side_end_ratio, m)?)?;
+    m.add_function(wrap_pyfunction!(jamming_density, m)?)?;
     m.add_function(wrap_pyfunction!(run_protocol, m)?)?;
     m.add_function(wrap_pyfunction!(resume, m)?)?;
     m.add_function(wrap_pyfunction!(run_batch, m)?)?;

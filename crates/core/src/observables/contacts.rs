@@ -26,6 +26,18 @@ pub struct ContactStats {
     pub underconnected: usize,
 }
 
+/// `R_con = side / end` of two contact counts (totals or means): infinite when there are side
+/// contacts and no end contact, 0 when there is no contact at all (never NaN).
+pub fn side_end_ratio(side: f64, end: f64) -> f64 {
+    if end > 0.0 {
+        side / end
+    } else if side > 0.0 {
+        f64::INFINITY
+    } else {
+        0.0
+    }
+}
+
 /// Contact statistics of `contacts` among `n` particles.
 pub fn contact_stats(contacts: &[Contact], n: usize) -> ContactStats {
     let (mut side, mut end, mut sliding) = (0usize, 0usize, 0usize);
@@ -39,13 +51,7 @@ pub fn contact_stats(contacts: &[Contact], n: usize) -> ContactStats {
         z[c.j as usize] += 1;
     }
     let nf = n.max(1) as f64;
-    let ratio = if end > 0 {
-        side as f64 / end as f64
-    } else if side > 0 {
-        f64::INFINITY
-    } else {
-        0.0
-    };
+    let ratio = side_end_ratio(side as f64, end as f64);
     ContactStats {
         contacts: contacts.len(),
         coordination: 2.0 * contacts.len() as f64 / nf,

@@ -7,7 +7,7 @@ mod nematic;
 mod stress;
 
 pub use alignment::{beta_xy, beta_xy_histogram};
-pub use contacts::{ContactStats, contact_stats, coordination_without_rattlers};
+pub use contacts::{ContactStats, contact_stats, coordination_without_rattlers, side_end_ratio};
 pub use energy::{Energies, energies};
 pub use nematic::{local_alignment, nematic_tensor, s2_and_director};
 pub use stress::{

@@ -12,14 +12,18 @@ pub fn nematic_tensor(axes: &[Vector3<f64>]) -> Matrix3<f64> {
     (t / n - Matrix3::identity() / 3.0) * 1.5
 }
 
-/// `S2`, the largest eigenvalue of a (time-averaged) nematic tensor, and the director, its unit
-/// eigenvector, with the sign chosen so that its x component is non-negative.
+/// Components of a director at most this large count as zero when its sign is chosen.
+pub const DIRECTOR_SIGN_TOLERANCE: f64 = 1e-12;
+
+/// `S2`, the largest eigenvalue of a (time-averaged) nematic tensor (symmetrised first), and
+/// the director, its unit eigenvector. The sign of the director is that which makes its first
+/// component larger than [`DIRECTOR_SIGN_TOLERANCE`] in magnitude positive (x, else y, else z).
 pub fn s2_and_director(t: &Matrix3<f64>) -> (f64, Vector3<f64>) {
     let sym = (t + t.transpose()) * 0.5;
     let eig = sym.symmetric_eigen();
     let k = eig.eigenvalues.imax();
     let mut d: Vector3<f64> = eig.eigenvectors.column(k).into();
-    if d.x < 0.0 {
+    if d.iter().find(|c| c.abs() > DIRECTOR_SIGN_TOLERANCE).is_some_and(|&c| c < 0.0) {
         d = -d;
     }
     (eig.eigenvalues[k], d)

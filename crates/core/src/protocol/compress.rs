@@ -330,29 +330,50 @@ impl CompressRun {
 
     /// Jamming density from the decompression branch (see the module doc), if it unjams.
     pub fn jamming_density(&self) -> Option<f64> {
-        let pj = self.params.jammed_pressure;
-        let mut down: Vec<&Stage> = self.done.iter().filter(|s| !s.compressing).collect();
-        if let Some(top) = self.done.iter().rev().find(|s| s.compressing) {
-            down.insert(0, top);
-        }
-        // Down the branch: find the first unjammed stage after a jammed one.
-        let k = down.iter().position(|s| s.pressure <= pj)?;
-        if k == 0 {
-            return None;
-        }
-        let (jam, free) = (down[k - 1], down[k]);
-        let est = if k >= 2 {
-            let (a, b) = (down[k - 2], down[k - 1]);
-            b.phi - b.pressure * (a.phi - b.phi) / (a.pressure - b.pressure)
-        } else {
-            f64::NAN
-        };
-        Some(if est.is_finite() {
-            est.clamp(free.phi, jam.phi)
-        } else {
-            0.5 * (free.phi + jam.phi)
-        })
+        let phi: Vec<f64> = self.done.iter().map(|s| s.phi).collect();
+        let pressure: Vec<f64> = self.done.iter().map(|s| s.pressure).collect();
+        let compressing: Vec<bool> = self.done.iter().map(|s| s.compressing).collect();
+        jamming_density(&phi, &pressure, &compressing, self.params.jammed_pressure)
     }
+}
+
+/// The jamming density of a compression-decompression cycle from its stages in the order they
+/// ran (the rule of the module doc): the decompression branch is the top stage (the last one
+/// compressing) followed by every decompressing stage; going down it, the first stage with
+/// `pressure <= jammed_pressure` is `free` and the one before it `jam`. The two lowest jammed
+/// stages are extrapolated linearly to `p = 0` and the estimate is clamped to
+/// `[phi_free, phi_jam]`; with one jammed stage (or a degenerate extrapolation), the midpoint.
+/// `None` when the branch never unjams or is unjammed at its top. The slices must have one
+/// entry per stage.
+pub fn jamming_density(
+    phi: &[f64],
+    pressure: &[f64],
+    compressing: &[bool],
+    jammed_pressure: f64,
+) -> Option<f64> {
+    let n = phi.len().min(pressure.len()).min(compressing.len());
+    let mut down: Vec<usize> = (0..n).filter(|&k| !compressing[k]).collect();
+    if let Some(top) = (0..n).rev().find(|&k| compressing[k]) {
+        down.insert(0, top);
+    }
+    // Down the branch: find the first unjammed stage after a jammed one.
+    let k = down.iter().position(|&s| pressure[s] <= jammed_pressure)?;
+    if k == 0 {
+        return None;
+    }
+    let (jam, free) = (down[k - 1], down[k]);
+    let est = if k >= 2 {
+        let (a, b) = (down[k - 2], down[k - 1]);
+        phi[b] - pressure[b] * (phi[a] - phi[b]) / (pressure[a] - pressure[b])
+    } else {
+        f64::NAN
+    };
+    let (lo, hi) = (phi[free].min(phi[jam]), phi[free].max(phi[jam]));
+    Some(if est.is_finite() {
+        est.clamp(lo, hi)
+    } else {
+        0.5 * (phi[free] + phi[jam])
+    })
 }
 
 #[cfg(test)]

@@ -7,7 +7,7 @@ mod replicate;
 pub mod sample;
 mod shear;
 
-pub use compress::{CompressParams, CompressRun, Stage};
+pub use compress::{CompressParams, CompressRun, Stage, jamming_density};
 pub use engine::Engine;
 pub use prepare::{PHI_MAX, PrepareParams, prepare_random, random_quaternion};
 pub use replicate::replicate;

@@ -18,7 +18,7 @@
 //! reported `phi` is the average over the measured samples. This is the usual relaxation of a
 //! barostat on one box length, as in pressure-controlled sheared jamming studies.
 
-use nalgebra::{Matrix3, SymmetricEigen};
+use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
@@ -235,17 +235,10 @@ fn ratio_of_means(a: &[f64], b: &[f64], blocks: usize) -> (f64, f64) {
     (value, (var / nb as f64).sqrt())
 }
 
-/// S2 and director of a (symmetric) nematic tensor given row-major.
+/// S2 and director of a nematic tensor given row-major.
 fn s2_of(t: &[f64; 9]) -> (f64, [f64; 3]) {
-    let m = Matrix3::from_row_slice(t);
-    let m = 0.5 * (m + m.transpose());
-    let e = SymmetricEigen::new(m);
-    let k = e.eigenvalues.imax();
-    let mut d = e.eigenvectors.column(k).into_owned();
-    if d.x < 0.0 {
-        d = -d;
-    }
-    (e.eigenvalues[k], [d.x, d.y, d.z])
+    let (s2, d) = crate::observables::s2_and_director(&Matrix3::from_row_slice(t));
+    (s2, [d.x, d.y, d.z])
 }
 
 /// A steady shear run (fixed volume, or fixed pressure with [`PressureControl`]).
