@@ -21,6 +21,8 @@ pub fn beta_xy(u: &Vector3<f64>) -> f64 {
 
 /// Histogram of `beta_xy` over `bins` equal bins spanning `(-90, 90]`, normalised as a
 /// probability density in 1/degree.
+/// Each bin is closed on its upper edge: bin `k` holds `(-90 + k w, -90 + (k + 1) w]`, `w = 180 /
+/// bins`.
 pub fn beta_xy_histogram(axes: &[Vector3<f64>], bins: usize) -> Vec<f64> {
     let mut h = vec![0.0; bins.max(1)];
     let w = 180.0 / h.len() as f64;
@@ -29,9 +31,15 @@ pub fn beta_xy_histogram(axes: &[Vector3<f64>], bins: usize) -> Vec<f64> {
         let k = (((b + 90.0) / w).ceil() as usize).clamp(1, h.len()) - 1;
         h[k] += 1.0;
     }
-    let norm = axes.len().max(1) as f64 * w;
-    h.iter_mut().for_each(|x| *x /= norm);
-    h
+    beta_xy_density(&h, axes.len())
+}
+
+/// The density per degree of bin counts of `n` angles over (-90, 90] (the CPU's counts or a
+/// device's).
+pub fn beta_xy_density(counts: &[f64], n: usize) -> Vec<f64> {
+    let w = 180.0 / counts.len().max(1) as f64;
+    let norm = n.max(1) as f64 * w;
+    counts.iter().map(|x| x / norm).collect()
 }
 
 #[cfg(test)]

@@ -50,20 +50,42 @@ pub fn contact_stats(contacts: &[Contact], n: usize) -> ContactStats {
         z[c.i as usize] += 1;
         z[c.j as usize] += 1;
     }
-    let nf = n.max(1) as f64;
-    let ratio = side_end_ratio(side as f64, end as f64);
-    ContactStats {
-        contacts: contacts.len(),
-        coordination: 2.0 * contacts.len() as f64 / nf,
-        side_per_particle: side as f64 / nf,
-        end_per_particle: end as f64 / nf,
-        side_end_ratio: ratio,
-        sliding_fraction: if contacts.is_empty() {
-            0.0
-        } else {
-            sliding as f64 / contacts.len() as f64
-        },
-        underconnected: z.iter().filter(|&&k| k < 2).count(),
+    ContactStats::from_counts(
+        contacts.len(),
+        side,
+        end,
+        sliding,
+        z.iter().filter(|&&k| k < 2).count(),
+        n,
+    )
+}
+
+impl ContactStats {
+    /// The statistics from counts over the contacts of `n` particles: touching pairs, side and
+    /// end contacts (each contact counting once for each of its particles), sliding contacts
+    /// and particles with fewer than 2 contacts (the CPU's counts or a device's sums).
+    pub fn from_counts(
+        contacts: usize,
+        side: usize,
+        end: usize,
+        sliding: usize,
+        underconnected: usize,
+        n: usize,
+    ) -> ContactStats {
+        let nf = n.max(1) as f64;
+        ContactStats {
+            contacts,
+            coordination: 2.0 * contacts as f64 / nf,
+            side_per_particle: side as f64 / nf,
+            end_per_particle: end as f64 / nf,
+            side_end_ratio: side_end_ratio(side as f64, end as f64),
+            sliding_fraction: if contacts == 0 {
+                0.0
+            } else {
+                sliding as f64 / contacts as f64
+            },
+            underconnected,
+        }
     }
 }
 

@@ -6,10 +6,12 @@ mod energy;
 mod nematic;
 mod stress;
 
-pub use alignment::{beta_xy, beta_xy_histogram};
+pub use alignment::{beta_xy, beta_xy_density, beta_xy_histogram};
 pub use contacts::{ContactStats, contact_stats, coordination_without_rattlers, side_end_ratio};
 pub use energy::{Energies, energies};
-pub use nematic::{local_alignment, nematic_tensor, s2_and_director};
+pub use nematic::{
+    DIRECTOR_SIGN_TOLERANCE, local_alignment, nematic_tensor, nematic_tensor_from_sum, s2_and_director,
+};
 pub use stress::{
     PressureTensor, contact_pressure_tensor, kinetic_pressure_tensor, pressure_tensor,
 };

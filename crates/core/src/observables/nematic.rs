@@ -8,8 +8,14 @@ pub fn nematic_tensor(axes: &[Vector3<f64>]) -> Matrix3<f64> {
     for u in axes {
         t += u * u.transpose();
     }
-    let n = axes.len().max(1) as f64;
-    (t / n - Matrix3::identity() / 3.0) * 1.5
+    nematic_tensor_from_sum(&t, axes.len())
+}
+
+/// The nematic tensor of `n` axes from the sum of their dyads `sum_i u_i u_i^T` (the CPU's
+/// sum or a device's reduction).
+pub fn nematic_tensor_from_sum(axis_dyads: &Matrix3<f64>, n: usize) -> Matrix3<f64> {
+    let n = n.max(1) as f64;
+    (axis_dyads / n - Matrix3::identity() / 3.0) * 1.5
 }
 
 /// Components of a director at most this large count as zero when its sign is chosen.

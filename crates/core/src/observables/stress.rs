@@ -46,24 +46,52 @@ impl PressureTensor {
     }
 }
 
-/// Kinetic part `(1/V) sum_i m v'_i v'_i^T` with peculiar velocities.
-pub fn kinetic_pressure_tensor(state: &ParticleState, bx: &LeesEdwardsBox) -> Matrix3<f64> {
+impl PressureTensor {
+    /// Both parts from their sums: `velocity_dyads = sum_i v'_i v'_i^T` over the particles (of
+    /// equal mass `mass`) and `contact_dyads = sum_contacts d_ij f_ij^T`, in a box of volume
+    /// `volume`. Every path (the CPU's sums and the GPU's reductions) ends here.
+    pub fn from_sums(
+        velocity_dyads: &Matrix3<f64>,
+        contact_dyads: &Matrix3<f64>,
+        mass: f64,
+        volume: f64,
+    ) -> PressureTensor {
+        PressureTensor {
+            kinetic: velocity_dyads * (mass / volume),
+            contact: contact_dyads / volume,
+        }
+    }
+}
+
+/// `sum_i v'_i v'_i^T` with peculiar velocities.
+fn velocity_dyads(state: &ParticleState, bx: &LeesEdwardsBox) -> Matrix3<f64> {
     let mut p = Matrix3::zeros();
     for (r, v) in state.position.iter().zip(&state.velocity) {
         let mut vp = *v;
         vp.x -= bx.streaming_velocity(r.y);
         p += vp * vp.transpose();
     }
-    p * (state.mass / bx.volume())
+    p
 }
 
-/// Contact part `(1/V) sum_contacts d_ij f_ij^T`.
-pub fn contact_pressure_tensor(contacts: &[Contact], volume: f64) -> Matrix3<f64> {
+/// `sum_contacts d_ij f_ij^T`.
+fn contact_dyads(contacts: &[Contact]) -> Matrix3<f64> {
     let mut p = Matrix3::zeros();
     for c in contacts {
         p += c.branch * c.force.force().transpose();
     }
-    p / volume
+    p
+}
+
+/// Kinetic part `(1/V) sum_i m v'_i v'_i^T` with peculiar velocities.
+pub fn kinetic_pressure_tensor(state: &ParticleState, bx: &LeesEdwardsBox) -> Matrix3<f64> {
+    PressureTensor::from_sums(&velocity_dyads(state, bx), &Matrix3::zeros(), state.mass, bx.volume())
+        .kinetic
+}
+
+/// Contact part `(1/V) sum_contacts d_ij f_ij^T`.
+pub fn contact_pressure_tensor(contacts: &[Contact], volume: f64) -> Matrix3<f64> {
+    PressureTensor::from_sums(&Matrix3::zeros(), &contact_dyads(contacts), 1.0, volume).contact
 }
 
 /// Both parts of the pressure tensor.
@@ -72,8 +100,10 @@ pub fn pressure_tensor(
     bx: &LeesEdwardsBox,
     contacts: &[Contact],
 ) -> PressureTensor {
-    PressureTensor {
-        kinetic: kinetic_pressure_tensor(state, bx),
-        contact: contact_pressure_tensor(contacts, bx.volume()),
-    }
+    PressureTensor::from_sums(
+        &velocity_dyads(state, bx),
+        &contact_dyads(contacts),
+        state.mass,
+        bx.volume(),
+    )
 }
