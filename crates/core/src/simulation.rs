@@ -10,7 +10,7 @@ use crate::geometry::closest_points_segment_segment_lanes;
 use crate::integrate::{omega_from_angular_momentum, rotate_richardson_batch};
 use crate::neighbor::NeighborList;
 use crate::observables::{
-    Observation, contact_stats, energies, nematic_tensor, pressure_tensor, s2_and_director,
+    Observation, contact_stats, energies, fabric_tensor, nematic_tensor, pressure_tensor, s2_and_director,
 };
 use crate::params::SimParams;
 use crate::state::ParticleState;
@@ -669,6 +669,7 @@ impl Simulation {
             s2,
             director,
             contacts: contact_stats(contacts, self.state.len()),
+            fabric: fabric_tensor(contacts),
             energies: energies(&self.state, &self.domain, contacts, &self.params),
         })
     }

@@ -807,6 +807,8 @@ impl GpuEnsemble {
                     },
                     underconnected: o[obs::UNDER].round() as usize,
                 },
+                // Not yet reduced on the device.
+                fabric: Matrix3::zeros(),
                 energies: Energies {
                     translational: o[obs::E_TRANS],
                     translational_peculiar: o[obs::E_PEC],

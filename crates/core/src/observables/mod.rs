@@ -3,12 +3,14 @@
 mod alignment;
 mod contacts;
 mod energy;
+mod fabric;
 mod nematic;
 mod stress;
 
 pub use alignment::{beta_xy, beta_xy_density, beta_xy_histogram};
 pub use contacts::{ContactStats, contact_stats, coordination_without_rattlers, side_end_ratio};
 pub use energy::{Energies, energies};
+pub use fabric::{fabric_tensor, fabric_tensor_from_sum};
 pub use nematic::{
     DIRECTOR_SIGN_TOLERANCE, local_alignment, nematic_tensor, nematic_tensor_from_sum, s2_and_director,
 };
@@ -39,6 +41,8 @@ pub struct Observation {
     pub director: Vector3<f64>,
     /// Contact counts.
     pub contacts: ContactStats,
+    /// Contact fabric tensor `<n n^T>` over the touching pairs ([`fabric_tensor`]).
+    pub fabric: Matrix3<f64>,
     /// Energies.
     pub energies: Energies,
 }

@@ -32,11 +32,12 @@ pub const SCALAR_NAMES: [&str; 21] = [
 ];
 
 /// Names of [`Sample::tensors`] (3x3, row-major).
-pub const TENSOR_NAMES: [&str; 4] = [
+pub const TENSOR_NAMES: [&str; 5] = [
     "pressure_tensor",
     "kinetic_pressure_tensor",
     "contact_pressure_tensor",
     "nematic_tensor",
+    "fabric_tensor",
 ];
 
 /// Index of a scalar in [`SCALAR_NAMES`].
@@ -112,6 +113,7 @@ impl Sample {
             row_major(&p.kinetic),
             row_major(&p.contact),
             row_major(&o.nematic),
+            row_major(&o.fabric),
         ];
         Sample {
             step: o.step,
