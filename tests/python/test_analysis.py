@@ -7,18 +7,13 @@ fit is tested. Tolerances are derived from the noise level; where a fit reports 
 truth must lie within a few of them, and over many seeds the errors must have the right size.
 """
 
-import importlib.util
 import math
-import pathlib
 
 import numpy as np
 import pytest
 from scipy import stats
 
-_p = pathlib.Path(__file__).resolve().parents[2] / "python" / "spherocyl" / "analysis.py"
-_spec = importlib.util.spec_from_file_location("spherocyl_analysis", _p)
-analysis = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(analysis)
+from spherocyl import _core, analysis
 
 NOISE = 0.02  # multiplicative noise of the synthetic stresses: sigma * exp(0.02 * N(0, 1))
 
@@ -421,7 +416,7 @@ def test_beta_xy_folding():
     near = math.degrees(math.atan(1 / eps))
     want = [0, 45, 45, -45, -45, 90, 90, near, -near, -near, 45, 0]
     np.testing.assert_allclose(analysis.beta_xy(u), want, atol=1e-10)
-    assert math.isnan(analysis.beta_xy([0.0, 0.0, 1.0]))
+    assert analysis.beta_xy([0.0, 0.0, 1.0]) == 90.0  # no xy projection: the engine's 90
     rng = np.random.default_rng(0)
     v = rng.standard_normal((1000, 3))
     b = analysis.beta_xy(v)
@@ -461,6 +456,161 @@ def test_beta_xy_peak_parabolic_interpolation():
         dens = np.exp(3.0 * np.cos(np.radians(2 * (centres - peak))))
         got = analysis.beta_xy_peak(centres, dens)
         assert abs(got - peak) < 0.5, (peak, got)
+
+
+# ------------------------------------------------------------------------------------------------
+# the engine's definitions: the alignment, contact and jamming functions are the core's, held
+# against it on the same inputs (bit for bit: they must be the same function, not a close one)
+# ------------------------------------------------------------------------------------------------
+
+#: Axes with every edge case of the angle conventions: along z (no xy projection, beta = 90),
+#: exactly on the interior bin edges of 4 bins (-45, 0, 45) and at +-90, a zero x component.
+SPECIAL_AXES = np.array(
+    [
+        [0.0, 0.0, 1.0],
+        [0.0, 0.0, -2.5],
+        [1.0, -1.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [-3.0, 0.0, 0.7],
+        [1.0, 1.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, -1.0, 0.3],
+        [-1.0, -1.0, 2.0],
+    ]
+)
+
+
+def engine_axes(seed=0, n=200):
+    """Random axes of random lengths (the engine normalises them), then the special ones."""
+    rng = np.random.default_rng(seed)
+    u = rng.standard_normal((n, 3)) * rng.uniform(0.2, 5.0, (n, 1))
+    return np.concatenate([u, SPECIAL_AXES])
+
+
+def test_nematic_tensor_is_the_engines():
+    u = engine_axes()
+    np.testing.assert_array_equal(analysis.nematic_tensor(u), _core.nematic_tensor(u))
+    stack = np.stack([engine_axes(1), engine_axes(2), engine_axes(3)])  # (3, N, 3) -> (3, 3, 3)
+    got = analysis.nematic_tensor(stack)
+    assert got.shape == (3, 3, 3)
+    for frame, t in zip(stack, got):
+        np.testing.assert_array_equal(t, _core.nematic_tensor(frame))
+    one = np.array([[0.0, 0.0, 4.0]])  # a single axis, along z
+    np.testing.assert_array_equal(analysis.nematic_tensor(one), _core.nematic_tensor(one))
+    np.testing.assert_allclose(analysis.nematic_tensor(one), np.diag([-0.5, -0.5, 1.0]), atol=1e-15)
+    with pytest.raises(ValueError):
+        analysis.nematic_tensor(np.zeros((0, 3)))
+    with pytest.raises(ValueError):  # a zero axis, refused by the engine
+        analysis.nematic_tensor([[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+
+
+def test_s2_and_director_is_the_engines():
+    tensors = [analysis.nematic_tensor(engine_axes(s)) for s in range(4)]
+    # directors with a zero x component (then y decides the sign), and with an x component
+    # below the engine's 1e-12 tolerance that must not decide it
+    for d in ([0.0, -0.6, 0.8], [0.0, 0.0, -1.0], [-1e-13, -0.6, 0.8], [-0.6, 0.0, 0.8]):
+        d = np.asarray(d) / np.linalg.norm(d)
+        tensors.append(1.5 * (np.outer(d, d) - np.eye(3) / 3))
+    for t in tensors:
+        s2, director = analysis.s2_and_director(t)
+        s2_core, director_core = _core.s2_and_director(t)
+        assert s2 == s2_core
+        np.testing.assert_array_equal(director, director_core)
+    zero_x = analysis.s2_and_director(tensors[4])
+    np.testing.assert_allclose(zero_x.director, [0.0, 0.6, -0.8], atol=1e-12)
+    np.testing.assert_allclose(analysis.s2_and_director(tensors[5]).director, [0.0, 0.0, 1.0], atol=1e-12)
+    assert analysis.s2_and_director(tensors[6]).director[1] > 0  # x = -1e-13 counts as zero
+    np.testing.assert_allclose(analysis.s2_and_director(tensors[7]).director, [0.6, 0.0, -0.8], atol=1e-12)
+    # from axes: the engine's s2(u) is s2_and_director(nematic_tensor(u))
+    u = engine_axes(5)
+    s2, director = analysis.s2_and_director(analysis.nematic_tensor(u))
+    s2_core, director_core = _core.s2(u)
+    assert s2 == s2_core
+    np.testing.assert_array_equal(director, director_core)
+    # a series: the engine's function of the mean tensor
+    series = np.stack(tensors[:4])
+    s2_core, director_core = _core.s2_and_director(series.mean(axis=0))
+    assert analysis.s2_and_director(series).s2 == s2_core
+
+
+def test_local_alignment_and_beta_xy_are_the_engines():
+    u = engine_axes()
+    for ours, core in ((analysis.local_alignment, _core.local_alignment), (analysis.beta_xy, _core.beta_xy)):
+        np.testing.assert_array_equal(ours(u), core(u))
+        stack = np.stack([u, engine_axes(7)])  # (2, N, 3) -> (2, N)
+        got = ours(stack)
+        assert got.shape == stack.shape[:2]
+        np.testing.assert_array_equal(got[1], core(stack[1]))
+        for axis in SPECIAL_AXES:  # one axis gives a float
+            value = ours(axis)
+            assert isinstance(value, float) and value == core(axis[None, :])[0]
+    np.testing.assert_array_equal(analysis.beta_xy(SPECIAL_AXES), [90, 90, -45, 0, 0, 45, 90, 90, 45])
+    with pytest.raises(ValueError):
+        analysis.beta_xy([0.0, 0.0, 0.0])
+
+
+def test_beta_xy_histogram_is_the_engines():
+    u = engine_axes(11, n=500)
+    for bins in (1, 4, 7, 36):
+        want = _core.beta_xy_histogram(u, bins)
+        h = analysis.beta_xy_histogram(u, bins=bins)
+        np.testing.assert_array_equal(h.density, want)
+        # the angles given directly (the engine's own angles) fall in the same bins
+        np.testing.assert_array_equal(analysis.beta_xy_histogram(_core.beta_xy(u), bins=bins).density, want)
+        np.testing.assert_array_equal(analysis.beta_xy_histogram(u.reshape(1, -1, 3), bins=bins).density, want)
+        assert h.edges[0] == -90 and h.edges[-1] == 90 and h.centres.size == bins
+    # bins are closed on their upper edge: -45 is in (-90, -45], 0 in (-45, 0], 45 in (0, 45],
+    # and the four axes at 90 (two along z) in (45, 90]
+    counts = analysis.beta_xy_histogram(SPECIAL_AXES, bins=4).density * 45.0 * len(SPECIAL_AXES)
+    np.testing.assert_allclose(counts, [1, 2, 2, 4])
+    np.testing.assert_array_equal(analysis.beta_xy_histogram(SPECIAL_AXES, bins=4).density,
+                                  _core.beta_xy_histogram(SPECIAL_AXES, 4))
+    # angles exactly on every interior edge of 36 bins, and at -90 (= 90) and 90
+    edges = np.arange(-90.0, 90.5, 5.0)
+    counts = analysis.beta_xy_histogram(edges, bins=36).density * 5.0 * edges.size
+    np.testing.assert_allclose(counts, [1.0] * 35 + [2.0])
+    # a single axis along z
+    np.testing.assert_array_equal(analysis.beta_xy_histogram([[0.0, 0.0, 1.0]], bins=36).density,
+                                  _core.beta_xy_histogram([[0.0, 0.0, 1.0]], 36))
+
+
+def test_side_end_ratio_is_the_engines():
+    side = np.array([0.0, 0.0, 3.0, 1.6, 0.5, 7.0, 1e-300])
+    end = np.array([0.0, 4.0, 0.0, 5.0, 0.25, 7.0, 0.0])
+    want = [_core.side_end_ratio(s, e) for s, e in zip(side, end)]
+    np.testing.assert_array_equal(analysis.side_end_ratio(side, end), want)
+    for s, e, w in zip(side, end, want):
+        assert analysis.side_end_ratio(s, e) == w
+    grid = analysis.side_end_ratio(side[:, None], end[None, :])  # broadcasting
+    assert grid.shape == (side.size, end.size)
+    assert grid[2, 0] == _core.side_end_ratio(3.0, 0.0) == math.inf
+
+
+def test_jamming_density_from_compression_is_the_engines():
+    phi, comp = cycle()
+    branches = {
+        "hysteresis": np.where(comp, linear_pressure(phi, 0.705), linear_pressure(phi, 0.6832)),
+        "never unjams": linear_pressure(phi, 0.63),
+        "unjammed at its top": linear_pressure(phi, 0.75),
+        "one jammed stage": linear_pressure(phi, 0.737),
+        "clamped": np.sqrt(np.maximum(phi - 0.6801, 0.0)),
+        "offset": linear_pressure(phi, 0.6832) + 1e-4,
+    }
+    for name, p in branches.items():
+        for thr in (1e-6, 1e-4):
+            got = analysis.jamming_density_from_compression(phi, p, comp, thr)
+            want = _core.jamming_density(phi, p, comp, thr)
+            np.testing.assert_equal(got, want, err_msg=f"{name}, threshold {thr}")
+    assert math.isnan(analysis.jamming_density_from_compression(phi, branches["never unjams"], comp))
+    assert math.isnan(analysis.jamming_density_from_compression(phi, branches["unjammed at its top"], comp))
+    assert analysis.jamming_density_from_compression(phi, branches["one jammed stage"], comp) == pytest.approx(0.735)
+    # compressing given as 0/1 numbers, and a cycle of one stage each way
+    assert analysis.jamming_density_from_compression(phi, branches["hysteresis"], comp.astype(int)) == \
+        _core.jamming_density(phi, branches["hysteresis"], comp)
+    assert analysis.jamming_density_from_compression([0.6, 0.7], [1.0, 0.0], [True, False]) == \
+        _core.jamming_density([0.6, 0.7], [1.0, 0.0], [True, False])
+    with pytest.raises(ValueError):
+        analysis.jamming_density_from_compression(phi, branches["hysteresis"][:-1], comp)
 
 
 # ------------------------------------------------------------------------------------------------
