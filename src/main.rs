@@ -8,11 +8,13 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use spherocyl::config::{Config, ProtocolKind};
-use spherocyl::info::read_info;
-use spherocyl::io::xyz::export_xyz;
-use spherocyl::run::{Backend, Outcome, Report, RunOptions, resume, start};
-use spherocyl::sweep::{PointStatus, run_sweep};
+use spherocyl_run::info::read_info;
+use spherocyl_run::io::xyz::export_xyz;
+use spherocyl_run::progress::{self, Lines, ProgressSink, Silent};
+use spherocyl_run::sweep::{PointStatus, planned_particle_steps, run_sweep, sweep_points};
+use spherocyl_run::{
+    Backend, Config, Interrupt, Outcome, ProtocolKind, RunOptions, resume, start,
+};
 
 /// Discrete-element simulation of dense sheared spherocylinders (frictional capsules under
 /// Lees-Edwards shear), writing H5MD files.
@@ -209,29 +211,31 @@ impl RunArgs {
         Ok(c)
     }
 
-    fn report(&self) -> Report {
-        report(self.quiet, self.lines)
+    fn sink(&self) -> Box<dyn ProgressSink + Send> {
+        sink(self.quiet, self.lines)
     }
 }
 
-fn report(quiet: bool, lines: bool) -> Report {
+/// Silent with `--quiet`, a line per sample with `--lines`, else a bar on a terminal.
+fn sink(quiet: bool, lines: bool) -> Box<dyn ProgressSink + Send> {
     if quiet {
-        Report::Quiet
+        Box::new(Silent)
     } else if lines {
-        Report::Lines
+        Box::new(Lines::every_unit())
     } else {
-        Report::Auto
+        progress::auto()
     }
 }
 
-fn signals() -> Result<Arc<AtomicBool>, Box<dyn std::error::Error>> {
+/// SIGINT and SIGTERM ask for a checkpoint and a clean stop.
+fn signals() -> Result<Interrupt, Box<dyn std::error::Error>> {
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         // A second signal while the first is being handled ends the process at once.
         signal_hook::flag::register_conditional_shutdown(sig, 130, stop.clone())?;
         signal_hook::flag::register(sig, stop.clone())?;
     }
-    Ok(stop)
+    Ok(Interrupt { stop, poll: None })
 }
 
 fn threads(n: usize) -> Result<(), Box<dyn std::error::Error>> {
@@ -261,13 +265,11 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
             config.validate(kind)?;
             threads(config.output.threads)?;
             let opts = RunOptions {
-                report: args.report(),
-                stop: signals()?,
-                poll: None,
+                interrupt: signals()?,
                 backend: args.engine.backend()?,
                 row_capacity: args.engine.row_capacity,
             };
-            Ok(outcome_code(start(&config, kind, &opts)?))
+            Ok(outcome_code(start(&config, kind, &opts, args.sink().as_mut())?))
         };
     match cli
         .command
@@ -286,17 +288,14 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
             lines,
             backend,
         } => {
-            let (_, text) = spherocyl::run::read_run_config(&file)?;
-            let config = Config::from_toml(&text, &file.display().to_string())?;
+            let (_, config) = spherocyl_run::run::stored_config(&file)?;
             threads(config.output.threads)?;
             let opts = RunOptions {
-                report: report(quiet, lines),
-                stop: signals()?,
-                poll: None,
+                interrupt: signals()?,
                 backend: backend.backend()?,
                 row_capacity: backend.row_capacity,
             };
-            Ok(outcome_code(resume(&file, &opts)?))
+            Ok(outcome_code(resume(&file, &opts, sink(quiet, lines).as_mut())?))
         }
         Command::Sweep {
             file,
@@ -304,42 +303,8 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
             plan: true,
             ..
         } => {
-            let (base, mut spec) = spherocyl::sweep::read_sweep(&file)?;
-            if let Some(d) = out_dir {
-                spec.out_dir = d;
-            }
-            let points = spherocyl::sweep::expand(&base, &spec)?;
-            let mut total = 0.0;
-            let mut bound = false;
-            for p in &points {
-                let (cost, exact) =
-                    spherocyl::sweep::planned_particle_steps(&p.config, spec.protocol);
-                total += cost;
-                bound |= !exact;
-                let done = if let Some(why) =
-                    spherocyl::sweep::existing_differs(&p.config, spec.protocol)
-                {
-                    format!("  (refused: {why})")
-                } else if spherocyl::run::results_complete(&p.config.output.path) {
-                    "  (done)".to_string()
-                } else {
-                    String::new()
-                };
-                println!(
-                    "{}  {cost:.3e}{}{done}",
-                    p.config.output.path.display(),
-                    if exact { "" } else { " at most" }
-                );
-            }
-            println!(
-                "{} points, {total:.3e} particle-steps{}",
-                points.len(),
-                if bound {
-                    " at most (compression stages counted at their relaxation cap)"
-                } else {
-                    ""
-                }
-            );
+            let (spec, points) = sweep_points(&file, out_dir.as_deref())?;
+            print!("{}", plan(&spec, &points)?);
             Ok(ExitCode::SUCCESS)
         }
         Command::Sweep {
@@ -350,21 +315,19 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
             ..
         } => {
             let opts = RunOptions {
-                report: report(quiet, true),
-                stop: signals()?,
-                poll: None,
+                interrupt: signals()?,
                 backend: backend.backend()?,
                 row_capacity: backend.row_capacity,
             };
-            let (points, summary) = run_sweep(&file, out_dir.as_deref(), &opts)?;
-            let failed = points
+            let (spec, points) = sweep_points(&file, out_dir.as_deref())?;
+            let mut sink = sink(quiet, true);
+            let (statuses, summary) = run_sweep(&spec, &points, &opts, sink.as_mut())?;
+            let failed = statuses
                 .iter()
-                .filter(|(_, s)| matches!(s, PointStatus::Failed(_)))
+                .filter(|s| matches!(s, PointStatus::Failed(_)))
                 .count();
-            let interrupted = points.iter().any(|(_, s)| *s == PointStatus::Interrupted);
-            if !quiet {
-                eprintln!("summary: {}", summary.display());
-            }
+            let interrupted = statuses.iter().any(|s| *s == PointStatus::Interrupted);
+            sink.note(&format!("summary: {}", summary.display()));
             Ok(if failed > 0 {
                 eprintln!("{failed} of {} runs failed (see the summary)", points.len());
                 ExitCode::FAILURE
@@ -396,6 +359,44 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// The points of a sweep with their cost in particle-steps, and whether each is done or
+/// refused, then the total.
+fn plan(
+    spec: &spherocyl_run::sweep::SweepSpec,
+    points: &[spherocyl_run::sweep::SweepPoint],
+) -> Result<String, Box<dyn std::error::Error>> {
+    let mut out = String::new();
+    let mut total = 0.0;
+    let mut bound = false;
+    for p in points {
+        let (cost, exact) = planned_particle_steps(&p.config, spec.protocol)?;
+        total += cost;
+        bound |= !exact;
+        let done = if let Some(why) = spherocyl_run::sweep::existing_differs(&p.config, spec.protocol) {
+            format!("  (refused: {why})")
+        } else if spherocyl_run::io::results_complete(&p.config.output.path) {
+            "  (done)".to_string()
+        } else {
+            String::new()
+        };
+        out.push_str(&format!(
+            "{}  {cost:.3e}{}{done}\n",
+            p.config.output.path.display(),
+            if exact { "" } else { " at most" }
+        ));
+    }
+    out.push_str(&format!(
+        "{} points, {total:.3e} particle-steps{}\n",
+        points.len(),
+        if bound {
+            " at most (compression stages counted at their relaxation cap)"
+        } else {
+            ""
+        }
+    ));
+    Ok(out)
 }
 
 fn main() -> ExitCode {

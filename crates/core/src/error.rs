@@ -75,6 +75,15 @@ pub enum Error {
 pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {
+    /// Whether the input was at fault (a parameter, an array, a box too small for the
+    /// particles) rather than the run.
+    pub fn is_input_error(&self) -> bool {
+        matches!(
+            self,
+            Error::InvalidParameter { .. } | Error::InvalidArray { .. } | Error::BoxTooSmall { .. }
+        )
+    }
+
     /// Shorthand for [`Error::InvalidParameter`].
     pub fn invalid(
         field: &'static str,

@@ -38,6 +38,22 @@ pub fn side_end_ratio(side: f64, end: f64) -> f64 {
     }
 }
 
+/// Side and end contacts of each of `n` particles (each contact counts once for each of its two
+/// particles, on the side or the end of that particle).
+pub fn side_end_counts(contacts: &[Contact], n: usize) -> (Vec<u32>, Vec<u32>) {
+    let (mut side, mut end) = (vec![0u32; n], vec![0u32; n]);
+    for c in contacts {
+        for (p, s) in [(c.i, c.side_i), (c.j, c.side_j)] {
+            if s {
+                side[p as usize] += 1
+            } else {
+                end[p as usize] += 1
+            }
+        }
+    }
+    (side, end)
+}
+
 /// Contact statistics of `contacts` among `n` particles.
 pub fn contact_stats(contacts: &[Contact], n: usize) -> ContactStats {
     let (mut side, mut end, mut sliding) = (0usize, 0usize, 0usize);

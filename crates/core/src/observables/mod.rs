@@ -8,14 +8,16 @@ mod nematic;
 mod stress;
 
 pub use alignment::{beta_xy, beta_xy_density, beta_xy_histogram};
-pub use contacts::{ContactStats, contact_stats, coordination_without_rattlers, side_end_ratio};
+pub use contacts::{
+    ContactStats, contact_stats, coordination_without_rattlers, side_end_counts, side_end_ratio,
+};
 pub use energy::{Energies, energies};
 pub use fabric::{fabric_tensor, fabric_tensor_from_sum};
 pub use nematic::{
     DIRECTOR_SIGN_TOLERANCE, local_alignment, nematic_tensor, nematic_tensor_from_sum, s2_and_director,
 };
 pub use stress::{
-    PressureTensor, contact_pressure_tensor, kinetic_pressure_tensor, pressure_tensor,
+    PressureTensor, bagnold_viscosity, contact_pressure_tensor, kinetic_pressure_tensor, pressure_tensor,
 };
 
 use nalgebra::{Matrix3, Vector3};

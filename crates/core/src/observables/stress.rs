@@ -63,6 +63,12 @@ impl PressureTensor {
     }
 }
 
+/// Bagnold viscosity `eta_B = sigma / gd^2`, in `m / D_s` (the stress of inertial flow of
+/// hard particles scales as `gd^2`).
+pub fn bagnold_viscosity(shear_stress: f64, shear_rate: f64) -> f64 {
+    shear_stress / shear_rate.powi(2)
+}
+
 /// `sum_i v'_i v'_i^T` with peculiar velocities.
 fn velocity_dyads(state: &ParticleState, bx: &LeesEdwardsBox) -> Matrix3<f64> {
     let mut p = Matrix3::zeros();

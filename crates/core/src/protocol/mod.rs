@@ -11,5 +11,9 @@ pub use compress::{CompressParams, CompressRun, Stage, jamming_density};
 pub use engine::Engine;
 pub use prepare::{PHI_MAX, PrepareParams, prepare_random, random_quaternion};
 pub use replicate::replicate;
-pub use sample::{NullSink, RunSink, SCALAR_NAMES, Sample, TENSOR_NAMES, block_average};
-pub use shear::{BETA_BINS, PressureControl, ShearParams, ShearResults, ShearRun};
+pub use sample::{
+    NullSink, Quantity, RunSink, SCALAR_NAMES, SCALARS, Sample, TENSOR_NAMES, TENSORS, block_average,
+};
+pub use shear::{
+    BETA_BINS, PressureControl, ShearParams, ShearResults, ShearRun, strain_per_step, steps_for_strain,
+};

@@ -6,39 +6,80 @@ use crate::error::{Error, Result};
 use crate::observables::Observation;
 use crate::simulation::Simulation;
 
-/// Names of [`Sample::scalars`], in order (as written to the `observables` group).
-pub const SCALAR_NAMES: [&str; 21] = [
-    "shear_stress",
-    "pressure",
-    "first_normal_stress_difference",
-    "second_normal_stress_difference",
-    "kinetic_shear_stress",
-    "contact_shear_stress",
-    "kinetic_pressure",
-    "contact_pressure",
-    "s2",
-    "coordination_number",
-    "side_contacts_per_particle",
-    "end_contacts_per_particle",
-    "side_end_ratio",
-    "sliding_fraction",
-    "kinetic_energy_translational",
-    "kinetic_energy_translational_peculiar",
-    "kinetic_energy_rotational",
-    "elastic_energy_normal",
-    "elastic_energy_tangential",
-    "volume_fraction",
-    "box_ly",
+/// A named quantity with its unit (in the reduced units of [`crate::units`]; `1` for a pure
+/// number) and its meaning.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Quantity {
+    /// Name, as in the run file and the Python series.
+    pub name: &'static str,
+    /// Unit.
+    pub unit: &'static str,
+    /// What it is.
+    pub meaning: &'static str,
+}
+
+const fn q(name: &'static str, unit: &'static str, meaning: &'static str) -> Quantity {
+    Quantity {
+        name,
+        unit,
+        meaning,
+    }
+}
+
+/// Unit of stresses and pressures.
+pub const STRESS: &str = "k_n/D_s";
+/// Unit of energies.
+pub const ENERGY: &str = "k_n D_s^2";
+
+/// The scalars of a [`Sample`], in the order of [`Sample::scalars`].
+pub const SCALARS: [Quantity; 21] = [
+    q("shear_stress", STRESS, "shear stress sigma = -P_xy of the pressure tensor"),
+    q("pressure", STRESS, "pressure p = tr(P)/3"),
+    q("first_normal_stress_difference", STRESS, "N1 = sigma_xx - sigma_yy = P_yy - P_xx"),
+    q("second_normal_stress_difference", STRESS, "N2 = sigma_yy - sigma_zz = P_zz - P_yy"),
+    q("kinetic_shear_stress", STRESS, "-P_xy of the kinetic part (peculiar velocities)"),
+    q("contact_shear_stress", STRESS, "-P_xy of the contact part"),
+    q("kinetic_pressure", STRESS, "tr(P)/3 of the kinetic part"),
+    q("contact_pressure", STRESS, "tr(P)/3 of the contact part"),
+    q("s2", "1", "largest eigenvalue of this sample's nematic tensor"),
+    q("coordination_number", "1", "mean contacts per particle, 2 N_contacts / N"),
+    q("side_contacts_per_particle", "1", "contacts on a particle's cylindrical side, per particle (a contact counts for both its particles)"),
+    q("end_contacts_per_particle", "1", "contacts on a particle's end caps, per particle (a contact counts for both its particles)"),
+    q("side_end_ratio", "1", "R_con = side / end contacts (inf with no end contact, 0 with no contact)"),
+    q("sliding_fraction", "1", "fraction of contacts at the Coulomb limit"),
+    q("kinetic_energy_translational", ENERGY, "sum m |v|^2 / 2, lab-frame velocities"),
+    q("kinetic_energy_translational_peculiar", ENERGY, "sum m |v'|^2 / 2, the shear profile removed"),
+    q("kinetic_energy_rotational", ENERGY, "sum J . w / 2"),
+    q("elastic_energy_normal", ENERGY, "normal springs, sum k_n delta^2 / 2"),
+    q("elastic_energy_tangential", ENERGY, "tangential springs, sum k_t |xi|^2 / 2"),
+    q("volume_fraction", "1", "particle volume over box volume"),
+    q("box_ly", "D_s", "box height L_y (the gradient direction)"),
 ];
 
-/// Names of [`Sample::tensors`] (3x3, row-major).
-pub const TENSOR_NAMES: [&str; 5] = [
-    "pressure_tensor",
-    "kinetic_pressure_tensor",
-    "contact_pressure_tensor",
-    "nematic_tensor",
-    "fabric_tensor",
+/// The 3x3 tensors of a [`Sample`] (row-major), in the order of [`Sample::tensors`].
+pub const TENSORS: [Quantity; 5] = [
+    q("pressure_tensor", STRESS, "P = (1/V) [sum m v' v'^T + sum_contacts d f^T]"),
+    q("kinetic_pressure_tensor", STRESS, "(1/V) sum m v' v'^T, peculiar velocities"),
+    q("contact_pressure_tensor", STRESS, "(1/V) sum_contacts d_ij f_ij^T"),
+    q("nematic_tensor", "1", "(3/(2N)) sum (u u^T - I/3) of the spine axes"),
+    q("fabric_tensor", "1", "mean over touching pairs of n n^T, n the contact normal"),
 ];
+
+const fn names<const K: usize>(q: &[Quantity; K]) -> [&'static str; K] {
+    let mut out = [""; K];
+    let mut k = 0;
+    while k < K {
+        out[k] = q[k].name;
+        k += 1;
+    }
+    out
+}
+
+/// Names of [`Sample::scalars`], in order (as written to the `observables` group).
+pub const SCALAR_NAMES: [&str; 21] = names(&SCALARS);
+
+/// Names of [`Sample::tensors`] (3x3, row-major).
+pub const TENSOR_NAMES: [&str; 5] = names(&TENSORS);
 
 /// Index of a scalar in [`SCALAR_NAMES`].
 pub fn scalar_index(name: &str) -> Option<usize> {

@@ -196,6 +196,10 @@ pub struct ShearResults {
     /// Time-averaged `P(beta_xy)`, a probability density per degree over [`BETA_BINS`] bins
     /// covering (-90, 90].
     pub beta_xy_histogram: Vec<f64>,
+    /// Mean fabric tensor `<n n^T>` (row-major) over the measured samples.
+    pub fabric_tensor: [f64; 9],
+    /// Block error of each entry of `fabric_tensor`.
+    pub fabric_tensor_error: [f64; 9],
 }
 
 impl ShearResults {
@@ -241,6 +245,27 @@ fn s2_of(t: &[f64; 9]) -> (f64, [f64; 3]) {
     (s2, [d.x, d.y, d.z])
 }
 
+/// Strain per step `|gd| dt` of a run with parameters `p`; an error for a rate of 0 (a shear
+/// run, or a run given in strain, needs a rate).
+pub fn strain_per_step(p: &SimParams) -> Result<f64> {
+    let d = p.shear_rate.abs() * p.dt;
+    if d > 0.0 {
+        Ok(d)
+    } else {
+        Err(Error::invalid(
+            "shear_rate",
+            p.shear_rate,
+            "a rate != 0 (a run given in strain needs a shear rate)",
+        ))
+    }
+}
+
+/// Steps that cover `strain` at `dgamma` = [`strain_per_step`] per step, the nearest whole
+/// number. The one rule of every schedule, plan and strain-given run.
+pub fn steps_for_strain(strain: f64, dgamma: f64) -> u64 {
+    (strain / dgamma).round() as u64
+}
+
 /// A steady shear run (fixed volume, or fixed pressure with [`PressureControl`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ShearRun {
@@ -276,20 +301,11 @@ impl ShearRun {
     }
 
     fn dgamma(p: &SimParams) -> Result<f64> {
-        let d = p.shear_rate.abs() * p.dt;
-        if d > 0.0 {
-            Ok(d)
-        } else {
-            Err(Error::invalid(
-                "shear_rate",
-                p.shear_rate,
-                "a shear run needs a rate != 0",
-            ))
-        }
+        strain_per_step(p)
     }
 
     fn steps_for(strain: f64, dgamma: f64) -> u64 {
-        (strain / dgamma).round() as u64
+        steps_for_strain(strain, dgamma)
     }
 
     /// `(steps between samples, transient steps, total steps, steps between snapshots)`.
@@ -439,7 +455,7 @@ impl ShearRun {
         let (transient, dgamma) = (self.params.transient, self.dgamma_recorded);
         self.samples.iter().filter(move |s| {
             // The same integer rule as the schedule: measured when past the transient steps.
-            s.step - start > (transient / dgamma).round() as u64
+            s.step - start > steps_for_strain(transient, dgamma)
         })
     }
 
@@ -498,6 +514,15 @@ impl ShearRun {
         } else {
             f64::NAN
         };
+        let fab = crate::protocol::sample::TENSOR_NAMES
+            .iter()
+            .position(|&n| n == "fabric_tensor")
+            .expect("the fabric tensor is recorded");
+        let (mut fabric_tensor, mut fabric_tensor_error) = ([0.0; 9], [0.0; 9]);
+        for k in 0..9 {
+            let x: Vec<f64> = m.iter().map(|s| s.tensors[fab][k]).collect();
+            (fabric_tensor[k], fabric_tensor_error[k]) = block_average(&x, blocks);
+        }
         let n = m.len().max(1) as f64;
         ShearResults {
             samples: m.len(),
@@ -508,6 +533,8 @@ impl ShearRun {
             s2_error,
             director,
             beta_xy_histogram: self.beta_sum.iter().map(|v| v / n).collect(),
+            fabric_tensor,
+            fabric_tensor_error,
         }
     }
 }

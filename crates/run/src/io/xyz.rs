@@ -13,7 +13,9 @@ use std::path::Path;
 
 use hdf5::File;
 
-use super::h5md::{Ctx, IoError, IoResult, read_row};
+use super::h5md::read_row;
+use crate::schema::{box_path, h5, particle_path};
+use super::{Ctx, IoError, IoResult};
 
 /// Writes every snapshot of the run file `input` as extended XYZ to `out`. Returns the number
 /// of frames.
@@ -25,18 +27,18 @@ pub fn export_xyz(input: &Path, out: &mut dyn Write) -> IoResult<usize> {
         source,
     };
     let frames = file
-        .dataset("particles/all/position/step")
+        .dataset(&particle_path("position", h5::STEP))
         .ctx(
             input,
             "not a spherocyl run file (no particles/all/position)",
         )?
         .shape()[0];
     let steps: Vec<i64> = file
-        .dataset("particles/all/position/step")
+        .dataset(&particle_path("position", h5::STEP))
         .and_then(|d| d.read_raw())
         .ctx(input, "cannot read snapshot steps")?;
     let times: Vec<f64> = file
-        .dataset("particles/all/position/time")
+        .dataset(&particle_path("position", h5::TIME))
         .and_then(|d| d.read_raw())
         .ctx(input, "cannot read snapshot times")?;
     for k in 0..frames {
@@ -50,14 +52,14 @@ pub fn export_xyz(input: &Path, out: &mut dyn Write) -> IoResult<usize> {
         let species = read_row::<i32>(&file, "species", k).ctx(input, "cannot read species")?;
         let edges = {
             let e = file
-                .dataset("particles/all/box/edges/value")
+                .dataset(&box_path(h5::EDGES, h5::VALUE))
                 .ctx(input, "no box edges")?;
             e.read_slice::<f64, _, ndarray::Ix1>(ndarray::s![k, ..])
                 .ctx(input, "cannot read box edges")?
                 .to_vec()
         };
         let offset: f64 = file
-            .dataset("particles/all/box/lees_edwards_offset/value")
+            .dataset(&box_path(h5::OFFSET, h5::VALUE))
             .and_then(|e| e.read_slice::<f64, _, ndarray::Ix1>(ndarray::s![k..k + 1]))
             .ctx(input, "cannot read the Lees-Edwards offset")?[0];
         let n = d.len();

@@ -12,13 +12,15 @@
 
 use std::path::{Path, PathBuf};
 
+
 use hdf5::{File, Group, H5Type};
 use ndarray::ArrayView2;
 use serde::{Deserialize, Serialize};
 use spherocyl_core::protocol::{CompressRun, ShearRun};
 use spherocyl_core::{SimParams, SimulationCheckpoint};
 
-use super::h5md::{Ctx, IoError, IoResult, attr_f64, attr_i64, attr_str, read_text, text_dataset};
+use super::element::{attr_f64, attr_i64, attr_str, read_text, text_dataset};
+use super::{Ctx, IoError, IoResult};
 use crate::config::ProtocolKind;
 
 /// Where a protocol stands.
@@ -51,13 +53,6 @@ pub struct RunCheckpoint {
     pub wall_seconds: f64,
     /// Steps timed in `wall_seconds`.
     pub timed_steps: u64,
-}
-
-/// The checkpoint path of a run file.
-pub fn checkpoint_path(run: &Path) -> PathBuf {
-    let mut s = run.as_os_str().to_owned();
-    s.push(".checkpoint");
-    PathBuf::from(s)
 }
 
 #[derive(Serialize, Deserialize)]

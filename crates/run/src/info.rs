@@ -5,9 +5,10 @@ use std::path::{Path, PathBuf};
 
 use serde_json::{Value, json};
 
-use crate::io::checkpoint_path;
-use crate::io::h5md::Ctx;
-use crate::run::{RunError, read_run_config};
+
+use crate::error::RunError;
+use crate::io::{Ctx, read_results, read_run_config};
+use crate::schema::{STAGE_FIELDS, checkpoint_path, h5, observable_path, particle_path, stage_path};
 
 /// What a run file says about its run.
 #[derive(Debug, Clone)]
@@ -34,70 +35,35 @@ pub struct RunInfo {
     pub results: BTreeMap<String, Value>,
 }
 
-fn num(x: f64) -> Value {
-    serde_json::Number::from_f64(x).map_or(Value::Null, Value::Number)
-}
 
 /// Reads the run file at `path`.
 pub fn read_info(path: &Path) -> Result<RunInfo, RunError> {
     let (kind, config_toml) = read_run_config(path)?;
     let file = hdf5::File::open(path).ctx(path, "cannot open the run file")?;
     let len = |name: &str| file.dataset(name).map(|d| d.shape()[0]).unwrap_or(0);
-    let samples = len("observables/strain/value");
+    let strain = observable_path(h5::STRAIN, h5::VALUE);
+    let samples = len(&strain);
     let last_sample = if samples > 0 {
-        let strain: Vec<f64> = file
-            .dataset("observables/strain/value")
+        let value: Vec<f64> = file
+            .dataset(&strain)
             .and_then(|d| d.read_raw())
             .ctx(path, "cannot read the strain series")?;
         let step: Vec<i64> = file
-            .dataset("observables/strain/step")
+            .dataset(&observable_path(h5::STRAIN, h5::STEP))
             .and_then(|d| d.read_raw())
             .ctx(path, "cannot read the strain series")?;
-        Some((strain[samples - 1], step[samples - 1]))
+        Some((value[samples - 1], step[samples - 1]))
     } else {
         None
     };
-    let mut results = BTreeMap::new();
-    let mut complete = false;
-    if let Ok(g) = file.group("results") {
-        for name in g.member_names().ctx(path, "cannot list the results")? {
-            let d = g.dataset(&name).ctx(path, "cannot open a result")?;
-            let v: Vec<f64> = d.read_raw().ctx(path, "cannot read a result")?;
-            let is_pair = d.attr("columns").is_ok() && v.len() == 2;
-            let value = if is_pair {
-                json!({"mean": num(v[0]), "error": num(v[1])})
-            } else if v.len() == 1 {
-                num(v[0])
-            } else {
-                Value::Array(v.into_iter().map(num).collect())
-            };
-            results.insert(name, value);
-        }
-        for name in g
-            .attr_names()
-            .ctx(path, "cannot list the result attributes")?
-        {
-            let a = g.attr(&name).ctx(path, "cannot open a result attribute")?;
-            let value = match a.read_scalar::<f64>() {
-                Ok(x) => num(x),
-                Err(_) => a
-                    .read_scalar::<hdf5::types::VarLenUnicode>()
-                    .map(|s| Value::String(s.as_str().to_string()))
-                    .unwrap_or(Value::Null),
-            };
-            if name == "complete" {
-                complete = value == json!(1.0);
-            }
-            results.insert(name, value);
-        }
-    }
+    let (results, complete) = read_results(&file, path)?;
     Ok(RunInfo {
         path: path.to_path_buf(),
         protocol: kind.name().to_string(),
         config_toml,
         samples,
-        snapshots: len("particles/all/position/value"),
-        stages: len("observables/stages/phi/value"),
+        snapshots: len(&particle_path("position", h5::VALUE)),
+        stages: len(&stage_path(STAGE_FIELDS[0].name, h5::VALUE)),
         last_sample,
         checkpoint: checkpoint_path(path).exists(),
         complete,
