@@ -23,7 +23,7 @@ fn cell_count_kernel(@builtin(global_invocation_id) gid: vec3<u32>) {
     let r = pos[i].xyz;
     let c = cell_index(b, cell_coord(r.x, s.cell_wx, si.nx), cell_coord(r.y, s.cell_wy, si.ny),
                        cell_coord(r.z, s.cell_wz, si.nz));
-    rown[4u * i + ROW_CELL] = c;
+    rown[ROW_SLOTS * i + ROW_CELL] = c;
     atomicAdd(&cell_count[c], 1u);
 }
 
@@ -75,7 +75,7 @@ fn cell_scatter(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
     if (i >= arrayLength(&shape)) { return; }
     if (!rebuilding(psys[i])) { return; }
-    let c = rown[4u * i + ROW_CELL];
+    let c = rown[ROW_SLOTS * i + ROW_CELL];
     let slot = atomicSub(&cell_count[c], 1u) - 1u;
     cell_items[cell_start[c] + slot] = i;
 }

@@ -2,23 +2,6 @@
 // the contact law over every listed pair (by its lower-index owner), then each particle sums
 // the outputs of its pairs in partner order, as the core does.
 
-// Observation record slots (host `obs` module).
-const OBS_KIN: u32 = 0u;
-const OBS_CONTACT: u32 = 9u;
-const OBS_NEMATIC: u32 = 18u;
-const OBS_CONTACTS: u32 = 27u;
-const OBS_SIDE: u32 = 28u;
-const OBS_END: u32 = 29u;
-const OBS_SLIDING: u32 = 30u;
-const OBS_UNDER: u32 = 31u;
-const OBS_E_TRANS: u32 = 32u;
-const OBS_E_PEC: u32 = 33u;
-const OBS_E_ROT: u32 = 34u;
-const OBS_E_NORMAL: u32 = 35u;
-const OBS_E_TANG: u32 = 36u;
-const OBS_MAX_OVERLAP: u32 = 37u;
-const OBS_BAD: u32 = 38u;
-
 fn law_of(b: u32) -> Law {
     let s = sys[b];
     return Law(s.k_n, s.c_n, s.k_t, s.c_t, s.mu, select(0.0, s.dt, ctl.history_on != 0u));
@@ -47,7 +30,7 @@ fn pair_forces(@builtin(global_invocation_id) gid: vec3<u32>) {
     var e_n: real = 0.0;
     var e_t: real = 0.0;
     var max_ov: real = 0.0;
-    let nu = rown[4u * i + ROW_UP];
+    let nu = rown[ROW_SLOTS * i + ROW_UP];
     for (var k = 0u; k < nu; k++) {
         let q = KU * i + k;
         let j = up_j[q];
@@ -69,15 +52,15 @@ fn pair_forces(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         if (!out.touching) {
             hist_set(q, vec3<real>(0.0));
-            pout[PAIR_OUT * q + 9u] = 0.0;
+            pout[PAIR_OUT * q + POUT_TOUCHING] = 0.0;
             continue;
         }
         hist_set(q, out.xi);
         let f = out.f_n + out.f_t;
-        pout_set(q, 0u, f);
-        pout_set(q, 1u, cross(out.lever_i, f));
-        pout_set(q, 2u, cross(out.lever_i + d, -f));
-        pout[PAIR_OUT * q + 9u] = 1.0;
+        pout_set(q, POUT_FORCE, f);
+        pout_set(q, POUT_TORQUE_I, cross(out.lever_i, f));
+        pout_set(q, POUT_TORQUE_J, cross(out.lever_i + d, -f));
+        pout[PAIR_OUT * q + POUT_TOUCHING] = 1.0;
         if (record) {
             ctens += mat3x3<real>(d * f.x, d * f.y, d * f.z);
             ncont += 1.0;
@@ -93,7 +76,7 @@ fn pair_forces(@builtin(global_invocation_id) gid: vec3<u32>) {
         let o = OBS * i;
         // Row-major d f^T: column c of ctens is d f_c, so entry (r, c) = ctens[c][r].
         for (var r = 0u; r < 3u; r++) {
-            for (var c = 0u; c < 3u; c++) { obs_part[o + OBS_CONTACT + 3u * r + c] = ctens[c][r]; }
+            for (var c = 0u; c < 3u; c++) { obs_part[o + OBS_CONTACT + tensor_entry(r, c)] = ctens[c][r]; }
         }
         obs_part[o + OBS_CONTACTS] = ncont;
         obs_part[o + OBS_SIDE] = nside;
@@ -123,20 +106,20 @@ fn gather_particle(i: u32) {
     var f = vec3<real>(0.0);
     var t = vec3<real>(0.0);
     var z = 0u;
-    let nl = rown[4u * i + ROW_LO];
+    let nl = rown[ROW_SLOTS * i + ROW_LO];
     for (var k = 0u; k < nl; k++) {
         let q = lo_ref[KL * i + k];
-        if (q == 0xffffffffu || pout[PAIR_OUT * q + 9u] == 0.0) { continue; }
-        f += -pout_get(q, 0u);
-        t += pout_get(q, 2u);
+        if (q == NO_SLOT || pout[PAIR_OUT * q + POUT_TOUCHING] == 0.0) { continue; }
+        f += -pout_get(q, POUT_FORCE);
+        t += pout_get(q, POUT_TORQUE_J);
         z += 1u;
     }
-    let nu = rown[4u * i + ROW_UP];
+    let nu = rown[ROW_SLOTS * i + ROW_UP];
     for (var k = 0u; k < nu; k++) {
         let q = KU * i + k;
-        if (pout[PAIR_OUT * q + 9u] == 0.0) { continue; }
-        f += pout_get(q, 0u);
-        t += pout_get(q, 1u);
+        if (pout[PAIR_OUT * q + POUT_TOUCHING] == 0.0) { continue; }
+        f += pout_get(q, POUT_FORCE);
+        t += pout_get(q, POUT_TORQUE_I);
         z += 1u;
     }
     force[i] = vec4<real>(f, 0.0);

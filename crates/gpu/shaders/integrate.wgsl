@@ -58,7 +58,7 @@ fn kick_drift(@builtin(global_invocation_id) gid: vec3<u32>) {
 
 // Per system: whether some unlisted pair may now touch (NeighborList::needs_rebuild); on a
 // rebuild the reference strain path moves to now. Also counts the step.
-@compute @workgroup_size(64)
+@compute @workgroup_size(SYS_WG)
 fn decide(@builtin(global_invocation_id) gid: vec3<u32>) {
     let b = gid.x;
     if (b >= arrayLength(&sysi)) { return; }

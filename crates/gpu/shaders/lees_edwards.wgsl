@@ -84,7 +84,7 @@ fn wrap_x(b: u32, x: real) -> real {
 }
 
 // LeesEdwardsBox::advance: one step of the offset and the strain path.
-@compute @workgroup_size(64)
+@compute @workgroup_size(SYS_WG)
 fn advance_box(@builtin(global_invocation_id) gid: vec3<u32>) {
     let b = gid.x;
     if (b >= arrayLength(&sysi) || sysi[b].running == 0u) { return; }

@@ -12,8 +12,8 @@ fn observe_particle(i: u32, b: u32) {
     vp.x -= streaming_velocity(b, r.y);
     for (var a = 0u; a < 3u; a++) {
         for (var c = 0u; c < 3u; c++) {
-            obs_part[o + OBS_KIN + 3u * a + c] = vp[a] * vp[c];
-            obs_part[o + OBS_NEMATIC + 3u * a + c] = u[a] * u[c];
+            obs_part[o + OBS_KIN + tensor_entry(a, c)] = vp[a] * vp[c];
+            obs_part[o + OBS_NEMATIC + tensor_entry(a, c)] = u[a] * u[c];
         }
     }
     let m = sys[b].mass;
@@ -37,13 +37,13 @@ fn observe_particle(i: u32, b: u32) {
 var<workgroup> red: array<real, RED_WG>;
 
 // One workgroup per system: each thread sums a fixed stride of the system's particles, then a
-// tree; slots OBS_MAX_OVERLAP and OBS_BAD take the maximum.
+// tree; the slots the layout reduces by their maximum (OBS_MAX_OVERLAP, OBS_BAD) take it.
 @compute @workgroup_size(RED_WG)
 fn reduce_observations(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
     let b = wid.x;
     let si = sysi[b];
     for (var c = 0u; c < OBS; c++) {
-        let is_max = c == OBS_MAX_OVERLAP || c == OBS_BAD;
+        let is_max = obs_reduced_by_max(c);
         var acc: real = 0.0;
         for (var p = lid.x; p < si.count; p += RED_WG) {
             let x = obs_part[OBS * (si.first + p) + c];

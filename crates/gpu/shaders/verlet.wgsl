@@ -70,9 +70,9 @@ fn build_rows(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (needed > n || up > KU || lo > KL) {
         atomicMax(&flags[FLAGS * b + FLAG_OVERFLOW], max(needed, max(up, lo)));
     }
-    rown[4u * i + ROW_NEW] = n;
+    rown[ROW_SLOTS * i + ROW_NEW] = n;
     // Carry the history over: the old and new upper rows are both sorted.
-    let old_n = rown[4u * i + ROW_UP];
+    let old_n = rown[ROW_SLOTS * i + ROW_UP];
     var o = 0u;
     for (var k = 0u; k < min(up, KU); k++) {
         let j = new_j[base + lo + k];
@@ -90,7 +90,7 @@ fn commit_rows(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
     if (i >= arrayLength(&shape)) { return; }
     if (!rebuilding(psys[i])) { return; }
-    let n = rown[4u * i + ROW_NEW];
+    let n = rown[ROW_SLOTS * i + ROW_NEW];
     let base = KMAX * i;
     var lo = 0u;
     while (lo < n && new_j[base + lo] < i) { lo += 1u; }
@@ -100,8 +100,8 @@ fn commit_rows(@builtin(global_invocation_id) gid: vec3<u32>) {
         up_j[q] = new_j[base + lo + k];
         hist_set(q, vec3<real>(new_hist[3u * q], new_hist[3u * q + 1u], new_hist[3u * q + 2u]));
     }
-    rown[4u * i + ROW_UP] = up;
-    rown[4u * i + ROW_LO] = min(lo, KL);
+    rown[ROW_SLOTS * i + ROW_UP] = up;
+    rown[ROW_SLOTS * i + ROW_LO] = min(lo, KL);
     disp[i] = vec4<real>(0.0);
     refax[i] = axis[i];
 }
@@ -113,20 +113,20 @@ fn lower_rows(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (i >= arrayLength(&shape)) { return; }
     let b = psys[i];
     if (!rebuilding(b)) { return; }
-    let lo = rown[4u * i + ROW_LO];
+    let lo = rown[ROW_SLOTS * i + ROW_LO];
     for (var k = 0u; k < lo; k++) {
         let j = new_j[KMAX * i + k];
         // Binary search of i in j's sorted upper row.
         var a = 0u;
-        var e = rown[4u * j + ROW_UP];
+        var e = rown[ROW_SLOTS * j + ROW_UP];
         while (a < e) {
             let m = (a + e) / 2u;
             if (up_j[KU * j + m] < i) { a = m + 1u; } else { e = m; }
         }
-        if (a < rown[4u * j + ROW_UP] && up_j[KU * j + a] == i) {
+        if (a < rown[ROW_SLOTS * j + ROW_UP] && up_j[KU * j + a] == i) {
             lo_ref[KL * i + k] = KU * j + a;
         } else {
-            lo_ref[KL * i + k] = 0xffffffffu;
+            lo_ref[KL * i + k] = NO_SLOT;
             atomicAdd(&flags[FLAGS * b + FLAG_ASYM], 1u);
         }
     }

@@ -60,7 +60,7 @@ pub struct GpuContext {
 }
 
 /// Storage buffers the step's bind group holds (lavapipe allows 32 per stage).
-pub(crate) const STORAGE_BUFFERS: u32 = 31;
+pub(crate) const STORAGE_BUFFERS: u32 = crate::layout::STEP_STORAGE_BUFFERS;
 
 impl GpuContext {
     /// Opens a Vulkan adapter and a device with what `options` needs. Fails at once, naming

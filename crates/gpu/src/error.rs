@@ -41,6 +41,25 @@ pub enum GpuError {
         /// The allowed range.
         allowed: String,
     },
+    /// An ensemble too large for the device: one of its buffers is larger than a storage
+    /// binding may be, or one of its dispatches needs more workgroups than the device allows.
+    #[error(
+        "an ensemble of {particles} particles is too large for this device: {what} needs {needed}, the device allows {limit}; at most {max_particles} particles fit in one ensemble here: split it into smaller batches{}",
+        advice(.what)
+    )]
+    TooLarge {
+        /// Particles of the ensemble.
+        particles: usize,
+        /// What exceeds its limit.
+        what: DeviceLimit,
+        /// What it needs (bytes or workgroups).
+        needed: u64,
+        /// What the device allows.
+        limit: u64,
+        /// Particles one ensemble can hold at this precision and row capacity
+        /// ([`crate::GpuEnsemble::max_particles`]).
+        max_particles: usize,
+    },
     /// A neighbour row outgrew its capacity: the run since the last check is void.
     #[error(
         "system {system}: a neighbour row needs {needed} slots, the capacity is {capacity}; continue from the last checkpoint with a larger row capacity (`resume --backend gpu --row-capacity N` on the command line, `row_capacity=` in Python)"
@@ -69,6 +88,37 @@ pub enum GpuError {
     /// The core refused a state or parameters.
     #[error(transparent)]
     Core(#[from] spherocyl_core::Error),
+}
+
+/// A device limit that an ensemble can exceed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DeviceLimit {
+    /// The bytes of one storage binding, exceeded by the named buffer.
+    BindingBytes {
+        /// WGSL name of the buffer.
+        buffer: &'static str,
+    },
+    /// The workgroups of one dispatch, exceeded by the named kernel.
+    Workgroups {
+        /// Entry point.
+        kernel: &'static str,
+    },
+}
+
+impl std::fmt::Display for DeviceLimit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DeviceLimit::BindingBytes { buffer } => write!(f, "the buffer `{buffer}` (bytes in one storage binding)"),
+            DeviceLimit::Workgroups { kernel } => write!(f, "the kernel `{kernel}` (workgroups in one dispatch)"),
+        }
+    }
+}
+
+fn advice(what: &DeviceLimit) -> &'static str {
+    match what {
+        DeviceLimit::BindingBytes { .. } => ", or use f32 or a smaller row capacity",
+        DeviceLimit::Workgroups { .. } => "",
+    }
 }
 
 /// Result of the GPU backend.

@@ -37,4 +37,4 @@ pub mod shader;
 pub use context::{ContextOptions, GpuContext, Precision};
 pub use engine::{GpuBatch, GpuSimulation, SystemView};
 pub use ensemble::{EnsembleOptions, GpuEnsemble, GpuObservation};
-pub use error::{GpuError, Result};
+pub use error::{DeviceLimit, GpuError, Result};

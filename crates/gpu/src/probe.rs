@@ -8,11 +8,8 @@ use spherocyl_core::contact::PairKinematics;
 use crate::context::{GpuContext, Precision};
 use crate::device::{bind_group, layout, module, pipeline, read_ranges, storage, zeroed};
 use crate::error::Result;
-use crate::layout::{decode_reals, encode_reals};
-use crate::shader::probe_source;
-
-const PROBE_IN: usize = 31;
-const PROBE_OUT: usize = 23;
+use crate::layout::{ProbeBuf, decode_reals, encode_reals, probe_in, probe_out};
+use crate::shader::{WG, probe_source};
 
 /// What the device computed for one pair.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -45,20 +42,36 @@ pub fn probe_pairs(
     precision: Precision,
     pairs: &[(PairKinematics, Vector3<f64>, ContactLaw)],
 ) -> Result<Vec<ProbeOutput>> {
-    let mut input = Vec::with_capacity(PROBE_IN * pairs.len());
+    let mut input = Vec::with_capacity(probe_in::LEN * pairs.len());
     for (k, xi, law) in pairs {
-        for v in [k.branch, k.dv, k.u_i, k.u_j, k.w_i, k.w_j] {
-            input.extend_from_slice(v.as_slice());
-        }
-        input.extend_from_slice(&[k.h_i, k.h_j, k.rad_i, k.rad_j]);
-        input.extend_from_slice(xi.as_slice());
-        input.extend_from_slice(&[law.k_n, law.c_n, law.k_t, law.c_t, law.mu, law.dt]);
+        let mut r = vec![0.0; probe_in::LEN];
+        let mut put = |at: usize, v: &[f64]| r[at..at + v.len()].copy_from_slice(v);
+        put(probe_in::BRANCH, k.branch.as_slice());
+        put(probe_in::DV, k.dv.as_slice());
+        put(probe_in::U_I, k.u_i.as_slice());
+        put(probe_in::U_J, k.u_j.as_slice());
+        put(probe_in::W_I, k.w_i.as_slice());
+        put(probe_in::W_J, k.w_j.as_slice());
+        put(probe_in::H_I, &[k.h_i]);
+        put(probe_in::H_J, &[k.h_j]);
+        put(probe_in::RAD_I, &[k.rad_i]);
+        put(probe_in::RAD_J, &[k.rad_j]);
+        put(probe_in::XI, xi.as_slice());
+        put(probe_in::K_N, &[law.k_n]);
+        put(probe_in::C_N, &[law.c_n]);
+        put(probe_in::K_T, &[law.k_t]);
+        put(probe_in::C_T, &[law.c_t]);
+        put(probe_in::MU, &[law.mu]);
+        put(probe_in::DT, &[law.dt]);
+        input.extend(r);
     }
     let d = &ctx.device;
-    let inb = storage(d, "probe_in", &encode_reals(&input, precision));
-    let out_bytes = (PROBE_OUT * pairs.len() * precision.bytes()) as u64;
-    let outb = zeroed(d, "probe_out", out_bytes);
-    let bgl = layout(d, "probe", &[(0, true), (1, false)], &[]);
+    let n = pairs.len() as u64;
+    let inb = storage(d, ProbeBuf::In.def().name, &encode_reals(&input, precision));
+    let out_bytes = ProbeBuf::Out.bytes(&n, precision);
+    let outb = zeroed(d, ProbeBuf::Out.def().name, out_bytes);
+    let entries: Vec<(u32, bool)> = ProbeBuf::ALL.iter().map(|b| (b.def().binding, b.def().read_only())).collect();
+    let bgl = layout(d, "probe", &entries, &[]);
     let pl = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
         label: Some("probe"),
         bind_group_layouts: &[Some(&bgl)],
@@ -66,7 +79,12 @@ pub fn probe_pairs(
     });
     let m = module(d, "probe", &probe_source(precision))?;
     let p = pipeline(d, &pl, &m, "probe_pairs")?;
-    let bg = bind_group(d, "probe", &bgl, &[(0, &inb), (1, &outb)]);
+    let bg = bind_group(
+        d,
+        "probe",
+        &bgl,
+        &[(ProbeBuf::In.def().binding, &inb), (ProbeBuf::Out.def().binding, &outb)],
+    );
     let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
     {
         let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
@@ -75,24 +93,24 @@ pub fn probe_pairs(
         });
         pass.set_pipeline(&p);
         pass.set_bind_group(0, &bg, &[]);
-        pass.dispatch_workgroups((pairs.len() as u32).div_ceil(64).max(1), 1, 1);
+        pass.dispatch_workgroups((pairs.len() as u32).div_ceil(WG).max(1), 1, 1);
     }
     ctx.queue.submit([enc.finish()]);
     let bytes = read_ranges(d, &ctx.queue, &[(&outb, 0, out_bytes)])?;
     let o = decode_reals(&bytes[0], precision);
-    let v = |a: &[f64]| Vector3::new(a[0], a[1], a[2]);
-    Ok(o.chunks_exact(PROBE_OUT)
+    let v = |c: &[f64], at: usize| Vector3::new(c[at], c[at + 1], c[at + 2]);
+    Ok(o.chunks_exact(probe_out::LEN)
         .map(|c| ProbeOutput {
-            s: c[0],
-            t: c[1],
-            touching: c[2] != 0.0,
-            sliding: c[3] != 0.0,
-            overlap: c[4],
-            normal: v(&c[5..8]),
-            lever_i: v(&c[8..11]),
-            f_n: v(&c[11..14]),
-            f_t: v(&c[14..17]),
-            xi: v(&c[17..20]),
+            s: c[probe_out::S],
+            t: c[probe_out::T],
+            touching: c[probe_out::TOUCHING] != 0.0,
+            sliding: c[probe_out::SLIDING] != 0.0,
+            overlap: c[probe_out::OVERLAP],
+            normal: v(c, probe_out::NORMAL),
+            lever_i: v(c, probe_out::LEVER_I),
+            f_n: v(c, probe_out::F_N),
+            f_t: v(c, probe_out::F_T),
+            xi: v(c, probe_out::XI),
         })
         .collect())
 }
