@@ -1,11 +1,14 @@
 """The figures module: every figure from the quick data set, its files and its content, and the
 command line (`python -m spherocyl.figures`).
 
-The quick data set of all figures is made once for the module (about half a minute on two
-cores); every other test reads it back.
+The quick data of all figures (the sweep files of spherocyl/paper/quick/) is made once for the
+session, about half a minute on two cores, in the folder where test_reproduce.py runs the quick
+budget: the same sweeps, so whichever module comes first runs the points and the other reads
+them back. Every other test reads it back.
 """
 
 import dataclasses
+import os
 import subprocess
 import sys
 import time
@@ -15,18 +18,43 @@ import numpy as np
 import pytest
 
 import spherocyl
-from spherocyl import figures
+from spherocyl import _toml, figures, reproduce
+from spherocyl.sweep import file_points
+
+#: The folder (under the session's temporary folder) of the quick budget, shared with
+#: test_reproduce.py; the run files are in its runs/.
+QUICK_BUDGET = "quick_budget"
 
 
 @pytest.fixture(scope="module")
-def data_dir(tmp_path_factory):
-    d = tmp_path_factory.mktemp("quick_data")
+def quick_table(tmp_path_factory):
+    d = tmp_path_factory.getbasetemp() / QUICK_BUDGET / "runs"
     t0 = time.perf_counter()
     table = figures.make_quick_data("all", d)
     elapsed = time.perf_counter() - t0
-    print(f"\nquick data for all figures: {len(table)} points in {elapsed:.1f} s")
-    assert (table["status"] == "ran").all(), table[["file", "status"]]
-    return d
+    print(f"\nquick data for all figures: {table['file'].nunique()} points in {elapsed:.1f} s, "
+          f"{int((table['status'] == 'ran').sum())} run")
+    # each point runs once (or was run by test_reproduce.py): a point that several sweep files
+    # share is read back by all but the first
+    first = table.drop_duplicates("file")
+    assert first["status"].isin(["ran", "skipped"]).all(), first[["file", "status"]]
+    assert (table[table.duplicated("file")]["status"] == "skipped").all()
+    return d, table
+
+
+@pytest.fixture(scope="module")
+def data_dir(quick_table):
+    return quick_table[0]
+
+
+def sweep_configs(name, protocol=None):
+    """The configurations of the points of figure ``name``'s quick sweep file, by run file name
+    (only if the sweep's protocol is ``protocol``, when given)."""
+    (path,) = figures.quick_datasets(name).values()
+    proto, pts = file_points(path)
+    if protocol is not None and proto != protocol:
+        return {}
+    return {os.path.basename(p): _toml.loads(text) for p, text, _, _ in pts}
 
 
 @pytest.fixture(scope="module")
@@ -68,9 +96,24 @@ def test_each_figure_writes_png_and_pdf(name, data_dir, out_dir):
     _check_files(paths, name)
 
 
-def test_quick_data_covers_every_figure(runs):
+def test_quick_data_are_the_quick_sweep_files(quick_table, runs):
+    data_dir, table = quick_table
+    budget = reproduce.sweep_files("quick")
+    assert figures.quick_datasets("all") == budget
     for name in figures.FIGURES:
-        assert figures.quick_datasets(name)
+        (path,) = figures.quick_datasets(name).values()
+        assert path == budget[name] and path.endswith(os.path.join("paper", "quick", f"{name}.toml"))
+        # the table lists each sweep file's own points
+        rows = table[table["dataset"] == name]
+        assert sorted(os.path.basename(f) for f in rows["file"]) == sorted(sweep_configs(name))
+    # the figures' quick data are the quick budget of `python -m spherocyl.reproduce`
+    planned = {os.path.normpath(p) for p in reproduce.plan("quick", data_dir.parent)}
+    assert {os.path.normpath(f) for f in table["file"]} == planned
+    assert {os.path.normpath(f) for f in runs.files} == planned
+    # every point of the sweep files is a complete run with that point's parameters
+    shear_points = {(c["system"]["aspect_ratio"], c["dynamics"]["mu"], c["system"]["phi"], c["dynamics"]["shear_rate"])
+                    for name in figures.FIGURES for c in sweep_configs(name, "shear").values()}
+    assert set(zip(runs.shear["ar"], runs.shear["mu"], runs.shear["phi"], runs.shear["rate"])) == shear_points
     shear = runs.shear
     assert set(shear["mu"]) == {0.0, 1.0}
     assert {0.1, 0.5, 1.0} <= set(shear["ar"])
@@ -214,13 +257,14 @@ def test_restrict_keeps_only_the_named_runs(runs):
 
 
 def test_snapshot_draws_one_segment_per_particle(runs):
+    (n,) = {c["system"]["n"] for c in sweep_configs("snapshot").values()}
     fig = figures.draw("snapshot", runs)
     panels = [ax for ax in fig.axes if any(c.get_gid() == "particles" for c in ax.collections)]
     assert 1 <= len(panels) <= 3
     for ax in panels:
         (lc,) = [c for c in ax.collections if c.get_gid() == "particles"]
         segments = lc.get_segments()
-        assert len(segments) == figures.QUICK_SHEAR_KEYS["n"]
+        assert len(segments) == n
         assert all(len(s) == 2 for s in segments)
         widths = np.asarray(lc.get_linewidths(), float)
         assert widths.size == len(segments) and np.all(widths > 0)

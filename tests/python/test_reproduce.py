@@ -1,7 +1,9 @@
 """`python -m spherocyl.reproduce`: the quick budget end to end (runs, every figure, the fits,
 the results table and the report), the plan, and the checks on the sweep files.
 
-The quick budget is run once for the module (one to two minutes on two cores)."""
+The quick budget is run once for the session (one to two minutes on two cores) into the folder
+that test_figures.py makes the figures' quick data in (the same sweep files): whichever module
+comes first runs the points, the other reads them back."""
 
 import csv
 import json
@@ -20,9 +22,15 @@ from spherocyl.errors import InvalidParameterError
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
+#: The folder (under the session's temporary folder) of the quick budget, shared with
+#: test_figures.py.
+QUICK_BUDGET = "quick_budget"
+
+
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
-    out = tmp_path_factory.mktemp("reproduce_quick")
+    out = tmp_path_factory.getbasetemp() / QUICK_BUDGET
+    out.mkdir(exist_ok=True)
     p = subprocess.run([sys.executable, "-m", "spherocyl.reproduce", "--budget", "quick", "--out", str(out)],
                        capture_output=True, text=True, timeout=1800)
     assert p.returncode == 0, p.stderr[-3000:]
