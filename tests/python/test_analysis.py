@@ -5,6 +5,9 @@ Herschel-Bulkley parameters or a known master curve, axes with a known order, pr
 vanish linearly at a known phi_c), with multiplicative noise from seeded generators where a
 fit is tested. Tolerances are derived from the noise level; where a fit reports errors, the
 truth must lie within a few of them, and over many seeds the errors must have the right size.
+The observables that the engine also computes (alignment, side/end ratio, jamming density of a
+cycle) are the core's functions: they are held equal to ``spherocyl._core`` bit for bit, on
+the edge cases of its conventions.
 """
 
 import math
