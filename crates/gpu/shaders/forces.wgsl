@@ -23,6 +23,7 @@ fn pair_forces(@builtin(global_invocation_id) gid: vec3<u32>) {
     let shi = shape[i];
     let record = ctl.record != 0u;
     var ctens = mat3x3<real>(vec3<real>(0.0), vec3<real>(0.0), vec3<real>(0.0));
+    var fabric = mat3x3<real>(vec3<real>(0.0), vec3<real>(0.0), vec3<real>(0.0));
     var ncont: real = 0.0;
     var nside: real = 0.0;
     var nend: real = 0.0;
@@ -63,6 +64,8 @@ fn pair_forces(@builtin(global_invocation_id) gid: vec3<u32>) {
         pout[PAIR_OUT * q + POUT_TOUCHING] = 1.0;
         if (record) {
             ctens += mat3x3<real>(d * f.x, d * f.y, d * f.z);
+            let n = out.normal;
+            fabric += mat3x3<real>(n * n.x, n * n.y, n * n.z);
             ncont += 1.0;
             if (is_side_contact(st.x, shi.x)) { nside += 1.0; } else { nend += 1.0; }
             if (is_side_contact(st.y, shj.x)) { nside += 1.0; } else { nend += 1.0; }
@@ -74,9 +77,12 @@ fn pair_forces(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     if (record) {
         let o = OBS * i;
-        // Row-major d f^T: column c of ctens is d f_c, so entry (r, c) = ctens[c][r].
+        // Row-major d f^T and n n^T: column c of ctens is d f_c, so entry (r, c) = ctens[c][r].
         for (var r = 0u; r < 3u; r++) {
-            for (var c = 0u; c < 3u; c++) { obs_part[o + OBS_CONTACT + tensor_entry(r, c)] = ctens[c][r]; }
+            for (var c = 0u; c < 3u; c++) {
+                obs_part[o + OBS_CONTACT + tensor_entry(r, c)] = ctens[c][r];
+                obs_part[o + OBS_FABRIC + tensor_entry(r, c)] = fabric[c][r];
+            }
         }
         obs_part[o + OBS_CONTACTS] = ncont;
         obs_part[o + OBS_SIDE] = nside;

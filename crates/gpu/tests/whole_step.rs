@@ -5,6 +5,7 @@ mod common;
 
 use nalgebra::Vector3;
 use spherocyl_core::Simulation;
+use spherocyl_core::observables::fabric_tensor;
 use spherocyl_gpu::{EnsembleOptions, GpuEnsemble, Precision};
 
 /// Largest difference of positions (minimum image) and of velocities between two runs.
@@ -132,12 +133,40 @@ fn observations_reduced_on_the_device_match_the_core() {
     ] {
         assert!(rel(a, b) < 1e-9, "{a} vs {b}");
     }
+    // The fabric of the same contacts, each pair once, summed in another order.
+    let fabric = fabric_tensor(cpu.contacts().unwrap());
+    assert_eq!(want.fabric, fabric);
+    let df = (o.fabric - fabric).abs().max();
+    println!("f64 fabric: largest entry error {df:.1e} over {} contacts", want.contacts.contacts);
+    assert!(df < 1e-14, "fabric {} vs {}", o.fabric, fabric);
+    assert!((o.fabric.trace() - 1.0).abs() < 1e-13 && o.fabric.transpose() == o.fabric);
     assert_eq!((o.step, o.time, o.strain), (want.step, want.time, want.strain));
     let h = spherocyl_core::observables::beta_xy_histogram(cpu.state().axes(), 36);
     let w = 5.0;
     let moved: f64 = h.iter().zip(&got.beta_xy_histogram).map(|(a, b)| (a - b).abs()).sum::<f64>() * w * 300.0;
     assert!(moved <= 2.0, "beta histogram: {moved} counts in other bins");
     assert!(!got.nonfinite && got.max_overlap_ratio > 0.0 && got.max_overlap_ratio < 0.3);
+}
+
+#[test]
+fn observations_reduced_on_the_device_in_f32_are_within_its_precision() {
+    let ctx = common::context(Precision::F32);
+    let mut cpu = common::sheared(300, 1.0, 0.58, 1.0, 1e-2, 9, 300);
+    let options = EnsembleOptions { precision: Precision::F32, ..Default::default() };
+    let mut gpu = GpuEnsemble::new(&ctx, &[&cpu], options).unwrap();
+    cpu.run(1).unwrap();
+    gpu.run(1).unwrap();
+    let want = cpu.observe().unwrap();
+    let o = gpu.observe().unwrap()[0].observation;
+    let df = (o.fabric - want.fabric).abs().max();
+    let dp = (o.pressure_tensor.contact - want.pressure_tensor.contact).abs().max() / want.pressure_tensor.contact.abs().max();
+    println!(
+        "f32 fabric: largest entry error {df:.1e}; contact pressure {dp:.1e} relative; contacts {} vs {}",
+        o.contacts.contacts, want.contacts.contacts
+    );
+    assert!(df < 1e-6, "fabric {} vs {}", o.fabric, want.fabric);
+    assert!(dp < 1e-3, "{dp}");
+    assert!((o.fabric.trace() - 1.0).abs() < 1e-6);
 }
 
 #[test]
