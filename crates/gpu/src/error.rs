@@ -44,7 +44,7 @@ pub enum GpuError {
     /// An ensemble too large for the device: one of its buffers is larger than a storage
     /// binding may be, or one of its dispatches needs more workgroups than the device allows.
     #[error(
-        "an ensemble of {particles} particles is too large for this device: {what} needs {needed}, the device allows {limit}; at most {max_particles} particles fit in one ensemble here: split it into smaller batches{}",
+        "an ensemble of {particles} particles is too large for this device: {what} needs {needed}, the device allows {limit}; at most {max_particles} particles fit in one ensemble at this precision and row capacity: split it into smaller ensembles{}",
         advice(.what)
     )]
     TooLarge {
