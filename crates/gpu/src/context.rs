@@ -147,13 +147,15 @@ impl GpuContext {
                 ),
             });
         }
-        let mut limits = wgpu::Limits::default();
-        limits.max_storage_buffers_per_shader_stage = STORAGE_BUFFERS;
-        limits.max_buffers_and_acceleration_structures_per_shader_stage =
-            have.max_buffers_and_acceleration_structures_per_shader_stage;
-        limits.max_storage_buffer_binding_size = have.max_storage_buffer_binding_size;
-        limits.max_buffer_size = have.max_buffer_size;
-        limits.max_compute_workgroups_per_dimension = have.max_compute_workgroups_per_dimension;
+        let limits = wgpu::Limits {
+            max_storage_buffers_per_shader_stage: STORAGE_BUFFERS,
+            max_buffers_and_acceleration_structures_per_shader_stage: have
+                .max_buffers_and_acceleration_structures_per_shader_stage,
+            max_storage_buffer_binding_size: have.max_storage_buffer_binding_size,
+            max_buffer_size: have.max_buffer_size,
+            max_compute_workgroups_per_dimension: have.max_compute_workgroups_per_dimension,
+            ..Default::default()
+        };
         let features = if want_f64 {
             wgpu::Features::SHADER_F64
         } else {

@@ -117,7 +117,10 @@ fn all_caps(w: &str) -> bool {
     w.len() > 1 && w.starts_with(|c: char| c.is_ascii_uppercase()) && w.chars().all(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || c == '_')
 }
 
-fn modules() -> [(&'static str, String, Vec<(&'static str, &'static str)>); 2] {
+/// Name, generated prelude and hand-written files of a module.
+type Module = (&'static str, String, Vec<(&'static str, &'static str)>);
+
+fn modules() -> [Module; 2] {
     [
         ("step", step_prelude(Precision::F64, 16, 16), STEP_FILES.to_vec()),
         ("probe", probe_prelude(Precision::F64), PROBE_FILES.to_vec()),
