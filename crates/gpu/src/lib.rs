@@ -36,5 +36,5 @@ pub mod shader;
 
 pub use context::{ContextOptions, GpuContext, Precision};
 pub use engine::{GpuBatch, GpuSimulation, SystemView};
-pub use ensemble::{EnsembleOptions, GpuEnsemble, GpuObservation};
+pub use ensemble::{ASSUMED_ROW_CAPACITY, EnsembleOptions, GpuEnsemble, GpuObservation, particle_budget};
 pub use error::{DeviceLimit, GpuError, Result};

@@ -249,4 +249,6 @@ fn an_ensemble_too_large_for_one_binding_is_refused_with_what_fits() {
     let f32_fit = GpuEnsemble::max_particles(&ctx, Precision::F32, 40);
     assert!(f32_fit == 2 * f64_fit || f32_fit == 2 * f64_fit + 1, "{f32_fit} {f64_fit}");
     assert!(GpuEnsemble::max_particles(&ctx, Precision::F64, 16) > f64_fit);
+    assert_eq!(spherocyl_gpu::particle_budget(&ctx, Precision::F64, None), f64_fit);
+    assert_eq!(spherocyl_gpu::particle_budget(&ctx, Precision::F64, Some(40)), f64_fit);
 }

@@ -207,6 +207,18 @@ impl GpuEnsemble {
     }
 }
 
+/// Row capacity [`particle_budget`] assumes when the rows will be sized from the initial lists
+/// (`EnsembleOptions::row_capacity = None`): the paper's dense systems list 24 to 32 partners.
+pub const ASSUMED_ROW_CAPACITY: u32 = 40;
+
+/// Particles one ensemble can hold on `ctx` in `precision` with rows of `row_capacity` slots,
+/// or of [`ASSUMED_ROW_CAPACITY`] when they will be sized from the lists (at least 1): what a
+/// batch driver packs into one ensemble. An ensemble whose rows come out longer may still be
+/// refused with [`GpuError::TooLarge`].
+pub fn particle_budget(ctx: &GpuContext, precision: Precision, row_capacity: Option<u32>) -> usize {
+    GpuEnsemble::max_particles(ctx, precision, row_capacity.unwrap_or(ASSUMED_ROW_CAPACITY)).max(1)
+}
+
 /// Largest absolute difference of two lists of vectors, over the largest magnitude (for tests
 /// and the f32 error report).
 pub fn relative_difference(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> f64 {
