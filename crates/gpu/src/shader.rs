@@ -10,7 +10,7 @@
 //! | `integrate.wgsl`       | `simulation.rs` (kicks, drift), `neighbor/verlet.rs` (criterion) |
 //! | `cell_list.wgsl`       | `neighbor/cell_list.rs`                       |
 //! | `verlet.wgsl`          | `neighbor/verlet.rs` (build, history carry)   |
-//! | `forces.wgsl`          | `simulation.rs` (force passes)                |
+//! | `forces.wgsl`          | `simulation.rs` (force passes; the contact pressure and fabric sums) |
 //! | `observables.wgsl`     | `observables/` (stress, nematic, contacts, energies, alignment) |
 
 use spherocyl_core::geometry::PARALLEL_SIN2_TOLERANCE;
