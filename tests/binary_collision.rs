@@ -4,7 +4,7 @@
 mod common;
 
 use common::{AXIS_X, AXIS_Z, pair};
-use spherocyl::SimParams;
+use spherocyl_core::SimParams;
 
 struct Outcome {
     restitution: f64,

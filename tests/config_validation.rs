@@ -141,13 +141,13 @@ fn show_config_prints_the_effective_configuration() {
     );
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8(o.stdout).unwrap();
-    let c = spherocyl::config::Config::from_toml(&text, "show-config").unwrap();
+    let c = spherocyl_run::config::Config::from_toml(&text, "show-config").unwrap();
     assert_eq!(c.system.n, 321);
     assert_eq!(c.shear.strain, 4.5);
     assert_eq!(c.dynamics.mu, 0.25);
     assert_eq!(c.shear.blocks, 7);
     // Every other key is at its default: the paper's AR = 1, mu = 1 system.
-    let d = spherocyl::config::Config::default();
+    let d = spherocyl_run::config::Config::default();
     assert_eq!(c.system.aspect_ratio, 1.0);
     assert_eq!(c.dynamics.restitution, d.dynamics.restitution);
     for table in [
@@ -164,7 +164,7 @@ fn show_config_prints_the_effective_configuration() {
 
 #[test]
 fn example_configurations_are_valid() {
-    use spherocyl::config::{Config, ProtocolKind};
+    use spherocyl_run::config::{Config, ProtocolKind};
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples");
     for (file, kind) in [
         ("shear.toml", ProtocolKind::Shear),
@@ -174,8 +174,8 @@ fn example_configurations_are_valid() {
         let c = Config::from_file(&root.join(file)).unwrap();
         c.validate(kind).unwrap_or_else(|e| panic!("{file}: {e}"));
     }
-    let (base, spec) = spherocyl::sweep::read_sweep(&root.join("sweep.toml")).unwrap();
-    let points = spherocyl::sweep::expand(&base, &spec).unwrap();
+    let (base, spec) = spherocyl_run::sweep::read_sweep(&root.join("sweep.toml")).unwrap();
+    let points = spherocyl_run::sweep::expand(&base, &spec).unwrap();
     assert_eq!(points.len(), 18);
 }
 
@@ -186,7 +186,7 @@ fn paper_sweeps_are_valid_and_consistent() {
     use std::collections::BTreeMap;
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/paper");
     for budget in ["quick", "standard", "full"] {
-        let mut seen: BTreeMap<std::path::PathBuf, (String, spherocyl::config::Config)> =
+        let mut seen: BTreeMap<std::path::PathBuf, (String, spherocyl_run::config::Config)> =
             BTreeMap::new();
         let mut files = 0;
         for entry in std::fs::read_dir(root.join(budget)).unwrap() {
@@ -195,9 +195,9 @@ fn paper_sweeps_are_valid_and_consistent() {
                 continue;
             }
             files += 1;
-            let (base, spec) = spherocyl::sweep::read_sweep(&path)
+            let (base, spec) = spherocyl_run::sweep::read_sweep(&path)
                 .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-            let points = spherocyl::sweep::expand(&base, &spec)
+            let points = spherocyl_run::sweep::expand(&base, &spec)
                 .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
             assert!(!points.is_empty());
             for p in points {

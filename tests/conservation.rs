@@ -6,7 +6,7 @@ use std::collections::HashSet;
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use spherocyl::{ParticleState, PrepareParams, SimParams, Simulation, prepare_random};
+use spherocyl_core::{ParticleState, PrepareParams, SimParams, Simulation, prepare_random};
 
 #[test]
 fn elastic_gas_conserves_energy_and_momentum() {

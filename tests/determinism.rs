@@ -3,9 +3,9 @@
 mod common;
 
 use common::state_bits;
-use spherocyl::protocol::replicate;
-use spherocyl::simulation::PARALLEL_MIN_PARTICLES;
-use spherocyl::{PrepareParams, SimParams, Simulation, prepare_random};
+use spherocyl_core::protocol::replicate;
+use spherocyl_core::simulation::PARALLEL_MIN_PARTICLES;
+use spherocyl_core::{PrepareParams, SimParams, Simulation, prepare_random};
 
 fn trajectory(threads: usize) -> Vec<u64> {
     let pool = rayon::ThreadPoolBuilder::new()

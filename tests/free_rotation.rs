@@ -4,7 +4,7 @@
 mod common;
 
 use nalgebra::{Rotation3, Unit, Vector3};
-use spherocyl::{ParticleState, SimParams, Simulation};
+use spherocyl_core::{ParticleState, SimParams, Simulation};
 
 /// Runs a torque-free AR = 2 top for 1000 time units at step `dt`, checking J and the
 /// precession on the way; returns the largest relative energy deviation.

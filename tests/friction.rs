@@ -2,8 +2,8 @@
 //! above it; in a dense sheared run no contact ever exceeds the Coulomb limit.
 
 use nalgebra::Vector3;
-use spherocyl::contact::{ContactLaw, PairKinematics, contact_force};
-use spherocyl::{PrepareParams, SimParams, Simulation, prepare_random};
+use spherocyl_core::contact::{ContactLaw, PairKinematics, contact_force};
+use spherocyl_core::{PrepareParams, SimParams, Simulation, prepare_random};
 
 /// Spheres of diameter 1 overlapping by `overlap` along x, with relative velocity `dv`.
 fn pressed(overlap: f64, dv: Vector3<f64>) -> PairKinematics {

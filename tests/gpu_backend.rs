@@ -3,6 +3,7 @@
 //! batch resumes bit for bit. Runs on lavapipe in CI. (The command line's backend flags are
 //! tested in `gpu_cli.rs`: a child process inherits HDF5's file locks, so spawning one here
 //! would race the in-process runs.)
+#![cfg(feature = "gpu")]
 
 mod cli;
 
@@ -11,10 +12,11 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use cli::{dataset_bits, scratch};
-use spherocyl::config::{Config, ProtocolKind};
-use spherocyl::run::{Backend, Outcome, Report, RunOptions, start};
-use spherocyl::sweep::{PointStatus, run_sweep};
-use spherocyl_gpu::Precision;
+use spherocyl_run::config::{Config, ProtocolKind};
+use spherocyl_run::gpu::Precision;
+use spherocyl_run::progress::Silent;
+use spherocyl_run::sweep::{PointStatus, SweepPoint, sweep_points};
+use spherocyl_run::{Backend, Interrupt, Outcome, RunOptions, start};
 
 const SWEEP: &str = r#"
 [system]
@@ -34,12 +36,18 @@ mu = [0.0, 1.0]
 out_dir = "out"
 "#;
 
-fn gpu(report: Report) -> RunOptions {
+fn gpu() -> RunOptions {
     RunOptions {
-        report,
         backend: Backend::Gpu(Precision::F64),
         ..Default::default()
     }
+}
+
+/// Runs the sweep file of `dir` into `dir/out`; each point with its status, and the summary.
+fn run_sweep(dir: &Path, opts: &RunOptions) -> (Vec<(SweepPoint, PointStatus)>, PathBuf) {
+    let (spec, points) = sweep_points(&dir.join("sweep.toml"), Some(&dir.join("out"))).unwrap();
+    let (statuses, summary) = spherocyl_run::sweep::run_sweep(&spec, &points, opts, &mut Silent).unwrap();
+    (points.into_iter().zip(statuses).collect(), summary)
 }
 
 /// Every dataset of a run file except the stored configuration (it names the file).
@@ -70,7 +78,7 @@ fn sweep_files(dir: &Path) -> Vec<PathBuf> {
 fn a_gpu_sweep_is_one_batch_whose_points_equal_single_gpu_runs() {
     let dir = scratch("gpu_sweep");
     std::fs::write(dir.join("sweep.toml"), SWEEP).unwrap();
-    let (points, summary) = run_sweep(&dir.join("sweep.toml"), Some(&dir.join("out")), &gpu(Report::Quiet)).unwrap();
+    let (points, summary) = run_sweep(&dir, &gpu());
     assert_eq!(points.len(), 4);
     assert!(points.iter().all(|(_, s)| *s == PointStatus::Ran), "{points:?}");
     assert!(summary.exists());
@@ -85,22 +93,18 @@ fn a_gpu_sweep_is_one_batch_whose_points_equal_single_gpu_runs() {
     let (p, _) = &points[3];
     let mut config: Config = p.config.clone();
     config.output.path = dir.join("alone.h5");
-    assert_eq!(start(&config, ProtocolKind::Shear, &gpu(Report::Quiet)).unwrap(), Outcome::Finished);
+    assert_eq!(start(&config, ProtocolKind::Shear, &gpu(), &mut Silent).unwrap(), Outcome::Finished);
     assert_eq!(physics_bits(&config.output.path), physics_bits(&p.config.output.path));
     // And on the CPU the same system gives the same physics within its error bars.
     config.output.path = dir.join("cpu.h5");
-    let cpu = RunOptions {
-        report: Report::Quiet,
-        ..Default::default()
-    };
-    start(&config, ProtocolKind::Shear, &cpu).unwrap();
+    start(&config, ProtocolKind::Shear, &RunOptions::default(), &mut Silent).unwrap();
     for name in ["shear_stress", "pressure", "s2"] {
         let (a, ea) = result(&config.output.path, name);
         let (b, eb) = result(&p.config.output.path, name);
         assert!((a - b).abs() <= 3.0 * (ea * ea + eb * eb).sqrt(), "{name}: {a} ± {ea} vs {b} ± {eb}");
     }
     // A second call skips every finished point.
-    let (again, _) = run_sweep(&dir.join("sweep.toml"), Some(&dir.join("out")), &gpu(Report::Quiet)).unwrap();
+    let (again, _) = run_sweep(&dir, &gpu());
     assert!(again.iter().all(|(_, s)| *s == PointStatus::Skipped), "{again:?}");
 }
 
@@ -111,21 +115,24 @@ fn an_interrupted_batch_resumes_bit_for_bit() {
     for d in [&whole, &cut] {
         std::fs::write(d.join("sweep.toml"), SWEEP).unwrap();
     }
-    run_sweep(&whole.join("sweep.toml"), Some(&whole.join("out")), &gpu(Report::Quiet)).unwrap();
-    // Stop at the second poll (after 2000 steps of the 4000).
+    run_sweep(&whole, &gpu());
+    // Stop at the second poll (after two chunks of the driver, 1000 of the 4000 steps).
     let calls = Arc::new(AtomicUsize::new(0));
     let c = calls.clone();
     let opts = RunOptions {
-        poll: Some(Arc::new(move || c.fetch_add(1, Ordering::SeqCst) >= 1)),
-        ..gpu(Report::Quiet)
+        interrupt: Interrupt {
+            poll: Some(Arc::new(move || c.fetch_add(1, Ordering::SeqCst) >= 1)),
+            ..Default::default()
+        },
+        ..gpu()
     };
-    let (points, _) = run_sweep(&cut.join("sweep.toml"), Some(&cut.join("out")), &opts).unwrap();
+    let (points, _) = run_sweep(&cut, &opts);
     assert!(points.iter().all(|(_, s)| *s == PointStatus::Interrupted), "{points:?}");
     for (p, _) in &points {
-        assert!(spherocyl::io::checkpoint_path(&p.config.output.path).exists());
+        assert!(spherocyl_run::io::checkpoint_path(&p.config.output.path).exists());
     }
-    let (points, _) = run_sweep(&cut.join("sweep.toml"), Some(&cut.join("out")), &gpu(Report::Quiet)).unwrap();
-    assert!(points.iter().all(|(_, s)| *s == PointStatus::Ran), "{points:?}");
+    let (points, _) = run_sweep(&cut, &gpu());
+    assert!(points.iter().all(|(_, s)| *s == PointStatus::Resumed), "{points:?}");
     for (a, b) in sweep_files(&whole).iter().zip(sweep_files(&cut)) {
         assert_eq!(physics_bits(a), physics_bits(&b), "{}", b.display());
     }
@@ -156,7 +163,7 @@ set = { "shear.strain" = 0.1 }
 "#,
     )
     .unwrap();
-    let (points, _) = run_sweep(&dir.join("sweep.toml"), Some(&dir.join("out")), &gpu(Report::Quiet)).unwrap();
+    let (points, _) = run_sweep(&dir, &gpu());
     match &points[0].1 {
         PointStatus::Failed(m) => assert!(m.contains("instability") || m.contains("unstable"), "{m}"),
         s => panic!("the rate-1 point should blow up: {s:?}"),

@@ -1,4 +1,5 @@
 //! The command line's `--backend` and `--precision` flags.
+#![cfg(feature = "gpu")]
 
 mod cli;
 

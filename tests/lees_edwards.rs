@@ -4,7 +4,7 @@
 
 mod common;
 
-use spherocyl::{LeesEdwardsBox, ParticleState, SimParams, Simulation};
+use spherocyl_core::{LeesEdwardsBox, ParticleState, SimParams, Simulation};
 
 const L: [f64; 3] = [12.0, 11.0, 10.0];
 

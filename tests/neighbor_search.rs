@@ -5,8 +5,8 @@
 use std::collections::BTreeSet;
 
 use nalgebra::Vector3;
-use spherocyl::geometry::closest_points_segment_segment;
-use spherocyl::{LeesEdwardsBox, PrepareParams, SimParams, Simulation, prepare_random};
+use spherocyl_core::geometry::closest_points_segment_segment;
+use spherocyl_core::{LeesEdwardsBox, PrepareParams, SimParams, Simulation, prepare_random};
 
 /// Touching pairs by checking every pair against every image of j, and the pairs within
 /// rounding (1e-10) of touching, which either answer may classify.
@@ -119,7 +119,7 @@ fn long_spherocylinders_match_brute_force() {
 /// in time for the contact to be seen at the first step the spheres overlap.
 #[test]
 fn affine_approach_is_caught_at_the_first_overlapping_step() {
-    use spherocyl::ParticleState;
+    use spherocyl_core::ParticleState;
     let l = [10.0, 10.0, 10.0];
     let gd = 0.1;
     let ri = [2.0, 5.9, 5.0];

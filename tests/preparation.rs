@@ -1,8 +1,8 @@
 //! Random initial states: deterministic, at the target volume fraction, isotropic, and reached
 //! without numerical blow-up at the densities the issue asks for.
 
-use spherocyl::observables::{nematic_tensor, s2_and_director};
-use spherocyl::{PrepareParams, SimParams, Simulation, prepare_random};
+use spherocyl_core::observables::{nematic_tensor, s2_and_director};
+use spherocyl_core::{PrepareParams, SimParams, Simulation, prepare_random};
 
 /// Prepares, then checks the state and returns the deepest overlap relative to the small
 /// diameter and S2.

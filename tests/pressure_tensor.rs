@@ -4,7 +4,7 @@
 mod common;
 
 use common::{AXIS_Z, pair};
-use spherocyl::SimParams;
+use spherocyl_core::SimParams;
 
 #[test]
 fn pressure_tensor_of_a_pressed_pair_has_the_virial_value_and_sign() {

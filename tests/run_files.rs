@@ -140,11 +140,11 @@ fn h5md_layout() {
     assert!(d.iter().zip(&l).all(|(d, l)| (l - 1.5 * d).abs() < 1e-12));
     // Samples: the initial one plus one per 0.02 strain over 0.4.
     let samples = 21;
-    for name in spherocyl::protocol::SCALAR_NAMES {
+    for name in spherocyl_core::protocol::SCALAR_NAMES {
         let v = f.dataset(&format!("observables/{name}/value")).unwrap();
         assert_eq!(v.shape(), [samples], "{name}");
     }
-    for name in spherocyl::protocol::TENSOR_NAMES {
+    for name in spherocyl_core::protocol::TENSOR_NAMES {
         assert_eq!(
             f.dataset(&format!("observables/{name}/value"))
                 .unwrap()
@@ -173,8 +173,8 @@ fn h5md_layout() {
         assert!((g - 1e-2 * t).abs() < 1e-9);
     }
     // The stored configuration is the effective one.
-    let text = spherocyl::io::h5md::read_text(&f.group("parameters").unwrap(), "config").unwrap();
-    let c = spherocyl::config::Config::from_toml(&text, "file").unwrap();
+    let text = spherocyl_run::io::read_text(&f.group("parameters").unwrap(), "config").unwrap();
+    let c = spherocyl_run::config::Config::from_toml(&text, "file").unwrap();
     assert_eq!(
         (c.system.n, c.system.aspect_ratio, c.dynamics.mu),
         (N, 1.5, 0.5)

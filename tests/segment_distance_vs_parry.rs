@@ -6,7 +6,7 @@ use parry3d_f64::query::closest_points::closest_points_segment_segment_with_loca
 use parry3d_f64::shape::Segment;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use spherocyl::geometry::closest_points_segment_segment;
+use spherocyl_core::geometry::closest_points_segment_segment;
 
 /// Distance between segments `a0 a1` and `b0 b1`: ours and parry's.
 fn both(a0: Vector3<f64>, a1: Vector3<f64>, b0: Vector3<f64>, b1: Vector3<f64>) -> (f64, f64) {

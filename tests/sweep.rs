@@ -47,7 +47,7 @@ jobs = 2
     for (row, mu) in rows[1..].iter().zip(["0", "1"]) {
         let cells: Vec<&str> = row.split(',').collect();
         assert_eq!(cells[col("mu")], mu);
-        assert_eq!(cells[col("status")], "done");
+        assert_eq!(cells[col("status")], "ran");
         let sigma: f64 = cells[col("shear_stress")].parse().unwrap();
         assert!(sigma > 0.0, "{row}");
     }
@@ -68,7 +68,7 @@ jobs = 2
         .collect();
     let o = run_in(&dir, &["sweep", "sweep.toml"]);
     assert!(o.status.success());
-    assert_eq!(stderr(&o).matches("Skipped").count(), 2, "{}", stderr(&o));
+    assert_eq!(stderr(&o).matches(": skipped").count(), 2, "{}", stderr(&o));
     let after: Vec<_> = files
         .iter()
         .map(|f| std::fs::metadata(f).unwrap().modified().unwrap())
@@ -78,7 +78,7 @@ jobs = 2
 
 #[test]
 fn grids_expand_to_their_union_with_overrides() {
-    use spherocyl::sweep::{expand, parse_sweep};
+    use spherocyl_run::sweep::{expand, parse_sweep};
     let text = r#"
 [system]
 n = 100

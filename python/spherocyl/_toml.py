@@ -31,13 +31,15 @@ def _value(v: Any) -> str:
         return json.dumps(v)
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{json.dumps(str(k))} = {_value(x)}" for k, x in v.items()) + " }"
     if hasattr(v, "__fspath__"):
         return json.dumps(str(v))
     raise TypeError(f"cannot write {v!r} ({type(v).__name__}) as a TOML value")
 
 
 def dumps(config: dict[str, Any]) -> str:
-    """Writes a configuration: top-level tables of scalars (and lists)."""
+    """Writes a configuration: top-level tables of scalars (lists, and inline tables of them)."""
     out = []
     for table, keys in config.items():
         if not isinstance(keys, dict):

@@ -17,8 +17,17 @@ import numpy as np
 from . import _core, _toml
 from .errors import InvalidParameterError
 
-#: The time-dependent elements of ``particles/all``, as the engine writes them.
-PARTICLE_ELEMENTS = tuple(_core.series_names()["particles"])
+#: The run schema of the engine (``_core.schema()``): every group and dataset name, and the
+#: unit and meaning of each quantity.
+SCHEMA = _core.schema()
+_P = SCHEMA["paths"]
+
+#: The time-dependent elements of the particle group, as the engine writes them.
+PARTICLE_ELEMENTS = tuple(q["name"] for q in SCHEMA["particles"])
+
+
+def _path(*parts: str) -> str:
+    return "/".join(parts)
 
 
 def axes_from_quaternions(q: np.ndarray) -> np.ndarray:
@@ -73,7 +82,7 @@ class RunFile:
     @property
     def complete(self) -> bool:
         """Whether the run finished and wrote its results."""
-        return bool(self.results.get("complete", 0) == 1)
+        return bool(self.results.get(_P["complete"], 0) == 1)
 
     def snapshot(self, k: int = -1) -> Snapshot:
         """Snapshot ``k`` (negative counts from the end)."""
@@ -87,13 +96,14 @@ class RunFile:
             )
         k %= self.snapshots
         with h5py.File(self.path, "r") as f:
-            p = f["particles/all"]
-            v = {name: p[name]["value"][k] for name in PARTICLE_ELEMENTS}
+            p = f[_P["particles"]]
+            v = {name: p[name][_P["value"]][k] for name in PARTICLE_ELEMENTS}
+            bx = p[_P["box"]]
             return Snapshot(
-                step=int(p["position/step"][k]),
-                time=float(p["position/time"][k]),
-                box=p["box/edges/value"][k],
-                offset=float(p["box/lees_edwards_offset/value"][k]),
+                step=int(p[_path("position", _P["step"])][k]),
+                time=float(p[_path("position", _P["time"])][k]),
+                box=bx[_path(_P["edges"], _P["value"])][k],
+                offset=float(bx[_path(_P["offset"], _P["value"])][k]),
                 positions=v["position"],
                 images=v["image"],
                 velocities=v["velocity"],
@@ -107,13 +117,14 @@ class RunFile:
 
 def _series(group) -> dict[str, np.ndarray]:
     out: dict[str, np.ndarray] = {}
+    value, step, time = _P["value"], _P["step"], _P["time"]
     for name, g in group.items():
-        if "value" not in g:
+        if value not in g:
             continue
-        out[name] = g["value"][...]
-        if "step" not in out:
-            out["step"] = g["step"][...]
-            out["time"] = g["time"][...]
+        out[name] = g[value][...]
+        if step not in out:
+            out[step] = g[step][...]
+            out[time] = g[time][...]
     return out
 
 
@@ -127,22 +138,22 @@ def open(path: str | os.PathLike) -> RunFile:  # noqa: A001 (the package's reade
     except OSError as e:
         raise InvalidParameterError(f"{path}: cannot open as a run file: {e}") from e
     with f:
-        if "parameters" not in f:
-            raise InvalidParameterError(f"{path}: not a spherocyl run file (no /parameters)")
-        params = f["parameters"]
-        text = params["config"][()]
+        if _P["parameters"] not in f:
+            raise InvalidParameterError(f"{path}: not a spherocyl run file (no /{_P['parameters']})")
+        params = f[_P["parameters"]]
+        text = params[_P["config"]][()]
         text = text.decode() if isinstance(text, bytes) else str(text)
-        protocol = params.attrs["protocol"]
+        protocol = params.attrs[_P["protocol"]]
         protocol = protocol.decode() if isinstance(protocol, bytes) else str(protocol)
-        obs = f["observables"]
+        obs = f[_P["observables"]]
         series = _series(obs)
-        stages = _series(obs["stages"]) if "stages" in obs else {}
+        stages = _series(obs[_P["stages"]]) if _P["stages"] in obs else {}
         results: dict[str, Any] = {}
-        if "results" in f:
-            g = f["results"]
+        if _P["results"] in f:
+            g = f[_P["results"]]
             for name, d in g.items():
                 v = d[...]
-                if "columns" in d.attrs and v.shape == (2,):
+                if _P["columns"] in d.attrs and v.shape == (2,):
                     results[name] = (float(v[0]), float(v[1]))
                 elif v.size == 1:
                     results[name] = float(v.reshape(-1)[0])
@@ -150,7 +161,7 @@ def open(path: str | os.PathLike) -> RunFile:  # noqa: A001 (the package's reade
                     results[name] = v
             for name, a in g.attrs.items():
                 results[name] = a.decode() if isinstance(a, bytes) else (a.item() if hasattr(a, "item") else a)
-        snapshots = f["particles/all/position/value"].shape[0]
+        snapshots = f[_path(_P["particles"], "position", _P["value"])].shape[0]
     return RunFile(
         path=path,
         protocol=protocol,

@@ -1,7 +1,7 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
-use spherocyl::{ParticleState, SimParams, Simulation};
+use spherocyl_core::{ParticleState, SimParams, Simulation};
 
 /// Two particles with explicit positions, axes given as quaternions `[w, x, y, z]`, in a cubic
 /// box of side `l`.

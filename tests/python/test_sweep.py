@@ -1,23 +1,38 @@
-"""Sweeps: the Cartesian product on a local process pool and on a real Dask LocalCluster with
-worker processes; finished points are read back, not rerun."""
+"""Sweeps: the engine's expansion, on a local process pool and on a real Dask LocalCluster with
+worker processes; finished points are read back, not rerun, also across the command line and
+Python."""
 
 import os
+import pathlib
+import subprocess
 
 import distributed
 import numpy as np
+import pandas as pd
 import pytest
 
 import spherocyl
-from spherocyl.sweep import points
+from spherocyl.sweep import points, sweep_text
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 BASE = dict(n=100, phi=0.45, rate=1e-2, transient=0.05, strain=0.1)
 
 
-def test_points_are_the_cartesian_product():
+def test_points_are_the_engines_cartesian_product():
     p = points({"mu": [0.0, 1.0], "phi": [0.4, 0.5, 0.6]})
-    assert len(p) == 6 and p[0] == {"mu": 0.0, "phi": 0.4} and p[-1] == {"mu": 1.0, "phi": 0.6}
+    assert len(p) == 6
+    assert (p[0]["mu"], p[0]["phi"]) == (0.0, 0.4) and (p[1]["mu"], p[1]["phi"]) == (0.0, 0.5)
+    assert (p[-1]["mu"], p[-1]["phi"]) == (1.0, 0.6)
+    # every point carries the five keys the engine sweeps by name, from the base when not listed
+    assert all((q["aspect_ratio"], q["shear_rate"], q["seed"]) == (1.0, 1e-3, 1) for q in p)
+    # any other key is varied by its dotted name, after the named ones (the last fastest)
+    v = points({"n": [100, 200], "mu": [0.0, 1.0]})
+    assert [(q["mu"], q["system.n"]) for q in v] == [(0.0, 100), (0.0, 200), (1.0, 100), (1.0, 200)]
     with pytest.raises(ValueError, match="empty"):
         spherocyl.sweep({"mu": []})
+    with pytest.raises(ValueError, match="output"):
+        points({"out": ["a.h5"]})
 
 
 def test_sweep_on_a_dask_cluster_and_restart(tmp_path):
@@ -47,3 +62,44 @@ def test_a_failed_point_is_reported_and_the_others_run(tmp_path):
                             phi=0.62, transient=0.0, strain=5.0, shear__sample_interval=0.01)
     assert table["status"][0] == "ran"
     assert table["status"][1].startswith("failed") and "instability" in table["status"][1]
+
+
+def _binary() -> pathlib.Path:
+    binary = pathlib.Path(os.environ.get("SPHEROCYL_BIN", ROOT / "target" / "release" / "spherocyl"))
+    if not binary.exists():
+        subprocess.run(["cargo", "build", "--release"], cwd=ROOT, check=True)
+    return binary
+
+
+def test_python_and_command_line_sweeps_share_their_points(tmp_path):
+    grid = {"mu": [0.0, 1.0], "n": [60, 80]}
+    keys = dict(phi=0.45, rate=1e-2, transient=0.02, strain=0.04)
+    # The same grid from Python: the command line reads the sweep file of its points.
+    (tmp_path / "sweep.toml").write_text(sweep_text(grid, out_dir="unused", **keys))
+    out = tmp_path / "runs"
+    # Half the points from the command line (a sweep of mu = 0 only) ...
+    half = sweep_text({"mu": [0.0], "n": [60, 80]}, out_dir=str(out), **keys)
+    (tmp_path / "half.toml").write_text(half)
+    r = subprocess.run([_binary(), "sweep", "half.toml", "--quiet"], cwd=tmp_path, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    cli_files = sorted(p.name for p in out.glob("*.h5"))
+    assert len(cli_files) == 2 and all("_system.n" in f for f in cli_files)
+    stamps = {f: (out / f).stat().st_mtime_ns for f in cli_files}
+    # ... then the whole grid from Python: the command line's points are read back, not rerun.
+    table = spherocyl.sweep(grid, out_dir=out, max_workers=2, **keys)
+    by_file = {os.path.basename(f): s for f, s in zip(table["file"], table["status"])}
+    assert sorted(by_file) == sorted(p.name for p in out.glob("*.h5")) and len(by_file) == 4
+    assert all(by_file[f] == "skipped" for f in cli_files)
+    assert sorted(by_file.values()) == ["ran", "ran", "skipped", "skipped"]
+    assert all((out / f).stat().st_mtime_ns == stamps[f] for f in cli_files)
+    # And back: the command line finds every point done.
+    r = subprocess.run([_binary(), "sweep", "sweep.toml", "--out-dir", str(out)], cwd=tmp_path,
+                       capture_output=True, text=True)
+    assert r.returncode == 0 and r.stderr.count(": skipped") == 4, r.stderr
+    # summary.csv and the Python table are one table: the same columns and values.
+    csv = pd.read_csv(out / "summary.csv")
+    assert list(csv.columns) == list(table.columns)
+    assert list(csv["status"]) == ["skipped"] * 4
+    assert np.array_equal(csv["shear_stress"].to_numpy(), table["shear_stress"].to_numpy())
+    assert list(csv["system.n"]) == list(table["system.n"]) == [60, 80, 60, 80]
+    assert set(spherocyl.io.SCHEMA["summary_results"]) <= set(csv.columns)

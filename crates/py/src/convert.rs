@@ -26,14 +26,27 @@ pub fn invalid(py: Python<'_>, message: String) -> PyErr {
 
 /// An engine error: range and array errors are `InvalidParameterError` (ValueError), the rest
 /// `SimulationError` (RuntimeError).
-pub fn core_err(py: Python<'_>, e: spherocyl::Error) -> PyErr {
-    use spherocyl::Error as E;
-    match e {
-        E::InvalidParameter { .. } | E::InvalidArray { .. } | E::BoxTooSmall { .. } => {
-            invalid(py, e.to_string())
-        }
-        other => raise(py, "SimulationError", other.to_string()),
+pub fn core_err(py: Python<'_>, e: spherocyl_core::Error) -> PyErr {
+    if e.is_input_error() {
+        invalid(py, e.to_string())
+    } else {
+        raise(py, "SimulationError", e.to_string())
     }
+}
+
+/// A run error: bad input (a configuration, a protocol the backend does not run) is
+/// `InvalidParameterError`, the rest `SimulationError`.
+pub fn run_err(py: Python<'_>, e: spherocyl_run::RunError) -> PyErr {
+    if e.is_input_error() {
+        invalid(py, e.to_string())
+    } else {
+        raise(py, "SimulationError", e.to_string())
+    }
+}
+
+/// The backend named by `backend` and `precision`, or InvalidParameterError.
+pub fn backend_of(py: Python<'_>, backend: &str, precision: &str) -> PyResult<spherocyl_run::Backend> {
+    spherocyl_run::Backend::parse(backend, precision).map_err(|e| invalid(py, e.to_string()))
 }
 
 /// A float64 array of shape `(n, cols)` from any array-like (lists, float32 arrays and other

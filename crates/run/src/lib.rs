@@ -9,6 +9,7 @@
 //! - [`driver`]: the one run loop (chunks, interrupts, the checkpoint clock) over a [`driver::Job`];
 //! - [`progress`]: where progress goes (silent, lines, a bar);
 //! - [`run`]: protocol runs (shear, pressure-shear, compression) with their files;
+//! - [`sampling`]: a run without files, sampled in memory (Python's `Simulation.run`);
 //! - [`batch`] (feature `gpu`): many shear runs as one batched GPU ensemble;
 //! - [`sweep`]: sweep files, their points and summary;
 //! - [`io`]: the H5MD run file, its results, checkpoints and the XYZ export;
@@ -25,6 +26,7 @@ pub mod info;
 pub mod io;
 pub mod progress;
 pub mod run;
+pub mod sampling;
 pub mod schema;
 pub mod sweep;
 

@@ -60,14 +60,14 @@ def reproduce(
         rows = []
         todo = points
         if backend == "gpu":
-            from ..sweep import _point_of, _run_batched
+            from .. import _core
 
             batched = {k: p for k, p in points.items() if p.protocol == "shear"}
             todo = {k: p for k, p in points.items() if k not in batched}
             if batched:
                 log(f"{len(batched)} shear points as one GPU batch ({precision})")
-                jobs = [(p.protocol, p.config_toml, p.path, _point_of(p.config_toml)) for p in batched.values()]
-                rows += _run_batched("shear", jobs, precision)
+                statuses = _core.run_batch("shear", [p.config_toml for p in batched.values()], precision, True)
+                rows += [{"file": p.path, "status": s} for p, s in zip(batched.values(), statuses)]
         if todo:
             own = executor is None
             ex = executor or cf.ProcessPoolExecutor(max_workers=max_workers or _default_workers())

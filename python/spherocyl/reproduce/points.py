@@ -69,7 +69,7 @@ def plan(budget: str, out_dir: str | os.PathLike, *, sweeps_dir: str | os.PathLi
             if p is None:
                 points[path] = Point(path, protocol, text, cost, exact, [name])
                 continue
-            differs = config_difference(p.protocol, _toml.loads(p.config_toml), protocol, text)
+            differs = config_difference(p.protocol, p.config_toml, protocol, text)
             if differs:
                 raise InvalidParameterError(
                     f"{path} has two configurations, in the sweeps of {p.figures[0]} and {name} ({differs})"
@@ -88,16 +88,15 @@ def _default_workers() -> int:
 def run_points(points: dict[str, Point], executor: cf.Executor, *, log: Callable[[str], None] = print) -> list[dict]:
     """Runs (or resumes, or reads back) every point on ``executor``, the costliest first so
     that the workers finish together; returns the sweep rows (``file``, ``status``, results)."""
-    from ..sweep import _point_of, run_point
+    from ..sweep import run_point
 
     order = sorted(points.values(), key=lambda p: -p.particle_steps)
-    futures = {executor.submit(run_point, p.protocol, p.config_toml, p.path, _point_of(p.config_toml)): p
-               for p in order}
+    futures = {executor.submit(run_point, p.protocol, p.config_toml): p for p in order}
     rows, done, t0 = [], 0, time.perf_counter()
     for f in cf.as_completed(futures):
         p = futures[f]
         try:
-            row = f.result()
+            row = {"file": p.path, "status": f.result()}
         except Exception as e:  # a worker that died (killed, out of memory): report, go on
             row = {"file": p.path, "status": f"failed: worker error: {e!r}"}
         rows.append(row)

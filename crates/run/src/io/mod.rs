@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 
 pub use checkpoint::{ProtocolState, RunCheckpoint, read_checkpoint, write_checkpoint};
 
+pub use element::read_text;
 pub use h5md::{H5mdWriter, read_run_config};
 pub use results::{Conclusion, RunStats, read_results, results_complete, write_results};
 pub use crate::schema::checkpoint_path;

@@ -12,6 +12,6 @@ pub use run::{
     write_summary,
 };
 pub use spec::{
-    GridSpec, SweepPoint, SweepSpec, existing_differs, expand, parse_sweep, planned_particle_steps,
-    read_sweep,
+    GridSpec, SweepPoint, SweepSpec, config_difference, existing_differs, expand, parse_sweep,
+    planned_particle_steps, read_sweep,
 };

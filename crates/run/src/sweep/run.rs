@@ -18,7 +18,7 @@ use crate::info::read_info;
 use crate::io::{IoError, results_complete};
 use crate::progress::{ProgressSink, Silent};
 use crate::run::{RunOptions, resume, start};
-use crate::schema::{checkpoint_path, summary_columns};
+use crate::schema::{SWEPT, checkpoint_path, summary_columns};
 
 /// What became of one point.
 #[derive(Debug, Clone, PartialEq)]
@@ -131,10 +131,13 @@ pub fn run_sweep(
     let statuses = match opts.backend {
         Backend::Cpu => run_on_cpu(spec, points, opts, sink)?,
         #[cfg(feature = "gpu")]
-        Backend::Gpu(precision) => run_batched(points, spec.protocol, precision, opts, sink)?,
+        Backend::Gpu(precision) => {
+            let configs: Vec<Config> = points.iter().map(|p| p.config.clone()).collect();
+            run_batched(&configs, spec.protocol, precision, opts, sink)?
+        }
     };
     let summary = spec.out_dir.join("summary.csv");
-    write_summary(&summary, spec, points, &statuses)?;
+    write_summary(&summary, points, &statuses)?;
     Ok((statuses, summary))
 }
 
@@ -181,7 +184,7 @@ fn run_on_cpu(
 /// alone.
 #[cfg(feature = "gpu")]
 pub fn run_batched(
-    points: &[SweepPoint],
+    points: &[Config],
     protocol: ProtocolKind,
     precision: crate::backend::Precision,
     opts: &RunOptions,
@@ -190,10 +193,10 @@ pub fn run_batched(
     Backend::Gpu(precision).check(protocol)?;
     let mut statuses: Vec<Option<PointStatus>> = points
         .iter()
-        .map(|p| existing_differs(&p.config, protocol).map(PointStatus::Failed))
+        .map(|c| existing_differs(c, protocol).map(PointStatus::Failed))
         .collect();
     let todo: Vec<usize> = (0..points.len()).filter(|&k| statuses[k].is_none()).collect();
-    let configs: Vec<Config> = todo.iter().map(|&k| points[k].config.clone()).collect();
+    let configs: Vec<Config> = todo.iter().map(|&k| points[k].clone()).collect();
     let done = crate::batch::run_batch(&configs, precision, opts, sink)?;
     for (&k, s) in todo.iter().zip(done) {
         statuses[k] = Some(s);
@@ -238,74 +241,69 @@ impl Cell {
     }
 }
 
-/// The summary of a sweep: its columns ([`summary_columns`]) and one row per point, in sweep
-/// order: the file name, the swept values, the status, then the results of a finished run.
-pub fn summary_table(
-    spec: &SweepSpec,
-    points: &[SweepPoint],
-    statuses: &[PointStatus],
-) -> (Vec<String>, Vec<Vec<Cell>>) {
+/// The summary of a sweep's points with their statuses: its columns ([`summary_columns`])
+/// and one row per point, in order: the run file (as the sweep names it, `out_dir/name`), the
+/// swept values, the status, then the results of a finished run (missing cells otherwise).
+pub fn summary_table(points: &[SweepPoint], statuses: &[PointStatus]) -> (Vec<String>, Vec<Vec<Cell>>) {
     let vary: Vec<String> = points
         .first()
-        .map(|p| p.values.iter().skip(5).map(|(k, _)| k.clone()).collect())
-        .unwrap_or_else(|| spec.vary.keys().cloned().collect());
+        .map(|p| p.values.iter().skip(SWEPT.len()).map(|(k, _)| k.clone()).collect())
+        .unwrap_or_default();
     let columns = summary_columns(&vary);
     let rows = points
         .iter()
         .zip(statuses)
-        .map(|(p, s)| {
-            let mut cells: Vec<(String, Cell)> = vec![(
-                "file".into(),
-                Cell::Text(
-                    p.config
-                        .output
-                        .path
-                        .file_name()
-                        .map_or(String::new(), |f| f.to_string_lossy().into_owned()),
-                ),
-            )];
-            for (name, v) in &p.values {
-                cells.push((name.clone(), Cell::of_toml(v)));
-            }
-            cells.push(("status".into(), Cell::Text(s.name())));
-            let info = read_info(&p.config.output.path).ok().filter(|i| i.complete);
-            if let Some(i) = &info {
-                for (name, v) in &i.results {
-                    match v {
-                        serde_json::Value::Object(o) => {
-                            let get = |k: &str| o.get(k).and_then(|x| x.as_f64()).map_or(Cell::Missing, Cell::Real);
-                            cells.push((name.clone(), get("mean")));
-                            cells.push((format!("{name}_error"), get("error")));
-                        }
-                        serde_json::Value::Number(x) => {
-                            cells.push((name.clone(), x.as_f64().map_or(Cell::Missing, Cell::Real)))
-                        }
-                        _ => {}
-                    }
-                }
-            }
-            columns
-                .iter()
-                .map(|c| {
-                    cells
-                        .iter()
-                        .find(|(n, _)| n == c)
-                        .map_or(Cell::Missing, |(_, v)| v.clone())
-                })
-                .collect()
-        })
+        .map(|(p, s)| summary_row(p, s, &columns))
         .collect();
     (columns, rows)
+}
+
+/// The cells of `columns` for point `p` with status `s`.
+fn summary_row(p: &SweepPoint, s: &PointStatus, columns: &[String]) -> Vec<Cell> {
+    let path = &p.config.output.path;
+    let mut cells: Vec<(String, Cell)> =
+        vec![("file".into(), Cell::Text(path.display().to_string()))];
+    for (name, v) in &p.values {
+        cells.push((name.clone(), Cell::of_toml(v)));
+    }
+    cells.push(("status".into(), Cell::Text(s.name())));
+    if let Some(info) = read_info(path).ok().filter(|i| i.complete) {
+        for (name, v) in &info.results {
+            match v {
+                serde_json::Value::Object(o) => {
+                    let get = |k: &str| {
+                        o.get(k)
+                            .and_then(|x| x.as_f64())
+                            .map_or(Cell::Missing, Cell::Real)
+                    };
+                    cells.push((name.clone(), get("mean")));
+                    cells.push((format!("{name}_error"), get("error")));
+                }
+                serde_json::Value::Number(x) => {
+                    cells.push((name.clone(), x.as_f64().map_or(Cell::Missing, Cell::Real)))
+                }
+                _ => {}
+            }
+        }
+    }
+    columns
+        .iter()
+        .map(|c| {
+            cells
+                .iter()
+                .find(|(n, _)| n == c)
+                .map_or(Cell::Missing, |(_, v)| v.clone())
+        })
+        .collect()
 }
 
 /// Writes the summary table as CSV at `path` (replaced atomically).
 pub fn write_summary(
     path: &Path,
-    spec: &SweepSpec,
     points: &[SweepPoint],
     statuses: &[PointStatus],
 ) -> Result<(), RunError> {
-    let (columns, rows) = summary_table(spec, points, statuses);
+    let (columns, rows) = summary_table(points, statuses);
     let fs = |source| IoError::Fs {
         path: path.to_path_buf(),
         action: "cannot write the sweep summary".into(),

@@ -121,6 +121,28 @@ pub struct SweepPoint {
     pub values: Vec<(String, toml::Value)>,
 }
 
+impl SweepPoint {
+    /// The point of a configuration whose sweep also varied the keys `vary` (its values read
+    /// from the configuration).
+    pub fn of_config(config: Config, vary: &[String]) -> Result<SweepPoint, ConfigError> {
+        let flat = flatten(&config);
+        let mut values = Vec::new();
+        for (column, key) in SWEPT
+            .iter()
+            .map(|s| (s.0.to_string(), s.1.to_string()))
+            .chain(vary.iter().map(|k| (k.clone(), k.clone())))
+        {
+            let v = flat.get(&key).cloned().ok_or_else(|| ConfigError::OutOfRange {
+                key: key.clone(),
+                value: "?".into(),
+                allowed: "a dotted key of the configuration".into(),
+            })?;
+            values.push((column, v));
+        }
+        Ok(SweepPoint { config, values })
+    }
+}
+
 /// Reads a sweep file: the base configuration and the sweep table.
 pub fn read_sweep(path: &Path) -> Result<(Config, SweepSpec), ConfigError> {
     let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
@@ -346,46 +368,54 @@ fn check_override(label: &str, key: &str, value: &toml::Value) -> Result<(), Con
 
 /// When the run file of a point already exists with another protocol or configuration, the
 /// reason (naming the first differing key): reusing it would give results of another run.
+/// An unreadable file is not judged here (the run or resume reports it).
 pub fn existing_differs(c: &Config, protocol: ProtocolKind) -> Option<String> {
     let path = &c.output.path;
     if !path.exists() {
         return None;
     }
-    let (kind, text) = match read_run_config(path) {
-        Ok(x) => x,
-        Err(_) => return None, // unreadable: the run or resume reports it
-    };
-    let stored = match Config::from_toml(&text, "stored configuration") {
-        Ok(s) => s,
+    let (kind, text) = read_run_config(path).ok()?;
+    let why = match Config::from_toml(&text, "stored configuration") {
+        Ok(stored) => config_difference(kind, &stored, protocol, c)?,
         Err(e) => return Some(format!("{}: {e}", path.display())),
     };
-    if kind != protocol {
-        return Some(format!(
-            "{} holds a {} run, not {}; remove it or use another out_dir",
-            path.display(),
-            kind.name(),
-            protocol.name()
-        ));
+    Some(if kind != protocol {
+        format!("{} holds {why}; remove it or use another out_dir", path.display())
+    } else {
+        format!(
+            "{} was run with another configuration ({why}); remove it or use another out_dir",
+            path.display()
+        )
+    })
+}
+
+/// How a stored run (`stored_kind`, `stored`) differs from the one asked for (`kind`,
+/// `wanted`): `None` when they are the same run, else the protocols or the first differing
+/// key (`table.key = A there, B here`). `output.*` is not compared.
+pub fn config_difference(
+    stored_kind: ProtocolKind,
+    stored: &Config,
+    kind: ProtocolKind,
+    wanted: &Config,
+) -> Option<String> {
+    if stored_kind != kind {
+        return Some(format!("a {} run, not {}", stored_kind.name(), kind.name()));
     }
-    let mut a = stored;
-    a.output.path = c.output.path.clone();
-    a.output.threads = c.output.threads;
-    a.output.checkpoint_interval = c.output.checkpoint_interval;
-    if a == *c {
+    let mut a = stored.clone();
+    a.output = wanted.output.clone();
+    if a == *wanted {
         return None;
     }
-    let flat = |c: &Config| -> Vec<(String, String)> {
-        flatten(c).into_iter().map(|(k, v)| (k, v.to_string())).collect()
-    };
-    let (fa, fc) = (flat(&a), flat(c));
-    let key = fa.iter().zip(&fc).find(|(x, y)| x != y).map_or_else(
-        || "?".to_string(),
-        |(x, y)| format!("{} = {} there, {} here", x.0, x.1, y.1),
-    );
-    Some(format!(
-        "{} was run with another configuration ({key}); remove it or use another out_dir",
-        path.display()
-    ))
+    let (fa, fc) = (flatten(&a), flatten(wanted));
+    Some(
+        fa.iter()
+            .zip(&fc)
+            .find(|(x, y)| x != y)
+            .map_or_else(
+                || "?".to_string(),
+                |(x, y)| format!("{} = {} there, {} here", x.0, x.1, y.1),
+            ),
+    )
 }
 
 /// Particle-steps a point costs: exact for shear runs (N times the steps of transient +

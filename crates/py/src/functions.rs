@@ -1,0 +1,173 @@
+//! The observables of the core as functions on arrays (any snapshot, not only a live
+//! simulation): the same definitions the engine samples.
+
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use spherocyl_core::{SimParams, Simulation};
+
+use crate::convert::{array1, axes, core_err, invalid, matrix, rows, vector};
+use crate::simulation::contact_dict;
+use crate::system::PySystem;
+
+/// Nematic tensor `(3/(2N)) sum (u u^T - I/3)` of unit axes u (N, 3).
+#[pyfunction]
+pub fn nematic_tensor<'py>(
+    py: Python<'py>,
+    u: &Bound<'_, PyAny>,
+) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+    Ok(matrix(
+        py,
+        &spherocyl_core::observables::nematic_tensor(&axes(py, u, "u")?),
+    ))
+}
+
+/// `(S2, director)` of the axes u (N, 3): the largest eigenvalue of their nematic tensor.
+#[pyfunction]
+pub fn s2<'py>(
+    py: Python<'py>,
+    u: &Bound<'_, PyAny>,
+) -> PyResult<(f64, Bound<'py, numpy::PyArray1<f64>>)> {
+    let t = spherocyl_core::observables::nematic_tensor(&axes(py, u, "u")?);
+    let (s, d) = spherocyl_core::observables::s2_and_director(&t);
+    Ok((s, array1(py, vec![d.x, d.y, d.z])))
+}
+
+/// Local alignment `s_i = (3 u_x^2 - 1) / 2` of each axis.
+#[pyfunction]
+pub fn local_alignment<'py>(
+    py: Python<'py>,
+    u: &Bound<'_, PyAny>,
+) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+    let u = axes(py, u, "u")?;
+    Ok(array1(
+        py,
+        u.iter()
+            .map(spherocyl_core::observables::local_alignment)
+            .collect(),
+    ))
+}
+
+/// Alignment angle `beta_xy` in degrees, in (-90, 90], of each axis.
+#[pyfunction]
+pub fn beta_xy<'py>(
+    py: Python<'py>,
+    u: &Bound<'_, PyAny>,
+) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+    let u = axes(py, u, "u")?;
+    Ok(array1(
+        py,
+        u.iter().map(spherocyl_core::observables::beta_xy).collect(),
+    ))
+}
+
+/// `P(beta_xy)` of the axes u (N, 3) over `bins` equal bins covering (-90, 90], each bin
+/// closed on its upper edge, as a density per degree (the engine's histogram).
+#[pyfunction]
+#[pyo3(signature = (u, bins=spherocyl_core::protocol::BETA_BINS))]
+pub fn beta_xy_histogram<'py>(
+    py: Python<'py>,
+    u: &Bound<'_, PyAny>,
+    bins: usize,
+) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+    if bins == 0 {
+        return Err(invalid(py, "`bins` = 0: allowed: at least 1".into()));
+    }
+    let u = axes(py, u, "u")?;
+    Ok(array1(py, spherocyl_core::observables::beta_xy_histogram(&u, bins)))
+}
+
+/// `(S2, director)` of a nematic tensor t (3, 3): its largest eigenvalue after symmetrising,
+/// and the eigenvector, signed so that its first component above 1e-12 in magnitude is
+/// positive.
+#[pyfunction]
+pub fn s2_and_director<'py>(
+    py: Python<'py>,
+    t: &Bound<'_, PyAny>,
+) -> PyResult<(f64, Bound<'py, numpy::PyArray1<f64>>)> {
+    let rows = rows::<3>(py, t, "t")?;
+    if rows.len() != 3 {
+        return Err(invalid(py, format!("`t` must have shape (3, 3), got ({}, 3)", rows.len())));
+    }
+    let m = nalgebra::Matrix3::from_fn(|r, c| rows[r][c]);
+    let (s, d) = spherocyl_core::observables::s2_and_director(&m);
+    Ok((s, array1(py, vec![d.x, d.y, d.z])))
+}
+
+/// `R_con = side / end` of two contact counts: infinite for side > 0 and end = 0, 0 when both
+/// are 0.
+#[pyfunction]
+pub fn side_end_ratio(side: f64, end: f64) -> f64 {
+    spherocyl_core::observables::side_end_ratio(side, end)
+}
+
+/// Jamming density of a compression-decompression cycle from its stages in run order (the
+/// engine's rule, `CompressRun::jamming_density`); NaN when the decompression branch never
+/// unjams or is unjammed at its top.
+#[pyfunction]
+#[pyo3(signature = (phi, pressure, compressing, jammed_pressure=1e-6))]
+pub fn jamming_density(
+    py: Python<'_>,
+    phi: &Bound<'_, PyAny>,
+    pressure: &Bound<'_, PyAny>,
+    compressing: &Bound<'_, PyAny>,
+    jammed_pressure: f64,
+) -> PyResult<f64> {
+    let phi = vector(py, phi, "phi")?;
+    let p = vector(py, pressure, "pressure")?;
+    let c: Vec<bool> = vector(py, compressing, "compressing")?.iter().map(|&x| x != 0.0).collect();
+    if p.len() != phi.len() || c.len() != phi.len() {
+        return Err(invalid(
+            py,
+            format!(
+                "`phi`, `pressure` and `compressing` need one entry per stage, got {}, {} and {}",
+                phi.len(),
+                p.len(),
+                c.len()
+            ),
+        ));
+    }
+    Ok(spherocyl_core::protocol::jamming_density(&phi, &p, &c, jammed_pressure).unwrap_or(f64::NAN))
+}
+
+/// Contacts of a snapshot, found geometrically: positions (N, 3), quaternions (N, 4) [w, x, y,
+/// z], diameters, lengths (N,), box and Lees-Edwards offset. Returns the contact arrays of
+/// `Simulation.contacts` (forces of the snapshot at rest) plus per-particle `side` and `end`
+/// counts (each contact counts once for each of its particles).
+#[pyfunction]
+#[pyo3(signature = (positions, quaternions, diameters, lengths, r#box, offset=0.0))]
+pub fn contact_classes<'py>(
+    py: Python<'py>,
+    positions: &Bound<'_, PyAny>,
+    quaternions: &Bound<'_, PyAny>,
+    diameters: &Bound<'_, PyAny>,
+    lengths: &Bound<'_, PyAny>,
+    r#box: (f64, f64, f64),
+    offset: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let system = PySystem::from_arrays(
+        py,
+        positions,
+        quaternions,
+        diameters,
+        lengths,
+        None,
+        None,
+        r#box,
+        offset,
+        1.0,
+    )?;
+    let params = SimParams {
+        shear_rate: 0.0,
+        mu: 0.0,
+        ..SimParams::default()
+    };
+    let sim = Simulation::with_box(system.state, system.domain, params)
+        .map_err(|e| core_err(py, e))?;
+    let cs = sim.contacts().map_err(|e| core_err(py, e))?;
+    let d = contact_dict(py, cs, sim.state().positions())?;
+    let (side, end) = spherocyl_core::observables::side_end_counts(cs, sim.state().len());
+    d.set_item("side", array1(py, side.into_iter().map(i64::from).collect()))?;
+    d.set_item("end", array1(py, end.into_iter().map(i64::from).collect()))?;
+    Ok(d)
+}
+

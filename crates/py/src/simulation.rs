@@ -1,0 +1,426 @@
+//! `spherocyl.Simulation`: a state that runs, on the CPU or on the GPU, with its observables.
+
+use nalgebra::Vector3;
+use numpy::IntoPyArray;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use spherocyl_core::observables::Observation;
+use spherocyl_core::protocol::{Engine, SCALAR_NAMES, Sample, TENSOR_NAMES};
+use spherocyl_core::{ParticleState, SimParams, Simulation};
+#[cfg(feature = "gpu")]
+use spherocyl_run::gpu::GpuSimulation;
+use spherocyl_run::progress::{Bar, ProgressSink, Silent};
+use spherocyl_run::sampling::{Sampling, steps_of};
+use spherocyl_run::{Backend, Outcome, RunError, drive};
+
+use crate::convert::{
+    array1, backend_of, core_err, matrix, raise, rows_array, run_err, tensors, vec3_array,
+};
+use crate::interrupt::PythonInterrupt;
+use crate::system::PySystem;
+
+/// A running simulation (see `spherocyl.Simulation`).
+#[pyclass(name = "Simulation", module = "spherocyl._core")]
+pub struct PySimulation {
+    /// The state; with the GPU backend, a mirror refreshed after each `run`.
+    sim: Simulation,
+    #[cfg(feature = "gpu")]
+    gpu: Option<Box<GpuSimulation>>,
+    /// The device's observation of the last recorded step (GPU backend).
+    gpu_obs: Option<Observation>,
+}
+
+fn series_dict<'py>(py: Python<'py>, samples: &[Sample]) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item(
+        "step",
+        array1(py, samples.iter().map(|s| s.step as i64).collect()),
+    )?;
+    d.set_item("time", array1(py, samples.iter().map(|s| s.time).collect()))?;
+    d.set_item(
+        "strain",
+        array1(py, samples.iter().map(|s| s.strain).collect()),
+    )?;
+    for (k, name) in SCALAR_NAMES.iter().enumerate() {
+        d.set_item(
+            *name,
+            array1(py, samples.iter().map(|s| s.scalars[k]).collect()),
+        )?;
+    }
+    for (k, name) in TENSOR_NAMES.iter().enumerate() {
+        let t: Vec<[f64; 9]> = samples.iter().map(|s| s.tensors[k]).collect();
+        d.set_item(*name, tensors(py, &t))?;
+    }
+    Ok(d)
+}
+
+impl PySimulation {
+    /// With the GPU backend: the mirror from the device, and the last observation.
+    fn sync_mirror(&mut self, py: Python<'_>) -> PyResult<()> {
+        #[cfg(feature = "gpu")]
+        if let Some(g) = &mut self.gpu {
+            self.gpu_obs = g.last_observation().ok();
+            self.sim = g.simulation().map_err(|e| core_err(py, e))?.clone();
+        }
+        let _ = py;
+        Ok(())
+    }
+
+    /// Whether the state lives on the GPU.
+    fn on_gpu(&self) -> bool {
+        #[cfg(feature = "gpu")]
+        return self.gpu.is_some();
+        #[cfg(not(feature = "gpu"))]
+        false
+    }
+
+    /// The engine that advances the state.
+    fn engine(&mut self) -> &mut (dyn Engine + Send) {
+        #[cfg(feature = "gpu")]
+        if let Some(g) = &mut self.gpu {
+            return g.as_mut();
+        }
+        &mut self.sim
+    }
+
+    /// The observables of the last recorded step.
+    fn observation(&self, py: Python<'_>) -> PyResult<Observation> {
+        if let (true, Some(o)) = (self.on_gpu(), self.gpu_obs) {
+            return Ok(o);
+        }
+        // The CPU state, or the GPU backend's mirror before its first run (set up on the CPU).
+        self.sim.observe().map_err(|e| core_err(py, e))
+    }
+}
+
+#[pymethods]
+impl PySimulation {
+    #[new]
+    #[pyo3(signature = (system, mu=1.0, shear_rate=1e-3, dt=0.01, restitution=0.7, k_n=1.0, kt_over_kn=2.0/7.0, c_t=0.0, mass=1.0, skin=0.1, backend="cpu", shear_profile=true, precision="f64", row_capacity=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        system: &PySystem,
+        mu: f64,
+        shear_rate: f64,
+        dt: f64,
+        restitution: f64,
+        k_n: f64,
+        kt_over_kn: f64,
+        c_t: f64,
+        mass: f64,
+        skin: f64,
+        backend: &str,
+        shear_profile: bool,
+        precision: &str,
+        row_capacity: Option<u32>,
+    ) -> PyResult<Self> {
+        let backend = backend_of(py, backend, precision)?;
+        let params = SimParams {
+            dt,
+            k_n,
+            kt_over_kn,
+            restitution,
+            c_t,
+            mu,
+            mass,
+            shear_rate,
+            skin,
+        };
+        let mut state = system.state.clone();
+        if (state.mass() - mass).abs() > 0.0 {
+            // The system's mass is a property of its arrays; rebuild it with the requested one.
+            state = ParticleState::from_arrays(
+                &state.position_arrays(),
+                &state.quaternion_arrays(),
+                state.diameters(),
+                state.lengths(),
+                None,
+                None,
+                mass,
+            )
+            .map_err(|e| core_err(py, e))?;
+        }
+        let mut sim =
+            Simulation::with_box(state, system.domain, params).map_err(|e| core_err(py, e))?;
+        if shear_profile && shear_rate != 0.0 {
+            sim.add_shear_profile();
+        }
+        let _ = row_capacity;
+        #[cfg(feature = "gpu")]
+        let gpu = match backend {
+            Backend::Cpu => None,
+            Backend::Gpu(precision) => {
+                let ctx = spherocyl_run::backend::gpu_context(precision).map_err(|e| run_err(py, e))?;
+                let options = spherocyl_run::gpu::EnsembleOptions {
+                    precision,
+                    row_capacity,
+                    ..Default::default()
+                };
+                let g = GpuSimulation::new(ctx, sim.clone(), options)
+                    .map_err(|e| run_err(py, e.into()))?;
+                Some(Box::new(g))
+            }
+        };
+        #[cfg(not(feature = "gpu"))]
+        let Backend::Cpu = backend;
+        Ok(PySimulation {
+            sim,
+            #[cfg(feature = "gpu")]
+            gpu,
+            gpu_obs: None,
+        })
+    }
+
+    /// Advances `steps` steps, or `strain` strain units, sampling every `sample_every` steps
+    /// (default: 100 samples). The GIL is released while stepping; Ctrl-C raises
+    /// KeyboardInterrupt between two chunks of steps, with the state intact. Returns the
+    /// samples as a dict of numpy arrays.
+    #[pyo3(signature = (steps=None, strain=None, sample_every=None, progress=true))]
+    fn run<'py>(
+        &mut self,
+        py: Python<'py>,
+        steps: Option<u64>,
+        strain: Option<f64>,
+        sample_every: Option<u64>,
+        progress: bool,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let p = *self.sim.params();
+        let total = steps_of(steps, strain, &p).map_err(|e| run_err(py, e))?;
+        let every = sample_every.unwrap_or((total / 100).max(1));
+        let n = self.sim.state().len();
+        let (poll, interrupt) = PythonInterrupt::new();
+        let mut sink: Box<dyn ProgressSink + Send> = if progress {
+            Box::new(Bar::default())
+        } else {
+            Box::new(Silent)
+        };
+        let engine = self.engine();
+        let result = py.detach(|| -> Result<(Outcome, Vec<Sample>), RunError> {
+            let mut job = Sampling::new(engine, n, total, every)?;
+            let outcome = drive(&mut job, &interrupt, sink.as_mut())?;
+            Ok((outcome, job.samples))
+        });
+        // Leave the state readable where it stopped (best effort after an error).
+        let synced = self.sync_mirror(py);
+        let (outcome, samples) = result.map_err(|e| run_err(py, e))?;
+        synced?;
+        if outcome == Outcome::Interrupted {
+            return Err(poll.take().unwrap_or_else(|| {
+                pyo3::exceptions::PyKeyboardInterrupt::new_err("interrupted")
+            }));
+        }
+        series_dict(py, &samples)
+    }
+
+    /// Positions (N, 3) in the box, a copy.
+    #[getter]
+    fn positions<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray2<f64>> {
+        vec3_array(py, self.sim.state().positions())
+    }
+    /// Unit quaternions [w, x, y, z] (N, 4).
+    #[getter]
+    fn quaternions<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray2<f64>> {
+        rows_array(py, &self.sim.state().quaternion_arrays())
+    }
+    /// Spine axes u (N, 3).
+    #[getter]
+    fn axes<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray2<f64>> {
+        vec3_array(py, self.sim.state().axes())
+    }
+    /// Lab-frame velocities (N, 3), shear profile included.
+    #[getter]
+    fn velocities<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray2<f64>> {
+        vec3_array(py, self.sim.state().velocities())
+    }
+    /// Space-frame angular velocities (N, 3).
+    #[getter]
+    fn angular_velocities<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray2<f64>> {
+        vec3_array(py, self.sim.state().angular_velocities())
+    }
+    /// Forces of the last evaluation (N, 3).
+    #[getter]
+    fn forces<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray2<f64>> {
+        vec3_array(py, self.sim.state().forces())
+    }
+    /// Torques of the last evaluation (N, 3).
+    #[getter]
+    fn torques<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray2<f64>> {
+        vec3_array(py, self.sim.state().torques())
+    }
+    /// Diameters (N,).
+    #[getter]
+    fn diameters<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+        array1(py, self.sim.state().diameters().to_vec())
+    }
+    /// Spine lengths (N,).
+    #[getter]
+    fn lengths<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+        array1(py, self.sim.state().lengths().to_vec())
+    }
+    /// Periodic image counters (N, 3).
+    #[getter]
+    fn images<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray2<i32>> {
+        let flat: Vec<i32> = self
+            .sim
+            .state()
+            .images()
+            .iter()
+            .flatten()
+            .copied()
+            .collect();
+        numpy::ndarray::Array2::from_shape_vec((self.sim.state().len(), 3), flat)
+            .expect("n x 3")
+            .into_pyarray(py)
+    }
+    /// Box lengths (Lx, Ly, Lz).
+    #[getter]
+    fn r#box(&self) -> (f64, f64, f64) {
+        let l = self.sim.domain().lengths();
+        (l[0], l[1], l[2])
+    }
+    /// Lees-Edwards offset of the image above, in x.
+    #[getter]
+    fn offset(&self) -> f64 {
+        self.sim.domain().offset()
+    }
+    /// Steps done.
+    #[getter]
+    fn step(&self) -> u64 {
+        self.sim.step_count()
+    }
+    /// Time.
+    #[getter]
+    fn time(&self) -> f64 {
+        self.sim.time()
+    }
+    /// Accumulated strain.
+    #[getter]
+    fn strain(&self) -> f64 {
+        self.sim.strain()
+    }
+    /// Volume fraction.
+    #[getter]
+    fn phi(&self) -> f64 {
+        self.sim.volume_fraction()
+    }
+    /// Parameters as a dict.
+    #[getter]
+    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let p = self.sim.params();
+        let d = PyDict::new(py);
+        for (k, v) in [
+            ("dt", p.dt),
+            ("k_n", p.k_n),
+            ("kt_over_kn", p.kt_over_kn),
+            ("restitution", p.restitution),
+            ("c_t", p.c_t),
+            ("mu", p.mu),
+            ("mass", p.mass),
+            ("shear_rate", p.shear_rate),
+            ("skin", p.skin),
+            ("c_n", p.c_n()),
+            ("k_t", p.k_t()),
+            ("contact_time", p.contact_time()),
+        ] {
+            d.set_item(k, v)?;
+        }
+        Ok(d)
+    }
+
+    /// Contacts of the last step, as arrays: i, j, point (contact point), normal (j to i),
+    /// overlap, normal_force and tangential_force (on i), history (the tangential spring),
+    /// branch (r_i - r_j, minimum image), side_i, side_j, sliding.
+    fn contacts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        if self.on_gpu() {
+            return Err(raise(
+                py,
+                "SimulationError",
+                "per-contact arrays are not kept by the GPU backend (its contact statistics are in the samples): use backend=\"cpu\"".into(),
+            ));
+        }
+        let cs = self.sim.contacts().map_err(|e| core_err(py, e))?;
+        contact_dict(py, cs, self.sim.state().positions())
+    }
+
+    /// Pressure tensor of the last step: dict with total, kinetic and contact (3, 3).
+    fn pressure_tensor<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let o = self.observation(py)?;
+        let d = PyDict::new(py);
+        d.set_item("total", matrix(py, &o.pressure_tensor.total()))?;
+        d.set_item("kinetic", matrix(py, &o.pressure_tensor.kinetic))?;
+        d.set_item("contact", matrix(py, &o.pressure_tensor.contact))?;
+        Ok(d)
+    }
+
+    /// Stresses of the last step: shear_stress (-P_xy), pressure (tr P / 3), the normal-stress
+    /// differences n1 = P_xx - P_yy and n2 = P_yy - P_zz (of P; sign conventions of MODEL.md).
+    fn stress<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let o = self.observation(py)?;
+        let d = PyDict::new(py);
+        d.set_item("shear_stress", o.shear_stress())?;
+        d.set_item("pressure", o.pressure())?;
+        d.set_item("n1", o.pressure_tensor.first_normal_difference())?;
+        d.set_item("n2", o.pressure_tensor.second_normal_difference())?;
+        Ok(d)
+    }
+
+    /// Energies of the last step (kinetic translational, peculiar, rotational; elastic normal
+    /// and tangential), in k_n D_s^2.
+    fn energies<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let e = self.observation(py)?.energies;
+        let d = PyDict::new(py);
+        d.set_item("translational", e.translational)?;
+        d.set_item("translational_peculiar", e.translational_peculiar)?;
+        d.set_item("rotational", e.rotational)?;
+        d.set_item("elastic_normal", e.elastic_normal)?;
+        d.set_item("elastic_tangential", e.elastic_tangential)?;
+        d.set_item("total", e.total())?;
+        Ok(d)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Simulation(n={}, step={}, strain={:.4}, phi={:.4}, mu={}, shear_rate={})",
+            self.sim.state().len(),
+            self.sim.step_count(),
+            self.sim.strain(),
+            self.sim.volume_fraction(),
+            self.sim.params().mu,
+            self.sim.params().shear_rate
+        )
+    }
+}
+
+pub(crate) fn contact_dict<'py>(
+    py: Python<'py>,
+    cs: &[spherocyl_core::Contact],
+    positions: &[Vector3<f64>],
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("i", array1(py, cs.iter().map(|c| c.i as i64).collect()))?;
+    d.set_item("j", array1(py, cs.iter().map(|c| c.j as i64).collect()))?;
+    let pts: Vec<Vector3<f64>> = cs
+        .iter()
+        .map(|c| positions[c.i as usize] + c.force.lever_i)
+        .collect();
+    d.set_item("point", vec3_array(py, &pts))?;
+    let v = |f: &dyn Fn(&spherocyl_core::Contact) -> Vector3<f64>| cs.iter().map(f).collect::<Vec<_>>();
+    d.set_item("normal", vec3_array(py, &v(&|c| c.force.normal)))?;
+    d.set_item(
+        "overlap",
+        array1(py, cs.iter().map(|c| c.force.overlap).collect()),
+    )?;
+    d.set_item("normal_force", vec3_array(py, &v(&|c| c.force.f_n)))?;
+    d.set_item("tangential_force", vec3_array(py, &v(&|c| c.force.f_t)))?;
+    d.set_item("history", vec3_array(py, &v(&|c| c.history)))?;
+    d.set_item("branch", vec3_array(py, &v(&|c| c.branch)))?;
+    d.set_item("side_i", array1(py, cs.iter().map(|c| c.side_i).collect()))?;
+    d.set_item("side_j", array1(py, cs.iter().map(|c| c.side_j).collect()))?;
+    d.set_item(
+        "sliding",
+        array1(py, cs.iter().map(|c| c.force.sliding).collect()),
+    )?;
+    Ok(d)
+}
+
