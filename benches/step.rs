@@ -4,8 +4,8 @@
 //! printed beside it.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use spherocyl::protocol::replicate;
-use spherocyl::{PrepareParams, SimParams, Simulation, prepare_random};
+use spherocyl_core::protocol::replicate;
+use spherocyl_core::{PrepareParams, SimParams, Simulation, prepare_random};
 
 /// A steady sheared system of `1000 * copies` particles.
 fn steady(aspect_ratio: f64, copies: [usize; 3]) -> Simulation {

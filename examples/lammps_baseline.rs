@@ -14,7 +14,7 @@
 use std::io::Write;
 use std::time::Instant;
 
-use spherocyl::{PrepareParams, SimParams, Simulation, prepare_random};
+use spherocyl_core::{PrepareParams, SimParams, Simulation, prepare_random};
 
 /// Steps between two stress samples, in both codes.
 const SAMPLE_EVERY: u64 = 100;
@@ -86,7 +86,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     let (rate, samples) = pool.install(
-        || -> Result<(f64, Vec<(u64, f64, f64)>), spherocyl::Error> {
+        || -> Result<(f64, Vec<(u64, f64, f64)>), spherocyl_core::Error> {
             let mut sim = Simulation::new(state, bx.lengths(), params)?;
             sim.add_shear_profile();
             sim.run(transient)?;

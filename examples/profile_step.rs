@@ -1,6 +1,6 @@
 //! A dense sheared N = 1000 system for profiling (`perf record`):
 //! `SKIN=0.1 RATE=1e-3 cargo run --release --example profile_step -- AR STEPS`.
-use spherocyl::{PrepareParams, SimParams, Simulation, prepare_random};
+use spherocyl_core::{PrepareParams, SimParams, Simulation, prepare_random};
 use std::time::Instant;
 
 fn main() {
@@ -36,7 +36,7 @@ fn main() {
     if let Ok(rep) = std::env::var("REP") {
         let k: Vec<usize> = rep.split(',').map(|x| x.parse().unwrap()).collect();
         let (big, bbox) =
-            spherocyl::protocol::replicate(sim.state(), sim.domain(), [k[0], k[1], k[2]]).unwrap();
+            spherocyl_core::protocol::replicate(sim.state(), sim.domain(), [k[0], k[1], k[2]]).unwrap();
         sim = Simulation::with_box(big, bbox, params).unwrap();
     }
     let n = sim.state().len() as f64;
