@@ -33,7 +33,7 @@ def test_backend_and_precision_are_checked_by_name(system):
         spherocyl.Simulation(system, backend="gpu", precision="f16")
     with pytest.raises(ValueError, match="backend"):
         spherocyl.shear(n=100, backend="tpu", out="never.h5")
-    with pytest.raises(spherocyl.SimulationError, match="CPU backend"):
+    with pytest.raises(spherocyl.InvalidParameterError, match="CPU backend"):
         spherocyl.runs._run("compress", None, True, {"n": 100}, "gpu", "f64")
 
 
