@@ -1,4 +1,4 @@
-// Mirrors Simulation::forces_serial_for / forces_parallel_for of crates/core/src/simulation.rs:
+// Mirrors Simulation::forces_serial_for / forces_parallel_for of crates/core/src/simulation/forces.rs:
 // the contact law over every listed pair (by its lower-index owner), then each particle sums
 // the outputs of its pairs in partner order, as the core does.
 

@@ -1,4 +1,4 @@
-// Mirrors Simulation::kick_drift and Simulation::kick of crates/core/src/simulation.rs and
+// Mirrors Simulation::kick_drift and Simulation::kick of crates/core/src/simulation/motion.rs and
 // NeighborList::needs_rebuild of crates/core/src/neighbor/verlet.rs.
 
 fn particle_count() -> u32 { return arrayLength(&shape); }

@@ -7,10 +7,10 @@
 //! | `segment_segment.wgsl` | `geometry/segment_segment.rs`                 |
 //! | `force_law.wgsl`       | `contact/force_law.rs`                        |
 //! | `rotation.wgsl`        | `integrate/rotation.rs`                       |
-//! | `integrate.wgsl`       | `simulation.rs` (kicks, drift), `neighbor/verlet.rs` (criterion) |
+//! | `integrate.wgsl`       | `simulation/motion.rs` (kicks, drift), `neighbor/verlet.rs` (criterion) |
 //! | `cell_list.wgsl`       | `neighbor/cell_list.rs`                       |
 //! | `verlet.wgsl`          | `neighbor/verlet.rs` (build, history carry)   |
-//! | `forces.wgsl`          | `simulation.rs` (force passes; the contact pressure and fabric sums) |
+//! | `forces.wgsl`          | `simulation/forces.rs` (force passes; the contact pressure and fabric sums) |
 //! | `observables.wgsl`     | `observables/` (stress, nematic, contacts, energies, alignment) |
 
 use spherocyl_core::geometry::PARALLEL_SIN2_TOLERANCE;

@@ -1,0 +1,383 @@
+//! The time loop: particles, box, neighbour list and contact law together.
+
+use nalgebra::Vector3;
+use rayon::prelude::*;
+
+use crate::contact::{Contact, ContactLaw, PairKinematics, contact_force_at};
+use crate::domain::LeesEdwardsBox;
+use crate::error::{Error, Result};
+use crate::geometry::closest_points_segment_segment_lanes;
+use crate::integrate::{omega_from_angular_momentum, rotate_richardson_batch};
+use crate::neighbor::NeighborList;
+use crate::observables::{
+    Observation, contact_stats, energies, fabric_tensor, nematic_tensor, pressure_tensor, s2_and_director,
+};
+use crate::params::SimParams;
+use crate::state::ParticleState;
+
+mod forces;
+mod motion;
+
+use forces::{PackedGeometry, PairOutput};
+
+/// Below this many particles every pass runs on the calling thread whatever the rayon pool:
+/// waking the workers for the six parallel regions of a step costs more than they save. Both
+/// paths give the same bits, so this choice does not affect results.
+pub const PARALLEL_MIN_PARTICLES: usize = 4096;
+
+/// A system of spherocylinders advancing in time under Lees-Edwards shear.
+///
+/// Each [`Simulation::step`] is: advance the Lees-Edwards offset; half kick of `v` and `J`
+/// with the forces and torques of the previous step; drift `r += dt v`; rotation of `q` at fixed
+/// `J`; wrap into the box; rebuild the Verlet list if some pair may have come into range; new
+/// forces and torques (from the half-step velocities); second half kick.
+///
+/// Results do not depend on the number of rayon threads: the parallel force pass stores one
+/// result per pair and each particle sums its pairs in pair order, exactly as the serial pass
+/// does.
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    pub(crate) params: SimParams,
+    pub(crate) law: ContactLaw,
+    pub(crate) state: ParticleState,
+    pub(crate) domain: LeesEdwardsBox,
+    pub(crate) neighbors: NeighborList,
+    pub(crate) step: u64,
+    pub(crate) time: f64,
+    pub(crate) strain: f64,
+    contacts: Vec<Contact>,
+    pub(crate) contacts_step: u64,
+    /// Outputs of the touching pairs of each chunk of the parallel pass, in pair order.
+    chunk_output: Vec<Vec<PairOutput>>,
+    /// For each listed pair, its index in its chunk's outputs, or `NO_OUTPUT`.
+    pair_slot: Vec<u32>,
+    /// Box scaling per axis waiting for the next step's drift.
+    pub(crate) pending_scale: [f64; 3],
+    /// Touching pairs of the serial force pass: pair index and spine parameters.
+    touching: Vec<u32>,
+    /// Their spine parameters (not kept for spheres on the serial pass).
+    touching_params: Vec<(f64, f64)>,
+    /// Positions, axes and sizes packed for the geometry pass.
+    packed: Vec<PackedGeometry>,
+    /// Whether every spine has zero length (AR = 0).
+    pub(crate) spheres: bool,
+}
+
+impl Simulation {
+    /// A simulation of `state` in a box of `lengths`, with offset 0 and the shear rate of
+    /// `params`. Positions are wrapped into the box. Velocities are taken as given; see
+    /// [`Simulation::add_shear_profile`].
+    pub fn new(state: ParticleState, lengths: [f64; 3], params: SimParams) -> Result<Self> {
+        let domain = LeesEdwardsBox::new(lengths, params.shear_rate)?;
+        Self::with_box(state, domain, params)
+    }
+
+    /// A simulation in a given box (its offset kept; its shear rate set from `params`).
+    pub fn with_box(
+        mut state: ParticleState,
+        mut domain: LeesEdwardsBox,
+        params: SimParams,
+    ) -> Result<Self> {
+        params.validate()?;
+        if (state.mass - params.mass).abs() > 0.0 {
+            return Err(Error::invalid(
+                "mass",
+                state.mass,
+                format!(
+                    "the state's particle mass must equal params.mass = {}",
+                    params.mass
+                ),
+            ));
+        }
+        domain.set_shear_rate(params.shear_rate);
+        let range = NeighborList::interaction_range(&state, params.skin);
+        let lengths = domain.lengths();
+        if lengths.iter().any(|&l| range >= 0.5 * l) {
+            return Err(Error::BoxTooSmall { range, lengths });
+        }
+        for i in 0..state.len() {
+            let (r, v) = (&mut state.position[i], &mut state.velocity[i]);
+            domain.wrap(r, v);
+        }
+        let state_is_spheres = state.length.iter().all(|&l| l == 0.0);
+        let mut sim = Simulation {
+            law: ContactLaw::from(&params),
+            params,
+            state,
+            domain,
+            neighbors: NeighborList::new(params.skin),
+            step: 0,
+            time: 0.0,
+            strain: 0.0,
+            contacts: Vec::new(),
+            contacts_step: 0,
+            chunk_output: Vec::new(),
+            pair_slot: Vec::new(),
+            pending_scale: [1.0; 3],
+            touching: Vec::new(),
+            touching_params: Vec::new(),
+            packed: Vec::new(),
+            spheres: state_is_spheres,
+        };
+        sim.neighbors.build(&sim.state, &sim.domain);
+        sim.refresh_forces();
+        Ok(sim)
+    }
+
+    /// A simulation assembled from restored parts (see [`crate::restart`]); work buffers start
+    /// empty and the recorded contacts are invalid until the next recording step.
+    pub(crate) fn from_parts(
+        params: SimParams,
+        law: ContactLaw,
+        state: ParticleState,
+        domain: LeesEdwardsBox,
+        neighbors: NeighborList,
+        (step, time, strain): (u64, f64, f64),
+        pending_scale: [f64; 3],
+    ) -> Simulation {
+        let spheres = state.length.iter().all(|&l| l == 0.0);
+        Simulation {
+            params,
+            law,
+            state,
+            domain,
+            neighbors,
+            step,
+            time,
+            strain,
+            contacts: Vec::new(),
+            contacts_step: u64::MAX,
+            chunk_output: Vec::new(),
+            pair_slot: Vec::new(),
+            pending_scale,
+            touching: Vec::new(),
+            touching_params: Vec::new(),
+            packed: Vec::new(),
+            spheres,
+        }
+    }
+
+    /// Adds the linear profile `v_x += gd (y - Ly/2)` to every velocity (start of a shear run)
+    /// and re-evaluates the forces for the new velocities.
+    pub fn add_shear_profile(&mut self) {
+        for i in 0..self.state.len() {
+            self.state.velocity[i].x += self.domain.streaming_velocity(self.state.position[i].y);
+        }
+        self.refresh_forces();
+    }
+
+    /// Evaluates forces, torques and contacts of the current state without loading the
+    /// tangential springs (as LAMMPS does at setup): the law runs with a zero time step, so each
+    /// spring is only turned into the current tangent plane and held to the Coulomb limit.
+    fn refresh_forces(&mut self) {
+        let law = self.law;
+        self.law.dt = 0.0;
+        self.compute_forces(true);
+        self.law = law;
+        self.contacts_step = self.step;
+    }
+
+    /// Advances one time step.
+    pub fn step(&mut self) -> Result<()> {
+        self.advance(false)
+    }
+
+    /// Advances one step and keeps the list of contacts of its force evaluation, for
+    /// [`Simulation::contacts`] and [`Simulation::observe`].
+    pub fn step_recording(&mut self) -> Result<()> {
+        self.advance(true)
+    }
+
+    /// Advances `steps` steps, recording the contacts of the last one.
+    pub fn run(&mut self, steps: u64) -> Result<()> {
+        for k in 0..steps {
+            self.advance(k + 1 == steps)?;
+        }
+        Ok(())
+    }
+
+    fn advance(&mut self, record: bool) -> Result<()> {
+        let dt = self.params.dt;
+        self.domain.advance(dt);
+        self.kick_drift(dt);
+        if self.pending_scale != [1.0; 3] {
+            self.apply_scale();
+        }
+        let (rebuild, bad) = self.neighbors.needs_rebuild(&self.state, &self.domain);
+        if bad {
+            return Err(Error::Unstable {
+                step: self.step + 1,
+                reason: "a position or orientation is not finite".into(),
+            });
+        }
+        if rebuild {
+            self.neighbors.build(&self.state, &self.domain);
+        }
+        self.compute_forces(record);
+        self.kick(dt);
+        self.step += 1;
+        self.time += dt;
+        self.strain += self.domain.shear_rate() * dt;
+        if record {
+            self.contacts_step = self.step;
+        }
+        Ok(())
+    }
+
+    /// Contacts of the last recorded force evaluation ([`Simulation::step_recording`]).
+    pub fn contacts(&self) -> Result<&[Contact]> {
+        if self.contacts_step == self.step {
+            Ok(&self.contacts)
+        } else {
+            Err(Error::NotRecorded { step: self.step })
+        }
+    }
+
+    /// Every single-state observable of the current step. Needs the contacts of this step:
+    /// advance with [`Simulation::step_recording`] (or [`Simulation::run`]) first.
+    pub fn observe(&self) -> Result<Observation> {
+        let contacts = self.contacts()?;
+        let nematic = nematic_tensor(&self.state.axis);
+        let (s2, director) = s2_and_director(&nematic);
+        Ok(Observation {
+            step: self.step,
+            time: self.time,
+            strain: self.strain,
+            pressure_tensor: pressure_tensor(&self.state, &self.domain, contacts),
+            nematic,
+            s2,
+            director,
+            contacts: contact_stats(contacts, self.state.len()),
+            fabric: fabric_tensor(contacts),
+            energies: energies(&self.state, &self.domain, contacts, &self.params),
+        })
+    }
+
+    /// Multiplies every velocity and angular momentum by `factor` (for preparation protocols;
+    /// a shear run has no such damping).
+    pub fn damp_velocities(&mut self, factor: f64) {
+        let s = &mut self.state;
+        for i in 0..s.len() {
+            s.velocity[i] *= factor;
+            s.angular_momentum[i] *= factor;
+            s.angular_velocity[i] *= factor;
+        }
+    }
+
+    /// Scales the box and every position by `factor` (affine compression for `factor < 1`)
+    /// during the next step, right after the drift, so that its forces see the scaled box.
+    pub fn scale_box(&mut self, factor: f64) -> Result<()> {
+        self.scale_box_axes([factor; 3])
+    }
+
+    /// Scales each box length and position coordinate by its own factor (x, y, z) during the
+    /// next step, right after the drift. The Lees-Edwards offset scales with x; velocities are
+    /// kept. Factors of successive calls before a step multiply.
+    pub fn scale_box_axes(&mut self, factors: [f64; 3]) -> Result<()> {
+        let mut total = self.pending_scale;
+        for d in 0..3 {
+            let f = factors[d];
+            if !(f.is_finite() && f > 0.0) {
+                return Err(Error::invalid("factor", f, "a finite number > 0"));
+            }
+            total[d] *= f;
+        }
+        let range = self.neighbors.range();
+        let old = self.domain.lengths();
+        let lengths = [0, 1, 2].map(|d| old[d] * total[d]);
+        if lengths.iter().any(|&l| !(l.is_finite() && range < 0.5 * l)) {
+            return Err(Error::BoxTooSmall { range, lengths });
+        }
+        self.pending_scale = total;
+        Ok(())
+    }
+
+    fn apply_scale(&mut self) {
+        let factors = std::mem::replace(&mut self.pending_scale, [1.0; 3]);
+        self.domain.scale_axes(factors);
+        let f = Vector3::from(factors);
+        for i in 0..self.state.len() {
+            self.state.position[i].component_mul_assign(&f);
+            let (r, v) = (&mut self.state.position[i], &mut self.state.velocity[i]);
+            let k = self.domain.wrap_image(r, v);
+            for (c, dk) in self.state.image[i].iter_mut().zip(k) {
+                *c += dk;
+            }
+        }
+        // A pair that can touch was at most range / f_min apart before: it came closer by at
+        // most (1/f_min - 1) range. Expansion brings no pair closer.
+        let f_min = factors.iter().copied().fold(f64::INFINITY, f64::min);
+        let range = NeighborList::interaction_range(&self.state, self.params.skin);
+        self.neighbors
+            .add_slack((1.0 / f_min - 1.0).max(0.0) * range);
+    }
+
+    /// Sets the shear rate from now on (velocities are left as they are).
+    pub fn set_shear_rate(&mut self, shear_rate: f64) -> Result<()> {
+        let p = SimParams {
+            shear_rate,
+            ..self.params
+        };
+        p.validate()?;
+        self.params = p;
+        self.domain.set_shear_rate(shear_rate);
+        Ok(())
+    }
+
+    /// Parameters.
+    pub fn params(&self) -> &SimParams {
+        &self.params
+    }
+    /// Contact-law constants.
+    pub fn law(&self) -> &ContactLaw {
+        &self.law
+    }
+    /// Particles.
+    pub fn state(&self) -> &ParticleState {
+        &self.state
+    }
+    /// Box.
+    pub fn domain(&self) -> &LeesEdwardsBox {
+        &self.domain
+    }
+    /// Verlet list.
+    pub fn neighbors(&self) -> &NeighborList {
+        &self.neighbors
+    }
+    /// Steps done.
+    pub fn step_count(&self) -> u64 {
+        self.step
+    }
+    /// Time, in `sqrt(m/k_n)`.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+    /// Accumulated shear strain `sum gd dt`.
+    pub fn strain(&self) -> f64 {
+        self.strain
+    }
+    /// Volume fraction `sum v_i / V`.
+    pub fn volume_fraction(&self) -> f64 {
+        self.state.particle_volume() / self.domain.volume()
+    }
+
+    /// Bytes held per particle by the state, the neighbour list and the work buffers.
+    pub fn memory_bytes(&self) -> usize {
+        use std::mem::size_of;
+        let s = &self.state;
+        let v3 = size_of::<Vector3<f64>>();
+        let per = 7 * v3 + size_of::<nalgebra::Quaternion<f64>>() + 2 * 8 + 16;
+        s.len() * per
+            + self.neighbors.memory_bytes()
+            + self
+                .chunk_output
+                .iter()
+                .map(|c| c.capacity() * size_of::<PairOutput>())
+                .sum::<usize>()
+            + self.pair_slot.capacity() * size_of::<u32>()
+            + self.touching.capacity() * size_of::<u32>()
+            + self.touching_params.capacity() * size_of::<(f64, f64)>()
+            + self.packed.capacity() * size_of::<PackedGeometry>()
+            + self.contacts.capacity() * size_of::<Contact>()
+    }
+}
