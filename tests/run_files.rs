@@ -223,6 +223,105 @@ fn h5md_layout() {
     assert!((total - 1.0).abs() < 1e-9, "P(beta) integrates to {total}");
 }
 
+/// Every group and dataset path of a file, and the attribute names of its results group.
+fn layout(f: &hdf5::File) -> (Vec<String>, Vec<String>) {
+    fn walk(g: &hdf5::Group, prefix: &str, out: &mut Vec<String>) {
+        for name in g.member_names().unwrap() {
+            let full = if prefix.is_empty() { name.clone() } else { format!("{prefix}/{name}") };
+            if let Ok(sub) = g.group(&name) {
+                walk(&sub, &full, out);
+            } else {
+                out.push(full);
+            }
+        }
+    }
+    let mut paths = Vec::new();
+    walk(f, "", &mut paths);
+    (paths, f.group("results").unwrap().attr_names().unwrap())
+}
+
+#[test]
+fn the_run_file_holds_exactly_what_the_schema_names() {
+    use spherocyl_run::config::ProtocolKind;
+    use spherocyl_run::schema::{self, ResultKind, h5};
+    let dir = scratch("schema");
+    small_run(&dir);
+    let f = hdf5::File::open(dir.join("r.h5")).unwrap();
+    let (paths, attrs) = layout(&f);
+    let element = |path: String| -> Vec<String> {
+        [h5::STEP, h5::TIME, h5::VALUE].iter().map(|p| schema::join(&path, p)).collect()
+    };
+    let mut expected: Vec<String> = Vec::new();
+    for q in schema::PARTICLE_ELEMENTS {
+        expected.extend(element(schema::join(h5::PARTICLES, q.name)));
+    }
+    for b in [h5::EDGES, h5::OFFSET] {
+        expected.extend(element(schema::join(&schema::join(h5::PARTICLES, h5::BOX), b)));
+    }
+    for q in schema::SCALARS.iter().chain(&schema::TENSORS) {
+        expected.extend(element(schema::join(h5::OBSERVABLES, q.name)));
+    }
+    expected.extend(element(schema::join(h5::OBSERVABLES, h5::STRAIN)));
+    expected.push(schema::join(h5::PARAMETERS, h5::CONFIG));
+    let results = schema::results(ProtocolKind::Shear);
+    for r in results.iter().filter(|r| r.kind != ResultKind::Attribute) {
+        expected.push(schema::join(h5::RESULTS, r.name));
+    }
+    let mut found: Vec<String> = paths.into_iter().filter(|p| !p.starts_with(h5::H5MD)).collect();
+    found.sort();
+    expected.sort();
+    assert_eq!(found, expected);
+    let mut attrs = attrs;
+    attrs.sort();
+    let mut want: Vec<&str> = results
+        .iter()
+        .filter(|r| r.kind == ResultKind::Attribute)
+        .map(|r| r.name)
+        .collect();
+    want.sort();
+    assert_eq!(attrs, want);
+    // Each [mean, error] result carries its columns attribute.
+    for r in results.iter().filter(|r| r.kind == ResultKind::MeanError) {
+        let d = f.dataset(&schema::join(h5::RESULTS, r.name)).unwrap();
+        assert!(d.attr(h5::COLUMNS).is_ok(), "{}", r.name);
+        assert_eq!(d.shape(), [2], "{}", r.name);
+    }
+}
+
+#[test]
+fn fabric_results_are_the_means_of_the_sampled_fabric() {
+    let dir = scratch("fabric");
+    small_run(&dir);
+    let f = hdf5::File::open(dir.join("r.h5")).unwrap();
+    let fab: Vec<f64> = f.dataset("observables/fabric_tensor/value").unwrap().read_raw().unwrap();
+    let strain: Vec<f64> = f.dataset("observables/strain/value").unwrap().read_raw().unwrap();
+    let measured: Vec<&[f64]> = fab
+        .chunks(9)
+        .zip(&strain)
+        .filter(|(_, g)| **g > 0.1 + 1e-9)
+        .map(|(t, _)| t)
+        .collect();
+    assert_eq!(measured.len(), 15);
+    let mean: Vec<f64> = (0..9)
+        .map(|k| measured.iter().map(|t| t[k]).sum::<f64>() / measured.len() as f64)
+        .collect();
+    let r: Vec<f64> = f.dataset("results/fabric_tensor").unwrap().read_raw().unwrap();
+    for k in 0..9 {
+        assert!((r[k] - mean[k]).abs() <= 1e-12, "entry {k}: {} vs {}", r[k], mean[k]);
+    }
+    // Each sample is a mean of unit dyads: symmetric with trace 1 when there are contacts.
+    let z: Vec<f64> = f.dataset("observables/coordination_number/value").unwrap().read_raw().unwrap();
+    for (t, z) in fab.chunks(9).zip(&z) {
+        if *z > 0.0 {
+            assert!((t[0] + t[4] + t[8] - 1.0).abs() < 1e-12 && (t[1] - t[3]).abs() < 1e-15, "{t:?}");
+        }
+    }
+    let xy: Vec<f64> = f.dataset("results/fabric_xy").unwrap().read_raw().unwrap();
+    assert_eq!(xy[0], r[1]);
+    // Under shear the normals favour the compressional axis.
+    assert!(xy[0] < 0.0, "F_xy = {}", xy[0]);
+}
+
 #[test]
 fn info_json_and_xyz_export() {
     let dir = scratch("info_and_export");
@@ -240,6 +339,7 @@ fn info_json_and_xyz_export() {
         "coordination_number",
         "side_contacts_per_particle",
         "end_contacts_per_particle",
+        "fabric_xy",
     ] {
         assert!(
             r[key]["mean"].is_f64() && r[key]["error"].is_f64(),
@@ -248,8 +348,10 @@ fn info_json_and_xyz_export() {
         );
     }
     assert!(r["particle_steps_per_second"].as_f64().unwrap() > 0.0);
+    assert_eq!(r["fabric_tensor"].as_array().unwrap().len(), 9);
     let text = run_in(&dir, &["info", "r.h5"]);
-    assert!(String::from_utf8_lossy(&text.stdout).contains("finished"));
+    let text = String::from_utf8_lossy(&text.stdout);
+    assert!(text.contains("finished") && text.contains("fabric_tensor = ["), "{text}");
 
     let o = run_in(
         &dir,

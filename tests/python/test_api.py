@@ -247,19 +247,44 @@ def test_snapshot_round_trip_through_from_arrays(tmp_path):
     assert 2 * len(c["i"]) / 100 == run.series["coordination_number"][-1]
 
 
-def test_core_and_analysis_observables_agree():
-    # Two independent implementations (Rust core, numpy analysis) of the same MODEL.md formulas.
-    from spherocyl import analysis
-
+def test_core_observables_follow_the_model_formulas():
+    # The core's observables against MODEL.md's formulas written out here in numpy (the
+    # analysis module calls the core, so it is no independent check; tests/python/test_analysis.py
+    # holds it to the core).
     rng = np.random.default_rng(11)
     u = rng.normal(size=(2000, 3))
-    u /= np.linalg.norm(u, axis=1)[:, None]
     u[:, 0] *= 3.0  # some order along x
     u /= np.linalg.norm(u, axis=1)[:, None]
-    np.testing.assert_allclose(spherocyl.nematic_tensor(u), analysis.nematic_tensor(u), atol=1e-13)
-    np.testing.assert_allclose(spherocyl.beta_xy(u), analysis.beta_xy(u), atol=1e-9)
-    np.testing.assert_allclose(spherocyl.local_alignment(u), analysis.local_alignment(u), atol=1e-13)
+    t = 1.5 * (np.einsum("ka,kb->ab", u, u) / len(u) - np.eye(3) / 3)
+    np.testing.assert_allclose(spherocyl.nematic_tensor(u), t, atol=1e-13)
+    beta = np.degrees(np.arctan2(u[:, 1], u[:, 0]))
+    beta = np.where(beta > 90, beta - 180, np.where(beta <= -90, beta + 180, beta))
+    np.testing.assert_allclose(spherocyl.beta_xy(u), beta, atol=1e-9)
+    np.testing.assert_allclose(spherocyl.local_alignment(u), 1.5 * u[:, 0] ** 2 - 0.5, atol=1e-13)
+    vals, vecs = np.linalg.eigh(t)
     s_core, d_core = spherocyl.s2(u)
-    s_py, d_py = analysis.s2_and_director(analysis.nematic_tensor(u))
-    assert s_core == pytest.approx(s_py, abs=1e-12)
-    assert abs(abs(np.dot(d_core, d_py)) - 1.0) < 1e-9
+    assert s_core == pytest.approx(vals[-1], abs=1e-12)
+    assert abs(abs(np.dot(d_core, vecs[:, -1])) - 1.0) < 1e-9 and d_core[0] > 0
+
+
+def test_the_fabric_tensor_is_the_mean_normal_dyad_of_the_contacts(system):
+    sim = spherocyl.Simulation(system, mu=1.0, shear_rate=1e-2)
+    out = sim.run(steps=200, sample_every=100, progress=False)
+    assert out["fabric_tensor"].shape == (2, 3, 3)
+    n = sim.contacts()["normal"]
+    assert len(n) > 10
+    direct = np.einsum("ka,kb->ab", n, n) / len(n)
+    np.testing.assert_allclose(out["fabric_tensor"][-1], direct, rtol=0, atol=1e-14)
+
+
+def test_the_run_files_fabric_is_that_of_its_snapshots_contacts(tmp_path):
+    run = spherocyl.shear(n=150, phi=0.55, rate=1e-2, transient=0.02, strain=0.06, out=tmp_path / "f.h5")
+    snap = run.snapshot(-1)
+    assert snap.step == run.series["step"][-1]
+    c = spherocyl.contact_classes(snap.positions, snap.quaternions, snap.diameters, snap.lengths,
+                                  tuple(snap.box), snap.offset)
+    n = c["normal"]
+    direct = np.einsum("ka,kb->ab", n, n) / len(n)
+    np.testing.assert_allclose(run.series["fabric_tensor"][-1], direct, rtol=0, atol=1e-12)
+    mean, err = run.results["fabric_xy"]
+    assert mean == run.results["fabric_tensor"][0, 1] and err > 0

@@ -20,6 +20,7 @@ def test_a_gpu_simulation_follows_the_cpu_one(system):
     assert np.array_equal(a["step"], b["step"])
     np.testing.assert_allclose(b["shear_stress"], a["shear_stress"], rtol=1e-9)
     np.testing.assert_allclose(b["s2"], a["s2"], rtol=1e-9)
+    np.testing.assert_allclose(b["fabric_tensor"], a["fabric_tensor"], rtol=0, atol=1e-9)
     # The state read back from the device.
     assert np.abs(gpu.positions - cpu.positions).max() < 1e-9
     assert gpu.step == cpu.step == 300

@@ -179,7 +179,7 @@ pub fn scalar_result_name(sample_name: &'static str) -> &'static str {
 
 /// Results of a shear run other than the scalar means (which follow [`SCALARS`] under
 /// [`scalar_result_name`]), in the order they are written.
-pub const SHEAR_EXTRA_RESULTS: [(&str, ResultKind, &str, &str); 9] = [
+pub const SHEAR_EXTRA_RESULTS: [(&str, ResultKind, &str, &str); 10] = [
     ("s2", ResultKind::MeanError, "1", "S2, the largest eigenvalue of the time-averaged nematic tensor, with the spread of the blocks' S2"),
     ("director", ResultKind::Array, "1", "eigenvector of S2 (3), signed by its first non-negligible component"),
     ("nematic_tensor", ResultKind::Array, "1", "time-averaged nematic tensor (3x3)"),
@@ -188,6 +188,7 @@ pub const SHEAR_EXTRA_RESULTS: [(&str, ResultKind, &str, &str); 9] = [
     ("bagnold_viscosity", ResultKind::Number, "m/D_s", "eta_B = sigma / gd^2 of the mean shear stress"),
     ("fabric_tensor", ResultKind::Array, "1", "mean fabric tensor <n n^T> (3x3)"),
     ("fabric_tensor_error", ResultKind::Array, "1", "block error of each entry of fabric_tensor (3x3)"),
+    ("fabric_xy", ResultKind::MeanError, "1", "F_xy of the mean fabric tensor, negative when the contact normals favour the compressional axis"),
     ("samples", ResultKind::Attribute, "1", "measured samples averaged"),
 ];
 
@@ -254,7 +255,7 @@ pub const SWEPT: [(&str, &str, &str); 5] = [
 
 /// The results in a sweep summary (`summary.csv` and the Python table), each as the columns
 /// `<name>` and, for `[mean, error]` results, `<name>_error`.
-pub const SUMMARY_RESULTS: [&str; 13] = [
+pub const SUMMARY_RESULTS: [&str; 14] = [
     "shear_stress",
     "pressure",
     "s2",
@@ -265,6 +266,7 @@ pub const SUMMARY_RESULTS: [&str; 13] = [
     "sliding_fraction",
     "volume_fraction",
     "first_normal_stress_difference",
+    "fabric_xy",
     "bagnold_viscosity",
     "jamming_density",
     "particle_steps_per_second",

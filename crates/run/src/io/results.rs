@@ -88,6 +88,8 @@ fn write_shear(g: &Group, res: &ShearResults, shear_rate: f64) -> hdf5::Result<(
     data(g, "bagnold_viscosity", &[bagnold_viscosity(sigma, shear_rate)])?;
     matrix(g, "fabric_tensor", &res.fabric_tensor)?;
     matrix(g, "fabric_tensor_error", &res.fabric_tensor_error)?;
+    // Row-major (0, 1): the shear component.
+    pair(g, "fabric_xy", res.fabric_tensor[1], res.fabric_tensor_error[1])?;
     attr_i64(g, "samples", res.samples as i64)
 }
 
