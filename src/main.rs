@@ -326,7 +326,7 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
                 .iter()
                 .filter(|s| matches!(s, PointStatus::Failed(_)))
                 .count();
-            let interrupted = statuses.iter().any(|s| *s == PointStatus::Interrupted);
+            let interrupted = statuses.contains(&PointStatus::Interrupted);
             sink.note(&format!("summary: {}", summary.display()));
             Ok(if failed > 0 {
                 eprintln!("{failed} of {} runs failed (see the summary)", points.len());

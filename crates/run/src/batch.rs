@@ -113,7 +113,8 @@ fn run_chunk(
     if opts.interrupt.stopped() {
         return;
     }
-    let opened: Vec<(usize, Result<(Running, bool), RunError>)> = chunk
+    type Opened = (usize, Result<(Running, bool), RunError>);
+    let opened: Vec<Opened> = chunk
         .par_iter()
         .map(|&k| (k, open_point(&configs[k])))
         .collect();

@@ -8,6 +8,7 @@ use crate::config::ProtocolKind;
 use crate::error::RunError;
 
 /// The engine of one run.
+#[allow(clippy::large_enum_variant)] // one per run, never moved in a loop
 pub enum RunEngine {
     /// The CPU simulation.
     Cpu(Simulation),
