@@ -32,19 +32,22 @@ pub fn s2<'py>(
     Ok((s, array1(py, vec![d.x, d.y, d.z])))
 }
 
+/// `f` of each axis of `u` (N, 3).
+fn per_axis<'py>(
+    py: Python<'py>,
+    u: &Bound<'_, PyAny>,
+    f: fn(&nalgebra::Vector3<f64>) -> f64,
+) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+    Ok(array1(py, axes(py, u, "u")?.iter().map(f).collect()))
+}
+
 /// Local alignment `s_i = (3 u_x^2 - 1) / 2` of each axis.
 #[pyfunction]
 pub fn local_alignment<'py>(
     py: Python<'py>,
     u: &Bound<'_, PyAny>,
 ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
-    let u = axes(py, u, "u")?;
-    Ok(array1(
-        py,
-        u.iter()
-            .map(spherocyl_core::observables::local_alignment)
-            .collect(),
-    ))
+    per_axis(py, u, spherocyl_core::observables::local_alignment)
 }
 
 /// Alignment angle `beta_xy` in degrees, in (-90, 90], of each axis.
@@ -53,11 +56,7 @@ pub fn beta_xy<'py>(
     py: Python<'py>,
     u: &Bound<'_, PyAny>,
 ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
-    let u = axes(py, u, "u")?;
-    Ok(array1(
-        py,
-        u.iter().map(spherocyl_core::observables::beta_xy).collect(),
-    ))
+    per_axis(py, u, spherocyl_core::observables::beta_xy)
 }
 
 /// `P(beta_xy)` of the axes u (N, 3) over `bins` equal bins covering (-90, 90], each bin

@@ -121,11 +121,7 @@ pub const STAGE_FIELDS: [Quantity; 11] = [
 ];
 
 const fn q(name: &'static str, unit: &'static str, meaning: &'static str) -> Quantity {
-    Quantity {
-        name,
-        unit,
-        meaning,
-    }
+    Quantity::new(name, unit, meaning)
 }
 
 /// How a result is stored in the results group.

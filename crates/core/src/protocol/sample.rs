@@ -18,12 +18,30 @@ pub struct Quantity {
     pub meaning: &'static str,
 }
 
-const fn q(name: &'static str, unit: &'static str, meaning: &'static str) -> Quantity {
-    Quantity {
-        name,
-        unit,
-        meaning,
+impl Quantity {
+    /// A quantity.
+    pub const fn new(name: &'static str, unit: &'static str, meaning: &'static str) -> Quantity {
+        Quantity {
+            name,
+            unit,
+            meaning,
+        }
     }
+
+    /// The names of a list of quantities, in order.
+    pub const fn names<const K: usize>(list: &[Quantity; K]) -> [&'static str; K] {
+        let mut out = [""; K];
+        let mut k = 0;
+        while k < K {
+            out[k] = list[k].name;
+            k += 1;
+        }
+        out
+    }
+}
+
+const fn q(name: &'static str, unit: &'static str, meaning: &'static str) -> Quantity {
+    Quantity::new(name, unit, meaning)
 }
 
 /// Unit of stresses and pressures.
@@ -65,21 +83,11 @@ pub const TENSORS: [Quantity; 5] = [
     q("fabric_tensor", "1", "mean over touching pairs of n n^T, n the contact normal"),
 ];
 
-const fn names<const K: usize>(q: &[Quantity; K]) -> [&'static str; K] {
-    let mut out = [""; K];
-    let mut k = 0;
-    while k < K {
-        out[k] = q[k].name;
-        k += 1;
-    }
-    out
-}
-
 /// Names of [`Sample::scalars`], in order (as written to the `observables` group).
-pub const SCALAR_NAMES: [&str; 21] = names(&SCALARS);
+pub const SCALAR_NAMES: [&str; 21] = Quantity::names(&SCALARS);
 
 /// Names of [`Sample::tensors`] (3x3, row-major).
-pub const TENSOR_NAMES: [&str; 5] = names(&TENSORS);
+pub const TENSOR_NAMES: [&str; 5] = Quantity::names(&TENSORS);
 
 /// Index of a scalar in [`SCALAR_NAMES`].
 pub fn scalar_index(name: &str) -> Option<usize> {

@@ -17,29 +17,13 @@ use spherocyl_core::protocol::{RunSink, SCALAR_NAMES, Sample, Stage, TENSOR_NAME
 use super::element::{Element, attr_f64, attr_i64, attr_str, read_text, text_dataset, vstr};
 use super::{Ctx, IoError, IoResult};
 use crate::config::ProtocolKind;
-use crate::schema::{PARTICLE_ELEMENTS, STAGE_FIELDS, h5, join};
+use crate::schema::{PARTICLE_ELEMENTS, Quantity, STAGE_FIELDS, h5, join};
 
 /// Names of the particle elements, in the order they are written.
-const PARTICLE_NAMES: [&str; 8] = {
-    let mut out = [""; 8];
-    let mut k = 0;
-    while k < 8 {
-        out[k] = PARTICLE_ELEMENTS[k].name;
-        k += 1;
-    }
-    out
-};
+const PARTICLE_NAMES: [&str; 8] = Quantity::names(&PARTICLE_ELEMENTS);
 
 /// Names of the stage fields, in the order they are written.
-const STAGE_NAMES: [&str; 11] = {
-    let mut out = [""; 11];
-    let mut k = 0;
-    while k < 11 {
-        out[k] = STAGE_FIELDS[k].name;
-        k += 1;
-    }
-    out
-};
+const STAGE_NAMES: [&str; 11] = Quantity::names(&STAGE_FIELDS);
 
 /// The values of a stage in the order of [`STAGE_FIELDS`].
 fn stage_values(s: &Stage) -> [f64; 11] {
