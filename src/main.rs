@@ -1,7 +1,6 @@
 //! The `spherocyl` command line. `spherocyl shear` with no flags runs the paper's AR = 1,
 //! mu = 1 system (N = 1000, phi = 0.58, shear rate 1e-3) and writes `run.h5`.
 
-use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -9,7 +8,7 @@ use std::sync::atomic::AtomicBool;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use spherocyl_run::info::read_info;
-use spherocyl_run::io::xyz::export_xyz;
+use spherocyl_run::io::xyz::export_xyz_file;
 use spherocyl_run::progress::{self, Lines, ProgressSink, Silent};
 use spherocyl_run::sweep::{PointStatus, planned_particle_steps, run_sweep, sweep_points};
 use spherocyl_run::{
@@ -126,46 +125,46 @@ struct RunArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
     /// system.n: number of particles.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     n: Option<usize>,
     /// system.aspect_ratio: L/D.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     ar: Option<f64>,
     /// dynamics.mu: friction coefficient.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     mu: Option<f64>,
     /// system.phi: volume fraction (the initial one for pressure-shear).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     phi: Option<f64>,
     /// dynamics.shear_rate.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     rate: Option<f64>,
     /// shear.strain: measured strain.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     strain: Option<f64>,
     /// shear.transient: strain discarded first.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     transient: Option<f64>,
     /// pressure_shear.pressure: target pressure.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pressure: Option<f64>,
     /// compress.phi_min.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     phi_min: Option<f64>,
     /// compress.phi_max.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     phi_max: Option<f64>,
     /// system.seed.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     seed: Option<u64>,
     /// output.threads (0: every core).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     threads: Option<usize>,
     /// output.path: the run file.
     #[arg(long)]
     out: Option<PathBuf>,
     /// output.checkpoint_interval, in wall-clock seconds.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     checkpoint_interval: Option<f64>,
     /// No progress output.
     #[arg(long)]
@@ -173,6 +172,13 @@ struct RunArgs {
     /// One line per sample instead of a progress bar.
     #[arg(long)]
     lines: bool,
+    /// Replace an output file that holds a finished or an interrupted run.
+    #[arg(long)]
+    force: bool,
+    /// Check the configuration and print what the run would do (its box, steps and memory);
+    /// run nothing and touch no file.
+    #[arg(long)]
+    check: bool,
 }
 
 impl RunArgs {
@@ -262,12 +268,18 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
     let run =
         |args: &RunArgs, kind: ProtocolKind| -> Result<ExitCode, Box<dyn std::error::Error>> {
             let config = args.config()?;
-            config.validate(kind)?;
+            let backend = args.engine.backend()?;
+            let plan = spherocyl_run::preflight::check(&config, kind, backend)?;
+            if args.check {
+                print!("{}", describe_plan(&config, kind, &plan));
+                return Ok(ExitCode::SUCCESS);
+            }
             threads(config.output.threads)?;
             let opts = RunOptions {
                 interrupt: signals()?,
-                backend: args.engine.backend()?,
+                backend,
                 row_capacity: args.engine.row_capacity,
+                overwrite: args.force,
             };
             Ok(outcome_code(start(&config, kind, &opts, args.sink().as_mut())?))
         };
@@ -279,7 +291,14 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
         Command::PressureShear(a) => run(&a, ProtocolKind::PressureShear),
         Command::Compress(a) => run(&a, ProtocolKind::Compress),
         Command::ShowConfig(a) => {
-            print!("{}", a.config()?.to_toml());
+            let config = a.config()?;
+            print!("{}", config.to_toml());
+            // The configuration as it is, valid or not; but say what a run would refuse.
+            for kind in [ProtocolKind::Shear, ProtocolKind::PressureShear, ProtocolKind::Compress] {
+                if let Err(e) = config.validate(kind) {
+                    eprintln!("warning: `spherocyl {}` would refuse this configuration: {e}", kind.name());
+                }
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Resume {
@@ -294,6 +313,7 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
                 interrupt: signals()?,
                 backend: backend.backend()?,
                 row_capacity: backend.row_capacity,
+                overwrite: false,
             };
             Ok(outcome_code(resume(&file, &opts, sink(quiet, lines).as_mut())?))
         }
@@ -318,6 +338,7 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
                 interrupt: signals()?,
                 backend: backend.backend()?,
                 row_capacity: backend.row_capacity,
+                overwrite: false,
             };
             let (spec, points) = sweep_points(&file, out_dir.as_deref())?;
             let mut sink = sink(quiet, true);
@@ -349,12 +370,8 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
         Command::Export { file, format, out } => {
             let Format::Xyz = format;
             let out = out.unwrap_or_else(|| file.with_extension("xyz"));
-            let f = std::fs::File::create(&out)
-                .map_err(|e| format!("{}: cannot create: {e}", out.display()))?;
-            let mut w = std::io::BufWriter::new(f);
-            let frames = export_xyz(&file, &mut w)?;
-            w.flush()
-                .map_err(|e| format!("{}: cannot write: {e}", out.display()))?;
+            let frames = export_xyz_file(&file, &out)
+                .map_err(|e| spherocyl_run::info::unreadable(&file, e))?;
             eprintln!("{frames} frames written to {}", out.display());
             Ok(ExitCode::SUCCESS)
         }
@@ -399,13 +416,33 @@ fn plan(
     Ok(out)
 }
 
+/// What `--check` prints: the run's box, steps and memory.
+fn describe_plan(config: &Config, kind: ProtocolKind, plan: &spherocyl_run::preflight::RunPlan) -> String {
+    format!(
+        "{} run of {} particles (AR = {}): a box of side {:.4}; {:.3e} preparation steps and {:.3e} protocol steps{}; about {} of memory; output {}\n",
+        kind.name(),
+        config.system.n,
+        config.system.aspect_ratio,
+        plan.preparation.box_side,
+        plan.preparation.compression_steps,
+        plan.protocol_steps,
+        if kind == ProtocolKind::Compress { " at most" } else { "" },
+        spherocyl_run::preflight::bytes(plan.memory_bytes),
+        config.output.path.display()
+    )
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match main_inner(cli) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e}");
-            ExitCode::FAILURE
+            // Stopped by a signal before anything was written: the signal's exit code.
+            let interrupted = e
+                .downcast_ref::<spherocyl_run::RunError>()
+                .is_some_and(|e| matches!(e, spherocyl_run::RunError::Interrupted { .. }));
+            if interrupted { ExitCode::from(130) } else { ExitCode::FAILURE }
         }
     }
 }

@@ -136,6 +136,11 @@ def open(path: str | os.PathLike) -> RunFile:  # noqa: A001 (the package's reade
     try:
         f = h5py.File(path, "r")
     except OSError as e:
+        holder = _core.in_use(path) if os.path.exists(path) else None
+        if holder is not None:
+            raise InvalidParameterError(
+                f"{path}: in use by a running spherocyl run ({holder}): it can be read when that run ends"
+            ) from e
         raise InvalidParameterError(f"{path}: cannot open as a run file: {e}") from e
     with f:
         if _P["parameters"] not in f:

@@ -86,9 +86,10 @@ def _run(
     backend: str = "cpu",
     precision: str = "f64",
     row_capacity: int | None = None,
+    overwrite: bool = False,
 ) -> RunFile:
     c = build_config(config, **keys)
-    path = _core.run_protocol(protocol, _toml.dumps(c), quiet, backend, precision, row_capacity)
+    path = _core.run_protocol(protocol, _toml.dumps(c), quiet, backend, precision, row_capacity, overwrite)
     return open_run(path)
 
 
@@ -99,22 +100,26 @@ def shear(
     backend: str = "cpu",
     precision: str = "f64",
     row_capacity: int | None = None,
+    overwrite: bool = False,
     **keys: Any,
 ) -> RunFile:
     """Steady shear at fixed volume fraction; returns the finished run file. ``backend="gpu"``
     runs it on the GPU (wgpu compute shaders; ``precision`` "f64" or "f32"; ``row_capacity``
-    the neighbour-row slots, sized automatically when None), writing the same file."""
-    return _run("shear", config, quiet, keys, backend, precision, row_capacity)
+    the neighbour-row slots, sized automatically when None), writing the same file. An output
+    file that holds a finished or an interrupted run is refused unless ``overwrite``."""
+    return _run("shear", config, quiet, keys, backend, precision, row_capacity, overwrite)
 
 
-def pressure_shear(*, config: dict[str, Any] | None = None, quiet: bool = True, **keys: Any) -> RunFile:
+def pressure_shear(*, config: dict[str, Any] | None = None, quiet: bool = True, overwrite: bool = False,
+                   **keys: Any) -> RunFile:
     """Steady shear at fixed pressure (the box height follows it); returns the run file."""
-    return _run("pressure-shear", config, quiet, keys)
+    return _run("pressure-shear", config, quiet, keys, overwrite=overwrite)
 
 
-def compress(*, config: dict[str, Any] | None = None, quiet: bool = True, **keys: Any) -> RunFile:
+def compress(*, config: dict[str, Any] | None = None, quiet: bool = True, overwrite: bool = False,
+             **keys: Any) -> RunFile:
     """Compression-decompression cycle and jamming density; returns the run file."""
-    return _run("compress", config, quiet, keys)
+    return _run("compress", config, quiet, keys, overwrite=overwrite)
 
 
 def resume(

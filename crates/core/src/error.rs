@@ -61,6 +61,12 @@ pub enum Error {
         /// What the sink reported.
         message: String,
     },
+    /// A long computation (the preparation) was asked to stop before it ended.
+    #[error("interrupted {during} before it ended")]
+    Interrupted {
+        /// What was interrupted.
+        during: &'static str,
+    },
     /// The engine that advances the system (the GPU backend) failed.
     #[error("{backend} backend: {message}")]
     Backend {
@@ -84,16 +90,50 @@ impl Error {
         )
     }
 
-    /// Shorthand for [`Error::InvalidParameter`].
-    pub fn invalid(
-        field: &'static str,
-        value: impl std::fmt::Display,
-        allowed: impl Into<String>,
-    ) -> Self {
+    /// Shorthand for [`Error::InvalidParameter`]; numbers are written compactly
+    /// ([`ShowValue`]).
+    pub fn invalid(field: &'static str, value: impl ShowValue, allowed: impl Into<String>) -> Self {
         Error::InvalidParameter {
             field,
-            value: value.to_string(),
+            value: value.show(),
             allowed: allowed.into(),
         }
+    }
+}
+
+/// How a value is written in an error message: a number compactly (`1e-300`, never three
+/// hundred digits), anything else as it displays.
+pub trait ShowValue {
+    /// The text of the value.
+    fn show(&self) -> String;
+}
+
+/// A real number in at most about 16 characters: as Rust displays it when that is short, else
+/// in scientific notation.
+pub fn compact(x: f64) -> String {
+    let d = x.to_string();
+    if d.len() <= 16 { d } else { format!("{x:e}") }
+}
+
+impl ShowValue for f64 {
+    fn show(&self) -> String {
+        compact(*self)
+    }
+}
+
+macro_rules! show_as_display {
+    ($($t:ty),*) => {$(
+        impl ShowValue for $t {
+            fn show(&self) -> String {
+                self.to_string()
+            }
+        }
+    )*};
+}
+show_as_display!(u8, u16, u32, u64, usize, i8, i16, i32, i64, bool, str, String);
+
+impl<T: ShowValue + ?Sized> ShowValue for &T {
+    fn show(&self) -> String {
+        (**self).show()
     }
 }

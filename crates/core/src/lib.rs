@@ -33,7 +33,7 @@ pub mod units;
 
 pub use contact::{Contact, ContactForce, ContactLaw};
 pub use domain::LeesEdwardsBox;
-pub use error::{Error, Result};
+pub use error::{Error, Result, ShowValue, compact};
 pub use observables::Observation;
 pub use params::SimParams;
 pub use protocol::{PrepareParams, prepare_random};

@@ -122,7 +122,8 @@ impl SimParams {
                 "dt",
                 self.dt,
                 format!(
-                    "0 < dt <= {dt_max:.4} (a twentieth of the contact time for these k_n, mass and restitution)"
+                    "0 < dt <= {} (a twentieth of the contact time for these k_n, mass and restitution)",
+                    crate::error::compact(dt_max)
                 ),
             ));
         }

@@ -248,6 +248,19 @@ impl ParticleState {
         (1.0 / self.inv_inertia[i][0], 1.0 / self.inv_inertia[i][1])
     }
 
+    /// The same particles at rest with every mass `mass` (the inertia follows).
+    pub fn with_mass(&self, mass: f64) -> Result<ParticleState> {
+        ParticleState::from_arrays(
+            &self.position_arrays(),
+            &self.quaternion_arrays(),
+            &self.diameter,
+            &self.length,
+            None,
+            None,
+            mass,
+        )
+    }
+
     /// The same particles, positions and orientations at rest: zero velocities, angular
     /// momenta, forces and torques.
     pub fn at_rest(&self) -> ParticleState {

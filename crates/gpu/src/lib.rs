@@ -26,12 +26,14 @@
 #![warn(missing_docs)]
 
 pub mod context;
+pub mod counts;
 mod device;
 pub mod engine;
 pub mod ensemble;
 pub mod error;
 pub mod layout;
 pub mod probe;
+pub mod reflect;
 pub mod shader;
 
 pub use context::{ContextOptions, GpuContext, Precision};

@@ -128,6 +128,13 @@ pub enum Dispatch {
     Single,
 }
 
+impl Dispatch {
+    /// Whether the device sets its workgroups (none when no system rebuilds).
+    pub fn is_indirect(self) -> bool {
+        false
+    }
+}
+
 /// One kernel of the step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct StepKernel {

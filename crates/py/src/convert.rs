@@ -49,20 +49,67 @@ pub fn backend_of(py: Python<'_>, backend: &str, precision: &str) -> PyResult<sp
     spherocyl_run::Backend::parse(backend, precision).map_err(|e| invalid(py, e.to_string()))
 }
 
+/// A whole number given as any Python integer (numpy integers included), in `min..=max`, or
+/// `default` when not given; anything else (a negative or too large number, a float, a bool)
+/// is an InvalidParameterError naming `name` and the range, not a bare OverflowError.
+pub fn count(
+    py: Python<'_>,
+    v: Option<&Bound<'_, PyAny>>,
+    name: &str,
+    default: Option<u64>,
+    min: u64,
+    max: u64,
+) -> PyResult<Option<u64>> {
+    let Some(v) = v.filter(|v| !v.is_none()) else {
+        return Ok(default);
+    };
+    let refuse = || invalid(py, format!("`{name}` = {}: allowed: an integer {min} to {max}", v.repr().map_or("?".into(), |r| r.to_string())));
+    if v.is_instance_of::<pyo3::types::PyBool>() {
+        return Err(refuse());
+    }
+    let i = py
+        .import("operator")?
+        .call_method1("index", (v,))
+        .map_err(|_| refuse())?;
+    if i.lt(min)? || i.gt(max)? {
+        return Err(refuse());
+    }
+    Ok(Some(i.extract::<u64>().map_err(|_| refuse())?))
+}
+
+/// `obj` as a numpy array of real numbers, refusing what a float conversion would silently
+/// change: complex numbers (the imaginary part dropped), dates and times, objects, strings,
+/// and masked arrays with masked entries (the mask dropped).
+fn real_array<'py>(py: Python<'py>, obj: &Bound<'py, PyAny>, name: &str, shape: &str) -> PyResult<Bound<'py, PyAny>> {
+    let np = py.import("numpy")?;
+    let ma = np.getattr("ma")?;
+    if ma.call_method1("isMaskedArray", (obj,))?.is_truthy()?
+        && ma.call_method1("getmaskarray", (obj,))?.call_method0("any")?.is_truthy()?
+    {
+        return Err(invalid(py, format!("`{name}` has masked entries: fill or drop them first")));
+    }
+    let arr = np.call_method1("asarray", (obj,)).map_err(|e| {
+        invalid(py, format!("`{name}` must be a numeric array of shape {shape}: {e}"))
+    })?;
+    let kind: String = arr.getattr("dtype")?.getattr("kind")?.extract()?;
+    if !matches!(kind.as_str(), "i" | "u" | "f") {
+        let dtype = arr.getattr("dtype")?.str()?.to_string();
+        return Err(invalid(
+            py,
+            format!("`{name}` must hold real numbers (integer or float), got dtype {dtype}"),
+        ));
+    }
+    arr.call_method1("astype", ("float64",)).map_err(|e| invalid(py, format!("`{name}`: {e}")))
+}
+
 /// A float64 array of shape `(n, cols)` from any array-like (lists, float32 arrays and other
-/// numeric dtypes are converted by numpy; anything else is refused naming the argument).
+/// real dtypes are converted by numpy; anything else is refused naming the argument).
 pub fn rows<const C: usize>(
     py: Python<'_>,
     obj: &Bound<'_, PyAny>,
     name: &str,
 ) -> PyResult<Vec<[f64; C]>> {
-    let np = py.import("numpy")?;
-    let arr = np.call_method1("asarray", (obj, "float64")).map_err(|e| {
-        invalid(
-            py,
-            format!("`{name}` must be a numeric array of shape (N, {C}): {e}"),
-        )
-    })?;
+    let arr = real_array(py, obj, name, &format!("(N, {C})"))?;
     let a: PyReadonlyArrayDyn<'_, f64> = arr
         .extract()
         .map_err(|e| invalid(py, format!("`{name}`: {e}")))?;
@@ -86,13 +133,7 @@ pub fn rows<const C: usize>(
 
 /// A float64 vector from any array-like of shape `(n,)`.
 pub fn vector(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
-    let np = py.import("numpy")?;
-    let arr = np.call_method1("asarray", (obj, "float64")).map_err(|e| {
-        invalid(
-            py,
-            format!("`{name}` must be a numeric array of shape (N,): {e}"),
-        )
-    })?;
+    let arr = real_array(py, obj, name, "(N,)")?;
     let a: PyReadonlyArrayDyn<'_, f64> = arr
         .extract()
         .map_err(|e| invalid(py, format!("`{name}`: {e}")))?;
@@ -104,6 +145,16 @@ pub fn vector(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Ve
         ));
     }
     Ok(v.iter().copied().collect())
+}
+
+/// Unit axes from an `(N, 3)` array-like with at least one row (normalised; zero rows
+/// refused): what an order parameter needs.
+pub fn some_axes(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<Vector3<f64>>> {
+    let u = axes(py, obj, name)?;
+    if u.is_empty() {
+        return Err(invalid(py, format!("`{name}` holds no axis: allowed: at least one")));
+    }
+    Ok(u)
 }
 
 /// Unit axes from an `(N, 3)` array-like (normalised; zero rows refused).

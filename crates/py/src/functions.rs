@@ -5,7 +5,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use spherocyl_core::{SimParams, Simulation};
 
-use crate::convert::{array1, axes, core_err, invalid, matrix, rows, vector};
+use crate::convert::{array1, axes, core_err, count, invalid, matrix, rows, some_axes, vector};
 use crate::simulation::contact_dict;
 use crate::system::PySystem;
 
@@ -17,7 +17,7 @@ pub fn nematic_tensor<'py>(
 ) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
     Ok(matrix(
         py,
-        &spherocyl_core::observables::nematic_tensor(&axes(py, u, "u")?),
+        &spherocyl_core::observables::nematic_tensor(&some_axes(py, u, "u")?),
     ))
 }
 
@@ -27,7 +27,7 @@ pub fn s2<'py>(
     py: Python<'py>,
     u: &Bound<'_, PyAny>,
 ) -> PyResult<(f64, Bound<'py, numpy::PyArray1<f64>>)> {
-    let t = spherocyl_core::observables::nematic_tensor(&axes(py, u, "u")?);
+    let t = spherocyl_core::observables::nematic_tensor(&some_axes(py, u, "u")?);
     let (s, d) = spherocyl_core::observables::s2_and_director(&t);
     Ok((s, array1(py, vec![d.x, d.y, d.z])))
 }
@@ -62,15 +62,14 @@ pub fn beta_xy<'py>(
 /// `P(beta_xy)` of the axes u (N, 3) over `bins` equal bins covering (-90, 90], each bin
 /// closed on its upper edge, as a density per degree (the engine's histogram).
 #[pyfunction]
-#[pyo3(signature = (u, bins=spherocyl_core::protocol::BETA_BINS))]
+#[pyo3(signature = (u, bins=None))]
 pub fn beta_xy_histogram<'py>(
     py: Python<'py>,
     u: &Bound<'_, PyAny>,
-    bins: usize,
+    bins: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
-    if bins == 0 {
-        return Err(invalid(py, "`bins` = 0: allowed: at least 1".into()));
-    }
+    let default = spherocyl_core::protocol::BETA_BINS as u64;
+    let bins = count(py, bins, "bins", Some(default), 1, 1_000_000)?.unwrap_or(default) as usize;
     let u = axes(py, u, "u")?;
     Ok(array1(py, spherocyl_core::observables::beta_xy_histogram(&u, bins)))
 }

@@ -23,6 +23,10 @@ fn protocol_kind(py: Python<'_>, name: &str) -> PyResult<ProtocolKind> {
     })
 }
 
+fn row_capacity_of(py: Python<'_>, v: Option<&Bound<'_, PyAny>>) -> PyResult<Option<u32>> {
+    Ok(crate::convert::count(py, v, "row_capacity", None, 1, u32::MAX as u64)?.map(|k| k as u32))
+}
+
 fn config_of(py: Python<'_>, text: &str, origin: &str) -> PyResult<Config> {
     Config::from_toml(text, origin).map_err(|e| invalid(py, e.to_string()))
 }
@@ -41,7 +45,8 @@ fn interrupted(poll: &PythonInterrupt, what: String) -> PyErr {
 /// text, writing its H5MD file (the same as the command line). The GIL is released; Ctrl-C
 /// writes a checkpoint and raises KeyboardInterrupt. Returns the run file's path.
 #[pyfunction]
-#[pyo3(signature = (protocol, config_toml, quiet=true, backend="cpu", precision="f64", row_capacity=None))]
+#[pyo3(signature = (protocol, config_toml, quiet=true, backend="cpu", precision="f64", row_capacity=None, overwrite=false))]
+#[allow(clippy::too_many_arguments)]
 pub fn run_protocol(
     py: Python<'_>,
     protocol: &str,
@@ -49,8 +54,10 @@ pub fn run_protocol(
     quiet: bool,
     backend: &str,
     precision: &str,
-    row_capacity: Option<u32>,
+    row_capacity: Option<&Bound<'_, PyAny>>,
+    overwrite: bool,
 ) -> PyResult<String> {
+    let row_capacity = row_capacity_of(py, row_capacity)?;
     let kind = protocol_kind(py, protocol)?;
     let backend = backend_of(py, backend, precision)?;
     let config = config_of(py, config_toml, "configuration")?;
@@ -60,6 +67,7 @@ pub fn run_protocol(
         interrupt,
         backend,
         row_capacity,
+        overwrite,
     };
     let path = config.output.path.display().to_string();
     let mut sink = sink_of(quiet);
@@ -69,6 +77,10 @@ pub fn run_protocol(
             format!("interrupted; checkpoint written, continue with spherocyl.resume({path:?})"),
         )),
         Ok(_) => Ok(path),
+        // Ctrl-C during the preparation: nothing was written; the handler's own exception.
+        Err(spherocyl_run::RunError::Interrupted { during }) => Err(poll.take().unwrap_or_else(|| {
+            pyo3::exceptions::PyKeyboardInterrupt::new_err(format!("interrupted {during}; nothing was written"))
+        })),
         Err(e) => Err(run_err(py, e)),
     }
 }
@@ -82,13 +94,15 @@ pub fn resume(
     quiet: bool,
     backend: &str,
     precision: &str,
-    row_capacity: Option<u32>,
+    row_capacity: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<String> {
+    let row_capacity = row_capacity_of(py, row_capacity)?;
     let (poll, interrupt) = PythonInterrupt::new();
     let opts = RunOptions {
         interrupt,
         backend: backend_of(py, backend, precision)?,
         row_capacity,
+        overwrite: false,
     };
     let p = PathBuf::from(path);
     let mut sink = sink_of(quiet);
@@ -136,8 +150,9 @@ pub fn run_batch(
     config_tomls: Vec<String>,
     precision: &str,
     quiet: bool,
-    row_capacity: Option<u32>,
+    row_capacity: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Vec<String>> {
+    let row_capacity = row_capacity_of(py, row_capacity)?;
     let kind = protocol_kind(py, protocol)?;
     let backend = backend_of(py, "gpu", precision)?;
     let mut configs = Vec::with_capacity(config_tomls.len());
@@ -156,6 +171,7 @@ pub fn run_batch(
             interrupt,
             backend,
             row_capacity,
+            overwrite: false,
         };
         let mut sink: Box<dyn ProgressSink + Send> = if quiet {
             Box::new(Silent)
@@ -178,6 +194,13 @@ pub fn run_batch(
         let _ = (backend, configs, quiet, row_capacity);
         unreachable!("backend_of refuses \"gpu\" in a build without it")
     }
+}
+
+/// Who holds the run file at `path` (a running spherocyl run: its process and machine), or
+/// None when no run writes it.
+#[pyfunction]
+pub fn in_use(path: PathBuf) -> Option<String> {
+    spherocyl_run::lock::holder(&path)
 }
 
 /// The full default configuration as TOML text.

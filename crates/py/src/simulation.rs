@@ -14,7 +14,7 @@ use spherocyl_run::sampling::{Sampling, steps_of};
 use spherocyl_run::{Backend, Outcome, RunError, drive};
 
 use crate::convert::{
-    array1, backend_of, core_err, matrix, raise, rows_array, run_err, tensors, vec3_array,
+    array1, backend_of, core_err, count, matrix, raise, rows_array, run_err, tensors, vec3_array,
 };
 use crate::interrupt::PythonInterrupt;
 use crate::system::PySystem;
@@ -113,9 +113,10 @@ impl PySimulation {
         backend: &str,
         shear_profile: bool,
         precision: &str,
-        row_capacity: Option<u32>,
+        row_capacity: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let backend = backend_of(py, backend, precision)?;
+        let row_capacity = count(py, row_capacity, "row_capacity", None, 1, u32::MAX as u64)?.map(|k| k as u32);
         let params = SimParams {
             dt,
             k_n,
@@ -180,11 +181,13 @@ impl PySimulation {
     fn run<'py>(
         &mut self,
         py: Python<'py>,
-        steps: Option<u64>,
+        steps: Option<&Bound<'_, PyAny>>,
         strain: Option<f64>,
-        sample_every: Option<u64>,
+        sample_every: Option<&Bound<'_, PyAny>>,
         progress: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let steps = count(py, steps, "steps", None, 1, u64::MAX)?;
+        let sample_every = count(py, sample_every, "sample_every", None, 1, u64::MAX)?;
         let p = *self.sim.params();
         let total = steps_of(steps, strain, &p).map_err(|e| run_err(py, e))?;
         let every = sample_every.unwrap_or((total / 100).max(1));

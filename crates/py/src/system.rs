@@ -3,7 +3,7 @@
 use pyo3::prelude::*;
 use spherocyl_core::{LeesEdwardsBox, ParticleState, PrepareParams};
 
-use crate::convert::{array1, core_err, invalid, rows, rows_array, vec3_array, vector};
+use crate::convert::{array1, core_err, count, invalid, rows, rows_array, vec3_array, vector};
 
 /// Particles in a Lees-Edwards box, before a simulation runs them.
 #[pyclass(name = "System", module = "spherocyl._core", frozen)]
@@ -18,16 +18,22 @@ impl PySystem {
     /// A seeded random state of `n` bidisperse spherocylinders at volume fraction `phi`
     /// (random insertion, then frictionless damped compression), at rest.
     #[staticmethod]
-    #[pyo3(signature = (n=1000, ar=1.0, phi=0.58, seed=1, size_ratio=1.4, big_fraction=0.5))]
+    #[pyo3(
+        signature = (n=None, ar=1.0, phi=0.58, seed=None, size_ratio=1.4, big_fraction=0.5),
+        text_signature = "(n=1000, ar=1.0, phi=0.58, seed=1, size_ratio=1.4, big_fraction=0.5)"
+    )]
     fn random(
         py: Python<'_>,
-        n: usize,
+        n: Option<&Bound<'_, PyAny>>,
         ar: f64,
         phi: f64,
-        seed: u64,
+        seed: Option<&Bound<'_, PyAny>>,
         size_ratio: f64,
         big_fraction: f64,
     ) -> PyResult<Self> {
+        let max_n = spherocyl_core::protocol::MAX_PARTICLES as u64;
+        let n = count(py, n, "n", Some(1000), 2, max_n)?.unwrap_or(1000) as usize;
+        let seed = count(py, seed, "seed", Some(1), 0, u64::MAX)?.unwrap_or(1);
         let p = PrepareParams {
             n,
             aspect_ratio: ar,

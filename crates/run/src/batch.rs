@@ -21,24 +21,31 @@ use crate::config::{Config, ProtocolKind};
 use crate::driver::{Job, Outcome, drive};
 use crate::engine::RunEngine;
 use crate::error::RunError;
-use crate::io::results_complete;
+use crate::io::{read_checkpoint, results_complete};
+use crate::lock::RunLock;
 use crate::progress::{Progress, ProgressSink, Silent};
-use crate::run::{RunOptions, Running, stored_config};
+use crate::run::{RunOptions, Running};
 use crate::schema::checkpoint_path;
 use crate::sweep::PointStatus;
 
 /// Opens (resuming from its checkpoint) or starts one point on the CPU, up to its sample 0.
 /// Returns the run and whether it was resumed.
-fn open_point(config: &Config) -> Result<(Running, bool), RunError> {
+fn open_point(config: &Config, opts: &RunOptions) -> Result<(Running, bool), RunError> {
     let kind = ProtocolKind::Shear;
     let path = &config.output.path;
+    let cpu = RunOptions {
+        backend: Backend::Cpu,
+        row_capacity: None,
+        ..opts.clone()
+    };
     if checkpoint_path(path).exists() {
-        let (_, stored) = stored_config(path)?;
-        let mut run = Running::restore(path, stored, kind, Backend::Cpu, None)?;
+        let lock = RunLock::acquire(path)?;
+        let c = read_checkpoint(&checkpoint_path(path))?;
+        let mut run = Running::restore(path, c, &cpu, lock, &mut Silent)?;
         run.config = config.clone();
         return Ok((run, true));
     }
-    let mut run = Running::create(config, kind, Backend::Cpu, None, &mut Silent)?;
+    let mut run = Running::create(config, kind, &cpu, None, &mut Silent)?;
     let Running {
         sim,
         protocol,
@@ -116,13 +123,13 @@ fn run_chunk(
     type Opened = (usize, Result<(Running, bool), RunError>);
     let opened: Vec<Opened> = chunk
         .par_iter()
-        .map(|&k| (k, open_point(&configs[k])))
+        .map(|&k| (k, open_point(&configs[k], opts)))
         .collect();
     let mut points = Vec::new();
     for (k, r) in opened {
         match r {
             Ok((run, resumed)) => points.push(Point { k, run, resumed }),
-            Err(e) => statuses[k] = Some(PointStatus::Failed(e.to_string())),
+            Err(e) => statuses[k] = Some(PointStatus::of(Err(e), false)),
         }
     }
     if points.is_empty() {

@@ -53,6 +53,14 @@ impl From<spherocyl_core::Error> for ConfigError {
     }
 }
 
+impl ConfigError {
+    /// A core range error as a configuration error, its field prefixed with `table`
+    /// (`phi` -> `system.phi`) unless it already names one.
+    pub fn from_core(e: spherocyl_core::Error, table: &'static str) -> Self {
+        rename(e, table)
+    }
+}
+
 /// Where and how a run writes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -62,9 +70,17 @@ pub struct OutputParams {
     pub path: PathBuf,
     /// Wall-clock seconds between checkpoints. Default 300.
     pub checkpoint_interval: f64,
-    /// Worker threads, 0 for every core. Default 0. Results do not depend on it.
+    /// Worker threads, 0 for every core, at most [`MAX_THREADS`]. Default 0. Results do not
+    /// depend on it.
     pub threads: usize,
+    /// Most simulation steps a run may plan (preparation and protocol together); a run that
+    /// needs more is refused before it starts, saying how many it needs. Default 1e10 (days of
+    /// a 1000-particle system on one core).
+    pub max_steps: u64,
 }
+
+/// Most worker threads of `output.threads`.
+pub const MAX_THREADS: usize = 1024;
 
 impl Default for OutputParams {
     fn default() -> Self {
@@ -72,6 +88,7 @@ impl Default for OutputParams {
             path: PathBuf::from("run.h5"),
             checkpoint_interval: 300.0,
             threads: 0,
+            max_steps: 10_000_000_000,
         }
     }
 }
@@ -143,12 +160,40 @@ impl ProtocolKind {
 }
 
 impl Config {
-    /// Parses TOML text (`origin` names it in errors). Missing keys take their defaults.
+    /// Parses TOML text (`origin` names it in errors). Missing keys take their defaults; each
+    /// table must be a table (`[system]` with `key = value` lines: an array in its place is
+    /// refused, not read by position).
     pub fn from_toml(text: &str, origin: &str) -> Result<Config, ConfigError> {
-        toml::from_str(text).map_err(|e| ConfigError::Parse {
+        let parse = |message: String| ConfigError::Parse {
             origin: origin.to_string(),
-            message: e.to_string(),
+            message,
+        };
+        let table: toml::Table = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
+        Self::from_table(table).map_err(|e| match e {
+            ConfigError::Parse { message, .. } => parse(message),
+            other => other,
         })
+    }
+
+    /// The configuration of a parsed TOML table (see [`Config::from_toml`]).
+    pub fn from_table(table: toml::Table) -> Result<Config, ConfigError> {
+        for (key, value) in &table {
+            if !value.is_table() {
+                return Err(ConfigError::Parse {
+                    origin: "configuration".into(),
+                    message: format!(
+                        "`{key}` must be a table (a `[{key}]` section of `key = value` lines), got {}",
+                        value.type_str()
+                    ),
+                });
+            }
+        }
+        toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| ConfigError::Parse {
+                origin: "configuration".into(),
+                message: e.to_string(),
+            })
     }
 
     /// Reads a TOML file.
@@ -174,6 +219,15 @@ impl Config {
         };
         let parsed: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {value}")) {
             Ok(mut t) => t.remove("v").expect("parsed key"),
+            // A number TOML cannot hold (1e400) is refused as such, not taken for a word.
+            Err(_) if value.trim().parse::<f64>().is_ok() => {
+                return Err(ConfigError::OutOfRange {
+                    key: key.to_string(),
+                    value: value.to_string(),
+                    allowed: "a finite number (this one is beyond the range of a 64-bit float)"
+                        .into(),
+                });
+            }
             Err(_) => toml::Value::String(value.to_string()),
         };
         let mut root = toml::Value::try_from(&*self).map_err(|e| bad(e.to_string()))?;
@@ -212,6 +266,17 @@ impl Config {
         }
         dynamics.validate().map_err(|e| rename(e, "dynamics."))?;
         let o = &self.output;
+        if o.threads > MAX_THREADS {
+            return Err(spherocyl_core::Error::invalid(
+                "output.threads",
+                o.threads,
+                format!("0 (every core) to {MAX_THREADS}"),
+            )
+            .into());
+        }
+        if o.max_steps == 0 {
+            return Err(spherocyl_core::Error::invalid("output.max_steps", 0, "at least 1").into());
+        }
         if !(o.checkpoint_interval.is_finite() && o.checkpoint_interval > 0.0) {
             return Err(spherocyl_core::Error::invalid(
                 "output.checkpoint_interval",

@@ -33,16 +33,48 @@ pub struct RunInfo {
     pub complete: bool,
     /// Results: each dataset (`[mean, error]` pairs as objects) and attribute.
     pub results: BTreeMap<String, Value>,
+    /// What is wrong with the file, if anything.
+    pub warnings: Vec<String>,
 }
 
 
+/// Why the run file at `path` cannot be read, said as a person needs it: a run in progress
+/// holds it, or it is damaged and its checkpoint can (or cannot) rebuild it.
+pub fn unreadable(path: &Path, e: crate::io::IoError) -> crate::io::IoError {
+    use crate::io::IoError;
+    if !path.exists() {
+        return e;
+    }
+    let message = if let Some(holder) = crate::lock::holder(path) {
+        format!("in use by a running spherocyl run ({holder}): it can be read when that run ends")
+    } else {
+        let ckpt = checkpoint_path(path);
+        match crate::io::read_checkpoint(&ckpt) {
+            Ok(c) => format!(
+                "the run file cannot be read ({e}); its checkpoint (step {}) is sound: `spherocyl resume {}` rebuilds it",
+                c.sim.step,
+                path.display()
+            ),
+            Err(_) if ckpt.exists() => {
+                format!("the run file cannot be read ({e}), and its checkpoint is damaged too")
+            }
+            Err(_) => return e,
+        }
+    };
+    IoError::Format {
+        path: path.to_path_buf(),
+        message,
+    }
+}
+
 /// Reads the run file at `path`.
 pub fn read_info(path: &Path) -> Result<RunInfo, RunError> {
-    let (kind, config_toml) = read_run_config(path)?;
+    let (kind, config_toml) = read_run_config(path).map_err(|e| unreadable(path, e))?;
     let file = hdf5::File::open(path).ctx(path, "cannot open the run file")?;
     let len = |name: &str| file.dataset(name).map(|d| d.shape()[0]).unwrap_or(0);
     let strain = observable_path(h5::STRAIN, h5::VALUE);
-    let samples = len(&strain);
+    let mut samples = len(&strain);
+    let mut warnings = Vec::new();
     let last_sample = if samples > 0 {
         let value: Vec<f64> = file
             .dataset(&strain)
@@ -52,12 +84,23 @@ pub fn read_info(path: &Path) -> Result<RunInfo, RunError> {
             .dataset(&observable_path(h5::STRAIN, h5::STEP))
             .and_then(|d| d.read_raw())
             .ctx(path, "cannot read the strain series")?;
-        Some((value[samples - 1], step[samples - 1]))
+        // A row whose write failed half-way (a full disk) holds zeros: its step does not follow
+        // the one before.
+        let n = step.len().min(value.len()).min(samples);
+        if n >= 2 && step[n - 1] <= step[n - 2] {
+            warnings.push(format!(
+                "the last sample row is incomplete (a write failed); `spherocyl resume {}` rewrites it",
+                path.display()
+            ));
+            samples = n - 1;
+        }
+        (samples > 0).then(|| (value[samples - 1], step[samples - 1]))
     } else {
         None
     };
     let (results, complete) = read_results(&file, path)?;
     Ok(RunInfo {
+        warnings,
         path: path.to_path_buf(),
         protocol: kind.name().to_string(),
         config_toml,
@@ -84,6 +127,7 @@ impl RunInfo {
             "stages": self.stages,
             "checkpoint": self.checkpoint,
             "results": self.results,
+            "warnings": self.warnings,
         })
     }
 
@@ -99,6 +143,9 @@ impl RunInfo {
         ));
         if let Some((strain, step)) = self.last_sample {
             out.push_str(&format!("last sample: strain {strain:.4} at step {step}\n"));
+        }
+        for w in &self.warnings {
+            out.push_str(&format!("warning: {w}\n"));
         }
         out.push_str(if self.complete {
             "finished\n"

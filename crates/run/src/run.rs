@@ -1,12 +1,21 @@
 //! Protocol runs: a run file from a configuration (or from its checkpoint), driven to its end
 //! by [`crate::driver::drive`]: the preparation, the protocol in chunks, checkpoints on the
 //! wall-clock interval and on an interrupt, and the results.
+//!
+//! What a run promises about its files (docs/reliability.md):
+//! - every check that can refuse it ([`crate::preflight`]) is made before any file is touched;
+//! - one process at a time writes a run file ([`crate::lock`]);
+//! - an existing run file is replaced only when nothing would be lost (an unfinished run that
+//!   never checkpointed), or when the caller asks (`overwrite`); the new file is laid out and
+//!   its system prepared beside it, then moved into place in one rename;
+//! - a checkpoint carries the run file as it stood, so that `resume` rebuilds a run file that a
+//!   crash or a full disk damaged, and is refused when it is damaged or another run's.
 
 use std::path::Path;
 use std::time::Instant;
 
 use spherocyl_core::protocol::{CompressRun, ShearRun};
-use spherocyl_core::{Simulation, prepare_random};
+use spherocyl_core::Simulation;
 
 use crate::backend::Backend;
 use crate::config::{Config, ProtocolKind};
@@ -15,8 +24,10 @@ use crate::engine::RunEngine;
 use crate::error::RunError;
 use crate::io::{
     Conclusion, H5mdWriter, IoError, ProtocolState, RunCheckpoint, RunStats, checkpoint_path,
-    read_checkpoint, read_run_config, results_complete, write_checkpoint, write_results,
+    read_checkpoint, read_run_config, replace_atomically, results_complete, temporary_beside,
+    write_checkpoint, write_results,
 };
+use crate::lock::RunLock;
 use crate::progress::{Progress, ProgressSink};
 
 /// Options of a run that are not part of its physics.
@@ -29,6 +40,8 @@ pub struct RunOptions {
     /// GPU backend: slots of each neighbour row (`None`: sized from the initial lists). A run
     /// stopped by a row overflow continues from its checkpoint with a larger value.
     pub row_capacity: Option<u32>,
+    /// Replace a run file that holds a finished or a checkpointed run (`--force`).
+    pub overwrite: bool,
 }
 
 /// A run in progress: its configuration, engine, protocol state and run file.
@@ -51,22 +64,67 @@ pub struct Running {
     pub timed_steps: u64,
     /// What ran it, when not `sim`'s own backend (a batched GPU ensemble keeps CPU mirrors).
     pub backend_label: Option<String>,
+    /// The lock of the run file, held while the run lives.
+    pub lock: RunLock,
+}
+
+/// Whether the existing run file at `path` may be replaced by a new run: refused when it holds
+/// a finished run, a checkpointed one, or anything that is not a readable run file, unless
+/// `overwrite`.
+fn may_replace(path: &Path, overwrite: bool) -> Result<(), RunError> {
+    if overwrite || !path.exists() {
+        return Ok(());
+    }
+    let exists = |what: &str, advice: String| RunError::Exists {
+        path: path.to_path_buf(),
+        what: what.into(),
+        advice,
+    };
+    let force = "--force (overwrite=True in Python) replaces it";
+    if read_run_config(path).is_err() {
+        return Err(exists(
+            "something that is not a readable spherocyl run file",
+            format!("choose another output path; {force}"),
+        ));
+    }
+    if results_complete(path) {
+        return Err(exists(
+            "a finished run",
+            format!("choose another output path; {force}"),
+        ));
+    }
+    if checkpoint_path(path).exists() {
+        return Err(exists(
+            "an interrupted run with a checkpoint",
+            format!("continue it with `spherocyl resume {}`; {force}", path.display()),
+        ));
+    }
+    Ok(())
 }
 
 impl Running {
-    /// A new run of `kind` with `config`: the run file is created, the system prepared and put
-    /// on `backend`; the protocol has not started.
+    /// A new run of `kind` with `config`: every check made (before any file is touched), the
+    /// run file locked, the new file laid out and the system prepared beside it, then moved
+    /// into place; the protocol has not started. `lock` is the run file's lock when the caller
+    /// holds it already.
     pub fn create(
         config: &Config,
         kind: ProtocolKind,
-        backend: Backend,
-        row_capacity: Option<u32>,
+        opts: &RunOptions,
+        lock: Option<RunLock>,
         sink: &mut dyn ProgressSink,
     ) -> Result<Running, RunError> {
-        config.validate(kind)?;
-        backend.check(kind)?;
+        crate::preflight::check(config, kind, opts.backend)?;
         let path = config.output.path.clone();
-        let _ = std::fs::remove_file(checkpoint_path(&path));
+        let lock = match lock {
+            Some(l) => l,
+            None => RunLock::acquire(&path)?,
+        };
+        may_replace(&path, opts.overwrite)?;
+        // A run file worth keeping (finished, checkpointed, or not a run) is replaced only once
+        // the new run is prepared; anything else is replaced at once, so that a run killed
+        // while it prepares leaves a run file that `resume` starts over.
+        let keep_until_ready = path.exists() && may_replace(&path, false).is_err();
         let mut system = config.system;
         let mut dynamics = config.dynamics;
         if kind == ProtocolKind::Compress {
@@ -74,25 +132,85 @@ impl Running {
             dynamics.shear_rate = 0.0;
         }
         let config_toml = config.to_toml();
-        // Create the file first: an unwritable path fails before the preparation.
-        let writer = H5mdWriter::create(
-            &path,
+        // Lay the new file out beside the old one first: an unwritable place fails before the
+        // preparation, and the old file is untouched until the new one is ready.
+        let tmp = temporary_beside(&path, "new");
+        let mut writer = H5mdWriter::create(
+            &tmp,
             &config_toml,
             kind.name(),
             system.n,
             kind != ProtocolKind::Compress,
         )?;
-        sink.note(&format!(
-            "preparing {} particles, AR = {}, phi = {} (seed {})",
-            system.n, system.aspect_ratio, system.phi, system.seed
-        ));
-        let (state, bx) = prepare_random(&system)?;
-        let sim = RunEngine::new(
-            Simulation::with_box(state, bx, dynamics)?,
-            backend,
-            kind,
-            row_capacity,
-        )?;
+        let place = |writer: &mut H5mdWriter| -> Result<(), RunError> {
+            // Committed: the old run's checkpoint goes, the new file takes the old one's place.
+            let _ = std::fs::remove_file(checkpoint_path(&path));
+            writer.file().flush().map_err(|source| IoError::Hdf5 {
+                path: tmp.clone(),
+                action: "cannot flush the new run file".into(),
+                source,
+            })?;
+            replace_atomically(&tmp, &path, "run file")?;
+            writer.set_path(&path);
+            let _ = crate::faults::point("create.renamed");
+            Ok(())
+        };
+        if !keep_until_ready {
+            if let Err(e) = place(&mut writer) {
+                drop(writer);
+                let _ = std::fs::remove_file(&tmp);
+                return Err(e);
+            }
+        }
+        let ready = (|| -> Result<RunEngine, RunError> {
+            crate::faults::point("create.layout").map_err(|source| IoError::Fs {
+                path: tmp.clone(),
+                action: "cannot lay out the run file".into(),
+                source,
+            })?;
+            sink.note(&format!(
+                "preparing {} particles, AR = {}, phi = {} (seed {})",
+                system.n,
+                system.aspect_ratio,
+                spherocyl_core::compact(system.phi),
+                system.seed
+            ));
+            let (mut state, bx) =
+                spherocyl_core::protocol::prepare_random_until(&system, &|| opts.interrupt.requested())
+                    .map_err(|e| match e {
+                        spherocyl_core::Error::Interrupted { during } => RunError::Interrupted { during },
+                        other => other.into(),
+                    })?;
+            if state.mass() != dynamics.mass {
+                state = state.with_mass(dynamics.mass)?;
+            }
+            RunEngine::new(
+                Simulation::with_box(state, bx, dynamics)?,
+                opts.backend,
+                kind,
+                opts.row_capacity,
+            )
+        })();
+        let sim = match ready {
+            Ok(sim) => sim,
+            Err(e) => {
+                // The new run's file holds no sample: it goes, but for an interrupted
+                // preparation in place, which `resume` starts over.
+                let placed = writer.path().to_path_buf();
+                drop(writer);
+                if placed != path || !matches!(e, RunError::Interrupted { .. }) {
+                    let _ = std::fs::remove_file(&placed);
+                }
+                return Err(e);
+            }
+        };
+        if keep_until_ready {
+            if let Err(e) = place(&mut writer) {
+                drop(writer);
+                let _ = std::fs::remove_file(&tmp);
+                return Err(e);
+            }
+        }
         let protocol = match kind {
             ProtocolKind::Shear => ProtocolState::Shear(ShearRun::new(config.shear, None)?),
             ProtocolKind::PressureShear => {
@@ -110,34 +228,71 @@ impl Running {
             wall_seconds: 0.0,
             timed_steps: 0,
             backend_label: None,
+            lock,
         })
     }
 
-    /// The run of file `path` (configuration `config`, protocol `kind`) as its checkpoint
-    /// left it, on `backend`; rows of the run file written after the checkpoint are dropped.
+    /// The run of file `path` as its checkpoint `c` left it, on `backend` (`lock` held): the
+    /// checkpoint must be the run file's own (the same protocol and configuration); a run file
+    /// that cannot be continued (damaged, or missing rows the checkpoint counts) is rebuilt
+    /// from the copy in the checkpoint. Rows written after the checkpoint are dropped.
     pub fn restore(
         path: &Path,
-        config: Config,
-        kind: ProtocolKind,
-        backend: Backend,
-        row_capacity: Option<u32>,
+        c: RunCheckpoint,
+        opts: &RunOptions,
+        lock: RunLock,
+        sink: &mut dyn ProgressSink,
     ) -> Result<Running, RunError> {
         let ckpt = checkpoint_path(path);
-        let c: RunCheckpoint = read_checkpoint(&ckpt)?;
-        if c.kind != kind {
-            return Err(IoError::Format {
-                path: ckpt,
-                message: format!(
-                    "checkpoint of a `{}` run, the run file is `{}`",
+        let foreign = |why: String| IoError::Format {
+            path: ckpt.clone(),
+            message: format!(
+                "the checkpoint belongs to another run ({why}): nothing was resumed; remove it, or put it beside its own run file"
+            ),
+        };
+        if let Ok((kind, text)) = read_run_config(path) {
+            if kind != c.kind {
+                return Err(foreign(format!(
+                    "a `{}` run's, the run file holds a `{}` run",
                     c.kind.name(),
                     kind.name()
-                ),
+                ))
+                .into());
             }
-            .into());
+            if text != c.config_toml {
+                let a = Config::from_toml(&text, "the run file")?;
+                let b = Config::from_toml(&c.config_toml, "the checkpoint")?;
+                let why = crate::sweep::config_difference(kind, &a, kind, &b)
+                    .unwrap_or_else(|| "another configuration".into());
+                return Err(foreign(why).into());
+            }
         }
-        backend.check(kind)?;
-        let writer = H5mdWriter::reopen(path, c.samples, c.stages, c.snapshots)?;
-        let sim = RunEngine::new(Simulation::restore(c.sim)?, backend, kind, row_capacity)?;
+        let kind = c.kind;
+        opts.backend.check(kind)?;
+        let mut config = Config::from_toml(&c.config_toml, &ckpt.display().to_string())?;
+        config.output.path = path.to_path_buf();
+        let writer = match H5mdWriter::reopen(path, c.samples, c.stages, c.snapshots) {
+            Ok(w) => w,
+            Err(damage) if !c.run_file.is_empty() => {
+                sink.note(&format!(
+                    "{}: the run file cannot be continued ({damage}); rebuilding it from its checkpoint at step {}",
+                    path.display(),
+                    c.sim.step
+                ));
+                let tmp = temporary_beside(path, "restore");
+                std::fs::write(&tmp, &c.run_file).map_err(|source| IoError::Fs {
+                    path: tmp.clone(),
+                    action: "cannot rebuild the run file from its checkpoint".into(),
+                    source,
+                })?;
+                replace_atomically(&tmp, path, "run file")?;
+                let _ = crate::faults::point("resume.restored");
+                H5mdWriter::reopen(path, c.samples, c.stages, c.snapshots)?
+            }
+            Err(e) => return Err(e.into()),
+        };
+        let _ = crate::faults::point("resume.reopened");
+        let sim = RunEngine::new(Simulation::restore(c.sim)?, opts.backend, kind, opts.row_capacity)?;
         Ok(Running {
             kind,
             config,
@@ -148,6 +303,7 @@ impl Running {
             wall_seconds: c.wall_seconds,
             timed_steps: c.timed_steps,
             backend_label: None,
+            lock,
         })
     }
 
@@ -159,9 +315,20 @@ impl Running {
         }
     }
 
-    /// Writes the checkpoint of the run as it stands.
+    /// Writes the checkpoint of the run as it stands, with a copy of the run file (flushed).
     pub fn checkpoint(&mut self) -> Result<(), RunError> {
         let sim = self.sim.engine().simulation()?.checkpoint();
+        let path = self.writer.path().to_path_buf();
+        self.writer.file().flush().map_err(|source| IoError::Hdf5 {
+            path: path.clone(),
+            action: "cannot flush the run file".into(),
+            source,
+        })?;
+        let run_file = std::fs::read(&path).map_err(|source| IoError::Fs {
+            path: path.clone(),
+            action: "cannot read the run file into its checkpoint".into(),
+            source,
+        })?;
         let c = RunCheckpoint {
             kind: self.kind,
             config_toml: self.config_toml.clone(),
@@ -172,8 +339,9 @@ impl Running {
             snapshots: self.writer.snapshots(),
             wall_seconds: self.wall_seconds,
             timed_steps: self.timed_steps,
+            run_file,
         };
-        write_checkpoint(&checkpoint_path(self.writer.path()), &c)?;
+        write_checkpoint(&checkpoint_path(&path), &c)?;
         Ok(())
     }
 
@@ -240,8 +408,11 @@ impl Running {
         }
     }
 
-    /// Writes the results of the finished run and removes its checkpoint.
+    /// Writes the results of the finished run and removes its checkpoint. A last checkpoint
+    /// first holds every sample: a kill while the results are written loses nothing, and
+    /// `resume` only writes them.
     pub fn finish(&mut self) -> Result<(), RunError> {
+        self.checkpoint()?;
         let stats = self.stats();
         let shear_rate = self.sim.params().shear_rate;
         let path = self.writer.path().to_path_buf();
@@ -322,7 +493,7 @@ fn drive_run(
     Ok(outcome)
 }
 
-/// Starts a run of `kind` with `config` (validated here), writing `config.output.path` and its
+/// Starts a run of `kind` with `config` (checked here), writing `config.output.path` and its
 /// checkpoint.
 pub fn start(
     config: &Config,
@@ -330,7 +501,7 @@ pub fn start(
     opts: &RunOptions,
     sink: &mut dyn ProgressSink,
 ) -> Result<Outcome, RunError> {
-    let run = Running::create(config, kind, opts.backend, opts.row_capacity, sink)?;
+    let run = Running::create(config, kind, opts, None, sink)?;
     drive_run(run, opts, sink)
 }
 
@@ -349,24 +520,29 @@ pub fn resume(
     opts: &RunOptions,
     sink: &mut dyn ProgressSink,
 ) -> Result<Outcome, RunError> {
-    let (kind, config) = stored_config(path)?;
-    if results_complete(path) {
-        // A kill between the results and the removal of the checkpoint leaves a stale one.
-        let _ = std::fs::remove_file(checkpoint_path(path));
-        return Ok(Outcome::AlreadyFinished);
-    }
-    if !checkpoint_path(path).exists() {
+    let lock = RunLock::acquire(path)?;
+    let ckpt = checkpoint_path(path);
+    if !ckpt.exists() {
+        let (kind, config) = stored_config(path)?;
+        if results_complete(path) {
+            return Ok(Outcome::AlreadyFinished);
+        }
         sink.note(&format!(
             "{}: no checkpoint yet, starting the run over",
             path.display()
         ));
-        return start(&config, kind, opts, sink);
+        let run = Running::create(&config, kind, &RunOptions { overwrite: true, ..opts.clone() }, Some(lock), sink)?;
+        return drive_run(run, opts, sink);
     }
-    let run = Running::restore(path, config, kind, opts.backend, opts.row_capacity)?;
-    sink.note(&format!(
-        "{}: resuming at step {}",
-        path.display(),
-        run.sim.step_count()
-    ));
+    // Nothing is read into the run before the checkpoint is known sound.
+    let c = read_checkpoint(&ckpt)?;
+    if results_complete(path) {
+        // A kill between the results and the removal of the checkpoint leaves a stale one.
+        let _ = std::fs::remove_file(&ckpt);
+        return Ok(Outcome::AlreadyFinished);
+    }
+    let step = c.sim.step;
+    let run = Running::restore(path, c, opts, lock, sink)?;
+    sink.note(&format!("{}: resuming at step {step}", path.display()));
     drive_run(run, opts, sink)
 }

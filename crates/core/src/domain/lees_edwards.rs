@@ -31,13 +31,22 @@ pub struct Image {
     pub shift_y: i32,
 }
 
+/// Longest box side, in `D_s`: at 1e9 an f64 position still resolves 1e-7 of a diameter.
+pub const MAX_BOX_LENGTH: f64 = 1e9;
+
 impl LeesEdwardsBox {
     /// A box of the given lengths, shear rate `gd` and initial offset 0.
     pub fn new(lengths: [f64; 3], shear_rate: f64) -> Result<Self> {
         for (k, &l) in lengths.iter().enumerate() {
-            if !(l.is_finite() && l > 0.0) {
+            if !(l.is_finite() && l > 0.0 && l <= MAX_BOX_LENGTH) {
                 let field = ["box.lx", "box.ly", "box.lz"][k];
-                return Err(Error::invalid(field, l, "a finite length > 0"));
+                return Err(Error::invalid(
+                    field,
+                    l,
+                    format!(
+                        "0 < length <= {MAX_BOX_LENGTH:e} (beyond it positions no longer resolve the overlaps of contacts)"
+                    ),
+                ));
             }
         }
         if !shear_rate.is_finite() {

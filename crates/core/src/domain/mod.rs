@@ -2,4 +2,4 @@
 
 mod lees_edwards;
 
-pub use lees_edwards::{Image, LeesEdwardsBox};
+pub use lees_edwards::{Image, LeesEdwardsBox, MAX_BOX_LENGTH};

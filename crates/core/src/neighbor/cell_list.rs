@@ -14,12 +14,36 @@ pub struct CellList {
     particles: Vec<u32>,
 }
 
+/// Cells per axis of a grid over `lengths` with cells no narrower than `min_width`, for `n`
+/// particles: as many as fit, but never more than [`max_cells`]`(n)` in all (a dilute system
+/// gets wider cells instead of a grid far larger than its particles). Every count is at
+/// least 1.
+pub fn cell_dims(lengths: [f64; 3], min_width: f64, n: usize) -> [usize; 3] {
+    let fit = lengths.map(|l| (l / min_width).floor().clamp(1.0, 1e15));
+    let total: f64 = fit.iter().product();
+    let cap = max_cells(n) as f64;
+    // Shrink every axis by the same factor until the grid fits the cap.
+    let shrink = if total > cap { (total / cap).cbrt() } else { 1.0 };
+    let mut dims = fit.map(|f| ((f / shrink).floor() as usize).max(1));
+    while dims.iter().product::<usize>() > max_cells(n) {
+        let d = (0..3).max_by_key(|&d| dims[d]).expect("three axes");
+        dims[d] -= 1;
+    }
+    dims
+}
+
+/// Most cells of a grid for `n` particles: `2 n + 64` (memory O(N) whatever the box).
+pub fn max_cells(n: usize) -> usize {
+    2 * n + 64
+}
+
 impl CellList {
-    /// Bins `positions` (inside `bx`) into cells no narrower than `min_width`.
+    /// Bins `positions` (inside `bx`) into cells no narrower than `min_width`
+    /// ([`cell_dims`]).
     pub fn build(&mut self, positions: &[Vector3<f64>], bx: &LeesEdwardsBox, min_width: f64) {
         let lengths = bx.lengths();
+        self.dims = cell_dims(lengths, min_width, positions.len());
         for d in 0..3 {
-            self.dims[d] = ((lengths[d] / min_width).floor() as usize).max(1);
             self.widths[d] = lengths[d] / self.dims[d] as f64;
         }
         let ncell = self.dims.iter().product::<usize>();
@@ -92,5 +116,23 @@ impl CellList {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_dilute_grid_stays_within_its_cap() {
+        // A dense box: every cell that fits.
+        assert_eq!(cell_dims([30.0, 30.0, 30.0], 3.0, 1000), [10, 10, 10]);
+        // Four particles in a box of 1e4 (a 3e12-cell grid) or 1e300: at most 72 cells.
+        for l in [1e4, 1e300] {
+            let d = cell_dims([l; 3], 3.0, 4);
+            assert!(d.iter().product::<usize>() <= max_cells(4) && d.iter().all(|&k| k >= 1), "{d:?}");
+            assert!(d.iter().all(|&k| l / k as f64 >= 3.0));
+        }
+        assert_eq!(cell_dims([2.0, 50.0, 2.0], 3.0, 10), [1, 16, 1]);
     }
 }

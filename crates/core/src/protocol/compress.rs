@@ -26,6 +26,9 @@ use crate::protocol::PHI_MAX;
 use crate::protocol::sample::RunSink;
 use crate::simulation::Simulation;
 
+/// Most stages of one branch of a cycle (`(phi_max - phi_min) / phi_step`).
+pub const MAX_STAGES_PER_BRANCH: usize = 100_000;
+
 /// Parameters of [`CompressRun`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -78,7 +81,10 @@ impl CompressParams {
             return Err(Error::invalid(
                 "compress.phi_min",
                 self.phi_min,
-                format!("0 < phi_min < compress.phi_max = {}", self.phi_max),
+                format!(
+                    "0 < phi_min < compress.phi_max = {}",
+                    crate::error::compact(self.phi_max)
+                ),
             ));
         }
         if self.phi_max.is_nan() || self.phi_max > PHI_MAX {
@@ -88,13 +94,17 @@ impl CompressParams {
                 format!("phi_min < phi_max <= {PHI_MAX}"),
             ));
         }
-        if !(self.phi_step > 0.0 && self.phi_step <= self.phi_max - self.phi_min) {
+        let span = self.phi_max - self.phi_min;
+        if !(self.phi_step > 0.0
+            && self.phi_step <= span
+            && span / self.phi_step <= MAX_STAGES_PER_BRANCH as f64)
+        {
             return Err(Error::invalid(
                 "compress.phi_step",
                 self.phi_step,
                 format!(
-                    "0 < phi_step <= phi_max - phi_min = {}",
-                    self.phi_max - self.phi_min
+                    "(phi_max - phi_min) / {MAX_STAGES_PER_BRANCH} <= phi_step <= phi_max - phi_min = {}",
+                    crate::error::compact(span)
                 ),
             ));
         }

@@ -9,7 +9,10 @@ mod shear;
 
 pub use compress::{CompressParams, CompressRun, Stage, jamming_density};
 pub use engine::Engine;
-pub use prepare::{PHI_MAX, PrepareParams, prepare_random, random_quaternion};
+pub use prepare::{
+    MAX_PARTICLES, PHI_MAX, PreparationPlan, PrepareParams, plan_preparation, prepare_random,
+    prepare_random_until, random_quaternion,
+};
 pub use replicate::replicate;
 pub use sample::{
     NullSink, Quantity, RunSink, SCALAR_NAMES, SCALARS, Sample, TENSOR_NAMES, TENSORS, block_average,

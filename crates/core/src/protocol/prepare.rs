@@ -71,11 +71,18 @@ impl Default for PrepareParams {
     }
 }
 
+/// Most particles of a system: their indices are 32-bit.
+pub const MAX_PARTICLES: usize = u32::MAX as usize;
+
 impl PrepareParams {
     /// Checks every field.
     pub fn validate(&self) -> Result<()> {
-        if self.n < 2 {
-            return Err(Error::invalid("n", self.n, "at least 2 particles"));
+        if !(2..=MAX_PARTICLES).contains(&self.n) {
+            return Err(Error::invalid(
+                "n",
+                self.n,
+                format!("at least 2 and at most {MAX_PARTICLES} particles"),
+            ));
         }
         if !(self.aspect_ratio.is_finite() && self.aspect_ratio >= 0.0) {
             return Err(Error::invalid(
@@ -163,7 +170,9 @@ fn insert_random(
     let bx = LeesEdwardsBox::new([l; 3], 0.0)?;
     let reach = lengths.iter().fold(0.0_f64, |m, &x| m.max(x))
         + diameters.iter().fold(0.0_f64, |m, &x| m.max(x));
-    let g = ((l / reach).floor() as usize).max(1);
+    // A grid of at most about 2n + 64 cells (a dilute box gets wider cells, never a grid far
+    // larger than its particles); the overlap test, not the grid, decides each insertion.
+    let g = crate::neighbor::cell_dims([l; 3], reach, n)[0];
     let brute = g < 3;
     let w = l / g as f64;
     let mut grid: Vec<Vec<u32>> = vec![Vec::new(); g * g * g];
@@ -245,16 +254,29 @@ fn insert_random(
     Ok((positions, quaternions))
 }
 
-/// A random state of `params.n` bidisperse spherocylinders at volume fraction `params.phi`, in a
-/// cubic box, with zero velocities. The same parameters give the same state.
-pub fn prepare_random(params: &PrepareParams) -> Result<(ParticleState, LeesEdwardsBox)> {
-    params.validate()?;
+/// Whether `params` asks for the paper's mixture (half big particles of diameter 1.4).
+fn paper_mixture(params: &PrepareParams) -> bool {
+    params.size_ratio == crate::units::DIAMETER_BIG && params.big_fraction == 0.5
+}
+
+/// Number of big particles of `params` (the paper's mixture: `floor(n / 2)`, as
+/// [`bidisperse_diameters`]; else `round(big_fraction n)`).
+fn big_count(params: &PrepareParams) -> usize {
+    if paper_mixture(params) {
+        params.n / 2
+    } else {
+        (params.big_fraction * params.n as f64).round() as usize
+    }
+}
+
+/// Diameters and spine lengths of the particles of `params` (bidisperse: the small ones
+/// first).
+fn shapes(params: &PrepareParams) -> (Vec<f64>, Vec<f64>) {
     let n = params.n;
-    let diameters = if params.size_ratio == crate::units::DIAMETER_BIG && params.big_fraction == 0.5
-    {
+    let diameters = if paper_mixture(params) {
         bidisperse_diameters(n)
     } else {
-        let small = n - (params.big_fraction * n as f64).round() as usize;
+        let small = n - big_count(params);
         (0..n)
             .map(|i| {
                 if i < small {
@@ -266,6 +288,78 @@ pub fn prepare_random(params: &PrepareParams) -> Result<(ParticleState, LeesEdwa
             .collect()
     };
     let lengths: Vec<f64> = diameters.iter().map(|d| params.aspect_ratio * d).collect();
+    (diameters, lengths)
+}
+
+/// What [`prepare_random`] will make of `params`, known before it runs: the side of the final
+/// cubic box and the steps of its compression (without the final relaxation, capped at
+/// `max_relax_steps`). An error when the box would be too small for the particles (the
+/// interaction range must be below half the box, as [`Simulation::new`] requires).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PreparationPlan {
+    /// Side of the final cubic box, in `D_s`.
+    pub box_side: f64,
+    /// Steps of the compression from `phi_insert` to `phi`.
+    pub compression_steps: f64,
+}
+
+/// The [`PreparationPlan`] of `params` (validated first), without allocating per particle.
+pub fn plan_preparation(params: &PrepareParams) -> Result<PreparationPlan> {
+    params.validate()?;
+    let (d_small, d_big) = (crate::units::DIAMETER_SMALL, params.size_ratio);
+    let big = big_count(params) as f64;
+    let small = params.n as f64 - big;
+    let volume = small * spherocylinder_volume(d_small, params.aspect_ratio * d_small)
+        + big * spherocylinder_volume(d_big, params.aspect_ratio * d_big);
+    let box_side = (volume / params.phi).cbrt();
+    // The insertion box, the largest of the preparation.
+    let insert_side = (volume / params.phi_insert.min(params.phi)).cbrt();
+    for (field, value, side) in [("phi", params.phi, box_side), ("phi_insert", params.phi_insert, insert_side)] {
+        if !(side <= crate::domain::MAX_BOX_LENGTH) {
+            return Err(Error::invalid(
+                field,
+                value,
+                format!(
+                    "a volume fraction whose box is at most {:e} diameters long (this one gives {}: positions would no longer resolve the contacts)",
+                    crate::domain::MAX_BOX_LENGTH,
+                    crate::error::compact(side)
+                ),
+            ));
+        }
+    }
+    let d_max = if big > 0.0 { d_big.max(d_small) } else { d_small };
+    // The interaction range of the neighbour list: spine length plus diameter plus skin.
+    let range = params.aspect_ratio * d_max + d_max + SimParams::default().skin;
+    if !(box_side.is_finite() && range < 0.5 * box_side) {
+        return Err(Error::BoxTooSmall {
+            range,
+            lengths: [box_side; 3],
+        });
+    }
+    let phi0 = params.phi_insert.min(params.phi);
+    let compression_steps =
+        (params.phi / phi0).ln() / (params.compression_rate * SimParams::default().dt);
+    Ok(PreparationPlan {
+        box_side,
+        compression_steps,
+    })
+}
+
+/// A random state of `params.n` bidisperse spherocylinders at volume fraction `params.phi`, in a
+/// cubic box, with zero velocities. The same parameters give the same state.
+pub fn prepare_random(params: &PrepareParams) -> Result<(ParticleState, LeesEdwardsBox)> {
+    prepare_random_until(params, &|| false)
+}
+
+/// [`prepare_random`] that asks `stop` every 100 steps and ends with [`Error::Interrupted`]
+/// when it says yes.
+pub fn prepare_random_until(
+    params: &PrepareParams,
+    stop: &dyn Fn() -> bool,
+) -> Result<(ParticleState, LeesEdwardsBox)> {
+    params.validate()?;
+    let n = params.n;
+    let (diameters, lengths) = shapes(params);
     let volume: f64 = diameters
         .iter()
         .zip(&lengths)
@@ -294,15 +388,26 @@ pub fn prepare_random(params: &PrepareParams) -> Result<(ParticleState, LeesEdwa
     // Compress: each step scales lengths by (1 + rate dt)^(-1/3).
     let per_step = (params.compression_rate * dyn_params.dt).exp();
     let mut phi = phi0;
+    let interrupted = || Error::Interrupted {
+        during: "the preparation",
+    };
+    let mut steps = 0u64;
     while phi < params.phi {
         let next = (phi * per_step).min(params.phi);
         sim.scale_box((phi / next).cbrt())?;
         sim.step()?;
         sim.damp_velocities(damp);
         phi = next;
+        steps += 1;
+        if steps % 100 == 0 && stop() {
+            return Err(interrupted());
+        }
     }
     let mut relax = 0;
     while relax < params.max_relax_steps {
+        if stop() {
+            return Err(interrupted());
+        }
         for _ in 0..99 {
             sim.step()?;
             sim.damp_velocities(damp);

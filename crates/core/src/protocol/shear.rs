@@ -281,7 +281,14 @@ pub struct ShearRun {
     pub beta_sum: Vec<f64>,
     /// Strain per step `|gd| dt` of the run (set at the start).
     pub dgamma_recorded: f64,
+    /// Pressure control: `ln` of the box height over its height at the start.
+    #[serde(default)]
+    pub ln_height_change: f64,
 }
+
+/// Largest change of the box height (either way) that pressure control may make: beyond it the
+/// target pressure is out of reach of this system (a box growing without bound, or collapsing).
+pub const MAX_HEIGHT_CHANGE: f64 = 100.0;
 
 impl ShearRun {
     /// A run not yet started.
@@ -297,6 +304,7 @@ impl ShearRun {
             samples: Vec::new(),
             beta_sum: vec![0.0; BETA_BINS],
             dgamma_recorded: f64::NAN,
+            ln_height_change: 0.0,
         })
     }
 
@@ -435,7 +443,7 @@ impl ShearRun {
         self.finished(sim)
     }
 
-    fn feedback<E: Engine + ?Sized>(&self, sim: &mut E, every: u64) -> Result<()> {
+    fn feedback<E: Engine + ?Sized>(&mut self, sim: &mut E, every: u64) -> Result<()> {
         let c = self.control.expect("feedback only under pressure control");
         let p = sim.pressure()?;
         let dg = Self::dgamma(sim.params())? * every as f64;
@@ -444,6 +452,17 @@ impl ShearRun {
             return Err(Error::Unstable {
                 step: sim.step_count(),
                 reason: format!("pressure {p} is not finite"),
+            });
+        }
+        self.ln_height_change += x;
+        if self.ln_height_change.abs() > MAX_HEIGHT_CHANGE.ln() {
+            return Err(Error::Unstable {
+                step: sim.step_count(),
+                reason: format!(
+                    "pressure control changed the box height {MAX_HEIGHT_CHANGE}-fold chasing the target pressure {} (the pressure is {}): the target is out of reach of this system",
+                    crate::error::compact(c.pressure),
+                    crate::error::compact(p)
+                ),
             });
         }
         sim.scale_box_axes([1.0, x.exp(), 1.0])

@@ -150,6 +150,11 @@ impl GpuEnsemble {
         self.extent.particles as usize
     }
 
+    /// The buffer lengths of this ensemble.
+    pub fn extent(&self) -> Extent {
+        self.extent
+    }
+
     /// Precision of the shaders.
     pub fn precision(&self) -> Precision {
         self.options.precision

@@ -5,15 +5,20 @@
 //!
 //! Layout: `/simulation/<array>` datasets with the raw bits of every per-particle and per-pair
 //! array of [`SimulationCheckpoint`]; `/simulation/scalars` and `/protocol_state` as
-//! MessagePack blobs (exact for every f64, infinities included); `/config` (TOML text) and
-//! attributes `protocol`, `samples`, `stages`, `snapshots`, `wall_seconds`, `timed_steps`.
-//! The run's RNG is only used by the preparation, before the first checkpoint, so no RNG
-//! state is needed to continue.
+//! MessagePack blobs (exact for every f64, infinities included); `/config` (TOML text, the
+//! identity of the run: a checkpoint is only resumed into a run file that stores the same
+//! configuration); `/run_file`, the bytes of the run file as it stood at this checkpoint, from
+//! which `resume` rebuilds a run file that a crash or a full disk damaged; attributes
+//! `protocol`, `samples`, `stages`, `snapshots`, `wall_seconds`, `timed_steps`, `step`; and
+//! `sha256`, the digest of every one of these (names and bytes), checked before anything is
+//! read into a run: a damaged checkpoint is refused, never resumed. The run's RNG is only used
+//! by the preparation, before the first checkpoint, so no RNG state is needed to continue.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-
 use hdf5::{File, Group, H5Type};
+use sha2::{Digest, Sha256};
 use ndarray::ArrayView2;
 use serde::{Deserialize, Serialize};
 use spherocyl_core::protocol::{CompressRun, ShearRun};
@@ -37,7 +42,7 @@ pub enum ProtocolState {
 pub struct RunCheckpoint {
     /// The protocol.
     pub kind: ProtocolKind,
-    /// Effective configuration, TOML.
+    /// Effective configuration, TOML: the identity of the run.
     pub config_toml: String,
     /// The simulation.
     pub sim: SimulationCheckpoint,
@@ -53,6 +58,8 @@ pub struct RunCheckpoint {
     pub wall_seconds: f64,
     /// Steps timed in `wall_seconds`.
     pub timed_steps: u64,
+    /// The bytes of the run file as it stood (flushed) at this point.
+    pub run_file: Vec<u8>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -72,22 +79,52 @@ struct Scalars {
     builds: u64,
 }
 
-fn put<T: H5Type, const K: usize>(g: &Group, name: &str, v: &[[T; K]]) -> hdf5::Result<()> {
-    let a = ArrayView2::from_shape((v.len(), K), v.as_flattened()).map_err(|e| e.to_string())?;
+/// The digest of a checkpoint: SHA-256 over its entries (name and bytes) in name order, so
+/// that writing and reading may visit them in any order.
+#[derive(Default)]
+struct Digests(BTreeMap<String, [u8; 32]>);
+
+impl Digests {
+    fn add(&mut self, name: &str, bytes: &[u8]) {
+        self.0.insert(name.to_string(), Sha256::digest(bytes).into());
+    }
+
+    fn hex(&self) -> String {
+        let mut h = Sha256::new();
+        for (name, d) in &self.0 {
+            h.update((name.len() as u64).to_le_bytes());
+            h.update(name.as_bytes());
+            h.update(d);
+        }
+        h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+    }
+}
+
+fn put<T: H5Type + bytemuck::Pod, const K: usize>(
+    d: &mut Digests,
+    g: &Group,
+    name: &str,
+    v: &[[T; K]],
+) -> hdf5::Result<()> {
+    let flat = v.as_flattened();
+    let a = ArrayView2::from_shape((v.len(), K), flat).map_err(|e| e.to_string())?;
     g.new_dataset_builder().with_data(a).create(name)?;
+    d.add(name, bytemuck::cast_slice(flat));
     Ok(())
 }
 
-fn get<T: H5Type + Copy + Default, const K: usize>(
+fn get<T: H5Type + bytemuck::Pod + Default, const K: usize>(
+    d: &mut Digests,
     g: &Group,
     name: &str,
 ) -> hdf5::Result<Vec<[T; K]>> {
-    let d = g.dataset(name)?;
-    let shape = d.shape();
+    let ds = g.dataset(name)?;
+    let shape = ds.shape();
     if shape.len() != 2 || shape[1] != K {
         return Err(format!("`{name}` has shape {shape:?}, expected (n, {K})").into());
     }
-    let raw: Vec<T> = d.as_reader().no_convert().read_raw()?;
+    let raw: Vec<T> = ds.as_reader().no_convert().read_raw()?;
+    d.add(name, bytemuck::cast_slice(&raw));
     Ok(raw
         .chunks_exact(K)
         .map(|c| {
@@ -98,25 +135,46 @@ fn get<T: H5Type + Copy + Default, const K: usize>(
         .collect())
 }
 
-fn put1<T: H5Type>(g: &Group, name: &str, v: &[T]) -> hdf5::Result<()> {
+fn put1<T: H5Type + bytemuck::Pod>(d: &mut Digests, g: &Group, name: &str, v: &[T]) -> hdf5::Result<()> {
     g.new_dataset_builder().with_data(v).create(name)?;
+    d.add(name, bytemuck::cast_slice(v));
     Ok(())
 }
 
-fn get1<T: H5Type>(g: &Group, name: &str) -> hdf5::Result<Vec<T>> {
-    g.dataset(name)?.as_reader().no_convert().read_raw()
+fn get1<T: H5Type + bytemuck::Pod>(d: &mut Digests, g: &Group, name: &str) -> hdf5::Result<Vec<T>> {
+    let v: Vec<T> = g.dataset(name)?.as_reader().no_convert().read_raw()?;
+    d.add(name, bytemuck::cast_slice(&v));
+    Ok(v)
 }
 
-fn blob(g: &Group, name: &str, bytes: &[u8]) -> hdf5::Result<()> {
-    put1(g, name, bytes)
+/// The names and values of the checkpoint's attributes (all in the digest).
+fn counts(c: &RunCheckpoint) -> [(&'static str, i64); 6] {
+    [
+        ("samples", c.samples as i64),
+        ("stages", c.stages as i64),
+        ("snapshots", c.snapshots as i64),
+        ("timed_steps", c.timed_steps as i64),
+        ("step", c.sim.step as i64),
+        ("format", FORMAT),
+    ]
 }
 
-/// Writes a checkpoint atomically to `path`.
+/// Version of the checkpoint layout; a checkpoint of another version is refused.
+const FORMAT: i64 = 2;
+
+/// Writes a checkpoint atomically to `path`: a temporary file beside it, synced, renamed over
+/// the old one, and the directory synced, so that a kill at any moment leaves either the old
+/// checkpoint or the new one.
 pub fn write_checkpoint(path: &Path, c: &RunCheckpoint) -> IoResult<()> {
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(".tmp");
     let tmp = PathBuf::from(tmp);
     let result = (|| -> IoResult<()> {
+        crate::faults::point("checkpoint.write").map_err(|source| IoError::Fs {
+            path: tmp.clone(),
+            action: "cannot write the checkpoint".into(),
+            source,
+        })?;
         let file = File::create(&tmp).ctx(&tmp, "cannot create the checkpoint")?;
         let s = &c.sim;
         let scalars = Scalars {
@@ -135,54 +193,52 @@ pub fn write_checkpoint(path: &Path, c: &RunCheckpoint) -> IoResult<()> {
             builds: s.builds,
         };
         (|| -> hdf5::Result<()> {
+            let mut d = Digests::default();
             let g = file.create_group("simulation")?;
-            put(&g, "position", &s.position)?;
-            put(&g, "orientation", &s.orientation)?;
-            put(&g, "velocity", &s.velocity)?;
-            put(&g, "angular_momentum", &s.angular_momentum)?;
-            put(&g, "angular_velocity", &s.angular_velocity)?;
-            put(&g, "axis", &s.axis)?;
-            put(&g, "force", &s.force)?;
-            put(&g, "torque", &s.torque)?;
-            put1(&g, "diameter", &s.diameter)?;
-            put1(&g, "length", &s.length)?;
-            put(&g, "inv_inertia", &s.inv_inertia)?;
-            put(&g, "image", &s.image)?;
-            put1(&g, "pair_owner", &s.pair_owner)?;
-            put1(&g, "pair_partner", &s.pair_partner)?;
-            put(&g, "pair_history", &s.pair_history)?;
-            put(&g, "displacement", &s.displacement)?;
-            put(&g, "reference_axis", &s.reference_axis)?;
-            blob(&g, "scalars", &encode(&scalars))?;
-            blob(&file, "protocol_state", &encode(&c.protocol))?;
+            put(&mut d, &g, "position", &s.position)?;
+            put(&mut d, &g, "orientation", &s.orientation)?;
+            put(&mut d, &g, "velocity", &s.velocity)?;
+            put(&mut d, &g, "angular_momentum", &s.angular_momentum)?;
+            put(&mut d, &g, "angular_velocity", &s.angular_velocity)?;
+            put(&mut d, &g, "axis", &s.axis)?;
+            put(&mut d, &g, "force", &s.force)?;
+            put(&mut d, &g, "torque", &s.torque)?;
+            put1(&mut d, &g, "diameter", &s.diameter)?;
+            put1(&mut d, &g, "length", &s.length)?;
+            put(&mut d, &g, "inv_inertia", &s.inv_inertia)?;
+            put(&mut d, &g, "image", &s.image)?;
+            put1(&mut d, &g, "pair_owner", &s.pair_owner)?;
+            put1(&mut d, &g, "pair_partner", &s.pair_partner)?;
+            put(&mut d, &g, "pair_history", &s.pair_history)?;
+            put(&mut d, &g, "displacement", &s.displacement)?;
+            put(&mut d, &g, "reference_axis", &s.reference_axis)?;
+            put1(&mut d, &g, "scalars", &encode(&scalars))?;
+            put1(&mut d, &file, "protocol_state", &encode(&c.protocol))?;
+            put1(&mut d, &file, "run_file", &c.run_file)?;
             text_dataset(&file, "config", &c.config_toml)?;
+            d.add("config", c.config_toml.as_bytes());
             attr_str(&file, "protocol", c.kind.name())?;
-            attr_i64(&file, "samples", c.samples as i64)?;
-            attr_i64(&file, "stages", c.stages as i64)?;
-            attr_i64(&file, "snapshots", c.snapshots as i64)?;
+            d.add("protocol", c.kind.name().as_bytes());
+            for (name, v) in counts(c) {
+                attr_i64(&file, name, v)?;
+                d.add(name, &v.to_le_bytes());
+            }
             attr_f64(&file, "wall_seconds", c.wall_seconds)?;
-            attr_i64(&file, "timed_steps", c.timed_steps as i64)?;
-            attr_i64(&file, "step", s.step as i64)?;
+            d.add("wall_seconds", &c.wall_seconds.to_le_bytes());
+            attr_str(&file, "sha256", &d.hex())?;
             file.flush()?;
             Ok(())
         })()
         .ctx(&tmp, "cannot write the checkpoint")?;
         file.close().ctx(&tmp, "cannot close the checkpoint")?;
-        let f = std::fs::File::open(&tmp).map_err(|source| IoError::Fs {
+        crate::faults::point("checkpoint.written").map_err(|source| IoError::Fs {
             path: tmp.clone(),
-            action: "cannot reopen the checkpoint to sync it".into(),
+            action: "cannot write the checkpoint".into(),
             source,
         })?;
-        f.sync_all().map_err(|source| IoError::Fs {
-            path: tmp.clone(),
-            action: "cannot sync the checkpoint (disk full?)".into(),
-            source,
-        })?;
-        std::fs::rename(&tmp, path).map_err(|source| IoError::Fs {
-            path: path.to_path_buf(),
-            action: "cannot move the new checkpoint into place".into(),
-            source,
-        })
+        super::replace_atomically(&tmp, path, "checkpoint")?;
+        let _ = crate::faults::point("checkpoint.renamed");
+        Ok(())
     })();
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
@@ -194,27 +250,84 @@ fn encode<T: Serialize>(v: &T) -> Vec<u8> {
     rmp_serde::to_vec_named(v).expect("plain data serialises")
 }
 
-/// Reads a checkpoint; a damaged or foreign file gives an error naming it.
+/// Reads a checkpoint. A damaged checkpoint (one whose content does not match its digest, or
+/// that cannot be read) or one of another format is an error naming it; nothing of it is used.
 pub fn read_checkpoint(path: &Path) -> IoResult<RunCheckpoint> {
-    let corrupt = |message: String| IoError::Format {
+    let bad = |message: String| IoError::Format {
         path: path.to_path_buf(),
-        message: format!("corrupt checkpoint: {message}"),
+        message,
     };
-    let file = File::open(path).ctx(path, "cannot open the checkpoint")?;
-    let read = || -> hdf5::Result<(RunCheckpoint, ())> {
+    let damaged = |why: String| {
+        bad(format!(
+            "damaged checkpoint ({why}): it is left as it is and nothing of it is used; remove it to start the run over"
+        ))
+    };
+    let file = File::open(path).map_err(|e| damaged(format!("cannot open it: {e}")))?;
+    enum Verdict {
+        Sound(Box<RunCheckpoint>),
+        Mismatch,
+        Format(i64),
+    }
+    let read = || -> hdf5::Result<Verdict> {
+        let mut d = Digests::default();
         let g = file.group("simulation")?;
         let decode_err = |e: rmp_serde::decode::Error| -> hdf5::Error { e.to_string().into() };
-        let scalars: Scalars =
-            rmp_serde::from_slice(&get1::<u8>(&g, "scalars")?).map_err(decode_err)?;
-        let protocol: ProtocolState =
-            rmp_serde::from_slice(&get1::<u8>(&file, "protocol_state")?).map_err(decode_err)?;
+        if file.attr("format").is_err() {
+            return Ok(Verdict::Format(1));
+        }
+        let scalars_bytes = get1::<u8>(&mut d, &g, "scalars")?;
+        let protocol_bytes = get1::<u8>(&mut d, &file, "protocol_state")?;
         let kind_text: hdf5::types::VarLenUnicode = file.attr("protocol")?.read_scalar()?;
+        d.add("protocol", kind_text.as_bytes());
+        let config_toml = read_text(&file, "config")?;
+        d.add("config", config_toml.as_bytes());
+        let mut count = |name: &str| -> hdf5::Result<i64> {
+            let v: i64 = file.attr(name)?.read_scalar()?;
+            d.add(name, &v.to_le_bytes());
+            Ok(v)
+        };
+        let (samples, stages, snapshots) = (count("samples")?, count("stages")?, count("snapshots")?);
+        let (timed_steps, _step, format) = (count("timed_steps")?, count("step")?, count("format")?);
+        let wall_seconds: f64 = file.attr("wall_seconds")?.read_scalar()?;
+        d.add("wall_seconds", &wall_seconds.to_le_bytes());
+        let sim_arrays = (
+            get(&mut d, &g, "position")?,
+            get(&mut d, &g, "orientation")?,
+            get(&mut d, &g, "velocity")?,
+            get(&mut d, &g, "angular_momentum")?,
+            get(&mut d, &g, "angular_velocity")?,
+            get(&mut d, &g, "axis")?,
+            get(&mut d, &g, "force")?,
+            get(&mut d, &g, "torque")?,
+        );
+        let diameter = get1(&mut d, &g, "diameter")?;
+        let length = get1(&mut d, &g, "length")?;
+        let inv_inertia = get(&mut d, &g, "inv_inertia")?;
+        let image = get(&mut d, &g, "image")?;
+        let pair_owner = get1(&mut d, &g, "pair_owner")?;
+        let pair_partner = get1(&mut d, &g, "pair_partner")?;
+        let pair_history = get(&mut d, &g, "pair_history")?;
+        let displacement = get(&mut d, &g, "displacement")?;
+        let reference_axis = get(&mut d, &g, "reference_axis")?;
+        let run_file = get1::<u8>(&mut d, &file, "run_file")?;
+        let stored: hdf5::types::VarLenUnicode = file.attr("sha256")?.read_scalar()?;
+        let digest = d.hex();
+        // Decode only what the digest vouches for.
+        if format != FORMAT {
+            return Ok(Verdict::Format(format));
+        }
+        if digest != stored.as_str() {
+            return Ok(Verdict::Mismatch);
+        }
+        let scalars: Scalars = rmp_serde::from_slice(&scalars_bytes).map_err(decode_err)?;
+        let protocol: ProtocolState = rmp_serde::from_slice(&protocol_bytes).map_err(decode_err)?;
         let kind = ProtocolKind::from_name(kind_text.as_str())
             .ok_or_else(|| format!("unknown protocol `{}`", kind_text.as_str()))?;
-        let count = |name: &str| -> hdf5::Result<usize> {
-            let v: i64 = file.attr(name)?.read_scalar()?;
+        let usize_of = |name: &str, v: i64| -> hdf5::Result<usize> {
             usize::try_from(v).map_err(|_| format!("negative `{name}`").into())
         };
+        let (position, orientation, velocity, angular_momentum, angular_velocity, axis, force, torque) =
+            sim_arrays;
         let sim = SimulationCheckpoint {
             params: scalars.params,
             step: scalars.step,
@@ -225,42 +338,47 @@ pub fn read_checkpoint(path: &Path) -> IoResult<RunCheckpoint> {
             strain_path: scalars.strain_path,
             pending_scale: scalars.pending_scale,
             mass: scalars.mass,
-            position: get(&g, "position")?,
-            orientation: get(&g, "orientation")?,
-            velocity: get(&g, "velocity")?,
-            angular_momentum: get(&g, "angular_momentum")?,
-            angular_velocity: get(&g, "angular_velocity")?,
-            axis: get(&g, "axis")?,
-            force: get(&g, "force")?,
-            torque: get(&g, "torque")?,
-            diameter: get1(&g, "diameter")?,
-            length: get1(&g, "length")?,
-            inv_inertia: get(&g, "inv_inertia")?,
-            image: get(&g, "image")?,
-            pair_owner: get1(&g, "pair_owner")?,
-            pair_partner: get1(&g, "pair_partner")?,
-            pair_history: get(&g, "pair_history")?,
-            displacement: get(&g, "displacement")?,
-            reference_axis: get(&g, "reference_axis")?,
+            position,
+            orientation,
+            velocity,
+            angular_momentum,
+            angular_velocity,
+            axis,
+            force,
+            torque,
+            diameter,
+            length,
+            inv_inertia,
+            image,
+            pair_owner,
+            pair_partner,
+            pair_history,
+            displacement,
+            reference_axis,
             reference_strain_path: scalars.reference_strain_path,
             slack: scalars.slack,
             range: scalars.range,
             builds: scalars.builds,
         };
-        Ok((
-            RunCheckpoint {
-                kind,
-                config_toml: read_text(&file, "config")?,
-                sim,
-                protocol,
-                samples: count("samples")?,
-                stages: count("stages")?,
-                snapshots: count("snapshots")?,
-                wall_seconds: file.attr("wall_seconds")?.read_scalar()?,
-                timed_steps: count("timed_steps")? as u64,
-            },
-            (),
-        ))
+        Ok(Verdict::Sound(Box::new(RunCheckpoint {
+            kind,
+            config_toml,
+            sim,
+            protocol,
+            samples: usize_of("samples", samples)?,
+            stages: usize_of("stages", stages)?,
+            snapshots: usize_of("snapshots", snapshots)?,
+            wall_seconds,
+            timed_steps: timed_steps as u64,
+            run_file,
+        })))
     };
-    read().map(|(c, _)| c).map_err(|e| corrupt(e.to_string()))
+    match read() {
+        Ok(Verdict::Sound(c)) => Ok(*c),
+        Ok(Verdict::Format(format)) => Err(bad(format!(
+            "a checkpoint of another version of spherocyl (format {format}, this one reads {FORMAT}): finish that run with that version, or remove the checkpoint to start over"
+        ))),
+        Ok(Verdict::Mismatch) => Err(damaged("its content does not match its SHA-256 digest".into())),
+        Err(e) => Err(damaged(e.to_string())),
+    }
 }

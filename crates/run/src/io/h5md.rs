@@ -224,14 +224,24 @@ impl H5mdWriter {
                 n,
                 file: file.clone(),
             };
-            for e in w.scalars.iter().chain(&w.tensors).chain(&w.strain) {
-                e.truncate(samples)?;
-            }
-            for e in &w.stages {
-                e.truncate(stages)?;
-            }
-            for e in w.particles.iter().chain([&w.edges, &w.offset]) {
-                e.truncate(snapshots)?;
+            // Every series must hold at least the rows the checkpoint counts (fewer: the file
+            // lost rows it had, and must be rebuilt), then loses those written after it.
+            let groups: [(&str, Vec<&Element>, usize); 3] = [
+                ("samples", w.scalars.iter().chain(&w.tensors).chain(&w.strain).collect(), samples),
+                ("stages", w.stages.iter().collect(), stages),
+                ("snapshots", w.particles.iter().chain([&w.edges, &w.offset]).collect(), snapshots),
+            ];
+            for (what, elements, rows) in groups {
+                for e in elements {
+                    if e.len() < rows {
+                        return Err(format!(
+                            "it holds {} {what} where its checkpoint counts {rows}",
+                            e.len()
+                        )
+                        .into());
+                    }
+                    e.truncate(rows)?;
+                }
             }
             if file.link_exists(h5::RESULTS) {
                 file.unlink(h5::RESULTS)?;
@@ -263,6 +273,11 @@ impl H5mdWriter {
     /// The file's path.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// Names the file by `path` from now on (after it was renamed there).
+    pub(crate) fn set_path(&mut self, path: &Path) {
+        self.path = path.to_path_buf();
     }
 
     /// The open file (for the results group).
@@ -316,6 +331,7 @@ impl H5mdWriter {
         let bx = sim.domain();
         self.edges.write(k, step, time, &bx.lengths())?;
         self.offset.write(k, step, time, &[bx.offset()])?;
+        crate::faults::point("snapshot.written").map_err(|e| e.to_string())?;
         self.file.flush()
     }
 
@@ -334,6 +350,7 @@ impl H5mdWriter {
             .as_ref()
             .ok_or("this run file has no sample series")?;
         strain.write(k, step, time, &[sample.strain])?;
+        crate::faults::point("sample.written").map_err(|e| e.to_string())?;
         self.file.flush()
     }
 

@@ -66,3 +66,30 @@ impl<T> Ctx<T> for hdf5::Result<T> {
     }
 }
 
+
+/// Makes the finished temporary file `tmp` the file `dest`: syncs it, renames it over `dest`
+/// (atomic: a reader or a crash sees the old file or the new one, never a mix) and syncs the
+/// directory so that the rename survives a power cut. `what` names the file in errors.
+pub fn replace_atomically(tmp: &Path, dest: &Path, what: &str) -> IoResult<()> {
+    let fs = |path: &Path, action: String, source| IoError::Fs {
+        path: path.to_path_buf(),
+        action,
+        source,
+    };
+    std::fs::File::open(tmp)
+        .and_then(|f| f.sync_all())
+        .map_err(|e| fs(tmp, format!("cannot sync the new {what} (disk full?)"), e))?;
+    std::fs::rename(tmp, dest).map_err(|e| fs(dest, format!("cannot move the new {what} into place"), e))?;
+    let dir = dest.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    if let Ok(d) = std::fs::File::open(dir) {
+        let _ = d.sync_all();
+    }
+    Ok(())
+}
+
+/// A temporary path beside `path` for a file that will replace it (unique to this process).
+pub fn temporary_beside(path: &Path, tag: &str) -> PathBuf {
+    let mut s = path.as_os_str().to_owned();
+    s.push(format!(".{tag}-{}", std::process::id()));
+    PathBuf::from(s)
+}

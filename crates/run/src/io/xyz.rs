@@ -17,6 +17,62 @@ use super::h5md::read_row;
 use crate::schema::{box_path, h5, particle_path};
 use super::{Ctx, IoError, IoResult};
 
+/// Writes every snapshot of the run file `input` as extended XYZ to the file `output`, which is
+/// replaced atomically: a failing export leaves an existing `output` as it was and no partial
+/// file behind, and `output` may not be `input` itself. Returns the number of frames.
+pub fn export_xyz_file(input: &Path, output: &Path) -> IoResult<usize> {
+    if same_path(input, output) {
+        return Err(IoError::Format {
+            path: output.to_path_buf(),
+            message: "the export would replace the run file it reads: give another --out".into(),
+        });
+    }
+    // The input first: nothing is created for a file that is not a run.
+    super::read_run_config(input)?;
+    let tmp = super::temporary_beside(output, "export");
+    let result = (|| -> IoResult<usize> {
+        let f = std::fs::File::create(&tmp).map_err(|source| IoError::Fs {
+            path: output.to_path_buf(),
+            action: "cannot create the export".into(),
+            source,
+        })?;
+        let mut w = std::io::BufWriter::new(f);
+        let frames = export_xyz(input, &mut w)?;
+        w.flush().map_err(|source| IoError::Fs {
+            path: output.to_path_buf(),
+            action: "cannot write the export".into(),
+            source,
+        })?;
+        drop(w);
+        crate::faults::point("export.written").map_err(|source| IoError::Fs {
+            path: output.to_path_buf(),
+            action: "cannot write the export".into(),
+            source,
+        })?;
+        super::replace_atomically(&tmp, output, "export")?;
+        Ok(frames)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// Whether two paths name the same file (or would: `output` need not exist yet).
+fn same_path(a: &Path, b: &Path) -> bool {
+    let canon = |p: &Path| -> Option<std::path::PathBuf> {
+        if let Ok(c) = p.canonicalize() {
+            return Some(c);
+        }
+        let parent = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        Some(parent.canonicalize().ok()?.join(p.file_name()?))
+    };
+    match (canon(a), canon(b)) {
+        (Some(x), Some(y)) => x == y,
+        _ => a == b,
+    }
+}
+
 /// Writes every snapshot of the run file `input` as extended XYZ to `out`. Returns the number
 /// of frames.
 pub fn export_xyz(input: &Path, out: &mut dyn Write) -> IoResult<usize> {

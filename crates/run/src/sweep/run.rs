@@ -65,7 +65,7 @@ impl PointStatus {
             Ok(Outcome::Finished) if resumed => PointStatus::Resumed,
             Ok(Outcome::Finished) => PointStatus::Ran,
             Ok(Outcome::AlreadyFinished) => PointStatus::Skipped,
-            Ok(Outcome::Interrupted) => PointStatus::Interrupted,
+            Ok(Outcome::Interrupted) | Err(RunError::Interrupted { .. }) => PointStatus::Interrupted,
             Err(e) => PointStatus::Failed(e.to_string()),
         }
     }

@@ -169,12 +169,13 @@ pub fn parse_sweep(text: &str, origin: &str) -> Result<(Config, SweepSpec), Conf
             origin: format!("{origin} [sweep]"),
             message: e.to_string(),
         })?;
-    let base: Config = toml::Value::Table(table)
-        .try_into()
-        .map_err(|e: toml::de::Error| ConfigError::Parse {
+    let base = Config::from_table(table).map_err(|e| match e {
+        ConfigError::Parse { message, .. } => ConfigError::Parse {
             origin: origin.clone(),
-            message: e.to_string(),
-        })?;
+            message,
+        },
+        other => other,
+    })?;
     Ok((base, spec))
 }
 
