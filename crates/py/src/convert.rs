@@ -92,11 +92,11 @@ fn real_array<'py>(py: Python<'py>, obj: &Bound<'py, PyAny>, name: &str, shape: 
         invalid(py, format!("`{name}` must be a numeric array of shape {shape}: {e}"))
     })?;
     let kind: String = arr.getattr("dtype")?.getattr("kind")?.extract()?;
-    if !matches!(kind.as_str(), "i" | "u" | "f") {
+    if !matches!(kind.as_str(), "b" | "i" | "u" | "f") {
         let dtype = arr.getattr("dtype")?.str()?.to_string();
         return Err(invalid(
             py,
-            format!("`{name}` must hold real numbers (integer or float), got dtype {dtype}"),
+            format!("`{name}` must hold real numbers (bool, integer or float), got dtype {dtype}"),
         ));
     }
     arr.call_method1("astype", ("float64",)).map_err(|e| invalid(py, format!("`{name}`: {e}")))
