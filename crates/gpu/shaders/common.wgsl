@@ -17,7 +17,3 @@ fn pout_set(k: u32, at: u32, v: vec3<real>) {
 }
 // Position of entry (r, c) of a row-major 3x3 tensor in a record.
 fn tensor_entry(r: u32, c: u32) -> u32 { return 3u * r + c; }
-fn is_finite3(v: vec3<real>) -> bool {
-    // NaN fails every comparison; infinities fail the bound.
-    return all(abs(v) <= vec3<real>(REAL_MAX));
-}

@@ -44,7 +44,7 @@ fn kick_drift(@builtin(global_invocation_id) gid: vec3<u32>) {
     // needs_rebuild: largest peculiar displacement of a spine end.
     let tip = (u - refax[i].xyz) * sh.x;
     let e2 = max(dot(d + tip, d + tip), dot(d - tip, d - tip));
-    if (!(e2 <= REAL_MAX) || !is_finite3(wr.r) || !is_finite3(u)) {
+    if (!real_is_finite(e2) || !is_finite3(wr.r) || !is_finite3(wr.v) || !is_finite3(j) || !is_finite3(u)) {
         // The first step met (the slot starts at u32::MAX for none).
         atomicMin(&flags[FLAGS * b + FLAG_BAD], atomicLoad(&flags[FLAGS * b + FLAG_STEPS]) + 1u);
         return;

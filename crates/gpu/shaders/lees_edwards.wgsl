@@ -59,7 +59,7 @@ fn wrap_image(b: u32, r0: vec3<real>, v0: vec3<real>) -> Wrapped {
         r.x -= n * off;
         v.x -= n * jump;
     }
-    if (!(r.y >= 0.0 && r.y < s.ly) && abs(r.y) <= REAL_MAX) {
+    if (!(r.y >= 0.0 && r.y < s.ly) && real_is_finite(r.y)) {
         let n = floor(r.y / s.ly);
         r.y -= n * s.ly;
         r.x -= n * off;

@@ -37,4 +37,5 @@ fn probe_pairs(@builtin(global_invocation_id) gid: vec3<u32>) {
     pout3(o + PROBE_OUT_F_N, out.f_n);
     pout3(o + PROBE_OUT_F_T, out.f_t);
     pout3(o + PROBE_OUT_XI, out.xi);
+    probe_out[o + PROBE_OUT_FINITE] = select(real(0.0), real(1.0), is_finite3(k.branch));
 }

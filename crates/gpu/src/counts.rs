@@ -398,7 +398,7 @@ impl Workload {
         }
         ens.check()?;
         let (mut particles, mut listed, mut touching, mut rebuilt, mut cells, mut candidates) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-        for b in 0..nb {
+        for (b, &built0) in builds0.iter().enumerate() {
             let c = ens.download_checkpoint(b)?;
             let n = c.position.len() as f64;
             let dims = crate::layout::cell_dims(c.lengths, c.range);
@@ -408,7 +408,7 @@ impl Workload {
             particles += n;
             listed += c.pair_owner.len() as f64;
             touching += ens.touching_pairs(b)?.len() as f64;
-            rebuilt += (ens.builds(b)? - builds0[b]) as f64 * n;
+            rebuilt += (ens.builds(b)? - built0) as f64 * n;
             cells += ncells;
             candidates += n * (visited * n / ncells - 1.0);
         }

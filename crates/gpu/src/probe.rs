@@ -34,6 +34,9 @@ pub struct ProbeOutput {
     pub f_t: Vector3<f64>,
     /// History spring after the update.
     pub xi: Vector3<f64>,
+    /// Whether the branch vector passed the step's blow-up test (every component finite, and
+    /// within f32's range, by its exponent bits).
+    pub finite: bool,
 }
 
 /// Runs the probe kernel on `pairs` (kinematics, history before the step, law).
@@ -111,6 +114,7 @@ pub fn probe_pairs(
             f_n: v(c, probe_out::F_N),
             f_t: v(c, probe_out::F_T),
             xi: v(c, probe_out::XI),
+            finite: c[probe_out::FINITE] != 0.0,
         })
         .collect())
 }

@@ -147,11 +147,11 @@ fn contact_law_in_f32_is_within_its_precision() {
     for ((kin, xi0, law), g) in pairs.iter().zip(&gpu) {
         let mut xi = *xi0;
         // Pairs within f32 rounding of touching may differ; the rest must agree.
-        if let (Some(c), true) = (contact_force(kin, law, &mut xi), g.touching) {
-            if c.overlap > 1e-4 {
-                let f = c.force().norm();
-                worst = worst.max((g.f_n + g.f_t - c.force()).norm() / f);
-            }
+        if let (Some(c), true) = (contact_force(kin, law, &mut xi), g.touching)
+            && c.overlap > 1e-4
+        {
+            let f = c.force().norm();
+            worst = worst.max((g.f_n + g.f_t - c.force()).norm() / f);
         }
     }
     println!("f32 contact force, largest relative error: {worst:.2e}");

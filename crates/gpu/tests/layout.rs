@@ -55,18 +55,18 @@ fn declared(src: &str) -> BTreeSet<String> {
     let mut names = BTreeSet::new();
     let mut k = 0;
     while k < t.len() {
-        if let Token::Word(w) = &t[k] {
-            if matches!(w.as_str(), "const" | "alias" | "struct" | "fn" | "var") {
-                let mut j = k + 1;
-                if w == "var" && t.get(j) == Some(&Token::Punct('<')) {
-                    while j < t.len() && t[j] != Token::Punct('>') {
-                        j += 1;
-                    }
+        if let Token::Word(w) = &t[k]
+            && matches!(w.as_str(), "const" | "alias" | "struct" | "fn" | "var")
+        {
+            let mut j = k + 1;
+            if w == "var" && t.get(j) == Some(&Token::Punct('<')) {
+                while j < t.len() && t[j] != Token::Punct('>') {
                     j += 1;
                 }
-                if let Some(Token::Word(name)) = t.get(j) {
-                    names.insert(name.clone());
-                }
+                j += 1;
+            }
+            if let Some(Token::Word(name)) = t.get(j) {
+                names.insert(name.clone());
             }
         }
         k += 1;

@@ -282,6 +282,8 @@ slots! {
         F_T[3] = (),
         /// History spring after the step.
         XI[3] = (),
+        /// 1 when the branch vector passes the step's blow-up test (`is_finite3`).
+        FINITE[1] = (),
     }
 }
 
@@ -295,7 +297,7 @@ mod tests {
         assert_eq!((obs::KIN, obs::CONTACT, obs::NEMATIC, obs::CONTACTS), (0, 9, 18, 27));
         assert_eq!((obs::E_TRANS, obs::MAX_OVERLAP, obs::BAD, obs::FABRIC), (32, 37, 38, 39));
         assert_eq!((obs::LEN, flag::LEN, row::LEN, pair_out::LEN), (48, 8, 4, 10));
-        assert_eq!((probe_in::LEN, probe_out::LEN), (31, 20));
+        assert_eq!((probe_in::LEN, probe_out::LEN), (31, 21));
         assert_eq!(flag::TABLE.record(|x| x, 0)[flag::BAD], u32::MAX);
         let f = obs::TABLE.wgsl_reduction("f");
         assert!(f.contains("c == OBS_MAX_OVERLAP || c == OBS_BAD"), "{f}");
