@@ -307,8 +307,10 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
             lines,
             backend,
         } => {
-            let (_, config) = spherocyl_run::run::stored_config(&file)?;
-            threads(config.output.threads)?;
+            // The stored thread count when the file can be read now; `resume` itself says why
+            // it cannot (a run in progress, a damaged file it rebuilds).
+            let stored = spherocyl_run::run::stored_config(&file).map(|(_, c)| c.output.threads);
+            threads(stored.unwrap_or(0))?;
             let opts = RunOptions {
                 interrupt: signals()?,
                 backend: backend.backend()?,

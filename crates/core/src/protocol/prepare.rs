@@ -71,6 +71,9 @@ impl Default for PrepareParams {
     }
 }
 
+/// Largest aspect ratio `L/D` (the paper's go up to 2; beyond 1e4 a particle is a line).
+pub const MAX_ASPECT_RATIO: f64 = 1e4;
+
 /// Most particles of a system: their indices are 32-bit.
 pub const MAX_PARTICLES: usize = u32::MAX as usize;
 
@@ -84,11 +87,11 @@ impl PrepareParams {
                 format!("at least 2 and at most {MAX_PARTICLES} particles"),
             ));
         }
-        if !(self.aspect_ratio.is_finite() && self.aspect_ratio >= 0.0) {
+        if !(self.aspect_ratio >= 0.0 && self.aspect_ratio <= MAX_ASPECT_RATIO) {
             return Err(Error::invalid(
                 "aspect_ratio",
                 self.aspect_ratio,
-                "a finite number >= 0",
+                format!("0 <= aspect_ratio <= {MAX_ASPECT_RATIO:e}"),
             ));
         }
         if !(self.phi > 0.0 && self.phi <= PHI_MAX) {

@@ -128,6 +128,7 @@ pub fn write_results(
         attr_i64(&g, "steps", stats.steps as i64)?;
         attr_str(&g, "protocol", stats.protocol)?;
         attr_str(&g, "backend", &stats.backend)?;
+        crate::faults::point("results.written").map_err(|e| e.to_string())?;
         attr_i64(&g, h5::COMPLETE, 1)?;
         file.flush()
     })()
