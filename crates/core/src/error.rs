@@ -112,7 +112,30 @@ pub trait ShowValue {
 /// in scientific notation.
 pub fn compact(x: f64) -> String {
     let d = x.to_string();
-    if d.len() <= 16 { d } else { format!("{x:e}") }
+    if d.len() <= 16 {
+        return d;
+    }
+    // Seven significant digits, trailing zeros dropped: 1e-300, 1.348181e101.
+    let s = format!("{x:.6e}");
+    match s.split_once('e') {
+        Some((m, e)) if m.contains('.') => {
+            format!("{}e{e}", m.trim_end_matches('0').trim_end_matches('.'))
+        }
+        _ => s,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::compact;
+
+    #[test]
+    fn numbers_in_messages_are_short() {
+        assert_eq!(compact(0.58), "0.58");
+        assert_eq!(compact(1e-300), "1e-300");
+        assert_eq!(compact(1.3481808638925482e101), "1.348181e101");
+        assert_eq!(compact(f64::INFINITY), "inf");
+    }
 }
 
 impl ShowValue for f64 {
