@@ -453,3 +453,34 @@ fn pressure_shear_compress_and_sweeps_resume_after_a_kill() {
         assert_same_run(&dir.join("whole").join(name), &dir.join("cut").join(name));
     }
 }
+
+#[test]
+fn a_signal_during_the_preparation_stops_it_at_once() {
+    let _one = serial();
+    let dir = scratch("faults_preparation_signal");
+    // A preparation of many seconds (40 000 particles compressed from 0.2 to 0.6).
+    let mut child = bin()
+        .current_dir(&dir)
+        .args(["shear", "--n", "40000", "--phi", "0.6", "--out", "big.h5", "--quiet", "--threads", "1"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while !dir.join("big.h5").exists() {
+        assert!(t0.elapsed() < Duration::from_secs(30), "the run file was never laid out");
+        sleep(Duration::from_millis(10));
+    }
+    sleep(Duration::from_millis(300));
+    let pid = child.id().to_string();
+    assert!(Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
+    let stopped = Instant::now();
+    let out = child.wait_with_output().unwrap();
+    assert!(stopped.elapsed() < Duration::from_secs(5), "the preparation went on for {:?}", stopped.elapsed());
+    let e = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(130), "{e}");
+    assert!(e.contains("interrupted the preparation"), "{e}");
+    // The laid-out file stays, for `resume` to start the run over; no checkpoint, no lock.
+    let o = run_in(&dir, &["info", "big.h5", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!dir.join("big.h5.checkpoint").exists() && !dir.join("big.h5.lock").exists());
+}

@@ -28,7 +28,7 @@ from ._core import (
 from .errors import InvalidParameterError, SimulationError, SpherocylError
 from .io import RunFile, Snapshot, axes_from_quaternions
 from .io import open  # noqa: A004 (reads a run file)
-from .runs import build_config, compress, default_config, pressure_shear, resume, shear
+from .runs import build_config, compress, default_config, plan, pressure_shear, resume, shear
 from .sweep import sweep
 
 __all__ = [
@@ -50,6 +50,7 @@ __all__ = [
     "local_alignment",
     "nematic_tensor",
     "open",
+    "plan",
     "pressure_shear",
     "resume",
     "s2",

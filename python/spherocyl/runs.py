@@ -78,6 +78,17 @@ def build_config(config: dict[str, Any] | None = None, **keys: Any) -> dict[str,
     return c
 
 
+def plan(protocol: str = "shear", *, config: dict[str, Any] | None = None, backend: str = "cpu",
+         precision: str = "f64", **keys: Any) -> dict[str, float]:
+    """What a run of ``protocol`` with these keys (as :func:`shear` takes them) would do, checked
+    as the run itself checks before it touches any file: the final box side, the preparation's
+    and the protocol's steps, the memory it needs. Raises
+    :class:`~spherocyl.errors.InvalidParameterError` naming the key of a run that would be
+    refused. Runs nothing."""
+    c = build_config(config, **keys)
+    return _core.check_run(protocol, _toml.dumps(c), backend, precision)
+
+
 def _run(
     protocol: str,
     config: dict[str, Any] | None,

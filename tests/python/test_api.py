@@ -288,3 +288,19 @@ def test_the_run_files_fabric_is_that_of_its_snapshots_contacts(tmp_path):
     np.testing.assert_allclose(run.series["fabric_tensor"][-1], direct, rtol=0, atol=1e-12)
     mean, err = run.results["fabric_xy"]
     assert mean == run.results["fabric_tensor"][0, 1] and err > 0
+
+
+def test_a_finished_run_file_is_kept_unless_overwrite(tmp_path):
+    keys = dict(n=60, phi=0.45, rate=2e-2, transient=0.02, strain=0.04, out=tmp_path / "r.h5")
+    first = spherocyl.shear(**keys)
+    before = (tmp_path / "r.h5").read_bytes()
+    with pytest.raises(spherocyl.InvalidParameterError, match="finished run.*overwrite=True"):
+        spherocyl.shear(**{**keys, "seed": 2})
+    assert (tmp_path / "r.h5").read_bytes() == before
+    again = spherocyl.shear(**{**keys, "seed": 2}, overwrite=True)
+    assert again.config["system"]["seed"] == 2 and first.config["system"]["seed"] == 1
+    # What a run would do, refused by name before anything is touched.
+    plan = spherocyl.plan("shear", n=1000, phi=0.58)
+    assert plan["protocol_steps"] == 400_000 and plan["box_side"] > 10
+    with pytest.raises(spherocyl.InvalidParameterError, match="dynamics.shear_rate"):
+        spherocyl.plan("shear", rate=1e-300)

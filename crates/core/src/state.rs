@@ -71,7 +71,7 @@ impl ParticleState {
     ) -> Result<Self> {
         let n = positions.len();
         if n < 2 {
-            return Err(Error::invalid("n", n, "at least 2 particles"));
+            return Err(Error::invalid("positions", format!("{n} rows"), "at least 2 particles (rows)"));
         }
         let check_len = |field: &'static str, len: usize| {
             if len == n {

@@ -196,6 +196,31 @@ pub fn run_batch(
     }
 }
 
+/// What a run of `protocol` with the configuration TOML would do, checked as a run checks
+/// before it touches any file: a dict of the final box side, the preparation's compression
+/// steps, the protocol's steps (an upper bound for compression cycles) and the memory it needs
+/// in bytes. Raises InvalidParameterError naming the key when the run would be refused.
+#[pyfunction]
+#[pyo3(signature = (protocol, config_toml, backend="cpu", precision="f64"))]
+pub fn check_run<'py>(
+    py: Python<'py>,
+    protocol: &str,
+    config_toml: &str,
+    backend: &str,
+    precision: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let kind = protocol_kind(py, protocol)?;
+    let backend = backend_of(py, backend, precision)?;
+    let config = config_of(py, config_toml, "configuration")?;
+    let plan = spherocyl_run::preflight::check(&config, kind, backend).map_err(|e| run_err(py, e))?;
+    let d = PyDict::new(py);
+    d.set_item("box_side", plan.preparation.box_side)?;
+    d.set_item("preparation_steps", plan.preparation.compression_steps)?;
+    d.set_item("protocol_steps", plan.protocol_steps)?;
+    d.set_item("memory_bytes", plan.memory_bytes)?;
+    Ok(d)
+}
+
 /// Who holds the run file at `path` (a running spherocyl run: its process and machine), or
 /// None when no run writes it.
 #[pyfunction]

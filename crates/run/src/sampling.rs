@@ -28,6 +28,18 @@ pub fn steps_of(steps: Option<u64>, strain: Option<f64>, p: &SimParams) -> Resul
                     "a run given in strain needs a shear rate != 0; give `steps`",
                 )
             })?;
+            let needed = (g / dg).round();
+            if !(needed < u64::MAX as f64) {
+                return Err(bad(
+                    "strain",
+                    spherocyl_core::compact(g),
+                    &format!(
+                        "a strain of fewer than 2^64 steps at |shear_rate| dt = {} (this one needs {})",
+                        spherocyl_core::compact(dg),
+                        spherocyl_core::compact(needed)
+                    ),
+                ));
+            }
             steps_for_strain(g, dg)
         }
         _ => {
