@@ -91,7 +91,7 @@ impl PrepareParams {
             return Err(Error::invalid(
                 "aspect_ratio",
                 self.aspect_ratio,
-                format!("0 <= aspect_ratio <= {MAX_ASPECT_RATIO:e}"),
+                format!("a number >= 0 and <= {MAX_ASPECT_RATIO:e}"),
             ));
         }
         if !(self.phi > 0.0 && self.phi <= PHI_MAX) {
