@@ -41,11 +41,11 @@ fn wrap_periodic(x: real, l: real) -> real {
 
 struct Wrapped { r: vec3<real>, v: vec3<real>, k: vec3<i32>, }
 
-// LeesEdwardsBox::wrap_image: wraps r into the box with the Lees-Edwards shift of x and v_x,
-// returning the box lengths subtracted per axis (x without the offset shifts).
-fn wrap_image(b: u32, r0: vec3<real>, v0: vec3<real>) -> Wrapped {
+// LeesEdwardsBox::wrap_image with the offset `off`: wraps r into the box with the
+// Lees-Edwards shift of x and v_x, returning the box lengths subtracted per axis (x without
+// the offset shifts).
+fn wrap_image(b: u32, off: real, r0: vec3<real>, v0: vec3<real>) -> Wrapped {
     let s = sys[b];
-    let off = dynr[b].offset;
     if (r0.x >= 0.0 && r0.x < s.lx && r0.y >= 0.0 && r0.y < s.ly && r0.z >= 0.0 && r0.z < s.lz) {
         return Wrapped(r0, v0, vec3<i32>(0));
     }
@@ -83,18 +83,16 @@ fn wrap_x(b: u32, x: real) -> real {
     return w;
 }
 
-// LeesEdwardsBox::advance: one step of the offset and the strain path.
-@compute @workgroup_size(SYS_WG)
-fn advance_box(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let b = gid.x;
-    if (b >= arrayLength(&sysi) || sysi[b].running == 0u) { return; }
+// LeesEdwardsBox::advance: the offset after this step, from the offset of the last one. The
+// first kernel of a step (which wraps the drifted positions) and `decide` (which stores it)
+// compute the same value.
+fn next_offset(b: u32) -> real {
     let s = sys[b];
-    dynr[b].since_build += s.dgamma_abs;
     var o: real;
     if (OFFSET_FROM_BASE) {
         // f32: increments far below the offset's ulp would vanish from a running sum; count
         // them from the exact offset the host wrote at the start of the submission instead.
-        let k = atomicAdd(&flags[FLAGS * b + FLAG_BASE_STEPS], 1u) + 1u;
+        let k = atomicLoad(&flags[FLAGS * b + FLAG_BASE_STEPS]) + 1u;
         o = dynr[b].offset_base + real(k) * s.shift_per_step;
         o -= s.lx * floor(o * s.inv_lx);
     } else {
@@ -103,8 +101,16 @@ fn advance_box(@builtin(global_invocation_id) gid: vec3<u32>) {
         if (o >= s.lx) { o -= s.lx; } else if (o < 0.0) { o += s.lx; }
     }
     if (o >= s.lx || o < 0.0) { o = 0.0; }
+    return o;
+}
+
+// One step of the box of system b (run by `decide` once the step's drift is done): the offset,
+// the strain path since the last build; a recorded step starts its P(beta_xy) counts afresh.
+fn advance_box(b: u32) {
+    let o = next_offset(b);
+    if (OFFSET_FROM_BASE) { atomicAdd(&flags[FLAGS * b + FLAG_BASE_STEPS], 1u); }
     dynr[b].offset = o;
-    // A recorded step starts this system's P(beta_xy) counts afresh.
+    dynr[b].since_build += sys[b].dgamma_abs;
     if (ctl.record != 0u) {
         for (var k = 0u; k < BETA_BINS; k++) { atomicStore(&beta[BETA_BINS * b + k], 0u); }
     }

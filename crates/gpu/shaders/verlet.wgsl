@@ -3,10 +3,13 @@
 // still listed carried over. A pair is always tested with its lower index first, as the core
 // does, so that both rows agree.
 
-// Whether pair (a, b), a < b, of system s is listed.
+// Whether pair (a, b), a < b, of system s is listed. Candidates beyond the system's range
+// (no pair of it reaches that far) are told from their positions alone.
 fn near_pair(bs: u32, a: u32, b: u32) -> bool {
     let mi = minimum_image(bs, pos[a].xyz - pos[b].xyz);
     let d = mi.d;
+    let range = sys[bs].range;
+    if (dot(d, d) >= range * range) { return false; }
     let sa = shape[a];
     let sb = shape[b];
     let cut = sa.y + sb.y + sys[bs].skin;
@@ -15,20 +18,46 @@ fn near_pair(bs: u32, a: u32, b: u32) -> bool {
     return dot(d, d) < reach * reach && segment_distance(d, axis[a].xyz, sa.x, axis[b].xyz, sb.x) < cut;
 }
 
-// The sorted candidate row of particle i (ascending partner, no duplicate) into new_j; the
-// history of its upper part from the current upper row.
-@compute @workgroup_size(WG)
-fn build_rows(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
-    if (i >= arrayLength(&shape)) { return; }
-    let b = psys[i];
-    if (!rebuilding(b)) { return; }
+// Each thread's new rows, sorted as they are built, in workgroup memory: entry k of the
+// thread at lane l is rows[k * REBUILD_WG + l]; upper partners in k < KU, lower ones after.
+var<workgroup> rows: array<u32, REBUILD_WG * (KU + KL)>;
+
+fn row_at(k: u32, lane: u32) -> u32 { return k * REBUILD_WG + lane; }
+
+// Inserts j into the sorted row of `cap` entries starting at entry `first` that holds `n`;
+// returns whether it was new (a partner met twice is skipped: with fewer than three cells
+// along an axis a cell is visited twice). A full row only counts it.
+struct Inserted { n: u32, new_partner: bool, }
+fn insert_sorted(first: u32, cap: u32, n: u32, lane: u32, j: u32) -> Inserted {
+    var k = n;
+    while (k > 0u && rows[row_at(first + k - 1u, lane)] > j) { k -= 1u; }
+    if (k > 0u && rows[row_at(first + k - 1u, lane)] == j) { return Inserted(n, false); }
+    if (n == cap) { return Inserted(n, true); }
+    for (var m = n; m > k; m -= 1u) { rows[row_at(first + m, lane)] = rows[row_at(first + m - 1u, lane)]; }
+    rows[row_at(first + k, lane)] = j;
+    return Inserted(n + 1u, true);
+}
+
+// The new rows of particle i of a rebuilding system: candidates from the 27 cells around it,
+// sorted into an upper row (partners above i) and a lower row (below). The upper row replaces
+// the old one, carrying the history and touching bit of every pair still listed (both rows are
+// sorted; the carried histories wait in pout, which this step's pair forces overwrite); the
+// lower row holds partners until `lower_row` points each at its pair's slot. Resets the
+// displacement and reference axis.
+@compute @workgroup_size(REBUILD_WG)
+fn build_rows(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
+    let b = rebuild_list[wid.y];
+    let th = thread_of(b, wid.x, lid.x, REBUILD_WG);
+    if (!th.ok) { return; }
+    let i = th.i;
+    let lane = lid.x;
     let s = sys[b];
     let si = sysi[b];
     let r = pos[i].xyz;
-    let base = KMAX * i;
-    var n = 0u;
-    var needed = 0u;
+    var up = 0u;
+    var lo = 0u;
+    var need_up = 0u;
+    var need_lo = 0u;
     let cy0 = i32(cell_coord(r.y, s.cell_wy, si.ny));
     let cz0 = i32(cell_coord(r.z, s.cell_wz, si.nz));
     for (var dy = -1; dy <= 1; dy++) {
@@ -46,87 +75,73 @@ fn build_rows(@builtin(global_invocation_id) gid: vec3<u32>) {
                 for (var e = cell_start[c]; e < cell_start[c + 1u]; e++) {
                     let j = cell_items[e];
                     if (j == i) { continue; }
-                    var listed: bool;
-                    if (i < j) { listed = near_pair(b, i, j); } else { listed = near_pair(b, j, i); }
-                    if (!listed) { continue; }
-                    // Sorted insertion, skipping a partner already met (fewer than three
-                    // cells along an axis visit a cell twice).
-                    var k = n;
-                    while (k > 0u && new_j[base + k - 1u] > j) { k -= 1u; }
-                    if (k > 0u && new_j[base + k - 1u] == j) { continue; }
-                    needed += 1u;
-                    if (n == KMAX) { continue; }
-                    for (var m = n; m > k; m -= 1u) { new_j[base + m] = new_j[base + m - 1u]; }
-                    new_j[base + k] = j;
-                    n += 1u;
+                    if (i < j) {
+                        if (!near_pair(b, i, j)) { continue; }
+                        let ins = insert_sorted(0u, KU, up, lane, j);
+                        up = ins.n;
+                        need_up += select(0u, 1u, ins.new_partner);
+                    } else {
+                        if (!near_pair(b, j, i)) { continue; }
+                        let ins = insert_sorted(KU, KL, lo, lane, j);
+                        lo = ins.n;
+                        need_lo += select(0u, 1u, ins.new_partner);
+                    }
                 }
             }
         }
     }
-    // Split: partners below i (lower row), above i (upper row).
-    var lo = 0u;
-    while (lo < n && new_j[base + lo] < i) { lo += 1u; }
-    let up = n - lo;
-    if (needed > n || up > KU || lo > KL) {
-        atomicMax(&flags[FLAGS * b + FLAG_OVERFLOW], max(needed, max(up, lo)));
+    if (need_up > KU || need_lo > KL) {
+        atomicMax(&flags[FLAGS * b + FLAG_OVERFLOW], max(need_up, need_lo));
     }
-    rown[ROW_SLOTS * i + ROW_NEW] = n;
-    // Carry the history over: the old and new upper rows are both sorted.
+    // Carry the history and touching bit over: the old and new upper rows are both sorted.
     let old_n = rown[ROW_SLOTS * i + ROW_UP];
     var o = 0u;
-    for (var k = 0u; k < min(up, KU); k++) {
-        let j = new_j[base + lo + k];
-        while (o < old_n && up_j[KU * i + o] < j) { o += 1u; }
-        var xi = vec3<real>(0.0);
-        if (o < old_n && up_j[KU * i + o] == j) { xi = hist_get(KU * i + o); }
-        let q = KU * i + k;
-        new_hist[3u * q] = xi.x; new_hist[3u * q + 1u] = xi.y; new_hist[3u * q + 2u] = xi.z;
+    var new_bits: array<u32, TOUCH_WORDS>;
+    for (var w = 0u; w < TOUCH_WORDS; w++) {
+        var bits = 0u;
+        for (var k = 32u * w; k < min(up, 32u * w + 32u); k++) {
+            let j = rows[row_at(k, lane)];
+            while (o < old_n && up_j[slot(o, i)] < j) { o += 1u; }
+            var xi = vec3<real>(0.0);
+            if (o < old_n && up_j[slot(o, i)] == j) {
+                xi = hist_get(slot(o, i));
+                if (touching(o, i)) { bits |= 1u << (k % 32u); }
+            }
+            pout_set(slot(k, i), POUT_FORCE, xi);
+        }
+        new_bits[w] = bits;
     }
-}
-
-// Replaces the upper rows by the new ones; resets the displacements and reference axes.
-@compute @workgroup_size(WG)
-fn commit_rows(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
-    if (i >= arrayLength(&shape)) { return; }
-    if (!rebuilding(psys[i])) { return; }
-    let n = rown[ROW_SLOTS * i + ROW_NEW];
-    let base = KMAX * i;
-    var lo = 0u;
-    while (lo < n && new_j[base + lo] < i) { lo += 1u; }
-    let up = min(n - lo, KU);
     for (var k = 0u; k < up; k++) {
-        let q = KU * i + k;
-        up_j[q] = new_j[base + lo + k];
-        hist_set(q, vec3<real>(new_hist[3u * q], new_hist[3u * q + 1u], new_hist[3u * q + 2u]));
+        let q = slot(k, i);
+        up_j[q] = rows[row_at(k, lane)];
+        hist_set(q, pout_get(q, POUT_FORCE));
     }
+    for (var w = 0u; w < TOUCH_WORDS; w++) { touch[slot(w, i)] = new_bits[w]; }
+    for (var k = 0u; k < lo; k++) { lo_ref[slot(k, i)] = rows[row_at(KU + k, lane)]; }
     rown[ROW_SLOTS * i + ROW_UP] = up;
-    rown[ROW_SLOTS * i + ROW_LO] = min(lo, KL);
+    rown[ROW_SLOTS * i + ROW_LO] = lo;
     disp[i] = vec4<real>(0.0);
     refax[i] = axis[i];
 }
 
-// Lower rows: for each partner j < i, the slot of pair (j, i) in j's upper row.
-@compute @workgroup_size(WG)
-fn lower_rows(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
-    if (i >= arrayLength(&shape)) { return; }
-    let b = psys[i];
-    if (!rebuilding(b)) { return; }
+// Lower rows: for each partner j < i (as `build_rows` left them), the slot of pair (j, i) in
+// j's new upper row (run by `pair_forces` on a rebuild, once every upper row is built).
+fn lower_row(i: u32, b: u32) {
     let lo = rown[ROW_SLOTS * i + ROW_LO];
     for (var k = 0u; k < lo; k++) {
-        let j = new_j[KMAX * i + k];
+        let j = lo_ref[slot(k, i)];
         // Binary search of i in j's sorted upper row.
+        let n = rown[ROW_SLOTS * j + ROW_UP];
         var a = 0u;
-        var e = rown[ROW_SLOTS * j + ROW_UP];
+        var e = n;
         while (a < e) {
             let m = (a + e) / 2u;
-            if (up_j[KU * j + m] < i) { a = m + 1u; } else { e = m; }
+            if (up_j[slot(m, j)] < i) { a = m + 1u; } else { e = m; }
         }
-        if (a < rown[ROW_SLOTS * j + ROW_UP] && up_j[KU * j + a] == i) {
-            lo_ref[KL * i + k] = KU * j + a;
+        if (a < n && up_j[slot(a, j)] == i) {
+            lo_ref[slot(k, i)] = slot(a, j);
         } else {
-            lo_ref[KL * i + k] = NO_SLOT;
+            lo_ref[slot(k, i)] = NO_SLOT;
             atomicAdd(&flags[FLAGS * b + FLAG_ASYM], 1u);
         }
     }

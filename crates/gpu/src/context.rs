@@ -59,9 +59,6 @@ pub struct GpuContext {
     f64: bool,
 }
 
-/// Storage buffers the step's bind group holds (lavapipe allows 32 per stage).
-pub(crate) const STORAGE_BUFFERS: u32 = crate::layout::STEP_STORAGE_BUFFERS;
-
 impl GpuContext {
     /// Opens a Vulkan adapter and a device with what `options` needs. Fails at once, naming
     /// what it looked for and what it found, when there is none.
@@ -134,26 +131,16 @@ impl GpuContext {
         };
         let info = adapter.get_info();
         let have = adapter.limits();
-        if have.max_storage_buffers_per_shader_stage < STORAGE_BUFFERS
-            || have.max_buffers_and_acceleration_structures_per_shader_stage < STORAGE_BUFFERS + 1
-        {
-            return Err(GpuError::Device {
-                adapter: info.name.clone(),
-                reason: format!(
-                    "allows {} storage buffers ({} buffers) per shader stage, the step needs {STORAGE_BUFFERS} ({})",
-                    have.max_storage_buffers_per_shader_stage,
-                    have.max_buffers_and_acceleration_structures_per_shader_stage,
-                    STORAGE_BUFFERS + 1
-                ),
-            });
-        }
+        // What the device allows: each ensemble checks its buffers, bindings per kernel,
+        // workgroups and workgroup memory against these (`GpuError::TooLarge`).
         let limits = wgpu::Limits {
-            max_storage_buffers_per_shader_stage: STORAGE_BUFFERS,
+            max_storage_buffers_per_shader_stage: have.max_storage_buffers_per_shader_stage,
             max_buffers_and_acceleration_structures_per_shader_stage: have
                 .max_buffers_and_acceleration_structures_per_shader_stage,
             max_storage_buffer_binding_size: have.max_storage_buffer_binding_size,
             max_buffer_size: have.max_buffer_size,
             max_compute_workgroups_per_dimension: have.max_compute_workgroups_per_dimension,
+            max_compute_workgroup_storage_size: have.max_compute_workgroup_storage_size,
             ..Default::default()
         };
         let features = if want_f64 {

@@ -2,26 +2,27 @@
 //! dispatches per step (on a step that rebuilds no list and on one that does), the bytes an
 //! ensemble holds per particle and the bytes its kernels load and store per particle-step.
 //!
-//! Bytes moved are a model, not a measurement: for each kernel of [`STEP`], the elements of
+//! Bytes moved are a model, not a measurement: for each kernel ([`Kernel`]), the elements of
 //! each buffer its threads load and store per unit of work ([`Per`]), counted by hand from the
 //! shader; a test holds each kernel's list to the buffers naga finds it binds, reading and
 //! writing ([`crate::reflect`]). Loads of a system's constants (the same element for every
-//! thread of the system) are counted once per system. The workload ([`Workload`]: listed and
-//! touching pairs, rebuild and record rates) comes from a run.
+//! thread of the system) are counted once per system; workgroup memory is not counted. The
+//! workload ([`Workload`]: listed and touching pairs, rebuild and record rates) comes from a
+//! run.
 
 use crate::context::Precision;
 use crate::layout::{Buf, Extent};
-use crate::shader::STEP;
+use crate::shader::{Kernel, step_kernels};
 
 /// A unit of work, counted per particle-step by [`Workload::per_particle_step`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Per {
-    /// Every particle, every step.
+    /// Every particle.
     Particle,
-    /// Every system, every step (loads of its constants by all its threads, counted once).
+    /// Every system (loads of its constants by all its threads, counted once).
     System,
-    /// Every cell, every step.
-    Cell,
+    /// Once per dispatch.
+    Dispatch,
     /// Every listed partner of an upper row.
     UpperSlot,
     /// Every touching partner of an upper row.
@@ -30,19 +31,23 @@ pub enum Per {
     LowerSlot,
     /// Every touching partner of a lower row.
     LowerTouching,
-    /// Every particle of a system that rebuilds its list this step.
+    /// Every system that rebuilds its list.
+    RebuiltSystem,
+    /// Every particle of a system that rebuilds its list.
     RebuiltParticle,
     /// Every candidate partner a rebuilt particle tests (the particles of 27 cells).
     RebuiltCandidate,
+    /// Every candidate within the system's interaction range (tested beyond its position).
+    RebuiltNear,
     /// Every listed partner of an upper row being rebuilt.
     RebuiltUpperSlot,
     /// Every listed partner of a lower row being rebuilt.
     RebuiltLowerSlot,
-    /// Every cell of a system that rebuilds its list this step.
+    /// Every cell of a system that rebuilds its list.
     RebuiltCell,
-    /// Every particle on a recorded step.
+    /// Every particle, on a recorded step only.
     RecordedParticle,
-    /// Every system on a recorded step.
+    /// Every system, on a recorded step only.
     RecordedSystem,
 }
 
@@ -74,11 +79,16 @@ pub struct Workload {
     pub rebuild_rate: f64,
     /// Candidate partners a rebuilt particle tests.
     pub candidates: f64,
+    /// Of those, the ones within the system's interaction range.
+    pub near: f64,
     /// Cells per particle.
     pub cells_per_particle: f64,
     /// Systems per particle.
     pub systems_per_particle: f64,
-    /// Fraction of steps recorded.
+    /// Particles of the ensemble.
+    pub particles: f64,
+    /// Fraction of steps recorded (each ends with `gather_kick`; the one after starts with
+    /// `kick_drift`; every other step starts with `gather_kick_drift`).
     pub record_rate: f64,
 }
 
@@ -88,11 +98,13 @@ impl Workload {
         match per {
             Per::Particle => 1.0,
             Per::System => self.systems_per_particle,
-            Per::Cell => self.cells_per_particle,
+            Per::Dispatch => 1.0 / self.particles.max(1.0),
             Per::UpperSlot | Per::LowerSlot => self.listed,
             Per::UpperTouching | Per::LowerTouching => self.touching,
+            Per::RebuiltSystem => self.rebuild_rate * self.systems_per_particle,
             Per::RebuiltParticle => self.rebuild_rate,
             Per::RebuiltCandidate => self.rebuild_rate * self.candidates,
+            Per::RebuiltNear => self.rebuild_rate * self.near,
             Per::RebuiltUpperSlot | Per::RebuiltLowerSlot => self.rebuild_rate * self.listed,
             Per::RebuiltCell => self.rebuild_rate * self.cells_per_particle,
             Per::RecordedParticle => self.record_rate,
@@ -104,42 +116,72 @@ impl Workload {
     pub fn rebuilding(&self, rebuild: bool) -> Workload {
         Workload { rebuild_rate: if rebuild { 1.0 } else { 0.0 }, ..*self }
     }
+
+    /// The fraction of steps that run kernel `k`.
+    pub fn runs(&self, k: Kernel) -> f64 {
+        match k {
+            Kernel::GatherKickDrift => 1.0 - self.record_rate,
+            Kernel::KickDrift | Kernel::GatherKick | Kernel::ReduceObservations => self.record_rate,
+            _ => 1.0,
+        }
+    }
 }
 
-/// The counted traffic of one kernel of [`STEP`].
+/// The counted traffic of one kernel.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct KernelTraffic {
-    /// Entry point.
-    pub entry: &'static str,
-    /// What its threads load and store.
+    /// The kernel.
+    pub kernel: Kernel,
+    /// What its threads load and store each time it runs.
     pub touches: &'static [Touch],
 }
 
 use Buf::*;
 use Per::*;
 
-/// What each kernel of [`STEP`] loads and stores, in [`STEP`] order. A buffer a kernel only
-/// queries for its length, or touches only on a rare event (a box crossing, an overflow),
-/// is listed with zero elements.
-pub const TRAFFIC: [KernelTraffic; STEP.len()] = [
+/// A word of touching bits changes when one of its pairs starts or stops touching: at the
+/// paper's rates, a few steps in a hundred.
+const TOUCH_WORD_CHANGES: f64 = 0.02;
+
+/// What each kernel loads and stores, in [`Kernel::ALL`] order. A buffer a kernel only
+/// queries for its length, or touches only on a rare event (a box crossing, an overflow, a
+/// pair that stops touching), is listed with zero elements.
+pub const TRAFFIC: [KernelTraffic; 10] = [
     KernelTraffic {
-        entry: "advance_box",
-        touches: &[
-            t(Sys, System, 1.0, 0.0),
-            t(SysI, System, 1.0, 0.0),
-            t(DynR, System, 1.0, 1.0),
-            t(Flags, System, 1.0, 1.0),
-            t(Beta, RecordedSystem, 0.0, 36.0),
-        ],
-    },
-    KernelTraffic {
-        entry: "kick_drift",
+        kernel: Kernel::GatherKickDrift,
         touches: &[
             t(Sys, System, 1.0, 0.0),
             t(SysI, System, 1.0, 0.0),
             t(DynR, System, 1.0, 0.0),
-            t(Flags, Particle, 1.0, 1.0),
-            t(PSys, Particle, 1.0, 0.0),
+            t(Flags, System, 1.0, 0.0),
+            t(Flags, Particle, 1.0 / 64.0, 1.0 / 64.0),
+            t(RowN, Particle, 2.0, 0.0),
+            t(Touch, Particle, 1.0, 0.0),
+            t(LoRef, LowerSlot, 1.0, 0.0),
+            t(Touch, LowerSlot, 1.0, 0.0),
+            t(POut, LowerTouching, 6.0, 0.0),
+            t(Force, Particle, 1.0, 0.0),
+            t(Torque, Particle, 1.0, 0.0),
+            t(Shape, Particle, 1.0, 0.0),
+            t(Pos, Particle, 1.0, 1.0),
+            t(Vel, Particle, 1.0, 1.0),
+            t(AngM, Particle, 1.0, 1.0),
+            t(AngV, Particle, 0.0, 1.0),
+            t(Quat, Particle, 1.0, 1.0),
+            t(Axis, Particle, 1.0, 1.0),
+            t(Disp, Particle, 1.0, 1.0),
+            t(RefAx, Particle, 1.0, 0.0),
+            t(Image, Particle, 0.0, 0.0),
+        ],
+    },
+    KernelTraffic {
+        kernel: Kernel::KickDrift,
+        touches: &[
+            t(Sys, System, 1.0, 0.0),
+            t(SysI, System, 1.0, 0.0),
+            t(DynR, System, 1.0, 0.0),
+            t(Flags, System, 1.0, 0.0),
+            t(Flags, Particle, 1.0 / 64.0, 1.0 / 64.0),
             t(Shape, Particle, 1.0, 0.0),
             t(Pos, Particle, 1.0, 1.0),
             t(Vel, Particle, 1.0, 1.0),
@@ -155,53 +197,42 @@ pub const TRAFFIC: [KernelTraffic; STEP.len()] = [
         ],
     },
     KernelTraffic {
-        entry: "decide",
+        kernel: Kernel::Decide,
         touches: &[
             t(Sys, System, 1.0, 0.0),
             t(SysI, System, 1.0, 0.0),
             t(DynR, System, 1.0, 1.0),
             t(Flags, System, 4.0, 4.0),
+            t(Beta, RecordedSystem, 0.0, 36.0),
+            t(RebuildList, RebuiltSystem, 0.0, 1.0),
+            t(DispatchArgs, Dispatch, 0.0, 6.0),
         ],
     },
     KernelTraffic {
-        entry: "cell_count_kernel",
+        kernel: Kernel::CellCount,
         touches: &[
-            t(Sys, System, 1.0, 0.0),
-            t(SysI, System, 1.0, 0.0),
-            t(Flags, System, 1.0, 0.0),
-            t(PSys, Particle, 1.0, 0.0),
-            t(Shape, Particle, 0.0, 0.0),
+            t(Sys, RebuiltSystem, 1.0, 0.0),
+            t(SysI, RebuiltSystem, 1.0, 0.0),
+            t(RebuildList, RebuiltSystem, 1.0, 0.0),
             t(Pos, RebuiltParticle, 1.0, 0.0),
             t(RowN, RebuiltParticle, 0.0, 1.0),
             t(CellCount, RebuiltParticle, 1.0, 1.0),
         ],
     },
     KernelTraffic {
-        entry: "scan_local",
+        kernel: Kernel::ScanCells,
         touches: &[
-            t(CellCount, Cell, 1.0, 0.0),
-            t(CellStart, Cell, 0.0, 1.0),
-            t(ScanSums, Cell, 0.0, 1.0 / 256.0),
+            t(SysI, RebuiltSystem, 1.0, 0.0),
+            t(RebuildList, RebuiltSystem, 1.0, 0.0),
+            t(CellCount, RebuiltCell, 1.0, 0.0),
+            t(CellStart, RebuiltCell, 0.0, 1.0),
         ],
     },
     KernelTraffic {
-        entry: "scan_blocks",
-        touches: &[t(CellCount, Cell, 0.0, 0.0), t(ScanSums, Cell, 1.0 / 256.0, 1.0 / 256.0)],
-    },
-    KernelTraffic {
-        entry: "scan_add",
+        kernel: Kernel::CellScatter,
         touches: &[
-            t(CellCount, Cell, 0.0, 0.0),
-            t(CellStart, Cell, 1.0, 1.0),
-            t(ScanSums, Cell, 1.0 / 256.0, 0.0),
-        ],
-    },
-    KernelTraffic {
-        entry: "cell_scatter",
-        touches: &[
-            t(Flags, System, 1.0, 0.0),
-            t(PSys, Particle, 1.0, 0.0),
-            t(Shape, Particle, 0.0, 0.0),
+            t(SysI, RebuiltSystem, 1.0, 0.0),
+            t(RebuildList, RebuiltSystem, 1.0, 0.0),
             t(RowN, RebuiltParticle, 1.0, 0.0),
             t(CellCount, RebuiltParticle, 1.0, 1.0),
             t(CellStart, RebuiltParticle, 1.0, 0.0),
@@ -209,116 +240,90 @@ pub const TRAFFIC: [KernelTraffic; STEP.len()] = [
         ],
     },
     KernelTraffic {
-        entry: "build_rows",
+        kernel: Kernel::BuildRows,
         touches: &[
-            t(Sys, System, 1.0, 0.0),
-            t(SysI, System, 1.0, 0.0),
-            t(DynR, System, 1.0, 0.0),
-            t(Flags, System, 1.0, 0.0),
-            t(PSys, Particle, 1.0, 0.0),
+            t(Sys, RebuiltSystem, 1.0, 0.0),
+            t(SysI, RebuiltSystem, 1.0, 0.0),
+            t(DynR, RebuiltSystem, 1.0, 0.0),
+            t(RebuildList, RebuiltSystem, 1.0, 0.0),
+            t(Flags, RebuiltParticle, 0.0, 0.0),
             t(Shape, RebuiltParticle, 1.0, 0.0),
             t(Pos, RebuiltParticle, 1.0, 0.0),
-            t(Axis, RebuiltParticle, 1.0, 0.0),
-            t(RowN, RebuiltParticle, 1.0, 1.0),
-            t(CellStart, RebuiltParticle, 54.0, 0.0),
-            t(CellItems, RebuiltCandidate, 1.0, 0.0),
-            t(Shape, RebuiltCandidate, 1.0, 0.0),
-            t(Pos, RebuiltCandidate, 1.0, 0.0),
-            t(Axis, RebuiltCandidate, 1.0, 0.0),
-            t(NewJ, RebuiltUpperSlot, 2.0, 1.0),
-            t(NewJ, RebuiltLowerSlot, 1.0, 1.0),
-            t(UpJ, RebuiltUpperSlot, 1.0, 0.0),
-            t(Hist, RebuiltUpperSlot, 3.0, 0.0),
-            t(NewHist, RebuiltUpperSlot, 0.0, 3.0),
-        ],
-    },
-    KernelTraffic {
-        entry: "commit_rows",
-        touches: &[
-            t(Flags, System, 1.0, 0.0),
-            t(PSys, Particle, 1.0, 0.0),
-            t(Shape, Particle, 0.0, 0.0),
+            t(Axis, RebuiltParticle, 2.0, 0.0),
             t(RowN, RebuiltParticle, 1.0, 2.0),
-            t(Axis, RebuiltParticle, 1.0, 0.0),
+            t(CellStart, RebuiltParticle, 54.0, 0.0),
+            t(Touch, RebuiltParticle, 1.0, 1.0),
             t(Disp, RebuiltParticle, 0.0, 1.0),
             t(RefAx, RebuiltParticle, 0.0, 1.0),
-            t(NewJ, RebuiltLowerSlot, 1.0, 0.0),
-            t(NewJ, RebuiltUpperSlot, 1.0, 0.0),
-            t(UpJ, RebuiltUpperSlot, 0.0, 1.0),
-            t(NewHist, RebuiltUpperSlot, 3.0, 0.0),
-            t(Hist, RebuiltUpperSlot, 0.0, 3.0),
-        ],
-    },
-    KernelTraffic {
-        entry: "lower_rows",
-        touches: &[
-            t(Flags, System, 1.0, 0.0),
-            t(PSys, Particle, 1.0, 0.0),
-            t(Shape, Particle, 0.0, 0.0),
-            t(RowN, RebuiltParticle, 1.0, 0.0),
-            t(NewJ, RebuiltLowerSlot, 1.0, 0.0),
-            t(RowN, RebuiltLowerSlot, 2.0, 0.0),
-            t(UpJ, RebuiltLowerSlot, 6.0, 0.0),
+            t(CellItems, RebuiltCandidate, 1.0, 0.0),
+            t(Pos, RebuiltCandidate, 1.0, 0.0),
+            t(Shape, RebuiltNear, 1.0, 0.0),
+            t(Axis, RebuiltNear, 1.0, 0.0),
+            t(UpJ, RebuiltUpperSlot, 1.0, 1.0),
+            t(Hist, RebuiltUpperSlot, 3.0, 3.0),
+            t(POut, RebuiltUpperSlot, 3.0, 3.0),
             t(LoRef, RebuiltLowerSlot, 0.0, 1.0),
         ],
     },
     KernelTraffic {
-        entry: "pair_forces",
+        kernel: Kernel::PairForces,
         touches: &[
             t(Sys, System, 1.0, 0.0),
             t(SysI, System, 1.0, 0.0),
             t(DynR, System, 1.0, 0.0),
-            t(PSys, Particle, 1.0, 0.0),
+            t(Flags, System, 1.0, 0.0),
             t(RowN, Particle, 1.0, 0.0),
             t(Shape, Particle, 1.0, 0.0),
             t(Pos, Particle, 1.0, 0.0),
             t(Vel, Particle, 1.0, 0.0),
             t(Axis, Particle, 1.0, 0.0),
             t(AngV, Particle, 1.0, 0.0),
+            t(Touch, Particle, 1.0, TOUCH_WORD_CHANGES),
             t(UpJ, UpperSlot, 1.0, 0.0),
             t(Shape, UpperSlot, 1.0, 0.0),
             t(Pos, UpperSlot, 1.0, 0.0),
             t(Axis, UpperSlot, 1.0, 0.0),
-            t(Hist, UpperSlot, 0.0, 3.0),
-            t(POut, UpperSlot, 0.0, 1.0),
             t(Vel, UpperTouching, 1.0, 0.0),
             t(AngV, UpperTouching, 1.0, 0.0),
-            t(Hist, UpperTouching, 3.0, 0.0),
-            t(POut, UpperTouching, 0.0, 9.0),
+            t(Hist, UpperTouching, 3.0, 3.0),
+            t(POut, UpperTouching, 0.0, 6.0),
+            t(Force, Particle, 0.0, 1.0),
+            t(Torque, Particle, 0.0, 1.0),
+            t(RowN, RebuiltParticle, 1.0, 0.0),
+            t(LoRef, RebuiltLowerSlot, 1.0, 1.0),
+            t(RowN, RebuiltLowerSlot, 2.0, 0.0),
+            t(UpJ, RebuiltLowerSlot, 3.0, 0.0),
             t(ObsPart, RecordedParticle, 0.0, 25.0),
         ],
     },
     KernelTraffic {
-        entry: "gather_kick",
+        kernel: Kernel::GatherKick,
         touches: &[
             t(Sys, System, 1.0, 0.0),
             t(SysI, System, 1.0, 0.0),
-            t(PSys, Particle, 1.0, 0.0),
             t(RowN, Particle, 2.0, 0.0),
+            t(Touch, Particle, 1.0, 0.0),
+            t(LoRef, LowerSlot, 1.0, 0.0),
+            t(Touch, LowerSlot, 1.0, 0.0),
+            t(POut, LowerTouching, 6.0, 0.0),
             t(Shape, Particle, 1.0, 0.0),
-            t(Axis, Particle, 1.0, 0.0),
             t(Force, Particle, 1.0, 1.0),
             t(Torque, Particle, 1.0, 1.0),
-            t(Vel, Particle, 1.0, 1.0),
-            t(AngM, Particle, 1.0, 1.0),
-            t(AngV, Particle, 0.0, 1.0),
-            t(LoRef, LowerSlot, 1.0, 0.0),
-            t(POut, LowerSlot, 1.0, 0.0),
-            t(POut, LowerTouching, 6.0, 0.0),
-            t(POut, UpperSlot, 1.0, 0.0),
-            t(POut, UpperTouching, 6.0, 0.0),
-            t(Pos, RecordedParticle, 1.0, 0.0),
-            t(AngV, RecordedParticle, 1.0, 0.0),
-            t(ObsPart, RecordedParticle, 0.0, 23.0),
-            t(Beta, RecordedParticle, 1.0, 1.0),
+            t(Vel, Particle, 2.0, 1.0),
+            t(AngM, Particle, 2.0, 1.0),
+            t(Axis, Particle, 2.0, 0.0),
+            t(AngV, Particle, 1.0, 1.0),
+            t(Pos, Particle, 1.0, 0.0),
+            t(ObsPart, Particle, 0.0, 23.0),
+            t(Beta, Particle, 1.0, 1.0),
         ],
     },
     KernelTraffic {
-        entry: "reduce_observations",
+        kernel: Kernel::ReduceObservations,
         touches: &[
             t(SysI, System, 1.0, 0.0),
-            t(ObsPart, RecordedParticle, 48.0, 0.0),
-            t(ObsSys, RecordedSystem, 0.0, 48.0),
+            t(ObsPart, Particle, 48.0, 0.0),
+            t(ObsSys, System, 0.0, 48.0),
         ],
     },
 ];
@@ -339,13 +344,14 @@ impl Bytes {
     }
 }
 
-/// Bytes the kernels of a step move per particle-step under `w`, in precision `p`
-/// (recorded-only kernels weighted by the record rate through their units of work).
+/// Bytes the kernels of a step move per particle-step under `w`, in precision `p`, each
+/// kernel weighted by the fraction of steps that run it.
 pub fn bytes_moved(p: Precision, w: &Workload) -> Bytes {
     let mut b = Bytes::default();
     for k in &TRAFFIC {
+        let runs = w.runs(k.kernel);
         for x in k.touches {
-            let units = w.per_particle_step(x.per);
+            let units = runs * w.per_particle_step(x.per);
             let size = x.buf.def().ty.bytes(p) as f64;
             b.read += units * x.reads * size;
             b.written += units * x.writes * size;
@@ -362,7 +368,7 @@ pub fn bytes_held_per_particle(e: &Extent, p: Precision) -> f64 {
 /// Dispatches of one step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct StepDispatches {
-    /// Encoded on a step that is not recorded.
+    /// Encoded on a step that is not recorded, after one that was not either.
     pub encoded: usize,
     /// Of those, launching workgroups when no system rebuilds its list.
     pub working_idle: usize,
@@ -372,14 +378,16 @@ pub struct StepDispatches {
     pub encoded_recorded: usize,
 }
 
-/// The dispatches of a step of [`STEP`].
+/// The dispatches of a step ([`step_kernels`]).
 pub fn step_dispatches() -> StepDispatches {
-    let plain = STEP.iter().filter(|k| !k.recorded_only).count();
-    let idle = STEP
-        .iter()
-        .filter(|k| !k.recorded_only && !k.dispatch.is_indirect())
-        .count();
-    StepDispatches { encoded: plain, working_idle: idle, working_rebuilding: plain, encoded_recorded: STEP.len() }
+    let plain = step_kernels(true, false);
+    let idle = plain.iter().filter(|k| !k.dispatch().is_indirect()).count();
+    StepDispatches {
+        encoded: plain.len(),
+        working_idle: idle,
+        working_rebuilding: plain.len(),
+        encoded_recorded: step_kernels(true, true).len(),
+    }
 }
 
 impl Workload {
@@ -397,7 +405,8 @@ impl Workload {
             }
         }
         ens.check()?;
-        let (mut particles, mut listed, mut touching, mut rebuilt, mut cells, mut candidates) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let (mut particles, mut listed, mut touching, mut rebuilt, mut cells) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        let (mut candidates, mut near) = (0.0, 0.0);
         for (b, &built0) in builds0.iter().enumerate() {
             let c = ens.download_checkpoint(b)?;
             let n = c.position.len() as f64;
@@ -411,14 +420,19 @@ impl Workload {
             rebuilt += (ens.builds(b)? - built0) as f64 * n;
             cells += ncells;
             candidates += n * (visited * n / ncells - 1.0);
+            // Estimated from the density: the particles within a sphere of the range.
+            let density = n / c.lengths.iter().product::<f64>();
+            near += n * (4.0 / 3.0 * std::f64::consts::PI * c.range.powi(3) * density).min(visited * n / ncells - 1.0);
         }
         Ok(Workload {
             listed: listed / particles,
             touching: touching / particles,
             rebuild_rate: rebuilt / (particles * steps.max(1) as f64),
             candidates: candidates / particles,
+            near: near / particles,
             cells_per_particle: cells / particles,
             systems_per_particle: nb as f64 / particles,
+            particles,
             record_rate: 1.0 / every as f64,
         })
     }

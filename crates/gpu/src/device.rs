@@ -2,15 +2,17 @@
 
 use crate::error::{GpuError, Result};
 
-/// A storage buffer holding `bytes` (at least 16 bytes: a binding cannot be empty).
-pub(crate) fn storage(device: &wgpu::Device, label: &str, bytes: &[u8]) -> wgpu::Buffer {
+/// A storage buffer holding `bytes` (at least 16 bytes: a binding cannot be empty), with the
+/// `extra` usages.
+pub(crate) fn storage(device: &wgpu::Device, label: &str, bytes: &[u8], extra: wgpu::BufferUsages) -> wgpu::Buffer {
     let size = bytes.len().max(16).next_multiple_of(4) as u64;
     let buf = device.create_buffer(&wgpu::BufferDescriptor {
         label: Some(label),
         size,
         usage: wgpu::BufferUsages::STORAGE
             | wgpu::BufferUsages::COPY_DST
-            | wgpu::BufferUsages::COPY_SRC,
+            | wgpu::BufferUsages::COPY_SRC
+            | extra,
         mapped_at_creation: true,
     });
     {
@@ -21,14 +23,15 @@ pub(crate) fn storage(device: &wgpu::Device, label: &str, bytes: &[u8]) -> wgpu:
     buf
 }
 
-/// A zeroed storage buffer of `size` bytes.
-pub(crate) fn zeroed(device: &wgpu::Device, label: &str, size: u64) -> wgpu::Buffer {
+/// A zeroed storage buffer of `size` bytes, with the `extra` usages.
+pub(crate) fn zeroed(device: &wgpu::Device, label: &str, size: u64, extra: wgpu::BufferUsages) -> wgpu::Buffer {
     device.create_buffer(&wgpu::BufferDescriptor {
         label: Some(label),
         size: size.max(16).next_multiple_of(4),
         usage: wgpu::BufferUsages::STORAGE
             | wgpu::BufferUsages::COPY_DST
-            | wgpu::BufferUsages::COPY_SRC,
+            | wgpu::BufferUsages::COPY_SRC
+            | extra,
         mapped_at_creation: false,
     })
 }

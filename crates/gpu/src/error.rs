@@ -103,6 +103,16 @@ pub enum DeviceLimit {
         /// Entry point.
         kernel: &'static str,
     },
+    /// The workgroup memory of the named kernel (the rows it sorts there).
+    WorkgroupStorage {
+        /// Entry point.
+        kernel: &'static str,
+    },
+    /// The storage buffers one kernel may bind, exceeded by the named kernel.
+    StorageBuffers {
+        /// Entry point.
+        kernel: &'static str,
+    },
 }
 
 impl std::fmt::Display for DeviceLimit {
@@ -110,13 +120,20 @@ impl std::fmt::Display for DeviceLimit {
         match self {
             DeviceLimit::BindingBytes { buffer } => write!(f, "the buffer `{buffer}` (bytes in one storage binding)"),
             DeviceLimit::Workgroups { kernel } => write!(f, "the kernel `{kernel}` (workgroups in one dispatch)"),
+            DeviceLimit::WorkgroupStorage { kernel } => {
+                write!(f, "the kernel `{kernel}` (bytes of workgroup memory for its rows)")
+            }
+            DeviceLimit::StorageBuffers { kernel } => write!(f, "the kernel `{kernel}` (storage buffers it binds)"),
         }
     }
 }
 
 fn advice(what: &DeviceLimit) -> &'static str {
     match what {
-        DeviceLimit::BindingBytes { .. } => ", or use f32 or a smaller row capacity",
+        DeviceLimit::BindingBytes { .. } | DeviceLimit::StorageBuffers { .. } => {
+            ", or use f32 or a smaller row capacity"
+        }
+        DeviceLimit::WorkgroupStorage { .. } => ", or use a smaller row capacity",
         DeviceLimit::Workgroups { .. } => "",
     }
 }

@@ -70,9 +70,9 @@ pub fn probe_pairs(
     }
     let d = &ctx.device;
     let n = pairs.len() as u64;
-    let inb = storage(d, ProbeBuf::In.def().name, &encode_reals(&input, precision));
+    let inb = storage(d, ProbeBuf::In.def().name, &encode_reals(&input, precision), wgpu::BufferUsages::empty());
     let out_bytes = ProbeBuf::Out.bytes(&n, precision);
-    let outb = zeroed(d, ProbeBuf::Out.def().name, out_bytes);
+    let outb = zeroed(d, ProbeBuf::Out.def().name, out_bytes, wgpu::BufferUsages::empty());
     let entries: Vec<(u32, bool)> = ProbeBuf::ALL.iter().map(|b| (b.def().binding, b.def().read_only())).collect();
     let bgl = layout(d, "probe", &entries, &[]);
     let pl = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {

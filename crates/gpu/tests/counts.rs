@@ -7,16 +7,16 @@ use std::collections::BTreeMap;
 
 use spherocyl_gpu::counts::{TRAFFIC, Workload, bytes_held_per_particle, bytes_moved, step_dispatches};
 use spherocyl_gpu::reflect::entry_uses;
-use spherocyl_gpu::shader::{STEP, step_source};
+use spherocyl_gpu::shader::{Kernel, step_source};
 use spherocyl_gpu::{EnsembleOptions, GpuEnsemble, Precision};
 
 #[test]
 fn each_kernels_counted_traffic_is_what_it_binds() {
-    let uses = entry_uses(&step_source(Precision::F64, 16, 16)).unwrap();
-    assert_eq!(TRAFFIC.len(), STEP.len());
-    for (k, model) in STEP.iter().zip(&TRAFFIC) {
-        assert_eq!(k.entry, model.entry);
-        let bound: BTreeMap<&str, (bool, bool)> = uses[k.entry]
+    let uses = entry_uses(&step_source(Precision::F64, 16, 16, 1000)).unwrap();
+    assert_eq!(TRAFFIC.len(), Kernel::ALL.len());
+    for (&k, model) in Kernel::ALL.iter().zip(&TRAFFIC) {
+        assert_eq!(k, model.kernel);
+        let bound: BTreeMap<&str, (bool, bool)> = uses[k.entry()]
             .iter()
             .filter(|u| u.group == 0)
             .map(|u| (u.name.as_str(), (u.read, u.write)))
@@ -28,11 +28,11 @@ fn each_kernels_counted_traffic_is_what_it_binds() {
             e.1 |= x.writes > 0.0;
         }
         let names = |m: &BTreeMap<&str, (bool, bool)>| m.keys().map(|s| s.to_string()).collect::<Vec<_>>();
-        assert_eq!(names(&counted), names(&bound), "{}: the buffers counted and the buffers bound", k.entry);
+        assert_eq!(names(&counted), names(&bound), "{}: the buffers counted and the buffers bound", k.entry());
         for (name, (r, w)) in &counted {
             let (br, bw) = bound[name];
-            assert!(!r || br, "{}: counts loads of `{name}` but never loads it", k.entry);
-            assert!(!w || bw, "{}: counts stores to `{name}` but never stores to it", k.entry);
+            assert!(!r || br, "{}: counts loads of `{name}` but never loads it", k.entry());
+            assert!(!w || bw, "{}: counts stores to `{name}` but never stores to it", k.entry());
         }
     }
 }

@@ -6,11 +6,11 @@
 use std::collections::BTreeSet;
 
 use spherocyl_gpu::Precision;
-use spherocyl_gpu::layout::{Buf, Ctl, ProbeBuf, STRUCTS, flag, obs, pair_out, probe_in, probe_out, row};
+use spherocyl_gpu::layout::{Buf, Ctl, ProbeBuf, STRUCTS, args, flag, obs, pair_out, probe_in, probe_out, row};
 use spherocyl_gpu::shader::{PROBE_FILES, STEP_FILES, probe_prelude, step_prelude};
 
 /// The arrays indexed by named slots.
-const SLOT_ARRAYS: [&str; 7] = ["flags", "obs_part", "obs_sys", "pout", "rown", "probe_in", "probe_out"];
+const SLOT_ARRAYS: [&str; 8] = ["flags", "obs_part", "obs_sys", "pout", "rown", "dispatch_args", "probe_in", "probe_out"];
 
 /// `src` without its `//` comments.
 fn code(src: &str) -> String {
@@ -122,7 +122,7 @@ type Module = (&'static str, String, Vec<(&'static str, &'static str)>);
 
 fn modules() -> [Module; 2] {
     [
-        ("step", step_prelude(Precision::F64, 16, 16), STEP_FILES.to_vec()),
+        ("step", step_prelude(Precision::F64, 16, 16, 1000), STEP_FILES.to_vec()),
         ("probe", probe_prelude(Precision::F64), PROBE_FILES.to_vec()),
     ]
 }
@@ -198,8 +198,9 @@ fn every_binding_and_slot_of_the_layout_is_used() {
     for b in ProbeBuf::ALL {
         assert!(probe.contains(b.def().name), "the probe never uses `{}`", b.def().name);
     }
+    // `dispatch_args` is a single record: no shader needs its length.
     let slots = |prefix: &str, len: &str, names: Vec<&str>, used: &BTreeSet<String>| {
-        assert!(used.contains(len), "{len} unused");
+        assert!(used.contains(len) || len == args::TABLE.len_name, "{len} unused");
         for n in names {
             assert!(used.contains(&format!("{prefix}{n}")), "slot {prefix}{n} unused by the shaders");
         }
@@ -209,6 +210,7 @@ fn every_binding_and_slot_of_the_layout_is_used() {
     slots(obs::TABLE.prefix, obs::TABLE.len_name, obs::TABLE.slots.iter().map(|s| s.name).collect(), &step);
     slots(row::TABLE.prefix, row::TABLE.len_name, names(row::TABLE.slots), &step);
     slots(pair_out::TABLE.prefix, pair_out::TABLE.len_name, names(pair_out::TABLE.slots), &step);
+    slots(args::TABLE.prefix, args::TABLE.len_name, names(args::TABLE.slots), &step);
     slots(probe_in::TABLE.prefix, probe_in::TABLE.len_name, names(probe_in::TABLE.slots), &probe);
     slots(probe_out::TABLE.prefix, probe_out::TABLE.len_name, names(probe_out::TABLE.slots), &probe);
 }
@@ -216,7 +218,7 @@ fn every_binding_and_slot_of_the_layout_is_used() {
 #[test]
 fn the_prelude_declares_the_layout_in_both_precisions() {
     for p in [Precision::F64, Precision::F32] {
-        let pre = step_prelude(p, 24, 24);
+        let pre = step_prelude(p, 24, 24, 1000);
         assert!(pre.contains(&format!("alias real = {};", p.name())));
         assert!(pre.contains("@group(0) @binding(0) var<storage, read> sys: array<System>;"), "{pre}");
         assert!(pre.contains(&format!("const OBS: u32 = {}u;", obs::LEN)));

@@ -27,6 +27,7 @@ use crate::error::{GpuError, Result};
 use crate::layout::{Buf, Extent, SystemIndex};
 use pack::{HostSystem, Particles, Systems};
 use resources::{Buffers, Pipelines};
+pub use submit::Encoded;
 
 /// How an ensemble is laid out.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -75,6 +76,9 @@ pub struct GpuEnsemble {
     buffers: Buffers,
     pipelines: Pipelines,
     encoder: Option<wgpu::CommandEncoder>,
+    /// Whether the last step's end (`gather_kick`) is still to be encoded.
+    end_pending: bool,
+    encoded: Encoded,
     pending: u32,
     last_submission: Option<wgpu::SubmissionIndex>,
     /// Whether the last step encoded was recorded.
@@ -107,9 +111,9 @@ impl GpuEnsemble {
         let records = Systems::of(&checkpoints)?;
         let extent = records.extent(ku, kl);
         resources::check_fits(ctx, &extent, p)?;
-        let particles = Particles::of(&checkpoints, &records, ku, kl);
+        let particles = Particles::of(&checkpoints, &records, &extent);
         let buffers = Buffers::new(&ctx.device, &extent, &records, &particles, p);
-        let pipelines = Pipelines::new(&ctx.device, p, ku, kl, &buffers)?;
+        let pipelines = Pipelines::new(ctx, p, &extent, &buffers)?;
         Ok(GpuEnsemble {
             device: ctx.device.clone(),
             queue: ctx.queue.clone(),
@@ -120,6 +124,8 @@ impl GpuEnsemble {
             buffers,
             pipelines,
             encoder: None,
+            end_pending: false,
+            encoded: Encoded::default(),
             pending: 0,
             last_submission: None,
             recorded: false,
@@ -153,6 +159,11 @@ impl GpuEnsemble {
     /// The buffer lengths of this ensemble.
     pub fn extent(&self) -> Extent {
         self.extent
+    }
+
+    /// Storage buffers kernel `k` binds (those it uses).
+    pub fn bindings(&self, k: crate::shader::Kernel) -> usize {
+        self.pipelines.bindings(k)
     }
 
     /// Precision of the shaders.

@@ -150,7 +150,19 @@ impl Systems {
             cells: self.cells as u64,
             ku: ku as u64,
             kl: kl as u64,
+            largest: self.host.iter().map(|h| h.n as u64).max().unwrap_or(0),
         }
+    }
+
+    /// The start of each system's first cell (its first particle) and one past the last cell
+    /// (all particles): the entries of `cell_start` that a system's prefix sum never writes.
+    pub fn cell_start(&self) -> Vec<u32> {
+        let mut starts = vec![0u32; self.cells + 1];
+        for h in &self.host {
+            starts[h.index.cell_first as usize] = h.first as u32;
+        }
+        starts[self.cells] = self.particles as u32;
+        starts
     }
 }
 
@@ -177,9 +189,9 @@ fn host_system(c: &SimulationCheckpoint, first: usize, index: SystemIndex) -> Re
     })
 }
 
-/// The per-particle arrays of the step buffers, in device order (vec4 per vector).
+/// The per-particle arrays of the step buffers, in device order (vec4 per vector; rows
+/// slot-major).
 pub(super) struct Particles {
-    psys: Vec<u32>,
     shape: Vec<f64>,
     pos: Vec<f64>,
     vel: Vec<f64>,
@@ -195,6 +207,7 @@ pub(super) struct Particles {
     up_j: Vec<u32>,
     rown: Vec<u32>,
     hist: Vec<f64>,
+    touch: Vec<u32>,
     lo_ref: Vec<u32>,
 }
 
@@ -203,13 +216,12 @@ fn vec4s(v: &[[f64; 3]]) -> Vec<f64> {
 }
 
 impl Particles {
-    /// The particles of `checkpoints` (placed as `systems` says), their lists as rows of `ku`
-    /// upper and `kl` lower slots.
-    pub fn of(checkpoints: &[SimulationCheckpoint], systems: &Systems, ku: u32, kl: u32) -> Self {
+    /// The particles of `checkpoints` (placed as `systems` says), their lists as rows of
+    /// `e.ku` upper and `e.kl` lower slots.
+    pub fn of(checkpoints: &[SimulationCheckpoint], systems: &Systems, e: &Extent) -> Self {
         let n_total = systems.particles;
-        let (kus, kls) = (ku as usize, kl as usize);
+        let (kus, kls) = (e.ku as usize, e.kl as usize);
         let mut p = Particles {
-            psys: Vec::with_capacity(n_total),
             shape: Vec::with_capacity(4 * n_total),
             pos: vec![],
             vel: vec![],
@@ -225,18 +237,18 @@ impl Particles {
             up_j: vec![0; n_total * kus],
             rown: vec![0; row::LEN * n_total],
             hist: vec![0.0; 3 * n_total * kus],
+            touch: vec![0; e.touch_words() as usize * n_total],
             lo_ref: vec![NO_SLOT; n_total * kls],
         };
-        for (b, (c, h)) in checkpoints.iter().zip(&systems.host).enumerate() {
-            p.push_system(b as u32, c);
-            p.push_rows(c, h.first, kus, kls);
+        for (c, h) in checkpoints.iter().zip(&systems.host) {
+            p.push_system(c);
+            p.push_rows(c, h.first, n_total);
         }
         p
     }
 
-    fn push_system(&mut self, b: u32, c: &SimulationCheckpoint) {
+    fn push_system(&mut self, c: &SimulationCheckpoint) {
         for i in 0..c.position.len() {
-            self.psys.push(b);
             self.shape.extend_from_slice(&[
                 0.5 * c.length[i],
                 0.5 * c.diameter[i],
@@ -258,17 +270,24 @@ impl Particles {
         self.refax.extend(vec4s(&c.reference_axis));
     }
 
-    /// The Verlet list of one system (whose first particle is `first`) as rows.
-    fn push_rows(&mut self, c: &SimulationCheckpoint, first: usize, kus: usize, kls: usize) {
+    /// The Verlet list of one system (whose first particle is `first`, of `total`) as
+    /// slot-major rows. A pair's touching bit starts set where its history is not zero (the
+    /// bit says that the history may need forgetting; the first force evaluation sets every
+    /// bit anew).
+    fn push_rows(&mut self, c: &SimulationCheckpoint, first: usize, total: usize) {
         for (k, (&i, &j)) in c.pair_owner.iter().zip(&c.pair_partner).enumerate() {
             let (gi, gj) = (first + i as usize, first + j as usize);
             let up = row::LEN * gi + row::UP;
-            let q = gi * kus + self.rown[up] as usize;
+            let ku = self.rown[up] as usize;
+            let q = ku * total + gi;
             self.up_j[q] = gj as u32;
             self.hist[3 * q..3 * q + 3].copy_from_slice(&c.pair_history[k]);
+            if c.pair_history[k] != [0.0; 3] {
+                self.touch[(ku / 32) * total + gi] |= 1 << (ku % 32);
+            }
             self.rown[up] += 1;
             let lo = row::LEN * gj + row::LO;
-            self.lo_ref[gj * kls + self.rown[lo] as usize] = q as u32;
+            self.lo_ref[self.rown[lo] as usize * total + gj] = q as u32;
             self.rown[lo] += 1;
         }
     }
@@ -283,7 +302,6 @@ pub(super) fn contents(buf: Buf, s: &Systems, a: &Particles, p: Precision) -> Op
         Buf::SysI => Some(bytemuck::cast_slice(&s.index).to_vec()),
         Buf::DynR => reals(reals_of(&s.dynamic)),
         Buf::Flags => words(&s.flags),
-        Buf::PSys => words(&a.psys),
         Buf::Shape => reals(&a.shape),
         Buf::Pos => reals(&a.pos),
         Buf::Vel => reals(&a.vel),
@@ -299,16 +317,16 @@ pub(super) fn contents(buf: Buf, s: &Systems, a: &Particles, p: Precision) -> Op
         Buf::UpJ => words(&a.up_j),
         Buf::RowN => words(&a.rown),
         Buf::Hist => reals(&a.hist),
+        Buf::Touch => words(&a.touch),
         Buf::LoRef => words(&a.lo_ref),
+        Buf::CellStart => words(&s.cell_start()),
         Buf::POut
-        | Buf::NewJ
-        | Buf::NewHist
         | Buf::CellCount
-        | Buf::CellStart
-        | Buf::ScanSums
         | Buf::CellItems
         | Buf::ObsPart
         | Buf::ObsSys
-        | Buf::Beta => None,
+        | Buf::Beta
+        | Buf::DispatchArgs
+        | Buf::RebuildList => None,
     }
 }

@@ -13,7 +13,7 @@ use super::{GpuEnsemble, GpuObservation};
 use crate::context::Precision;
 use crate::device::read_ranges;
 use crate::error::{GpuError, Result};
-use crate::layout::{Buf, SystemDyn, decode_reals, flag, obs, pair_out, row};
+use crate::layout::{Buf, SystemDyn, decode_reals, flag, obs, row};
 
 /// Reals read back as a real-valued host struct.
 fn decode_struct<T: bytemuck::Pod>(b: &[u8], p: Precision) -> T {
@@ -36,7 +36,7 @@ impl GpuEnsemble {
         (self.buffers.get(b), first * bytes, count * bytes)
     }
 
-    fn read(&mut self, spans: &[(Buf, u64, u64)]) -> Result<Vec<Vec<u8>>> {
+    pub(super) fn read(&mut self, spans: &[(Buf, u64, u64)]) -> Result<Vec<Vec<u8>>> {
         self.flush();
         let ranges: Vec<_> = spans.iter().map(|&(b, first, count)| self.span(b, first, count)).collect();
         read_ranges(&self.device, &self.queue, &ranges)
@@ -179,6 +179,14 @@ impl GpuEnsemble {
         Ok(Simulation::restore(self.download_checkpoint(b)?)?)
     }
 
+    /// The slots of system `b`'s rows in buffer `buf` of `width` elements per slot, for
+    /// `slots` slots per particle: one span per slot (rows are slot-major).
+    fn row_spans(&self, b: usize, buf: Buf, width: u64, slots: u64) -> Vec<(Buf, u64, u64)> {
+        let s = &self.systems[b];
+        let (f, n, total) = (s.first as u64, s.n as u64, self.extent.particles);
+        (0..slots).map(|k| (buf, width * (k * total + f), width * n)).collect()
+    }
+
     /// [`GpuEnsemble::download`] as a checkpoint. Checks the ensemble first, so that no
     /// snapshot or checkpoint is ever taken of a state that went wrong since the last check.
     pub fn download_checkpoint(&mut self, b: usize) -> Result<SimulationCheckpoint> {
@@ -188,7 +196,7 @@ impl GpuEnsemble {
         self.check_system(b)?;
         let p = self.options.precision;
         let s = self.systems[b].clone();
-        let (f, n, ku) = (s.first as u64, s.n as u64, self.ku as u64);
+        let (f, n, ku) = (s.first as u64, s.n as u64, self.extent.ku);
         let rl = row::LEN as u64;
         let vectors = [
             Buf::Pos,
@@ -205,15 +213,18 @@ impl GpuEnsemble {
         let mut spans: Vec<(Buf, u64, u64)> = vectors.iter().map(|&v| (v, f, n)).collect();
         spans.extend([
             (Buf::Image, f, n),
-            (Buf::UpJ, f * ku, n * ku),
             (Buf::RowN, rl * f, rl * n),
-            (Buf::Hist, 3 * f * ku, 3 * n * ku),
             (Buf::DynR, b as u64, 1),
             (Buf::Flags, (flag::LEN * b) as u64, flag::LEN as u64),
         ]);
-        let bytes: [Vec<u8>; 16] = self.read(&spans)?.try_into().expect("one range per span");
-        let [pos, vel, angm, angv, quat, axis, force, torque, disp, refax, image, up_j, rown, hist, dynr, flags] =
-            bytes;
+        spans.extend(self.row_spans(b, Buf::UpJ, 1, ku));
+        spans.extend(self.row_spans(b, Buf::Hist, 3, ku));
+        let mut bytes = self.read(&spans)?.into_iter();
+        let mut next = || bytes.next().expect("one range per span");
+        let [pos, vel, angm, angv, quat, axis, force, torque, disp, refax, image, rown, dynr, flags] =
+            std::array::from_fn(|_| next());
+        let up_j: Vec<Vec<u32>> = (0..ku).map(|_| words(&next())).collect();
+        let hist: Vec<Vec<f64>> = (0..ku).map(|_| decode_reals(&next(), p)).collect();
         let v3 = |b: &[u8]| vec3s(&decode_reals(b, p));
         let orientation: Vec<[f64; 4]> =
             decode_reals(&quat, p).chunks_exact(4).map(|c| [c[3], c[0], c[1], c[2]]).collect();
@@ -221,17 +232,15 @@ impl GpuEnsemble {
             .chunks_exact(4)
             .map(|c| [c[0], c[1], c[2]])
             .collect();
-        let (up_j, rown, hist) = (words(&up_j), words(&rown), decode_reals(&hist, p));
+        let rown = words(&rown);
         let dynr: SystemDyn = decode_struct(&dynr, p);
         let flags = words(&flags);
         let (mut owner, mut partner, mut history) = (vec![], vec![], vec![]);
-        let kus = ku as usize;
         for i in 0..s.n {
             for k in 0..rown[row::LEN * i + row::UP] as usize {
-                let q = i * kus + k;
                 owner.push(i as u32);
-                partner.push(up_j[q] - s.first as u32);
-                history.push([hist[3 * q], hist[3 * q + 1], hist[3 * q + 2]]);
+                partner.push(up_j[k][i] - s.first as u32);
+                history.push([hist[k][3 * i], hist[k][3 * i + 1], hist[k][3 * i + 2]]);
             }
         }
         Ok(SimulationCheckpoint {
@@ -275,24 +284,22 @@ impl GpuEnsemble {
     /// Pairs `(i, j)`, `i < j`, of system `b` that touched at the last force evaluation, in
     /// list order (the core's `Simulation::contacts` order).
     pub fn touching_pairs(&mut self, b: usize) -> Result<Vec<(u32, u32)>> {
+        let (ku, words_per) = (self.extent.ku, self.extent.touch_words());
+        let rl = row::LEN as u64;
         let s = &self.systems[b];
-        let (f, n, ku) = (s.first as u64, s.n as u64, self.ku as u64);
-        let (rl, po) = (row::LEN as u64, pair_out::LEN as u64);
-        let bytes = self.read(&[
-            (Buf::UpJ, f * ku, n * ku),
-            (Buf::RowN, rl * f, rl * n),
-            (Buf::POut, po * f * ku, po * n * ku),
-        ])?;
-        let (up_j, rown) = (words(&bytes[0]), words(&bytes[1]));
-        let pout = decode_reals(&bytes[2], self.options.precision);
+        let mut spans = vec![(Buf::RowN, rl * s.first as u64, rl * s.n as u64)];
+        spans.extend(self.row_spans(b, Buf::UpJ, 1, ku));
+        spans.extend(self.row_spans(b, Buf::Touch, 1, words_per));
+        let bytes = self.read(&spans)?;
+        let rown = words(&bytes[0]);
+        let up_j: Vec<Vec<u32>> = bytes[1..1 + ku as usize].iter().map(|b| words(b)).collect();
+        let touch: Vec<Vec<u32>> = bytes[1 + ku as usize..].iter().map(|b| words(b)).collect();
         let s = &self.systems[b];
-        let kus = ku as usize;
         let mut out = Vec::new();
         for i in 0..s.n {
             for k in 0..rown[row::LEN * i + row::UP] as usize {
-                let q = i * kus + k;
-                if pout[pair_out::LEN * q + pair_out::TOUCHING] != 0.0 {
-                    out.push((i as u32, up_j[q] - s.first as u32));
+                if (touch[k / 32][i] >> (k % 32)) & 1 != 0 {
+                    out.push((i as u32, up_j[k][i] - s.first as u32));
                 }
             }
         }

@@ -1,13 +1,27 @@
 //! Encoding steps and submitting them: each step is one compute pass of the kernels of
-//! [`STEP`], many steps one submission.
+//! [`step_kernels`], many steps one submission. A step that is not recorded leaves its end
+//! (`gather_kick`) to the first kernel of the next one; [`GpuEnsemble::flush`] encodes it
+//! before anything is read or changed.
 
 use std::mem::offset_of;
 
 use super::GpuEnsemble;
 use super::resources::{CONTROL_NORMAL, CONTROL_RECORD, workgroups};
 use crate::context::Precision;
-use crate::layout::{Buf, SystemDyn, encode_reals, flag, real_field};
-use crate::shader::STEP;
+use crate::layout::{Buf, SystemDyn, args, encode_reals, flag, real_field};
+use crate::shader::{Kernel, STEP_END, step_kernels};
+
+/// Dispatches encoded so far, by kind.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Encoded {
+    /// Steps.
+    pub steps: u64,
+    /// Dispatches with a grid set by the host.
+    pub direct: u64,
+    /// Dispatches with a grid set by the device (the rebuild kernels: none when no system
+    /// rebuilds).
+    pub indirect: u64,
+}
 
 impl GpuEnsemble {
     /// Advances every active system by one step (encoded; submitted in batches).
@@ -28,6 +42,11 @@ impl GpuEnsemble {
         self.check()
     }
 
+    /// Dispatches encoded so far.
+    pub fn encoded(&self) -> Encoded {
+        self.encoded
+    }
+
     /// f32: a new submission's steps count from the host's exact offsets.
     fn write_offset_bases(&self) {
         let p = Precision::F32;
@@ -41,29 +60,53 @@ impl GpuEnsemble {
         }
     }
 
-    pub(super) fn encode_step(&mut self, record: bool) {
+    fn encoder(&mut self) -> &mut wgpu::CommandEncoder {
         if self.encoder.is_none() && self.options.precision == Precision::F32 {
             self.write_offset_bases();
         }
-        let enc = self.encoder.get_or_insert_with(|| {
+        self.encoder.get_or_insert_with(|| {
             self.device
                 .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("steps") })
-        });
-        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-            label: Some("step"),
-            timestamp_writes: None,
-        });
-        pass.set_bind_group(0, &self.pipelines.group, &[]);
-        let ctl = if record { CONTROL_RECORD } else { CONTROL_NORMAL };
-        pass.set_bind_group(1, &self.pipelines.control[ctl], &[]);
-        for (k, kernel) in STEP.iter().enumerate() {
-            if kernel.recorded_only && !record {
-                continue;
+        })
+    }
+
+    /// Encodes `kernels` as one compute pass with control `ctl`.
+    fn encode_pass(&mut self, kernels: &[Kernel], ctl: usize) {
+        let extent = self.extent;
+        let mut encoder = self.encoder.take().expect("an encoder");
+        {
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("step"),
+                timestamp_writes: None,
+            });
+            pass.set_bind_group(1, &self.pipelines.control[ctl], &[]);
+            for &k in kernels {
+                let (pipeline, group) = self.pipelines.kernel(k);
+                pass.set_pipeline(pipeline);
+                pass.set_bind_group(0, group, &[]);
+                match k.dispatch().indirect_slot() {
+                    Some(at) => {
+                        let offset = (at * std::mem::size_of::<u32>()) as u64;
+                        pass.dispatch_workgroups_indirect(self.buffers.get(Buf::DispatchArgs), offset);
+                        self.encoded.indirect += 1;
+                    }
+                    None => {
+                        let [x, y] = workgroups(k.dispatch(), &extent);
+                        pass.dispatch_workgroups(x as u32, y as u32, 1);
+                        self.encoded.direct += 1;
+                    }
+                }
             }
-            pass.set_pipeline(self.pipelines.kernel(k));
-            pass.dispatch_workgroups(workgroups(kernel.dispatch, &self.extent) as u32, 1, 1);
         }
-        drop(pass);
+        self.encoder = Some(encoder);
+    }
+
+    pub(super) fn encode_step(&mut self, record: bool) {
+        self.encoder();
+        let kernels = step_kernels(self.end_pending, record);
+        self.encode_pass(&kernels, if record { CONTROL_RECORD } else { CONTROL_NORMAL });
+        self.end_pending = !record;
+        self.encoded.steps += 1;
         for s in self.systems.iter_mut().filter(|s| s.active) {
             let dt = s.params.dt;
             s.step += 1;
@@ -93,7 +136,22 @@ impl GpuEnsemble {
         self.pending = 0;
     }
 
+    /// Ends the last step if its end was left open, and submits everything encoded: before
+    /// the host reads or changes anything on the device.
     pub(super) fn flush(&mut self) {
+        if self.end_pending {
+            self.encoder();
+            self.encode_pass(&[STEP_END], CONTROL_NORMAL);
+            self.end_pending = false;
+        }
         self.submit();
+    }
+
+    /// The grids `decide` set for the rebuild kernels of the last step: (workgroups per
+    /// system, rebuilding systems) of the per-particle ones. Zero when no system rebuilt.
+    pub fn rebuild_grid(&mut self) -> crate::Result<[u32; 2]> {
+        let bytes = self.read(&[(Buf::DispatchArgs, 0, args::LEN as u64)])?;
+        let a: Vec<u32> = bytemuck::pod_collect_to_vec(&bytes[0]);
+        Ok([a[args::PARTICLES_X], a[args::PARTICLES_Y]])
     }
 }

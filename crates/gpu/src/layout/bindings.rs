@@ -4,10 +4,9 @@
 
 use spherocyl_core::protocol::BETA_BINS;
 
-use super::slots::{flag, obs, pair_out, probe_in, probe_out, row};
+use super::slots::{args, flag, obs, pair_out, probe_in, probe_out, row};
 use super::structs::{Control, HostStruct, StructDef, SystemDyn, SystemIndex, SystemReal};
 use crate::context::Precision;
-use crate::shader::SCAN_WG;
 
 /// Element type of a bound array (or the type of a uniform).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -110,6 +109,15 @@ pub struct Extent {
     pub ku: u64,
     /// Slots of a lower row.
     pub kl: u64,
+    /// Particles of the largest system (the per-particle grids are this wide per system).
+    pub largest: u64,
+}
+
+impl Extent {
+    /// Words of touching bits per particle (one bit per upper slot).
+    pub fn touch_words(&self) -> u64 {
+        self.ku.div_ceil(32).max(1)
+    }
 }
 
 /// Declares an enum of the bindings of one bind group, numbered in order, with their
@@ -161,9 +169,10 @@ macro_rules! bindings {
 }
 
 bindings! {
-    /// The storage buffers of the step (one bind group for the whole ensemble). Per-particle
-    /// vectors are vec4 with the last lane unused, except `quat`, which holds a quaternion as
-    /// (x, y, z, w) = (imaginary part, scalar part), as nalgebra stores it.
+    /// The storage buffers of the step (each kernel binds those it uses). Per-particle vectors
+    /// are vec4 with the last lane unused, except `quat`, which holds a quaternion as
+    /// (x, y, z, w) = (imaginary part, scalar part), as nalgebra stores it. Rows are slot-major:
+    /// slot k of particle i is entry k * particles + i (times the record's length).
     pub enum Buf in group 0, sized by e: Extent {
         /// Per-system constants.
         Sys = "sys": Read Ty::Struct(SystemReal::DEF), e.systems;
@@ -173,9 +182,7 @@ bindings! {
         DynR = "dynr": ReadWrite Ty::Struct(SystemDyn::DEF), e.systems;
         /// FLAGS slots per system.
         Flags = "flags": ReadWrite Ty::AtomicU32, flag::LEN as u64 * e.systems;
-        /// The system of each particle (padded to 16 bytes).
-        PSys = "psys": Read Ty::U32, e.particles;
-        /// (h = L/2, radius = D/2, 1/I_par, 1/I_perp); its length is the particle count (never padded).
+        /// (h = L/2, radius = D/2, 1/I_par, 1/I_perp).
         Shape = "shape": Read Ty::Vec4Real, e.particles;
         /// Positions.
         Pos = "pos": ReadWrite Ty::Vec4Real, e.particles;
@@ -189,9 +196,9 @@ bindings! {
         Quat = "quat": ReadWrite Ty::Vec4Real, e.particles;
         /// Spine axes.
         Axis = "axis": ReadWrite Ty::Vec4Real, e.particles;
-        /// Forces.
+        /// Forces; from `pair_forces` to the sum, each particle's share of its upper row.
         Force = "force": ReadWrite Ty::Vec4Real, e.particles;
-        /// Torques.
+        /// Torques; from `pair_forces` to the sum, each particle's share of its upper row.
         Torque = "torque": ReadWrite Ty::Vec4Real, e.particles;
         /// Peculiar displacements since the last list build.
         Disp = "disp": ReadWrite Ty::Vec4Real, e.particles;
@@ -199,26 +206,22 @@ bindings! {
         RefAx = "refax": ReadWrite Ty::Vec4Real, e.particles;
         /// Box crossings.
         Image = "image": ReadWrite Ty::Vec4I32, e.particles;
-        /// Upper rows: partners j > i of particle i, sorted, KU slots per particle.
-        UpJ = "up_j": ReadWrite Ty::U32, e.particles * e.ku;
         /// Row lengths and the cell of each particle: ROW_SLOTS per particle.
         RowN = "rown": ReadWrite Ty::U32, row::LEN as u64 * e.particles;
-        /// Tangential history xi of each upper slot (stride 3).
+        /// Upper rows: partners j > i of particle i, sorted, KU slots per particle.
+        UpJ = "up_j": ReadWrite Ty::U32, e.particles * e.ku;
+        /// Tangential history xi of each upper slot (3 reals).
         Hist = "hist": ReadWrite Ty::Real, 3 * e.particles * e.ku;
-        /// Output of each upper slot: PAIR_OUT reals.
+        /// What each touching upper slot gives the partner: PAIR_OUT reals.
         POut = "pout": ReadWrite Ty::Real, pair_out::LEN as u64 * e.particles * e.ku;
+        /// Touching bits of the upper slots: bit k % 32 of word k / 32 (TOUCH_WORDS per particle).
+        Touch = "touch": ReadWrite Ty::U32, e.touch_words() * e.particles;
         /// Lower rows: for each partner j < i, sorted, the upper slot of pair (j, i); KL per particle.
         LoRef = "lo_ref": ReadWrite Ty::U32, e.particles * e.kl;
-        /// Rebuild scratch: the full sorted row (KMAX per particle).
-        NewJ = "new_j": ReadWrite Ty::U32, e.particles * (e.ku + e.kl);
-        /// Rebuild scratch: the carried history of the new upper row.
-        NewHist = "new_hist": ReadWrite Ty::Real, 3 * e.particles * e.ku;
         /// Cell list by counting sort: the count of each cell.
         CellCount = "cell_count": ReadWrite Ty::AtomicU32, e.cells;
         /// The first item of each cell (and one past the last).
         CellStart = "cell_start": ReadWrite Ty::U32, e.cells + 1;
-        /// Block sums of the prefix sum.
-        ScanSums = "scan_sums": ReadWrite Ty::U32, e.cells.div_ceil(SCAN_WG as u64);
         /// The particles, by cell.
         CellItems = "cell_items": ReadWrite Ty::U32, e.particles;
         /// Observation records: OBS values per particle.
@@ -227,6 +230,10 @@ bindings! {
         ObsSys = "obs_sys": ReadWrite Ty::Real, obs::LEN as u64 * e.systems;
         /// P(beta_xy) counts, BETA_BINS per system.
         Beta = "beta": ReadWrite Ty::AtomicU32, BETA_BINS as u64 * e.systems;
+        /// The workgroups of the rebuild kernels (DISPATCH_ARGS; also an indirect buffer).
+        DispatchArgs = "dispatch_args": ReadWrite Ty::U32, args::LEN as u64;
+        /// The systems that rebuild their list this step, in `dispatch_args`' count.
+        RebuildList = "rebuild_list": ReadWrite Ty::U32, e.systems;
     }
 }
 
@@ -266,9 +273,9 @@ mod tests {
             Buf::Sys.def().wgsl().lines().last(),
             Some("@group(0) @binding(0) var<storage, read> sys: array<System>;")
         );
-        let e = Extent { particles: 10, systems: 2, cells: 300, ku: 16, kl: 16 };
-        assert_eq!(Buf::POut.bytes(&e, Precision::F64), 10 * 16 * 10 * 8);
+        let e = Extent { particles: 10, systems: 2, cells: 300, ku: 40, kl: 40, largest: 6 };
+        assert_eq!(Buf::POut.bytes(&e, Precision::F64), 10 * 40 * 6 * 8);
         assert_eq!(Buf::Sys.bytes(&e, Precision::F32), 2 * 24 * 4);
-        assert_eq!(Buf::ScanSums.elements(&e), 2);
+        assert_eq!(Buf::Touch.elements(&e), 2 * 10);
     }
 }

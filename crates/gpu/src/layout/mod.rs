@@ -9,7 +9,7 @@ pub mod slots;
 pub mod structs;
 
 pub use bindings::{Access, BindingDef, Buf, Ctl, Extent, ProbeBuf, STEP_STORAGE_BUFFERS, Ty};
-pub use slots::{Reduce, Slot, SlotTable, flag, obs, pair_out, probe_in, probe_out, row};
+pub use slots::{Reduce, Slot, SlotTable, args, flag, obs, pair_out, probe_in, probe_out, row};
 pub use structs::{
     Control, HostStruct, STRUCTS, Scalar, StructDef, SystemDyn, SystemIndex, SystemReal, cell_dims, real_field,
 };
@@ -35,6 +35,7 @@ pub fn step_declarations() -> String {
     s += &obs::TABLE.wgsl_reduction(OBS_REDUCED_BY_MAX);
     s += &row::TABLE.wgsl();
     s += &pair_out::TABLE.wgsl();
+    s += &args::TABLE.wgsl();
     for b in Buf::ALL {
         s += &b.def().wgsl();
     }

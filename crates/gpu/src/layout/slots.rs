@@ -1,7 +1,7 @@
 //! The records of the step: named slots of the per-system `flags`, the per-particle and
-//! per-system observation records, the per-particle row record `rown` and the per-pair
-//! outputs `pout` (and the probe's records), each declared once with [`slots!`]. The host
-//! indexes with the Rust constants (`flag::BAD`, `obs::KIN`, ...), the shaders with the WGSL
+//! per-system observation records, the per-particle row record `rown`, the per-pair outputs
+//! `pout`, the rebuild kernels' `dispatch_args` (and the probe's records), each declared once
+//! with [`slots!`]. The host indexes with the Rust constants (`flag::BAD`, `obs::KIN`, ...), the shaders with the WGSL
 //! constants emitted from the same table (`FLAG_BAD`, `OBS_KIN`, ...).
 
 /// How a slot of the observation record is reduced over a system's particles.
@@ -198,24 +198,39 @@ slots! {
         UP[1] = (),
         /// Length of the lower row.
         LO[1] = (),
-        /// Length of the row being rebuilt.
-        NEW[1] = (),
         /// Cell of the particle at the last build.
         CELL[1] = (),
     }
 }
 
 slots! {
-    /// Slots of `pout`, per upper-row slot (real): the pair's results.
+    /// Slots of `pout`, per upper-row slot (real): what a touching pair (i, j), i < j, gives
+    /// its partner j, valid where its touching bit is set (i sums its own share over its row in
+    /// `pair_forces`). During a rebuild, FORCE holds the carried history of the new slot.
     pub mod pair_out: (), "PAIR_OUT", "POUT_" {
-        /// Force on i.
+        /// Force on the owner i (j gets its opposite).
         FORCE[3] = (),
-        /// Torque on i.
-        TORQUE_I[3] = (),
-        /// Torque on j.
+        /// Torque on j, a_j x (-f).
         TORQUE_J[3] = (),
-        /// 1 when the pair touches.
-        TOUCHING[1] = (),
+    }
+}
+
+slots! {
+    /// Slots of `dispatch_args` (u32), written by `decide`: the workgroups of the rebuild
+    /// kernels, as `dispatch_workgroups_indirect` reads them (zero when no system rebuilds).
+    pub mod args: (), "DISPATCH_ARGS", "ARGS_" {
+        /// Per-particle rebuild kernels: workgroups per system (of the largest rebuilding one).
+        PARTICLES_X[1] = (),
+        /// Per-particle rebuild kernels: rebuilding systems.
+        PARTICLES_Y[1] = (),
+        /// Per-particle rebuild kernels: 1.
+        PARTICLES_Z[1] = (),
+        /// Per-system rebuild kernels: rebuilding systems.
+        SYSTEMS_X[1] = (),
+        /// Per-system rebuild kernels: 1.
+        SYSTEMS_Y[1] = (),
+        /// Per-system rebuild kernels: 1.
+        SYSTEMS_Z[1] = (),
     }
 }
 
@@ -296,12 +311,13 @@ mod tests {
         // The slots the device wrote before the fabric keep their places.
         assert_eq!((obs::KIN, obs::CONTACT, obs::NEMATIC, obs::CONTACTS), (0, 9, 18, 27));
         assert_eq!((obs::E_TRANS, obs::MAX_OVERLAP, obs::BAD, obs::FABRIC), (32, 37, 38, 39));
-        assert_eq!((obs::LEN, flag::LEN, row::LEN, pair_out::LEN), (48, 8, 4, 10));
+        assert_eq!((obs::LEN, flag::LEN, row::LEN, pair_out::LEN, args::LEN), (48, 8, 3, 6, 6));
+        assert_eq!((args::PARTICLES_X, args::SYSTEMS_X), (0, 3));
         assert_eq!((probe_in::LEN, probe_out::LEN), (31, 21));
         assert_eq!(flag::TABLE.record(|x| x, 0)[flag::BAD], u32::MAX);
         let f = obs::TABLE.wgsl_reduction("f");
         assert!(f.contains("c == OBS_MAX_OVERLAP || c == OBS_BAD"), "{f}");
-        for t in [&row::TABLE, &pair_out::TABLE] {
+        for t in [&row::TABLE, &pair_out::TABLE, &args::TABLE] {
             let mut at = 0;
             for s in t.slots {
                 assert_eq!(s.at, at);
