@@ -17,18 +17,18 @@ fn thread_of(b: u32, group: u32, lane: u32, size: u32) -> Thread {
 // Slot k of particle i.
 fn slot(k: u32, i: u32) -> u32 { return k * PARTICLES + i; }
 
-fn hist_get(q: u32) -> vec3<real> { return vec3<real>(hist[3u * q], hist[3u * q + 1u], hist[3u * q + 2u]); }
-fn hist_set(q: u32, v: vec3<real>) { hist[3u * q] = v.x; hist[3u * q + 1u] = v.y; hist[3u * q + 2u] = v.z; }
+fn hist_get(q: u32) -> vec3<real> { return vec3<real>(hist_ld(3u * q), hist_ld(3u * q + 1u), hist_ld(3u * q + 2u)); }
+fn hist_set(q: u32, v: vec3<real>) { hist_st(3u * q, v.x); hist_st(3u * q + 1u, v.y); hist_st(3u * q + 2u, v.z); }
 // The three reals of pair output slot `at` (POUT_FORCE, POUT_LEVER) of upper slot q.
 fn pout_get(q: u32, at: u32) -> vec3<real> {
     let e = PAIR_OUT * q + at;
     var v: vec3<real>;
-    for (var c = 0u; c < 3u; c++) { v[c] = pout[e + c]; }
+    for (var c = 0u; c < 3u; c++) { v[c] = pout_ld(e + c); }
     return v;
 }
 fn pout_set(q: u32, at: u32, v: vec3<real>) {
     let e = PAIR_OUT * q + at;
-    for (var c = 0u; c < 3u; c++) { pout[e + c] = v[c]; }
+    for (var c = 0u; c < 3u; c++) { pout_st(e + c, v[c]); }
 }
 // Whether upper slot k of particle i touched at the last force evaluation.
 fn touching(k: u32, i: u32) -> bool {

@@ -49,7 +49,7 @@ fn pair_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
         for (var k = 32u * w; k < min(nu, 32u * w + 32u); k++) {
             let q = slot(k, i);
             let bit = 1u << (k % 32u);
-            let j = up_j[q];
+            let j = up_j_ld(q);
             let shj = shape[j];
             let mi = minimum_image(b, ri - pos[j].xyz);
             let d = mi.d;
@@ -100,17 +100,17 @@ fn pair_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
         // Row-major d f^T and n n^T: column c of ctens is d f_c, so entry (r, c) = ctens[c][r].
         for (var r = 0u; r < 3u; r++) {
             for (var c = 0u; c < 3u; c++) {
-                obs_part[o + OBS_CONTACT + tensor_entry(r, c)] = ctens[c][r];
-                obs_part[o + OBS_FABRIC + tensor_entry(r, c)] = fabric[c][r];
+                obs_part_st(o + OBS_CONTACT + tensor_entry(r, c), ctens[c][r]);
+                obs_part_st(o + OBS_FABRIC + tensor_entry(r, c), fabric[c][r]);
             }
         }
-        obs_part[o + OBS_CONTACTS] = ncont;
-        obs_part[o + OBS_SIDE] = nside;
-        obs_part[o + OBS_END] = nend;
-        obs_part[o + OBS_SLIDING] = nslide;
-        obs_part[o + OBS_E_NORMAL] = e_n;
-        obs_part[o + OBS_E_TANG] = e_t;
-        obs_part[o + OBS_MAX_OVERLAP] = max_ov;
+        obs_part_st(o + OBS_CONTACTS, ncont);
+        obs_part_st(o + OBS_SIDE, nside);
+        obs_part_st(o + OBS_END, nend);
+        obs_part_st(o + OBS_SLIDING, nslide);
+        obs_part_st(o + OBS_E_NORMAL, e_n);
+        obs_part_st(o + OBS_E_TANG, e_t);
+        obs_part_st(o + OBS_MAX_OVERLAP, max_ov);
     }
 }
 
@@ -124,7 +124,7 @@ fn gather_particle(i: u32, b: u32) -> Gathered {
     var z = 0u;
     let nl = rown[ROW_SLOTS * i + ROW_LO];
     for (var k = 0u; k < nl; k++) {
-        let q = lo_ref[slot(k, i)];
+        let q = lo_ref_ld(slot(k, i));
         if (q == NO_SLOT) { continue; }
         let kq = q / PARTICLES;
         if (!touching(kq, q - kq * PARTICLES)) { continue; }

@@ -122,7 +122,7 @@ fn gather_kick(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
     angm[i] = vec4<real>(j, 0.0);
     angv[i] = vec4<real>(omega_of(j, axis[i].xyz, sh.z, sh.w), 0.0);
     if (ctl.record != 0u) {
-        obs_part[OBS * i + OBS_UNDER] = select(real(0.0), real(1.0), g.contacts < 2u);
+        obs_part_st(OBS * i + OBS_UNDER, select(real(0.0), real(1.0), g.contacts < 2u));
         observe_particle(i, b);
     }
 }

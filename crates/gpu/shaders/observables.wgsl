@@ -12,17 +12,17 @@ fn observe_particle(i: u32, b: u32) {
     vp.x -= streaming_velocity(b, r.y);
     for (var a = 0u; a < 3u; a++) {
         for (var c = 0u; c < 3u; c++) {
-            obs_part[o + OBS_KIN + tensor_entry(a, c)] = vp[a] * vp[c];
-            obs_part[o + OBS_NEMATIC + tensor_entry(a, c)] = u[a] * u[c];
+            obs_part_st(o + OBS_KIN + tensor_entry(a, c), vp[a] * vp[c]);
+            obs_part_st(o + OBS_NEMATIC + tensor_entry(a, c), u[a] * u[c]);
         }
     }
     let m = sys[b].mass;
-    obs_part[o + OBS_E_TRANS] = 0.5 * m * dot(v, v);
-    obs_part[o + OBS_E_PEC] = 0.5 * m * (vp.x * vp.x + v.y * v.y + v.z * v.z);
+    obs_part_st(o + OBS_E_TRANS, 0.5 * m * dot(v, v));
+    obs_part_st(o + OBS_E_PEC, 0.5 * m * (vp.x * vp.x + v.y * v.y + v.z * v.z));
     let j = angm[i].xyz;
-    obs_part[o + OBS_E_ROT] = 0.5 * dot(j, angv[i].xyz);
+    obs_part_st(o + OBS_E_ROT, 0.5 * dot(j, angv[i].xyz));
     let ok = is_finite3(r) && is_finite3(v) && is_finite3(j);
-    obs_part[o + OBS_BAD] = select(real(1.0), real(0.0), ok);
+    obs_part_st(o + OBS_BAD, select(real(1.0), real(0.0), ok));
     // P(beta_xy) bin (observables::beta_xy_histogram), in f32: Vulkan has no f64 atan2.
     var beta_deg: f32 = 90.0;
     if (!(u.x == 0.0 && u.y == 0.0)) {
@@ -46,7 +46,7 @@ fn reduce_observations(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_inv
         let is_max = obs_reduced_by_max(c);
         var acc: real = 0.0;
         for (var p = lid.x; p < si.count; p += RED_WG) {
-            let x = obs_part[OBS * (si.first + p) + c];
+            let x = obs_part_ld(OBS * (si.first + p) + c);
             if (is_max) { acc = max(acc, x); } else { acc += x; }
         }
         red[lid.x] = acc;

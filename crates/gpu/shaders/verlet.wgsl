@@ -40,10 +40,9 @@ fn insert_sorted(first: u32, cap: u32, n: u32, lane: u32, j: u32) -> Inserted {
 
 // The new rows of particle i of a rebuilding system: candidates from the 27 cells around it,
 // sorted into an upper row (partners above i) and a lower row (below). The upper row replaces
-// the old one, carrying the history and touching bit of every pair still listed (both rows are
-// sorted; the carried histories wait in pout, which this step's pair forces overwrite); the
-// lower row holds partners until `lower_row` points each at its pair's slot. Resets the
-// displacement and reference axis.
+// the old one, carrying the history and touching bit of every pair still listed; the lower row
+// holds partners until `lower_row` points each at its pair's slot. Resets the displacement and
+// reference axis.
 @compute @workgroup_size(REBUILD_WG)
 fn build_rows(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
     let b = rebuild_list[wid.y];
@@ -93,31 +92,38 @@ fn build_rows(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_i
     if (need_up > KU || need_lo > KL) {
         atomicMax(&flags[FLAGS * b + FLAG_OVERFLOW], max(need_up, need_lo));
     }
-    // Carry the history and touching bit over: the old and new upper rows are both sorted.
+    // The lower row out first: its workgroup memory then holds, for each new upper slot, the
+    // old slot its pair had (NO_SLOT for a new pair; KL == KU). Both rows are sorted.
+    for (var k = 0u; k < lo; k++) { lo_ref_st(slot(k, i), rows[row_at(KU + k, lane)]); }
     let old_n = rown[ROW_SLOTS * i + ROW_UP];
-    var o = 0u;
     var new_bits: array<u32, TOUCH_WORDS>;
-    for (var w = 0u; w < TOUCH_WORDS; w++) {
-        var bits = 0u;
-        for (var k = 32u * w; k < min(up, 32u * w + 32u); k++) {
-            let j = rows[row_at(k, lane)];
-            while (o < old_n && up_j[slot(o, i)] < j) { o += 1u; }
-            var xi = vec3<real>(0.0);
-            if (o < old_n && up_j[slot(o, i)] == j) {
-                xi = hist_get(slot(o, i));
-                if (touching(o, i)) { bits |= 1u << (k % 32u); }
-            }
-            pout_set(slot(k, i), POUT_FORCE, xi);
+    var o = 0u;
+    for (var k = 0u; k < up; k++) {
+        let j = rows[row_at(k, lane)];
+        while (o < old_n && up_j_ld(slot(o, i)) < j) { o += 1u; }
+        var was = NO_SLOT;
+        if (o < old_n && up_j_ld(slot(o, i)) == j) {
+            was = o;
+            if (touching(o, i)) { new_bits[k / 32u] |= 1u << (k % 32u); }
         }
-        new_bits[w] = bits;
+        rows[row_at(KU + k, lane)] = was;
+    }
+    // Histories carried in place: pairs that move to a lower slot in ascending order, then
+    // those that move to a higher one in descending order (the pairing of old and new slots
+    // is monotone, so neither overwrites a history the other still needs), new pairs last.
+    for (var k = 0u; k < up; k++) {
+        let was = rows[row_at(KU + k, lane)];
+        if (was != NO_SLOT && was > k) { hist_set(slot(k, i), hist_get(slot(was, i))); }
+    }
+    for (var k = up; k > 0u; k -= 1u) {
+        let was = rows[row_at(KU + k - 1u, lane)];
+        if (was != NO_SLOT && was < k - 1u) { hist_set(slot(k - 1u, i), hist_get(slot(was, i))); }
     }
     for (var k = 0u; k < up; k++) {
-        let q = slot(k, i);
-        up_j[q] = rows[row_at(k, lane)];
-        hist_set(q, pout_get(q, POUT_FORCE));
+        if (rows[row_at(KU + k, lane)] == NO_SLOT) { hist_set(slot(k, i), vec3<real>(0.0)); }
+        up_j_st(slot(k, i), rows[row_at(k, lane)]);
     }
     for (var w = 0u; w < TOUCH_WORDS; w++) { touch[slot(w, i)] = new_bits[w]; }
-    for (var k = 0u; k < lo; k++) { lo_ref[slot(k, i)] = rows[row_at(KU + k, lane)]; }
     rown[ROW_SLOTS * i + ROW_UP] = up;
     rown[ROW_SLOTS * i + ROW_LO] = lo;
     disp[i] = vec4<real>(0.0);
@@ -129,19 +135,19 @@ fn build_rows(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_i
 fn lower_row(i: u32, b: u32) {
     let lo = rown[ROW_SLOTS * i + ROW_LO];
     for (var k = 0u; k < lo; k++) {
-        let j = lo_ref[slot(k, i)];
+        let j = lo_ref_ld(slot(k, i));
         // Binary search of i in j's sorted upper row.
         let n = rown[ROW_SLOTS * j + ROW_UP];
         var a = 0u;
         var e = n;
         while (a < e) {
             let m = (a + e) / 2u;
-            if (up_j[slot(m, j)] < i) { a = m + 1u; } else { e = m; }
+            if (up_j_ld(slot(m, j)) < i) { a = m + 1u; } else { e = m; }
         }
-        if (a < n && up_j[slot(a, j)] == i) {
-            lo_ref[slot(k, i)] = slot(a, j);
+        if (a < n && up_j_ld(slot(a, j)) == i) {
+            lo_ref_st(slot(k, i), slot(a, j));
         } else {
-            lo_ref[slot(k, i)] = NO_SLOT;
+            lo_ref_st(slot(k, i), NO_SLOT);
             atomicAdd(&flags[FLAGS * b + FLAG_ASYM], 1u);
         }
     }

@@ -48,6 +48,9 @@ pub struct ContextOptions {
     pub adapter: Option<String>,
     /// The precision the device must support.
     pub precision: Precision,
+    /// Treat one storage binding as holding at most this many bytes (below the device's own
+    /// limit): to try the split of large ensembles across bindings on a small ensemble.
+    pub max_binding_bytes: Option<u64>,
 }
 
 /// An open GPU device.
@@ -57,6 +60,7 @@ pub struct GpuContext {
     pub(crate) queue: wgpu::Queue,
     info: wgpu::AdapterInfo,
     f64: bool,
+    binding_cap: Option<u64>,
 }
 
 impl GpuContext {
@@ -167,6 +171,7 @@ impl GpuContext {
             queue,
             f64: want_f64,
             info,
+            binding_cap: options.max_binding_bytes,
         })
     }
 
@@ -183,8 +188,10 @@ impl GpuContext {
         self.f64
     }
 
-    /// Largest storage buffer binding, in bytes.
+    /// Largest storage buffer binding, in bytes (the device's, or the lower one asked for in
+    /// [`ContextOptions::max_binding_bytes`]).
     pub fn max_binding_bytes(&self) -> u64 {
-        self.device.limits().max_storage_buffer_binding_size
+        let own = self.device.limits().max_storage_buffer_binding_size;
+        self.binding_cap.map_or(own, |cap| cap.min(own))
     }
 }

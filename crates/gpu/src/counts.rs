@@ -261,7 +261,6 @@ pub const TRAFFIC: [KernelTraffic; 10] = [
             t(Axis, RebuiltNear, 1.0, 0.0),
             t(UpJ, RebuiltUpperSlot, 1.0, 1.0),
             t(Hist, RebuiltUpperSlot, 3.0, 3.0),
-            t(POut, RebuiltUpperSlot, 3.0, 3.0),
             t(LoRef, RebuiltLowerSlot, 0.0, 1.0),
         ],
     },

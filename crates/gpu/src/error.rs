@@ -41,11 +41,13 @@ pub enum GpuError {
         /// The allowed range.
         allowed: String,
     },
-    /// An ensemble too large for the device: one of its buffers is larger than a storage
-    /// binding may be, or one of its dispatches needs more workgroups than the device allows.
+    /// An ensemble too large for the device: a buffer that cannot be split is larger than a
+    /// storage binding may be, a kernel binds more storage buffers (parts of split buffers
+    /// included) than a stage may, a dispatch needs more workgroups than the device allows,
+    /// the rows need more workgroup memory, or an index would pass u32.
     #[error(
-        "an ensemble of {particles} particles is too large for this device: {what} needs {needed}, the device allows {limit}; at most {max_particles} particles fit in one ensemble at this precision and row capacity: split it into smaller ensembles{}",
-        advice(.what)
+        "an ensemble of {particles} particles is too large for this device: {what} needs {needed}, the device allows {limit}; {}",
+        advice(.what, *.max_particles)
     )]
     TooLarge {
         /// Particles of the ensemble.
@@ -113,6 +115,11 @@ pub enum DeviceLimit {
         /// Entry point.
         kernel: &'static str,
     },
+    /// The elements a u32 index reaches, exceeded by the named buffer.
+    Elements {
+        /// WGSL name of the buffer.
+        buffer: &'static str,
+    },
 }
 
 impl std::fmt::Display for DeviceLimit {
@@ -124,17 +131,24 @@ impl std::fmt::Display for DeviceLimit {
                 write!(f, "the kernel `{kernel}` (bytes of workgroup memory for its rows)")
             }
             DeviceLimit::StorageBuffers { kernel } => write!(f, "the kernel `{kernel}` (storage buffers it binds)"),
+            DeviceLimit::Elements { buffer } => write!(f, "the buffer `{buffer}` (elements a u32 index reaches)"),
         }
     }
 }
 
-fn advice(what: &DeviceLimit) -> &'static str {
+fn advice(what: &DeviceLimit, max_particles: usize) -> String {
+    let fit = format!(
+        "at most {max_particles} particles fit in one ensemble at this precision and row capacity: split it into smaller ensembles"
+    );
     match what {
         DeviceLimit::BindingBytes { .. } | DeviceLimit::StorageBuffers { .. } => {
-            ", or use f32 or a smaller row capacity"
+            fit + ", or use f32 or a smaller row capacity"
         }
-        DeviceLimit::WorkgroupStorage { .. } => ", or use a smaller row capacity",
-        DeviceLimit::Workgroups { .. } => "",
+        DeviceLimit::WorkgroupStorage { .. } if max_particles == 0 => {
+            "the rows are too long for this device: use a smaller row capacity".into()
+        }
+        DeviceLimit::WorkgroupStorage { .. } => fit + ", or use a smaller row capacity",
+        DeviceLimit::Workgroups { .. } | DeviceLimit::Elements { .. } => fit,
     }
 }
 

@@ -17,7 +17,7 @@ use spherocyl_core::geometry::PARALLEL_SIN2_TOLERANCE;
 use spherocyl_core::protocol::BETA_BINS;
 
 use crate::context::Precision;
-use crate::layout::{args, obs, probe_declarations, step_declarations};
+use crate::layout::{BufferPlan, args, obs, probe_declarations, step_declarations};
 
 /// Threads per workgroup of the per-particle kernels.
 pub const WG: u32 = 64;
@@ -92,10 +92,11 @@ fn constants(p: Precision, ku: u32, kl: u32, particles: u32) -> String {
     )
 }
 
-/// The generated prelude of the step module for rows of `ku` upper and `kl` lower slots and
-/// `particles` in all: constants, host structs, slots and bindings.
-pub fn step_prelude(p: Precision, ku: u32, kl: u32, particles: u32) -> String {
-    constants(p, ku, kl, particles) + &step_declarations()
+/// The generated prelude of the step module for the ensemble and device of `plan`: constants,
+/// host structs, slots, bindings and the accessors of the split buffers.
+pub fn step_prelude(plan: &BufferPlan) -> String {
+    let e = &plan.extent;
+    constants(plan.precision, e.ku as u32, e.kl as u32, e.particles as u32) + &step_declarations(plan)
 }
 
 /// The generated prelude of the probe module.
@@ -110,10 +111,9 @@ fn module_source(prelude: String, files: &[(&str, &str)]) -> String {
         .join("\n")
 }
 
-/// The module of the whole step, for rows of `ku` upper and `kl` lower slots and `particles`
-/// in all.
-pub fn step_source(p: Precision, ku: u32, kl: u32, particles: u32) -> String {
-    module_source(step_prelude(p, ku, kl, particles), &STEP_FILES)
+/// The module of the whole step, for the ensemble and device of `plan`.
+pub fn step_source(plan: &BufferPlan) -> String {
+    module_source(step_prelude(plan), &STEP_FILES)
 }
 
 /// The module of the pair probe (geometry and contact law on given pairs, for tests).

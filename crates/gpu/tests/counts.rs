@@ -6,20 +6,24 @@ mod common;
 use std::collections::BTreeMap;
 
 use spherocyl_gpu::counts::{TRAFFIC, Workload, bytes_held_per_particle, bytes_moved, step_dispatches};
+use spherocyl_gpu::layout::{BufferPlan, Extent};
 use spherocyl_gpu::reflect::entry_uses;
 use spherocyl_gpu::shader::{Kernel, step_source};
 use spherocyl_gpu::{EnsembleOptions, GpuEnsemble, Precision};
 
 #[test]
 fn each_kernels_counted_traffic_is_what_it_binds() {
-    let uses = entry_uses(&step_source(Precision::F64, 16, 16, 1000)).unwrap();
+    let e = Extent { particles: 1000, systems: 2, cells: 300, ku: 16, kl: 16, largest: 600 };
+    let plan = BufferPlan::unsplit(&e, Precision::F64);
+    let uses = entry_uses(&step_source(&plan)).unwrap();
+    let buffer_of: BTreeMap<String, &str> = plan.bindings().into_iter().map(|(b, _, d)| (d.var_name(), b.def().name)).collect();
     assert_eq!(TRAFFIC.len(), Kernel::ALL.len());
     for (&k, model) in Kernel::ALL.iter().zip(&TRAFFIC) {
         assert_eq!(k, model.kernel);
         let bound: BTreeMap<&str, (bool, bool)> = uses[k.entry()]
             .iter()
             .filter(|u| u.group == 0)
-            .map(|u| (u.name.as_str(), (u.read, u.write)))
+            .map(|u| (buffer_of[&u.name], (u.read, u.write)))
             .collect();
         let mut counted: BTreeMap<&str, (bool, bool)> = BTreeMap::new();
         for x in model.touches {

@@ -97,7 +97,8 @@ fn every_shader_compiles_in_both_precisions() {
             },
         );
         assert!(e.is_ok(), "{p:?}: {:?}", e.err());
-        assert!(step_source(p, 16, 16, 60).contains("fn pair_forces"));
+        let plan = e.as_ref().unwrap().plan();
+        assert!(step_source(plan).contains("fn pair_forces"));
         assert!(probe_source(p).contains("fn probe_pairs"));
         let pairs = random_pairs(4, 1);
         probe_pairs(&ctx, p, &pairs).expect("probe module compiles");
@@ -219,37 +220,4 @@ fn bad_ensemble_options_are_refused_by_name() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("steps_per_submit"), "{e}");
-}
-
-#[test]
-fn an_ensemble_too_large_for_one_binding_is_refused_with_what_fits() {
-    use spherocyl_gpu::layout::pair_out;
-    use spherocyl_gpu::{DeviceLimit, GpuError};
-    let ctx = common::context(Precision::F64);
-    let sim = common::sheared(60, 0.5, 0.3, 1.0, 1e-2, 3, 0);
-    // Rows so long that the pair outputs of 60 particles outgrow one binding.
-    let cap = (ctx.max_binding_bytes() / (60 * pair_out::LEN as u64 * 8) + 1) as u32;
-    let options = EnsembleOptions { row_capacity: Some(cap), ..Default::default() };
-    let err = GpuEnsemble::new(&ctx, &[&sim], options).unwrap_err();
-    let message = err.to_string();
-    match err {
-        GpuError::TooLarge { particles, what, needed, limit, max_particles } => {
-            assert_eq!(particles, 60);
-            assert_eq!(what, DeviceLimit::BindingBytes { buffer: "pout" });
-            assert!(needed > limit && limit <= ctx.max_binding_bytes(), "{needed} {limit}");
-            assert_eq!(max_particles, GpuEnsemble::max_particles(&ctx, Precision::F64, cap));
-            assert!(max_particles < 60);
-        }
-        other => panic!("expected TooLarge, got {other:?}"),
-    }
-    println!("{message}");
-    assert!(message.contains("`pout`") && message.contains("split") && message.contains("row capacity"), "{message}");
-    // The pair outputs (PAIR_OUT reals per row slot) are the largest per-particle buffer.
-    let f64_fit = GpuEnsemble::max_particles(&ctx, Precision::F64, 40);
-    assert_eq!(f64_fit as u64, ctx.max_binding_bytes() / (40 * pair_out::LEN as u64 * 8));
-    let f32_fit = GpuEnsemble::max_particles(&ctx, Precision::F32, 40);
-    assert!(f32_fit == 2 * f64_fit || f32_fit == 2 * f64_fit + 1, "{f32_fit} {f64_fit}");
-    assert!(GpuEnsemble::max_particles(&ctx, Precision::F64, 16) > f64_fit);
-    assert_eq!(spherocyl_gpu::particle_budget(&ctx, Precision::F64, None), f64_fit);
-    assert_eq!(spherocyl_gpu::particle_budget(&ctx, Precision::F64, Some(40)), f64_fit);
 }

@@ -6,7 +6,9 @@
 use std::collections::BTreeSet;
 
 use spherocyl_gpu::Precision;
-use spherocyl_gpu::layout::{Buf, Ctl, ProbeBuf, STRUCTS, args, flag, obs, pair_out, probe_in, probe_out, row};
+use spherocyl_gpu::layout::{
+    Buf, BufferPlan, Ctl, DeviceLimits, Extent, ProbeBuf, STRUCTS, args, flag, obs, pair_out, probe_in, probe_out, row,
+};
 use spherocyl_gpu::shader::{PROBE_FILES, STEP_FILES, probe_prelude, step_prelude};
 
 /// The arrays indexed by named slots.
@@ -85,21 +87,29 @@ fn words(src: &str) -> BTreeSet<String> {
         .collect()
 }
 
-/// Index expressions `name[...]` of `src`, for each of `arrays`.
+/// Index expressions of `src` for each of `arrays`: `name[...]`, and the index (first
+/// argument) of the accessors of a split buffer, `name_ld(...)` and `name_st(..., v)`.
 fn index_expressions(src: &str, arrays: &[&str]) -> Vec<(String, Vec<Token>)> {
     let t = tokens(src);
     let mut out = Vec::new();
     for k in 0..t.len() {
         let Token::Word(w) = &t[k] else { continue };
-        if !arrays.contains(&w.as_str()) || t.get(k + 1) != Some(&Token::Punct('[')) {
+        let accessor = w.strip_suffix("_ld").or_else(|| w.strip_suffix("_st"));
+        let (array, open, close) = match (arrays.contains(&w.as_str()), accessor) {
+            (true, _) => (w.as_str(), '[', ']'),
+            (false, Some(a)) if arrays.contains(&a) => (a, '(', ')'),
+            _ => continue,
+        };
+        if t.get(k + 1) != Some(&Token::Punct(open)) {
             continue;
         }
         let (mut depth, mut j) = (1, k + 2);
         let mut inner = Vec::new();
         while j < t.len() {
             match t[j] {
-                Token::Punct('[') => depth += 1,
-                Token::Punct(']') => depth -= 1,
+                Token::Punct(c) if c == open => depth += 1,
+                Token::Punct(c) if c == close => depth -= 1,
+                Token::Punct(',') if depth == 1 && open == '(' => break,
                 _ => {}
             }
             if depth == 0 {
@@ -108,7 +118,7 @@ fn index_expressions(src: &str, arrays: &[&str]) -> Vec<(String, Vec<Token>)> {
             inner.push(t[j].clone());
             j += 1;
         }
-        out.push((w.clone(), inner));
+        out.push((array.to_string(), inner));
     }
     out
 }
@@ -120,9 +130,18 @@ fn all_caps(w: &str) -> bool {
 /// Name, generated prelude and hand-written files of a module.
 type Module = (&'static str, String, Vec<(&'static str, &'static str)>);
 
-fn modules() -> [Module; 2] {
+fn extent() -> Extent {
+    Extent { particles: 1000, systems: 2, cells: 300, ku: 16, kl: 16, largest: 600 }
+}
+
+fn modules() -> [Module; 3] {
+    // A plan that splits every splittable buffer, to check its accessors too.
+    let small = DeviceLimits { binding_bytes: 40_000, ..DeviceLimits::NVIDIA_VULKAN };
+    let split = BufferPlan::new(&extent(), Precision::F64, &small).unwrap();
+    assert!(Buf::ALL.iter().filter(|b| b.splittable()).all(|&b| split.parts(b).count > 1));
     [
-        ("step", step_prelude(Precision::F64, 16, 16, 1000), STEP_FILES.to_vec()),
+        ("step", step_prelude(&BufferPlan::unsplit(&extent(), Precision::F64)), STEP_FILES.to_vec()),
+        ("step (split)", step_prelude(&split), STEP_FILES.to_vec()),
         ("probe", probe_prelude(Precision::F64), PROBE_FILES.to_vec()),
     ]
 }
@@ -156,6 +175,12 @@ fn hand_written_shaders_declare_no_binding_struct_or_slot_of_the_layout() {
         for (file, src) in files {
             let c = code(src);
             assert!(!c.contains("@binding(") && !c.contains("@group("), "{file}: a binding written by hand");
+            // A split buffer only through its accessors.
+            for b in Buf::ALL.iter().filter(|b| b.splittable()) {
+                let name = b.def().name;
+                let direct = words(src).into_iter().any(|w| w == name || w.strip_prefix(name).is_some_and(|r| r.starts_with('_') && r[1..].chars().all(|c| c.is_ascii_digit())));
+                assert!(!direct, "{file}: `{name}` named directly (use {name}_ld / {name}_st)");
+            }
             let mine = declared(src);
             for name in &layout_structs {
                 assert!(!mine.contains(*name), "{file}: struct {name} is the layout's");
@@ -192,7 +217,8 @@ fn every_binding_and_slot_of_the_layout_is_used() {
     let uses = |files: &[(&str, &str)]| -> BTreeSet<String> { files.iter().flat_map(|f| words(f.1)).collect() };
     let step = uses(&STEP_FILES);
     for b in Buf::ALL.iter().map(|b| b.def()).chain([Ctl::Control.def()]) {
-        assert!(step.contains(b.name), "the step module never uses the binding `{}`", b.name);
+        let accessed = [format!("{}_ld", b.name), format!("{}_st", b.name)].iter().any(|a| step.contains(a));
+        assert!(step.contains(b.name) || accessed, "the step module never uses the binding `{}`", b.name);
     }
     let probe = uses(&PROBE_FILES);
     for b in ProbeBuf::ALL {
@@ -218,7 +244,7 @@ fn every_binding_and_slot_of_the_layout_is_used() {
 #[test]
 fn the_prelude_declares_the_layout_in_both_precisions() {
     for p in [Precision::F64, Precision::F32] {
-        let pre = step_prelude(p, 24, 24, 1000);
+        let pre = step_prelude(&BufferPlan::unsplit(&Extent { ku: 24, kl: 24, ..extent() }, p));
         assert!(pre.contains(&format!("alias real = {};", p.name())));
         assert!(pre.contains("@group(0) @binding(0) var<storage, read> sys: array<System>;"), "{pre}");
         assert!(pre.contains(&format!("const OBS: u32 = {}u;", obs::LEN)));

@@ -24,7 +24,7 @@ use spherocyl_core::{SimParams, Simulation, SimulationCheckpoint};
 
 use crate::context::{GpuContext, Precision};
 use crate::error::{GpuError, Result};
-use crate::layout::{Buf, Extent, SystemIndex};
+use crate::layout::{Buf, BufferPlan, DeviceLimits, Extent, SystemIndex};
 use pack::{HostSystem, Particles, Systems};
 use resources::{Buffers, Pipelines};
 pub use submit::Encoded;
@@ -73,6 +73,7 @@ pub struct GpuEnsemble {
     ku: u32,
     extent: Extent,
     systems: Vec<HostSystem>,
+    plan: BufferPlan,
     buffers: Buffers,
     pipelines: Pipelines,
     encoder: Option<wgpu::CommandEncoder>,
@@ -110,10 +111,10 @@ impl GpuEnsemble {
         let p = options.precision;
         let records = Systems::of(&checkpoints)?;
         let extent = records.extent(ku, kl);
-        resources::check_fits(ctx, &extent, p)?;
+        let plan = resources::plan(ctx, &extent, p)?;
         let particles = Particles::of(&checkpoints, &records, &extent);
-        let buffers = Buffers::new(&ctx.device, &extent, &records, &particles, p);
-        let pipelines = Pipelines::new(ctx, p, &extent, &buffers)?;
+        let buffers = Buffers::new(&ctx.device, &plan, &records, &particles);
+        let pipelines = Pipelines::new(ctx, &plan, &buffers)?;
         Ok(GpuEnsemble {
             device: ctx.device.clone(),
             queue: ctx.queue.clone(),
@@ -121,6 +122,7 @@ impl GpuEnsemble {
             ku,
             extent,
             systems: records.host,
+            plan,
             buffers,
             pipelines,
             encoder: None,
@@ -133,12 +135,13 @@ impl GpuEnsemble {
         })
     }
 
-    /// Particles one ensemble can hold on `ctx` in `precision` with rows of `row_capacity`
-    /// slots (every buffer that grows with the particles within one binding, every
-    /// per-particle dispatch within the workgroup limit). Larger ensembles are refused with
-    /// [`GpuError::TooLarge`].
+    /// Particles of the largest system one ensemble can hold on `ctx` in `precision` with rows
+    /// of `row_capacity` slots: its rows and records split across as many bindings as they
+    /// need, every other buffer within one binding, every kernel within the storage buffers a
+    /// stage may bind, every dispatch within the workgroup limit, every index within u32.
+    /// Larger ensembles are refused with [`GpuError::TooLarge`].
     pub fn max_particles(ctx: &GpuContext, precision: Precision, row_capacity: u32) -> usize {
-        resources::max_particles(ctx, precision, row_capacity)
+        resources::max_particles(&DeviceLimits::of(ctx), precision, row_capacity)
     }
 
     /// Number of systems.
@@ -227,12 +230,21 @@ impl GpuEnsemble {
 /// (`EnsembleOptions::row_capacity = None`): the paper's dense systems list 24 to 32 partners.
 pub const ASSUMED_ROW_CAPACITY: u32 = 40;
 
-/// Particles one ensemble can hold on `ctx` in `precision` with rows of `row_capacity` slots,
-/// or of [`ASSUMED_ROW_CAPACITY`] when they will be sized from the lists (at least 1): what a
-/// batch driver packs into one ensemble. An ensemble whose rows come out longer may still be
-/// refused with [`GpuError::TooLarge`].
+/// What a batch driver packs into one ensemble on `ctx` in `precision` with rows of
+/// `row_capacity` slots, or of [`ASSUMED_ROW_CAPACITY`] when they will be sized from the lists
+/// (at least 1): the particles whose every buffer fits one binding, so that a batch of many
+/// small systems is never split across bindings (a single larger system still gets its own
+/// ensemble, split as it needs). An ensemble whose rows come out longer may be split, or
+/// refused with [`GpuError::TooLarge`] beyond [`GpuEnsemble::max_particles`].
 pub fn particle_budget(ctx: &GpuContext, precision: Precision, row_capacity: Option<u32>) -> usize {
-    GpuEnsemble::max_particles(ctx, precision, row_capacity.unwrap_or(ASSUMED_ROW_CAPACITY)).max(1)
+    let k = row_capacity.unwrap_or(ASSUMED_ROW_CAPACITY);
+    resources::max_unsplit_particles(&DeviceLimits::of(ctx), precision, k).max(1)
+}
+
+/// Particles of the largest system one ensemble can hold on a device with `limits` (for
+/// planning without the device, e.g. with [`DeviceLimits::NVIDIA_VULKAN`]).
+pub fn max_particles_on(limits: &DeviceLimits, precision: Precision, row_capacity: u32) -> usize {
+    resources::max_particles(limits, precision, row_capacity)
 }
 
 /// Largest absolute difference of two lists of vectors, over the largest magnitude (for tests

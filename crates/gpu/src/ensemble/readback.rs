@@ -30,16 +30,35 @@ fn vec3s(r: &[f64]) -> Vec<[f64; 3]> {
 }
 
 impl GpuEnsemble {
-    /// `count` elements of buffer `b` from element `first`: (buffer, byte offset, bytes).
+    /// `count` elements of buffer `b` from element `first`: (buffer, byte offset, bytes), for
+    /// a range within one part (the per-system records, never split).
     pub(super) fn span(&self, b: Buf, first: u64, count: u64) -> (&wgpu::Buffer, u64, u64) {
         let bytes = b.def().ty.bytes(self.options.precision);
-        (self.buffers.get(b), first * bytes, count * bytes)
+        let pieces = self.plan.pieces(b, first, count);
+        debug_assert!(pieces.len() <= 1, "{b:?}: a span across parts");
+        let (part, at) = pieces.first().map(|p| (p.0, p.1)).unwrap_or((0, first));
+        (self.buffers.get(b, part), at * bytes, count * bytes)
     }
 
+    /// Reads back the elements `spans` (buffer, first element, count), each whatever parts
+    /// it spans, in one submission (after the encoded steps).
     pub(super) fn read(&mut self, spans: &[(Buf, u64, u64)]) -> Result<Vec<Vec<u8>>> {
         self.flush();
-        let ranges: Vec<_> = spans.iter().map(|&(b, first, count)| self.span(b, first, count)).collect();
-        read_ranges(&self.device, &self.queue, &ranges)
+        let p = self.options.precision;
+        let (mut ranges, mut owners) = (Vec::new(), Vec::new());
+        for (k, &(b, first, count)) in spans.iter().enumerate() {
+            let size = b.def().ty.bytes(p);
+            for (part, at, n) in self.plan.pieces(b, first, count) {
+                ranges.push((self.buffers.get(b, part), at * size, n * size));
+                owners.push(k);
+            }
+        }
+        let pieces = read_ranges(&self.device, &self.queue, &ranges)?;
+        let mut out = vec![Vec::new(); spans.len()];
+        for (k, piece) in owners.into_iter().zip(pieces) {
+            out[k].extend(piece);
+        }
+        Ok(out)
     }
 
     /// Waits for the device and reports the first system that became unstable, outgrew its
@@ -309,5 +328,10 @@ impl GpuEnsemble {
     /// Bytes held on the device.
     pub fn device_bytes(&self) -> u64 {
         self.buffers.bytes()
+    }
+
+    /// How the buffers are laid out on the device (which are split, in how many parts).
+    pub fn plan(&self) -> &crate::layout::BufferPlan {
+        &self.plan
     }
 }

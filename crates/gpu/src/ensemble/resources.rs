@@ -1,91 +1,68 @@
-//! What an ensemble holds on the device: the step buffers (checked against the device's
-//! limits first), and for each kernel its pipeline and a bind group of exactly the buffers it
-//! uses (naga's reflection of the module, [`crate::reflect`]).
+//! What an ensemble holds on the device: the step buffers as the plan lays them out (checked
+//! against the device's limits first), and for each kernel its pipeline and a bind group of
+//! exactly the buffers it uses (naga's reflection of the module, [`crate::reflect`]).
 
 use std::collections::HashMap;
 
 use super::pack::{Particles, Systems, contents};
 use crate::context::{GpuContext, Precision};
 use crate::device::{bind_group, layout, module, pipeline, storage, uniform, zeroed};
-use crate::error::{DeviceLimit, GpuError, Result};
-use crate::layout::{Buf, Control, Ctl, Extent};
+use crate::error::{GpuError, Result};
+use crate::layout::{Buf, BufferPlan, Control, Ctl, DeviceLimits, Extent};
 use crate::reflect::entry_uses;
-use crate::shader::{Dispatch, Kernel, REBUILD_WG, WG, step_source};
+use crate::shader::{Kernel, step_source};
 
-/// Workgroups (x, y) of a kernel dispatched directly as `d` over `e`; an indirect dispatch
-/// gets at most these (its `decide`-set grid is never larger).
-pub(super) fn workgroups(d: Dispatch, e: &Extent) -> [u64; 2] {
-    let per_system = |size: u32| e.largest.div_ceil(size as u64).max(1);
-    match d {
-        Dispatch::PerParticle => [per_system(WG), e.systems],
-        Dispatch::RebuiltParticles => [per_system(REBUILD_WG), e.systems],
-        Dispatch::RebuiltSystems => [e.systems, 1],
-        Dispatch::GroupPerSystem => [e.systems, 1],
-        Dispatch::Single => [1, 1],
-    }
-}
-
-/// Largest buffer one binding may hold on `ctx`.
-fn binding_limit(ctx: &GpuContext) -> u64 {
-    ctx.max_binding_bytes().min(ctx.device.limits().max_buffer_size)
-}
-
-fn max_workgroups(ctx: &GpuContext) -> u64 {
-    ctx.device.limits().max_compute_workgroups_per_dimension as u64
-}
-
-/// Bytes of workgroup memory `build_rows` keeps its rows in, for rows of `k` slots.
-pub(super) fn build_rows_storage(k: u32) -> u64 {
-    REBUILD_WG as u64 * 2 * k as u64 * 4
-}
-
-/// Particles one ensemble can hold on `ctx` in precision `p` with rows of `row_capacity`
-/// slots: every buffer that grows with the particles fits one binding, and the per-particle
-/// kernels of one system fit one dispatch.
-pub(super) fn max_particles(ctx: &GpuContext, p: Precision, row_capacity: u32) -> usize {
-    let k = row_capacity as u64;
-    let one = Extent { particles: 1, systems: 0, cells: 0, ku: k, kl: k, largest: 1 };
-    let limit = binding_limit(ctx);
-    let by_bytes = Buf::ALL
-        .iter()
-        .map(|b| b.bytes(&one, p))
-        .filter(|&per_particle| per_particle > 0)
-        .map(|per_particle| limit / per_particle)
-        .min()
-        .unwrap_or(u64::MAX);
-    let by_groups = max_workgroups(ctx) * REBUILD_WG.min(WG) as u64;
-    by_bytes.min(by_groups) as usize
-}
-
-/// Refuses an ensemble of extent `e` that the device cannot hold: a buffer beyond one
-/// binding, a dispatch beyond the workgroup limit, rows beyond the workgroup memory.
-pub(super) fn check_fits(ctx: &GpuContext, e: &Extent, p: Precision) -> Result<()> {
-    let too_large = |what, needed, limit| GpuError::TooLarge {
+/// The plan of extent `e` on `ctx`, or [`GpuError::TooLarge`] saying what does not fit.
+pub(super) fn plan(ctx: &GpuContext, e: &Extent, p: Precision) -> Result<BufferPlan> {
+    BufferPlan::new(e, p, &DeviceLimits::of(ctx)).map_err(|(what, needed, limit)| GpuError::TooLarge {
         particles: e.particles as usize,
         what,
         needed,
         limit,
-        max_particles: max_particles(ctx, p, e.ku as u32),
-    };
-    let limit = binding_limit(ctx);
-    let largest = Buf::ALL.iter().max_by_key(|b| b.bytes(e, p)).expect("buffers");
-    let needed = largest.bytes(e, p);
-    if needed > limit {
-        return Err(too_large(DeviceLimit::BindingBytes { buffer: largest.def().name }, needed, limit));
+        max_particles: max_particles(&DeviceLimits::of(ctx), p, e.ku as u32),
+    })
+}
+
+/// The extent of one system of `n` particles with rows of `k` slots (and, generously, two
+/// cells per particle).
+fn one_system(n: u64, k: u32) -> Extent {
+    Extent { particles: n, systems: 1, cells: 2 * n, ku: k as u64, kl: k as u64, largest: n }
+}
+
+/// Particles of the largest single system whose ensemble the plan fits on a device with
+/// `limits`, in precision `p` with rows of `row_capacity` slots (0 when none does).
+pub fn max_particles(limits: &DeviceLimits, p: Precision, row_capacity: u32) -> usize {
+    let fits = |n: u64| BufferPlan::new(&one_system(n, row_capacity), p, limits).is_ok();
+    if !fits(1) {
+        return 0;
     }
-    let limit = max_workgroups(ctx);
-    for &k in Kernel::ALL {
-        let needed = workgroups(k.dispatch(), e).into_iter().max().unwrap_or(1);
-        if needed > limit {
-            return Err(too_large(DeviceLimit::Workgroups { kernel: k.entry() }, needed, limit));
+    let (mut lo, mut hi) = (1u64, 2u64);
+    while fits(hi) {
+        lo = hi;
+        hi *= 2;
+        if hi > 1 << 34 {
+            return lo as usize;
         }
     }
-    let limit = ctx.device.limits().max_compute_workgroup_storage_size as u64;
-    let needed = build_rows_storage(e.ku.max(e.kl) as u32);
-    if needed > limit {
-        return Err(too_large(DeviceLimit::WorkgroupStorage { kernel: Kernel::BuildRows.entry() }, needed, limit));
+    while hi - lo > 1 {
+        let mid = lo + (hi - lo) / 2;
+        if fits(mid) { lo = mid } else { hi = mid }
     }
-    Ok(())
+    lo as usize
+}
+
+/// Particles of one system whose every buffer fits one binding on a device with `limits`
+/// (nothing split).
+pub fn max_unsplit_particles(limits: &DeviceLimits, p: Precision, row_capacity: u32) -> usize {
+    let one = one_system(1, row_capacity);
+    let by_bytes = Buf::ALL
+        .iter()
+        .map(|b| b.bytes(&one, p))
+        .filter(|&per_particle| per_particle > 0)
+        .map(|per_particle| limits.binding_bytes / per_particle)
+        .min()
+        .unwrap_or(u64::MAX);
+    (by_bytes as usize).min(max_particles(limits, p, row_capacity))
 }
 
 /// What each step kernel is told: normal steps, recorded steps, set-up evaluations.
@@ -99,43 +76,57 @@ pub(super) const CONTROL_NORMAL: usize = 0;
 /// The control of a recorded step.
 pub(super) const CONTROL_RECORD: usize = 1;
 
-/// The step buffers, by binding.
+/// The step buffers, by binding and part.
 pub(super) struct Buffers {
-    step: Vec<wgpu::Buffer>,
+    step: Vec<Vec<wgpu::Buffer>>,
     control: Vec<wgpu::Buffer>,
 }
 
 impl Buffers {
-    /// Every step buffer, filled from the packed systems or zeroed, and the controls.
-    pub fn new(d: &wgpu::Device, e: &Extent, s: &Systems, a: &Particles, p: Precision) -> Self {
+    /// Every step buffer as `plan` lays it out, filled from the packed systems or zeroed, and
+    /// the controls.
+    pub fn new(d: &wgpu::Device, plan: &BufferPlan, s: &Systems, a: &Particles) -> Self {
+        let (e, p) = (&plan.extent, plan.precision);
         let step = Buf::ALL
             .iter()
             .map(|&b| {
                 let name = b.def().name;
                 // The rebuild kernels' grids are read from their buffer.
                 let extra = if b == Buf::DispatchArgs { wgpu::BufferUsages::INDIRECT } else { wgpu::BufferUsages::empty() };
-                match contents(b, s, a, p) {
-                    Some(bytes) => {
-                        debug_assert_eq!(bytes.len() as u64, b.bytes(e, p), "{name}");
-                        storage(d, name, &bytes, extra)
-                    }
-                    None => zeroed(d, name, b.bytes(e, p), extra),
+                let size = b.def().ty.bytes(p);
+                let bytes = contents(b, s, a, p);
+                if let Some(bytes) = &bytes {
+                    debug_assert_eq!(bytes.len() as u64, b.bytes(e, p), "{name}");
                 }
+                plan.pieces(b, 0, b.elements(e))
+                    .into_iter()
+                    .map(|(_, _, count)| count)
+                    .scan(0u64, |at, count| {
+                        let first = *at;
+                        *at += count;
+                        Some((first, count))
+                    })
+                    .map(|(first, count)| match &bytes {
+                        Some(bytes) => storage(d, name, &bytes[(first * size) as usize..((first + count) * size) as usize], extra),
+                        None => zeroed(d, name, count * size, extra),
+                    })
+                    .collect::<Vec<_>>()
             })
+            .map(|parts| if parts.is_empty() { vec![zeroed(d, "empty", 16, wgpu::BufferUsages::empty())] } else { parts })
             .collect();
         let name = Ctl::Control.def().name;
         let control = CONTROLS.iter().map(|c| uniform(d, name, bytemuck::bytes_of(c))).collect();
         Buffers { step, control }
     }
 
-    /// The buffer of a binding.
-    pub fn get(&self, b: Buf) -> &wgpu::Buffer {
-        &self.step[b as usize]
+    /// Part `part` of the buffer of a binding.
+    pub fn get(&self, b: Buf, part: u32) -> &wgpu::Buffer {
+        &self.step[b as usize][part as usize]
     }
 
     /// Bytes of the step buffers.
     pub fn bytes(&self) -> u64 {
-        self.step.iter().map(|b| b.size()).sum()
+        self.step.iter().flatten().map(|b| b.size()).sum()
     }
 }
 
@@ -154,46 +145,37 @@ pub(super) struct Pipelines {
 }
 
 impl Pipelines {
-    /// Compiles the step module for rows of `ku` and `kl` slots and `e.particles` particles,
-    /// and binds to each kernel the buffers it uses.
-    pub fn new(ctx: &GpuContext, p: Precision, e: &Extent, buffers: &Buffers) -> Result<Self> {
+    /// Compiles the step module laid out as `plan` says and binds to each kernel the buffers
+    /// (every part of them) it uses.
+    pub fn new(ctx: &GpuContext, plan: &BufferPlan, buffers: &Buffers) -> Result<Self> {
         let d = &ctx.device;
-        let source = step_source(p, e.ku as u32, e.kl as u32, e.particles as u32);
+        let source = step_source(plan);
         let m = module(d, "step", &source)?;
         let uses = entry_uses(&source)?;
         let control_layout = layout(d, "control", &[], &[Ctl::Control.def().binding]);
-        let by_name: HashMap<&str, Buf> = Buf::ALL.iter().map(|&b| (b.def().name, b)).collect();
-        let max_storage = d.limits().max_storage_buffers_per_shader_stage as u64;
+        let by_name: HashMap<String, (Buf, u32)> =
+            plan.bindings().into_iter().map(|(b, part, def)| (def.var_name(), (b, part))).collect();
         let mut kernels = HashMap::new();
         for &k in Kernel::ALL {
-            let bufs: Vec<Buf> = uses[k.entry()]
-                .iter()
-                .filter(|u| u.group == 0)
-                .map(|u| by_name[u.name.as_str()])
-                .collect();
-            if bufs.len() as u64 > max_storage {
-                return Err(GpuError::TooLarge {
-                    particles: e.particles as usize,
-                    what: DeviceLimit::StorageBuffers { kernel: k.entry() },
-                    needed: bufs.len() as u64,
-                    limit: max_storage,
-                    max_particles: max_particles(ctx, p, e.ku as u32),
-                });
-            }
-            let entries: Vec<(u32, bool)> = bufs.iter().map(|b| (b.def().binding, b.def().read_only())).collect();
+            let parts: Vec<(Buf, u32)> =
+                uses[k.entry()].iter().filter(|u| u.group == 0).map(|u| by_name[&u.name]).collect();
+            debug_assert_eq!(parts.len(), plan.kernel_bindings(k), "{}", k.entry());
+            let entries: Vec<(u32, bool)> =
+                parts.iter().map(|&(b, part)| (plan.binding(b, part), b.def().read_only())).collect();
             let l0 = layout(d, k.entry(), &entries, &[]);
             let pl = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: Some(k.entry()),
                 bind_group_layouts: &[Some(&l0), Some(&control_layout)],
                 immediate_size: 0,
             });
-            let refs: Vec<(u32, &wgpu::Buffer)> = bufs.iter().map(|&b| (b.def().binding, buffers.get(b))).collect();
+            let refs: Vec<(u32, &wgpu::Buffer)> =
+                parts.iter().map(|&(b, part)| (plan.binding(b, part), buffers.get(b, part))).collect();
             kernels.insert(
                 k,
                 Compiled {
                     pipeline: pipeline(d, &pl, &m, k.entry())?,
                     group: bind_group(d, k.entry(), &l0, &refs),
-                    bindings: bufs.len(),
+                    bindings: parts.len(),
                 },
             );
         }

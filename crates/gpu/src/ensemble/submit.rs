@@ -6,7 +6,8 @@
 use std::mem::offset_of;
 
 use super::GpuEnsemble;
-use super::resources::{CONTROL_NORMAL, CONTROL_RECORD, workgroups};
+use super::resources::{CONTROL_NORMAL, CONTROL_RECORD};
+use crate::layout::plan::workgroups;
 use crate::context::Precision;
 use crate::layout::{Buf, SystemDyn, args, encode_reals, flag, real_field};
 use crate::shader::{Kernel, STEP_END, step_kernels};
@@ -87,7 +88,7 @@ impl GpuEnsemble {
                 match k.dispatch().indirect_slot() {
                     Some(at) => {
                         let offset = (at * std::mem::size_of::<u32>()) as u64;
-                        pass.dispatch_workgroups_indirect(self.buffers.get(Buf::DispatchArgs), offset);
+                        pass.dispatch_workgroups_indirect(self.buffers.get(Buf::DispatchArgs, 0), offset);
                         self.encoded.indirect += 1;
                     }
                     None => {

@@ -76,12 +76,23 @@ pub struct BindingDef {
     pub access: Access,
     /// What it holds.
     pub doc: &'static str,
+    /// For a part of a split buffer, which (its variable is `name_part`).
+    pub part: Option<u32>,
 }
 
 impl BindingDef {
+    /// The name of its WGSL variable.
+    pub fn var_name(&self) -> String {
+        match self.part {
+            None => self.name.to_string(),
+            Some(k) => format!("{}_{k}", self.name),
+        }
+    }
+
     /// The WGSL declaration.
     pub fn wgsl(&self) -> String {
-        let (g, b, name, ty) = (self.group, self.binding, self.name, self.ty.wgsl());
+        let (g, b, ty) = (self.group, self.binding, self.ty.wgsl());
+        let name = self.var_name();
         let decl = match self.access {
             Access::Read => format!("var<storage, read> {name}: array<{ty}>"),
             Access::ReadWrite => format!("var<storage, read_write> {name}: array<{ty}>"),
@@ -149,6 +160,7 @@ macro_rules! bindings {
                         ty: $ty,
                         access: Access::$access,
                         doc: concat!($($bdoc),*),
+                        part: None,
                     },)*
                 }
             }

@@ -5,10 +5,12 @@
 //! the hand-written shaders only use the names.
 
 pub mod bindings;
+pub mod plan;
 pub mod slots;
 pub mod structs;
 
 pub use bindings::{Access, BindingDef, Buf, Ctl, Extent, ProbeBuf, STEP_STORAGE_BUFFERS, Ty};
+pub use plan::{BufferPlan, DeviceLimits, Parts};
 pub use slots::{Reduce, Slot, SlotTable, args, flag, obs, pair_out, probe_in, probe_out, row};
 pub use structs::{
     Control, HostStruct, STRUCTS, Scalar, StructDef, SystemDyn, SystemIndex, SystemReal, cell_dims, real_field,
@@ -22,9 +24,9 @@ pub const NO_SLOT: u32 = u32::MAX;
 /// Name of the WGSL function that tells the observation slots reduced by their maximum.
 pub const OBS_REDUCED_BY_MAX: &str = "obs_reduced_by_max";
 
-/// WGSL declarations of the step module: the host structs, the slot constants and the
-/// bindings.
-pub fn step_declarations() -> String {
+/// WGSL declarations of the step module laid out as `plan` says: the host structs, the slot
+/// constants, the bindings and the accessors of the splittable buffers.
+pub fn step_declarations(plan: &BufferPlan) -> String {
     let mut s = String::new();
     s += &format!("const NO_SLOT: u32 = {NO_SLOT:#x}u;\n");
     for d in STRUCTS {
@@ -36,9 +38,7 @@ pub fn step_declarations() -> String {
     s += &row::TABLE.wgsl();
     s += &pair_out::TABLE.wgsl();
     s += &args::TABLE.wgsl();
-    for b in Buf::ALL {
-        s += &b.def().wgsl();
-    }
+    s += &plan.wgsl();
     s += &Ctl::Control.def().wgsl();
     s
 }

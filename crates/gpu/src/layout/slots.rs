@@ -206,7 +206,7 @@ slots! {
 slots! {
     /// Slots of `pout`, per upper-row slot (real): what a touching pair (i, j), i < j, gives
     /// its partner j, valid where its touching bit is set (i sums its own share over its row in
-    /// `pair_forces`). During a rebuild, FORCE holds the carried history of the new slot.
+    /// `pair_forces`).
     pub mod pair_out: (), "PAIR_OUT", "POUT_" {
         /// Force on the owner i (j gets its opposite).
         FORCE[3] = (),
