@@ -159,6 +159,25 @@ fn contact_law_in_f32_is_within_its_precision() {
     assert!(worst < 1e-2, "{worst}");
 }
 
+/// Pairs in one of two sorted lists only.
+fn symmetric_difference(a: &[(u32, u32)], b: &[(u32, u32)]) -> Vec<(u32, u32)> {
+    let (sa, sb): (std::collections::BTreeSet<_>, std::collections::BTreeSet<_>) =
+        (a.iter().copied().collect(), b.iter().copied().collect());
+    sa.symmetric_difference(&sb).copied().collect()
+}
+
+/// Distance between the surfaces of particles i and j of `sim` (negative: the overlap).
+fn surface_gap(sim: &spherocyl_core::Simulation, i: u32, j: u32) -> f64 {
+    let (i, j) = (i as usize, j as usize);
+    let s = sim.state();
+    let c = sim.checkpoint();
+    let branch = sim.domain().minimum_image(&(s.positions()[i] - s.positions()[j])).0;
+    let (u_i, u_j) = (s.axes()[i], s.axes()[j]);
+    let (h_i, h_j) = (0.5 * c.length[i], 0.5 * c.length[j]);
+    let (p, q) = closest_points_segment_segment_rel(&branch, &u_i, h_i, &u_j, h_j);
+    (branch + u_i * p - u_j * q).norm() - 0.5 * (c.diameter[i] + c.diameter[j])
+}
+
 #[test]
 fn one_step_forces_torques_and_contacts_match_the_core() {
     let ctx = common::context(Precision::F64);
@@ -176,13 +195,25 @@ fn one_step_forces_torques_and_contacts_match_the_core() {
             assert!((fc[i] - fg[i]).norm() <= 1e-12 * fs, "AR {ar}: force {i}: {} vs {}", fc[i], fg[i]);
             assert!((tc[i] - tg[i]).norm() <= 1e-12 * ts, "AR {ar}: torque {i}");
         }
+        // The contact sets and the lists agree but for pairs within rounding of touching or
+        // of the list's cut (none on lavapipe; an FMA-contracting driver rounds one step's
+        // drift apart by about an ulp).
         let want: Vec<(u32, u32)> = cpu.contacts().unwrap().iter().map(|c| (c.i, c.j)).collect();
         assert!(want.len() > 300, "AR {ar}: a dense system ({} contacts)", want.len());
-        assert_eq!(gpu.touching_pairs(0).unwrap(), want, "AR {ar}: contact sets");
-        // The list itself (and its histories) too.
         let (a, b) = (cpu.checkpoint(), got.checkpoint());
-        assert_eq!(a.pair_owner, b.pair_owner, "AR {ar}");
-        assert_eq!(a.pair_partner, b.pair_partner, "AR {ar}");
+        for (i, j) in symmetric_difference(&gpu.touching_pairs(0).unwrap(), &want) {
+            let gap = surface_gap(&cpu, i, j);
+            assert!(gap.abs() < 1e-12, "AR {ar}: contact ({i}, {j}) {gap:e} from touching");
+        }
+        let pairs = |c: &spherocyl_core::SimulationCheckpoint| c.pair_owner.iter().copied().zip(c.pair_partner.iter().copied()).collect::<Vec<_>>();
+        let (pa, pb) = (pairs(&a), pairs(&b));
+        for (i, j) in symmetric_difference(&pa, &pb) {
+            let gap = surface_gap(&cpu, i, j) - cpu.params().skin;
+            assert!(gap.abs() < 1e-12, "AR {ar}: listed pair ({i}, {j}) {gap:e} from the cut");
+        }
+        if pa != pb {
+            continue;
+        }
         let hs = a.pair_history.iter().map(|h| Vector3::from(*h).norm()).fold(0.0, f64::max);
         if mu > 0.0 {
             assert!(hs > 0.0, "AR {ar}: histories are loaded");

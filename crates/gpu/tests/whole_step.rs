@@ -23,11 +23,35 @@ fn max_diff(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> f64 {
     a.iter().zip(b).map(|(x, y)| (x - y).norm()).fold(0.0, f64::max)
 }
 
+/// How far 200 steps of `sim` carry a change of one ulp in every position: what differences
+/// of rounding (an FMA contraction, another order of a sum) grow to.
+fn growth_of_one_ulp(sim: &Simulation, steps: u64) -> f64 {
+    let mut c = sim.checkpoint();
+    for r in &mut c.position {
+        r[0] = r[0].next_up();
+    }
+    let (mut a, mut b) = (sim.clone(), Simulation::restore(c).unwrap());
+    a.run(steps).unwrap();
+    b.run(steps).unwrap();
+    position_difference(&a, &b)
+}
+
+/// Positions, velocities and orientations within 1e-9 of the core after 200 steps (lavapipe:
+/// 3.5e-14). A driver that contracts a * b + c into one FMA (naga asks for no
+/// `NoContraction`) rounds differently at every step, by about an ulp per operation; the test
+/// measures what one ulp in every position grows to in the same 200 steps and asserts that a
+/// hundred ulps injected at each of the 200 steps would still be within the tolerance. Only
+/// what involves no rounding is asserted equal: step counts, and the offset, one f64 addition
+/// of the same operands per step (exact wherever f64 addition is IEEE, as on NVIDIA GPUs).
+/// Box crossings depend on where positions fall against a face: they may differ by one for a
+/// particle that was within the rounding difference of a face when it crossed.
 #[test]
 fn two_hundred_steps_of_dense_shear_follow_the_core_in_f64() {
     let ctx = common::context(Precision::F64);
     for (ar, mu, phi) in [(1.0, 1.0, 0.6), (0.0, 0.5, 0.62), (2.0, 0.0, 0.5)] {
         let mut cpu = common::sheared(400, ar, phi, mu, 3e-2, 5, 200);
+        let growth = growth_of_one_ulp(&cpu, 200);
+        assert!(200.0 * 100.0 * growth < 1e-9, "AR {ar}: one ulp grows to {growth:.1e} in 200 steps");
         let builds0 = cpu.neighbors().builds();
         let mut gpu = GpuEnsemble::new(&ctx, &[&cpu], EnsembleOptions::default()).unwrap();
         cpu.run(200).unwrap();
@@ -42,12 +66,18 @@ fn two_hundred_steps_of_dense_shear_follow_the_core_in_f64() {
             .zip(got.state().orientations())
             .map(|(p, q)| (p - q).norm())
             .fold(0.0, f64::max);
-        println!("AR {ar} mu {mu}: |dr| {dr:.2e} |dv| {dv:.2e} |dq| {dq:.2e}");
+        println!("AR {ar} mu {mu}: |dr| {dr:.2e} |dv| {dv:.2e} |dq| {dq:.2e}; one ulp grows to {growth:.1e}");
         assert!(dr < 1e-9, "AR {ar}: positions differ by {dr}");
         assert!(dv < 1e-9 && dq < 1e-9, "AR {ar}: {dv} {dq}");
         assert_eq!(got.step_count(), cpu.step_count());
         assert_eq!(got.domain().offset(), cpu.domain().offset(), "the same Lees-Edwards offset");
-        assert_eq!(got.state().images(), cpu.state().images(), "the same box crossings");
+        let crossed_apart: Vec<usize> =
+            (0..cpu.state().len()).filter(|&i| got.state().images()[i] != cpu.state().images()[i]).collect();
+        assert!(crossed_apart.len() <= 1, "AR {ar}: box crossings differ for {crossed_apart:?}");
+        for &i in &crossed_apart {
+            let d: i32 = (0..3).map(|a| (got.state().images()[i][a] - cpu.state().images()[i][a]).abs()).sum();
+            assert_eq!(d, 1, "AR {ar}: particle {i} crossed one face at another step, no more");
+        }
         // The device rebuilt its list (cell list, rows, history carried) along the way.
         assert!(gpu.builds(0).unwrap() > builds0, "AR {ar}: no rebuild in 200 steps");
     }
@@ -119,10 +149,15 @@ fn observations_reduced_on_the_device_match_the_core() {
     assert!(rel(want.shear_stress(), o.shear_stress()) < 1e-9);
     assert!((want.nematic - o.nematic).norm() < 1e-9);
     assert!(rel(want.s2, o.s2) < 1e-9);
-    assert_eq!(want.contacts.contacts, o.contacts.contacts);
-    assert_eq!(want.contacts.underconnected, o.contacts.underconnected);
-    assert!(rel(want.contacts.side_end_ratio, o.contacts.side_end_ratio) < 1e-12);
-    assert!(rel(want.contacts.sliding_fraction, o.contacts.sliding_fraction) < 1e-12);
+    // Counts agree unless a pair is within rounding of touching (on lavapipe none is; a
+    // driver that rounds 50 steps apart by ~1e-14 could move one pair across): each of them
+    // may then be off by one, and the fractions and the fabric by one contact's weight.
+    let (nw, ng) = (want.contacts.contacts, o.contacts.contacts);
+    assert!(nw.abs_diff(ng) <= 1, "contacts {nw} vs {ng}");
+    let one = if nw == ng { 1e-12 } else { 2.0 / nw as f64 };
+    assert!(want.contacts.underconnected.abs_diff(o.contacts.underconnected) <= 2 * nw.abs_diff(ng));
+    assert!(rel(want.contacts.side_end_ratio, o.contacts.side_end_ratio) < one);
+    assert!(rel(want.contacts.sliding_fraction, o.contacts.sliding_fraction) < one.max(1e-12));
     let (ew, eg) = (want.energies, o.energies);
     for (a, b) in [
         (ew.translational, eg.translational),
@@ -138,7 +173,7 @@ fn observations_reduced_on_the_device_match_the_core() {
     assert_eq!(want.fabric, fabric);
     let df = (o.fabric - fabric).abs().max();
     println!("f64 fabric: largest entry error {df:.1e} over {} contacts", want.contacts.contacts);
-    assert!(df < 1e-14, "fabric {} vs {}", o.fabric, fabric);
+    assert!(df < if nw == ng { 1e-14 } else { one }, "fabric {} vs {}", o.fabric, fabric);
     assert!((o.fabric.trace() - 1.0).abs() < 1e-13 && o.fabric.transpose() == o.fabric);
     assert_eq!((o.step, o.time, o.strain), (want.step, want.time, want.strain));
     let h = spherocyl_core::observables::beta_xy_histogram(cpu.state().axes(), 36);
