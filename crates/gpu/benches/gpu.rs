@@ -1,7 +1,9 @@
-//! GPU throughput in particle-steps per second, beside one CPU core on the same work.
+//! GPU throughput in particle-steps per second, beside one CPU core on the same work, and
+//! beside the counted cost of a step (`spherocyl_gpu::counts`): dispatches, bytes held and
+//! bytes moved per particle-step, and the bandwidth those imply at the measured rate.
 //!
 //! `cargo bench -p spherocyl-gpu --bench gpu -- [--quick] [--precision f64|f32|both]
-//! [--steps S] [--json FILE]`
+//! [--steps S] [--timestamps] [--json FILE]`
 //!
 //! Cases (the paper's system: AR = 1, mu = 1, phi = 0.58, bidisperse; shear rates 1e-4 to
 //! 1e-2 across a batch):
@@ -9,15 +11,20 @@
 //! - `batch-64x1000`, `batch-512x1000`: independent systems of N = 1000 in one ensemble.
 //!
 //! `--quick` runs `single-1e4` and `batch-8x1000` instead (for lavapipe in CI). A case that
-//! does not fit the device's largest buffer binding is reported as skipped. The CPU baseline
-//! is one N = 1000 system on one rayon thread, measured in the same run; each GPU line gives
-//! its ratio to it.
+//! does not fit the device is reported as skipped. The CPU baseline is one N = 1000 system
+//! on one rayon thread, measured in the same run; each GPU line gives its ratio to it.
+//! `--timestamps` times each kernel of one step of every case, where the adapter offers
+//! timestamp queries. Every run also checks, in each precision, that a system driven to
+//! infinity is stopped at the step it happened (the blow-up test by exponent bits).
 
 use std::time::Instant;
 
 use spherocyl_core::protocol::replicate;
 use spherocyl_core::{PrepareParams, SimParams, Simulation, prepare_random};
-use spherocyl_gpu::{ContextOptions, EnsembleOptions, GpuContext, GpuEnsemble, Precision};
+use spherocyl_gpu::counts::{Workload, bytes_moved, step_dispatches};
+use spherocyl_gpu::layout::Buf;
+use spherocyl_gpu::shader::Kernel;
+use spherocyl_gpu::{ContextOptions, EnsembleOptions, GpuContext, GpuEnsemble, GpuError, Precision};
 
 struct Case {
     name: String,
@@ -55,10 +62,31 @@ fn arg(args: &[String], name: &str) -> Option<String> {
         .and_then(|k| args.get(k + 1).cloned())
 }
 
+/// A system whose particle 7 has an angular momentum of 1e300: its quaternion turns NaN in
+/// the first step. Returns "caught at step N" or what went wrong.
+fn blow_up_check(ctx: &GpuContext, precision: Precision, good: &Simulation) -> (bool, String) {
+    let mut c = good.checkpoint();
+    c.angular_momentum[7] = [1e300, -1e300, 0.0];
+    let bad = Simulation::restore(c).expect("a finite checkpoint");
+    let options = EnsembleOptions { precision, ..Default::default() };
+    let mut e = match GpuEnsemble::new(ctx, &[good, &bad], options) {
+        Ok(e) => e,
+        Err(e) => return (false, format!("not built: {e}")),
+    };
+    let want = bad.step_count() + 1;
+    match e.run(10) {
+        Err(GpuError::Unstable { system: 1, step, .. }) if step == want => {
+            (e.check_system(0).is_ok(), format!("system 1 stopped at step {step} (the first), system 0 sound"))
+        }
+        other => (false, format!("expected system 1 stopped at step {want}, got {other:?}")),
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     // `cargo bench` passes --bench; ignore the harness flags.
     let quick = args.iter().any(|a| a == "--quick");
+    let timestamps = args.iter().any(|a| a == "--timestamps");
     let steps: u64 = arg(&args, "--steps")
         .map(|s| s.parse().expect("--steps: a number"))
         .unwrap_or(if quick { 20 } else { 500 });
@@ -100,8 +128,14 @@ fn main() {
     pool.install(|| cpu.run(cpu_steps)).expect("cpu run");
     let cpu_rate = 1000.0 * cpu_steps as f64 / t.elapsed().as_secs_f64();
     println!("cpu-1core  N=1000  {cpu_rate:.3e} particle-steps/s (baseline)");
+    let d = step_dispatches();
+    println!(
+        "counted: {} dispatches a step ({} recorded), {} of them launching work when no list is rebuilt, {} when one is",
+        d.encoded, d.encoded_recorded, d.working_idle, d.working_rebuilding
+    );
 
     let mut rows = Vec::new();
+    let mut failed = false;
     for precision in precisions {
         let ctx = match GpuContext::new(&ContextOptions {
             precision,
@@ -114,6 +148,9 @@ fn main() {
             }
         };
         eprintln!("device: {}", ctx.describe());
+        let (caught, how) = blow_up_check(&ctx, precision, &cpu);
+        failed |= !caught;
+        println!("blow-up {}  {}: {how}", precision.name(), if caught { "caught" } else { "FAILED" });
         for case in cases(quick) {
             let sims: Vec<Simulation> = match case.tile {
                 Some(tile) => {
@@ -143,12 +180,15 @@ fn main() {
                 }
             };
             ens.run(20).expect("warm-up");
+            let builds0: Vec<u64> = (0..ens.len()).map(|b| ens.builds(b).expect("builds")).collect();
+            let encoded0 = ens.encoded();
             let t = Instant::now();
             for _ in 0..steps {
                 ens.step();
             }
             ens.check().expect("stable");
             let secs = t.elapsed().as_secs_f64();
+            let encoded = ens.encoded();
             let rate = particles as f64 * steps as f64 / secs;
             println!(
                 "{:<16} {}  N={particles:<8} {steps} steps in {secs:.3} s  {rate:.3e} particle-steps/s  {:.1}x one CPU core",
@@ -156,11 +196,71 @@ fn main() {
                 precision.name(),
                 rate / cpu_rate
             );
+            // The counted cost of the same steps (none of them recorded).
+            let w = Workload::after(&mut ens, &builds0, steps, u64::MAX).expect("workload");
+            let moved = bytes_moved(precision, &w);
+            let (idle, busy) = (bytes_moved(precision, &w.rebuilding(false)), bytes_moved(precision, &w.rebuilding(true)));
+            let held = ens.device_bytes() as f64 / particles as f64;
+            let per_step = |n: u64| n as f64 / steps as f64;
+            let split: Vec<String> = Buf::ALL
+                .iter()
+                .filter(|b| ens.plan().parts(**b).count > 1)
+                .map(|b| format!("{} in {}", b.def().name, ens.plan().parts(*b).count))
+                .collect();
+            let widest = Kernel::ALL.iter().map(|&k| ens.bindings(k)).max().unwrap_or(0);
+            println!(
+                "  counted: {:.2} direct + {:.2} indirect dispatches a step; rebuild rate {:.4}; {:.1} listed and {:.2} touching pairs a particle; \
+                 {held:.0} bytes held a particle (rows of {}{}); {:.0} bytes moved a particle-step ({:.0} without a rebuild, {:.0} with one): {:.1} GB/s at this rate; \
+                 at most {widest} bindings a kernel",
+                per_step(encoded.direct - encoded0.direct),
+                per_step(encoded.indirect - encoded0.indirect),
+                w.rebuild_rate,
+                w.listed,
+                w.touching,
+                ens.row_capacity(),
+                if split.is_empty() { String::new() } else { format!("; split: {}", split.join(", ")) },
+                moved.total(),
+                idle.total(),
+                busy.total(),
+                rate * moved.total() / 1e9,
+            );
+            let mut kernel_times = String::new();
+            if timestamps {
+                match ens.profile_step() {
+                    Ok(Some(times)) => {
+                        let total: f64 = times.iter().map(|t| t.1).sum();
+                        let list: Vec<String> = times.iter().map(|(k, ns)| format!("{} {:.1} us", k.entry(), ns / 1e3)).collect();
+                        println!("  kernels of one step ({:.1} us): {}", total / 1e3, list.join(", "));
+                        kernel_times = times
+                            .iter()
+                            .map(|(k, ns)| format!("\"{}\": {ns}", k.entry()))
+                            .collect::<Vec<_>>()
+                            .join(", ");
+                    }
+                    Ok(None) => println!("  kernels: this adapter offers no timestamp queries"),
+                    Err(e) => println!("  kernels: not timed: {e}"),
+                }
+            }
             rows.push(format!(
-                "{{\"case\": \"{}\", \"precision\": \"{}\", \"particles\": {particles}, \"steps\": {steps}, \"seconds\": {secs}, \"particle_steps_per_second\": {rate}, \"cpu_core_particle_steps_per_second\": {cpu_rate}, \"ratio_to_cpu_core\": {}, \"device\": \"{}\"}}",
+                "{{\"case\": \"{}\", \"precision\": \"{}\", \"particles\": {particles}, \"steps\": {steps}, \"seconds\": {secs}, \
+                 \"particle_steps_per_second\": {rate}, \"cpu_core_particle_steps_per_second\": {cpu_rate}, \"ratio_to_cpu_core\": {}, \
+                 \"direct_dispatches_per_step\": {}, \"indirect_dispatches_per_step\": {}, \"rebuild_rate\": {}, \
+                 \"listed_per_particle\": {}, \"touching_per_particle\": {}, \"row_capacity\": {}, \"bytes_held_per_particle\": {held}, \
+                 \"bytes_moved_per_particle_step\": {}, \"bytes_moved_idle\": {}, \"bytes_moved_rebuilding\": {}, \
+                 \"implied_gigabytes_per_second\": {}, \"kernel_ns\": {{{kernel_times}}}, \"device\": \"{}\"}}",
                 case.name,
                 precision.name(),
                 rate / cpu_rate,
+                per_step(encoded.direct - encoded0.direct),
+                per_step(encoded.indirect - encoded0.indirect),
+                w.rebuild_rate,
+                w.listed,
+                w.touching,
+                ens.row_capacity(),
+                moved.total(),
+                idle.total(),
+                busy.total(),
+                rate * moved.total() / 1e9,
                 ctx.describe().replace('"', "'")
             ));
         }
@@ -168,5 +268,9 @@ fn main() {
     if let Some(path) = json {
         std::fs::write(&path, format!("[\n{}\n]\n", rows.join(",\n"))).expect("--json: writable");
         eprintln!("wrote {path}");
+    }
+    if failed {
+        eprintln!("a blow-up went undetected");
+        std::process::exit(1);
     }
 }

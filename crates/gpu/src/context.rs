@@ -61,6 +61,7 @@ pub struct GpuContext {
     info: wgpu::AdapterInfo,
     f64: bool,
     binding_cap: Option<u64>,
+    timestamps: bool,
 }
 
 impl GpuContext {
@@ -147,11 +148,16 @@ impl GpuContext {
             max_compute_workgroup_storage_size: have.max_compute_workgroup_storage_size,
             ..Default::default()
         };
-        let features = if want_f64 {
+        let mut features = if want_f64 {
             wgpu::Features::SHADER_F64
         } else {
             wgpu::Features::empty()
         };
+        // Timestamps of kernels, where the adapter offers them (GpuEnsemble::profile_step).
+        let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
+        if timestamps {
+            features |= wgpu::Features::TIMESTAMP_QUERY;
+        }
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
                 label: Some("spherocyl"),
@@ -172,6 +178,7 @@ impl GpuContext {
             f64: want_f64,
             info,
             binding_cap: options.max_binding_bytes,
+            timestamps,
         })
     }
 
@@ -181,6 +188,11 @@ impl GpuContext {
             "{} ({:?}, {} {})",
             self.info.name, self.info.device_type, self.info.driver, self.info.driver_info
         )
+    }
+
+    /// Whether kernels can be timed on this device (`TIMESTAMP_QUERY`).
+    pub fn has_timestamps(&self) -> bool {
+        self.timestamps
     }
 
     /// Whether f64 shaders are enabled on this device.

@@ -404,6 +404,14 @@ impl Workload {
             }
         }
         ens.check()?;
+        Workload::after(ens, &builds0, steps, record_every)
+    }
+
+    /// The workload of `ens` after `steps` steps recorded every `record_every`-th, which
+    /// began with `builds0` list builds of each system: listed and touching pairs now, list
+    /// builds during the steps, cells.
+    pub fn after(ens: &mut crate::GpuEnsemble, builds0: &[u64], steps: u64, record_every: u64) -> crate::Result<Workload> {
+        let (nb, every) = (ens.len(), record_every.max(1));
         let (mut particles, mut listed, mut touching, mut rebuilt, mut cells) = (0.0, 0.0, 0.0, 0.0, 0.0);
         let (mut candidates, mut near) = (0.0, 0.0);
         for (b, &built0) in builds0.iter().enumerate() {

@@ -84,6 +84,8 @@ pub struct GpuEnsemble {
     last_submission: Option<wgpu::SubmissionIndex>,
     /// Whether the last step encoded was recorded.
     recorded: bool,
+    /// Whether kernels can be timed.
+    timestamps: bool,
     adapter: String,
 }
 
@@ -131,6 +133,7 @@ impl GpuEnsemble {
             pending: 0,
             last_submission: None,
             recorded: false,
+            timestamps: ctx.has_timestamps(),
             adapter: ctx.describe(),
         })
     }

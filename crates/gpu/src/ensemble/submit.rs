@@ -71,14 +71,19 @@ impl GpuEnsemble {
         })
     }
 
-    /// Encodes `kernels` as one compute pass with control `ctl`.
-    fn encode_pass(&mut self, kernels: &[Kernel], ctl: usize) {
+    /// Encodes `kernels` as one compute pass with control `ctl` (timed into queries `at` and
+    /// `at + 1` of `timed`).
+    fn encode_pass(&mut self, kernels: &[Kernel], ctl: usize, timed: Option<(&wgpu::QuerySet, u32)>) {
         let extent = self.extent;
         let mut encoder = self.encoder.take().expect("an encoder");
         {
             let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("step"),
-                timestamp_writes: None,
+                timestamp_writes: timed.map(|(query_set, at)| wgpu::ComputePassTimestampWrites {
+                    query_set,
+                    beginning_of_pass_write_index: Some(at),
+                    end_of_pass_write_index: Some(at + 1),
+                }),
             });
             pass.set_bind_group(1, &self.pipelines.control[ctl], &[]);
             for &k in kernels {
@@ -105,7 +110,12 @@ impl GpuEnsemble {
     pub(super) fn encode_step(&mut self, record: bool) {
         self.encoder();
         let kernels = step_kernels(self.end_pending, record);
-        self.encode_pass(&kernels, if record { CONTROL_RECORD } else { CONTROL_NORMAL });
+        self.encode_pass(&kernels, if record { CONTROL_RECORD } else { CONTROL_NORMAL }, None);
+        self.stepped(record);
+    }
+
+    /// The host's part of a step just encoded.
+    fn stepped(&mut self, record: bool) {
         self.end_pending = !record;
         self.encoded.steps += 1;
         for s in self.systems.iter_mut().filter(|s| s.active) {
@@ -142,10 +152,51 @@ impl GpuEnsemble {
     pub(super) fn flush(&mut self) {
         if self.end_pending {
             self.encoder();
-            self.encode_pass(&[STEP_END], CONTROL_NORMAL);
+            self.encode_pass(&[STEP_END], CONTROL_NORMAL, None);
             self.end_pending = false;
         }
         self.submit();
+    }
+
+    /// Advances one step (not recorded, as a step in a run of many) with each kernel in a
+    /// pass of its own, timed: the nanoseconds of each kernel, in order, or `None` where the
+    /// device has no timestamps. The results are those of [`GpuEnsemble::step`].
+    pub fn profile_step(&mut self) -> crate::Result<Option<Vec<(Kernel, f64)>>> {
+        if !self.timestamps {
+            return Ok(None);
+        }
+        // A step first, so that the timed one starts as a step of a run does.
+        self.step();
+        let kernels = step_kernels(true, false);
+        let n = 2 * kernels.len() as u32;
+        let queries = self.device.create_query_set(&wgpu::QuerySetDescriptor {
+            label: Some("kernels"),
+            ty: wgpu::QueryType::Timestamp,
+            count: n,
+        });
+        let resolved = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("kernel times"),
+            size: 8 * n as u64,
+            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        self.encoder();
+        for (at, &k) in kernels.iter().enumerate() {
+            self.encode_pass(&[k], CONTROL_NORMAL, Some((&queries, 2 * at as u32)));
+        }
+        self.stepped(false);
+        self.encoder().resolve_query_set(&queries, 0..n, &resolved, 0);
+        self.flush();
+        let ticks: Vec<u64> =
+            bytemuck::pod_collect_to_vec(&crate::device::read_ranges(&self.device, &self.queue, &[(&resolved, 0, 8 * n as u64)])?[0]);
+        let period = self.queue.get_timestamp_period() as f64;
+        Ok(Some(
+            kernels
+                .iter()
+                .enumerate()
+                .map(|(at, &k)| (k, ticks[2 * at + 1].saturating_sub(ticks[2 * at]) as f64 * period))
+                .collect(),
+        ))
     }
 
     /// The grids `decide` set for the rebuild kernels of the last step: (workgroups per
