@@ -8,6 +8,7 @@
 #                                        # lacks a loader, runs the binary with ARGS (default:
 #                                        # every case, f64 and f32, kernels timed), writes
 #                                        # $OUT/gpu.json; fails if a blow-up went undetected
+#                                        # or f64 parity with the core was lost
 #
 # Each run prints, per case, particle-steps/s beside the counted figures (dispatches a step,
 # bytes held a particle, bytes moved a particle-step and the bandwidth they imply) and, where

@@ -15,7 +15,9 @@
 //! on one rayon thread, measured in the same run; each GPU line gives its ratio to it.
 //! `--timestamps` times each kernel of one step of every case, where the adapter offers
 //! timestamp queries. Every run also checks, in each precision, that a system driven to
-//! infinity is stopped at the step it happened (the blow-up test by exponent bits).
+//! infinity is stopped at the step it happened (the blow-up test by exponent bits), and the
+//! f64 parity with the core (a driver's FMA contraction or f64 division and square root show
+//! there); the run fails if either does not hold.
 
 use std::time::Instant;
 
@@ -80,6 +82,44 @@ fn blow_up_check(ctx: &GpuContext, precision: Precision, good: &Simulation) -> (
         }
         other => (false, format!("expected system 1 stopped at step {want}, got {other:?}")),
     }
+}
+
+/// f64 parity with the core on this device: 200 steps of a dense sheared system (largest
+/// position difference, tolerance 1e-9; lavapipe 3.5e-14), and one force evaluation of it
+/// (largest force difference over the largest force; lavapipe 1e-16), where a driver's FMA
+/// contraction or f64 division and square root show.
+fn parity_check(ctx: &GpuContext) -> (bool, String) {
+    let (state, bx) = prepare_random(&PrepareParams { n: 400, aspect_ratio: 2.0, phi: 0.5, seed: 5, ..Default::default() })
+        .expect("prepared");
+    let mut cpu = Simulation::new(state, bx.lengths(), SimParams { mu: 1.0, shear_rate: 3e-2, ..Default::default() })
+        .expect("simulation");
+    cpu.add_shear_profile();
+    cpu.run(200).expect("warm-up");
+    let mut gpu = match GpuEnsemble::new(ctx, &[&cpu], EnsembleOptions::default()) {
+        Ok(e) => e,
+        Err(e) => return (false, format!("not built: {e}")),
+    };
+    let mut one = cpu.clone();
+    one.run(1).expect("a step");
+    let mut first = match GpuEnsemble::new(ctx, &[&cpu], EnsembleOptions::default()) {
+        Ok(e) => e,
+        Err(e) => return (false, format!("not built: {e}")),
+    };
+    first.run(1).expect("a step");
+    let got1 = first.download(0).expect("read back");
+    let fs = one.state().forces().iter().map(|f| f.norm()).fold(0.0, f64::max);
+    let df = one.state().forces().iter().zip(got1.state().forces()).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max) / fs;
+    cpu.run(200).expect("cpu");
+    gpu.run(200).expect("gpu");
+    let got = gpu.download(0).expect("read back");
+    let dr = cpu
+        .state()
+        .positions()
+        .iter()
+        .zip(got.state().positions())
+        .map(|(a, b)| cpu.domain().minimum_image(&(a - b)).0.norm())
+        .fold(0.0, f64::max);
+    (dr < 1e-9, format!("one step: forces {df:.1e} of the largest; 200 steps: positions {dr:.1e} (tolerance 1e-9)"))
 }
 
 fn main() {
@@ -151,6 +191,11 @@ fn main() {
         let (caught, how) = blow_up_check(&ctx, precision, &cpu);
         failed |= !caught;
         println!("blow-up {}  {}: {how}", precision.name(), if caught { "caught" } else { "FAILED" });
+        if precision == Precision::F64 {
+            let (close, how) = parity_check(&ctx);
+            failed |= !close;
+            println!("parity f64  {}: {how}", if close { "within" } else { "FAILED" });
+        }
         for case in cases(quick) {
             let sims: Vec<Simulation> = match case.tile {
                 Some(tile) => {
@@ -270,7 +315,7 @@ fn main() {
         eprintln!("wrote {path}");
     }
     if failed {
-        eprintln!("a blow-up went undetected");
+        eprintln!("a blow-up went undetected, or f64 parity with the core was lost");
         std::process::exit(1);
     }
 }
