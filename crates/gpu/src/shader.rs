@@ -12,6 +12,10 @@
 //! | `verlet.wgsl`          | `neighbor/verlet.rs` (build, history carry)   |
 //! | `forces.wgsl`          | `simulation/forces.rs` (force passes; the contact pressure and fabric sums) |
 //! | `observables.wgsl`     | `observables/` (stress, nematic, contacts, energies, alignment) |
+//! | `finite.wgsl`          | the blow-up test of `protocol/sample.rs`, by exponent bits |
+//!
+//! The kernels of a step and their grids are [`Kernel`]; [`step_kernels`] says which run, in
+//! which order.
 
 use spherocyl_core::geometry::PARALLEL_SIN2_TOLERANCE;
 use spherocyl_core::protocol::BETA_BINS;

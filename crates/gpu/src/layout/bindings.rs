@@ -267,7 +267,8 @@ bindings! {
     }
 }
 
-/// Storage buffers the step's bind group holds.
+/// Storage buffers of the step, each in one part (a kernel binds those it uses, every part of
+/// a split one: [`super::BufferPlan::kernel_bindings`]).
 pub const STEP_STORAGE_BUFFERS: u32 = Buf::ALL.len() as u32;
 
 #[cfg(test)]
