@@ -82,6 +82,9 @@ enum Command {
         /// Output file (default: the run file with the format's extension).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Replace an output that holds an HDF5 file, a checkpoint or a lock.
+        #[arg(long)]
+        force: bool,
     },
 }
 
@@ -369,10 +372,15 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Export { file, format, out } => {
+        Command::Export {
+            file,
+            format,
+            out,
+            force,
+        } => {
             let Format::Xyz = format;
             let out = out.unwrap_or_else(|| file.with_extension("xyz"));
-            let frames = export_xyz_file(&file, &out)
+            let frames = export_xyz_file(&file, &out, force)
                 .map_err(|e| spherocyl_run::info::unreadable(&file, e))?;
             eprintln!("{frames} frames written to {}", out.display());
             Ok(ExitCode::SUCCESS)

@@ -78,7 +78,7 @@ fn out_of_range_values_are_named() {
         &["compress", "--phi-min", "0.7", "--phi-max", "0.65"],
         "compress.phi_min",
         "0.7",
-        "phi_min < compress.phi_max",
+        "phi_min < `compress.phi_max`",
     );
     refused(
         &["compress", "--phi-max", "0.8"],

@@ -122,11 +122,25 @@ fn a_kill_at_any_write_resumes_to_the_run_done_in_one_go() {
         let o = run(&dir, &with(&SHEAR, &["--out", &file]), Some(fault));
         assert!(!o.status.success(), "{fault}: the fault did not stop the run");
         assert!(stderr(&o).contains("fault injected"), "{fault}: {}", stderr(&o));
-        info_reads_or_points_to_resume(&dir, &file);
-        resume_to_the_end(&dir, &file);
+        if *fault == "create.layout" {
+            // Killed before the new file took its place: nothing was written, the command
+            // runs again (and clears what the killed one left).
+            assert!(!dir.join(&file).exists());
+            let o = run(&dir, &with(&SHEAR, &["--out", &file]), None);
+            assert!(o.status.success(), "{}", stderr(&o));
+        } else {
+            info_reads_or_points_to_resume(&dir, &file);
+            resume_to_the_end(&dir, &file);
+        }
         assert_same_run(&whole, &dir.join(&file));
         assert!(!dir.join(format!("{file}.checkpoint")).exists(), "{fault}: a stale checkpoint");
         assert!(!dir.join(format!("{file}.lock")).exists(), "{fault}: a stale lock");
+        let leftovers: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.starts_with(&file) && (n.contains(".new-") || n.contains(".restore-")))
+            .collect();
+        assert!(leftovers.is_empty(), "{fault}: {leftovers:?}");
     }
     // Killed while resuming, then resumed again.
     for fault in ["resume.reopened", "sample.written@3", "checkpoint.renamed@1"] {
@@ -379,9 +393,128 @@ fn a_run_refused_for_any_reason_leaves_an_existing_file_alone() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert_ne!(std::fs::read(dir.join("fin.h5")).unwrap(), good);
     // Unwritable places fail before anything is prepared, and leave nothing behind.
-    let o = run(&dir, &with(&SHEAR, &["--out", "/sys/spherocyl-test.h5"]), None);
-    assert!(!o.status.success() && stderr(&o).contains("/sys/spherocyl-test.h5"), "{}", stderr(&o));
-    assert!(!stderr(&o).contains("preparing"));
+    let loud: Vec<&str> = SHEAR.iter().copied().filter(|a| *a != "--quiet").collect();
+    for out in ["/sys/spherocyl-test.h5", "no/such/dir/r.h5"] {
+        let o = run(&dir, &with(&loud, &["--out", out]), None);
+        let e = stderr(&o);
+        assert!(!o.status.success() && e.contains(out), "{e}");
+        assert!(!e.contains("preparing") && !e.contains("panicked"), "{e}");
+    }
+    assert!(stderr(&run(&dir, &with(&loud, &["--out", "no/such/dir/r.h5"]), None)).contains("does not exist"));
+    // A file that would be replaced at once (an unfinished run that never checkpointed) is
+    // left alone by a refused run too, with or without --force.
+    let o = run(&dir, &with(&SHEAR, &["--out", "stub.h5"]), Some("create.prepare"));
+    assert!(!o.status.success());
+    let stub = std::fs::read(dir.join("stub.h5")).unwrap();
+    for force in [false, true] {
+        let mut args = with(&["shear", "--quiet", "--out", "stub.h5", "--n", "2"], &[]);
+        if force {
+            args.push("--force".into());
+        }
+        let o = run(&dir, &args, None);
+        assert!(!o.status.success() && stderr(&o).contains("box too small"), "{}", stderr(&o));
+        assert_eq!(std::fs::read(dir.join("stub.h5")).unwrap(), stub, "--force = {force}");
+    }
+}
+
+#[test]
+fn a_checkpoint_is_never_deleted_by_a_new_run_or_a_stale_check() {
+    let _one = serial();
+    let dir = scratch("faults_checkpoint_kept");
+    let whole = one_go(&dir, &SHEAR);
+    // A checkpoint whose run file is gone is a run: a new `shear` there is refused.
+    let o = run(&dir, &with(&SHEAR, &["--out", "r.h5"]), Some("checkpoint.renamed@3"));
+    assert!(!o.status.success());
+    std::fs::remove_file(dir.join("r.h5")).unwrap();
+    let mut other = SHEAR.to_vec();
+    other[14] = "4";
+    let o = run(&dir, &with(&other, &["--out", "r.h5"]), None);
+    assert!(!o.status.success() && stderr(&o).contains("resume"), "{}", stderr(&o));
+    assert!(dir.join("r.h5.checkpoint").exists());
+    resume_to_the_end(&dir, "r.h5");
+    assert_same_run(&whole, &dir.join("r.h5"));
+    // Another run's checkpoint beside a finished run file is refused and kept, not removed as
+    // stale.
+    let o = run(&dir, &with(&other, &["--out", "o.h5"]), Some("checkpoint.renamed@2"));
+    assert!(!o.status.success());
+    std::fs::rename(dir.join("o.h5.checkpoint"), dir.join("whole.h5.checkpoint")).unwrap();
+    let o = run_in(&dir, &["resume", "whole.h5"]);
+    assert!(!o.status.success() && stderr(&o).contains("another run"), "{}", stderr(&o));
+    assert!(dir.join("whole.h5.checkpoint").exists());
+    std::fs::remove_file(dir.join("whole.h5.checkpoint")).unwrap();
+    // --force over a checkpointed run, killed while the new one prepares: the old run is
+    // untouched, and resumes to its end.
+    let o = run(&dir, &with(&SHEAR, &["--out", "f.h5"]), Some("checkpoint.renamed@2"));
+    assert!(!o.status.success());
+    let before = (std::fs::read(dir.join("f.h5")).unwrap(), std::fs::read(dir.join("f.h5.checkpoint")).unwrap());
+    for fault in ["create.layout", "create.prepare"] {
+        let o = run(&dir, &with(&other, &["--out", "f.h5", "--force"]), Some(fault));
+        assert!(!o.status.success(), "{fault}");
+        let after = (std::fs::read(dir.join("f.h5")).unwrap(), std::fs::read(dir.join("f.h5.checkpoint")).unwrap());
+        assert!(before == after, "{fault}: the old run was touched");
+    }
+    resume_to_the_end(&dir, "f.h5");
+    assert_same_run(&whole, &dir.join("f.h5"));
+    // A resume that starts a run over and fails keeps the run file.
+    let o = run(&dir, &with(&SHEAR, &["--out", "s.h5"]), Some("create.prepare"));
+    assert!(!o.status.success());
+    let o = run(&dir, &["resume".into(), "s.h5".into()], Some("create.prepare:enospc"));
+    assert!(!o.status.success());
+    assert!(run_in(&dir, &["info", "s.h5"]).status.success(), "the run file is gone");
+    resume_to_the_end(&dir, "s.h5");
+    assert_same_run(&whole, &dir.join("s.h5"));
+}
+
+#[test]
+fn a_run_file_open_elsewhere_is_not_rebuilt_and_a_damaged_one_is_kept_aside() {
+    let _one = serial();
+    let dir = scratch("faults_open_elsewhere");
+    let whole = one_go(&dir, &SHEAR);
+    let o = run(&dir, &with(&SHEAR, &["--out", "r.h5"]), Some("checkpoint.renamed@3"));
+    assert!(!o.status.success());
+    {
+        // This process holds HDF5's lock on the file, as a reader in another program would.
+        let held = hdf5::File::open(dir.join("r.h5")).unwrap();
+        let o = run_in(&dir, &["resume", "r.h5"]);
+        assert!(!o.status.success() && stderr(&o).contains("open in another program"), "{}", stderr(&o));
+        drop(held);
+    }
+    let bytes = std::fs::read(dir.join("r.h5")).unwrap();
+    std::fs::write(dir.join("r.h5"), &bytes[..bytes.len() / 3]).unwrap();
+    resume_to_the_end(&dir, "r.h5");
+    assert_same_run(&whole, &dir.join("r.h5"));
+    let aside: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("r.h5.damaged-"))
+        .collect();
+    assert_eq!(aside.len(), 1, "{aside:?}");
+    assert_eq!(std::fs::metadata(dir.join(&aside[0])).unwrap().len() as usize, bytes.len() / 3);
+}
+
+#[test]
+fn a_hopeless_insertion_honours_a_signal() {
+    let _one = serial();
+    let dir = scratch("faults_insertion_signal");
+    // Long rods of one size at the insertion's own volume fraction: random addition stalls.
+    let mut child = bin()
+        .current_dir(&dir)
+        .args([
+            "shear", "--ar", "20", "--n", "1500", "--phi", "0.3", "--set", "system.phi_insert=0.3",
+            "--set", "system.big_fraction=0", "--out", "r.h5", "--quiet",
+        ])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    sleep(Duration::from_millis(1500));
+    let pid = child.id().to_string();
+    assert!(Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
+    let stopped = Instant::now();
+    let out = child.wait_with_output().unwrap();
+    let e = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(stopped.elapsed() < Duration::from_secs(5), "the insertion went on for {:?}: {e}", stopped.elapsed());
+    // Stopped by the signal, or failed by itself already: never left running.
+    assert!(out.status.code() == Some(130) || e.contains("random insertion"), "{e}");
 }
 
 #[test]
@@ -401,6 +534,14 @@ fn exports_never_damage_a_file() {
     let o = run_in(&dir, &["export", "r.h5"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let xyz = std::fs::read(dir.join("r.xyz")).unwrap();
+    // A run file, a checkpoint or a lock is never an export's output, unless --force.
+    for target in ["r.h5.checkpoint", "other.h5"] {
+        std::fs::copy(dir.join("r.h5"), dir.join(target)).unwrap();
+        let o = run_in(&dir, &["export", "r.h5", "--out", target]);
+        assert!(!o.status.success() && stderr(&o).contains("--force"), "{target}: {}", stderr(&o));
+        assert_eq!(std::fs::read(dir.join(target)).unwrap(), good);
+    }
+    assert!(run_in(&dir, &["export", "r.h5", "--out", "other.h5", "--force"]).status.success());
     let o = run(&dir, &["export".into(), "r.h5".into()], Some("export.written:enospc"));
     assert!(!o.status.success() && stderr(&o).contains("No space left"), "{}", stderr(&o));
     assert_eq!(std::fs::read(dir.join("r.xyz")).unwrap(), xyz, "a failing export changed the old one");

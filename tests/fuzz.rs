@@ -78,13 +78,11 @@ fn value() -> impl Strategy<Value = String> {
     ]
 }
 
-/// Whether an error message names one of the configuration's keys (or the box, which several
-/// keys make together).
+/// Whether an error message names one of the configuration's keys, as `table.key` in
+/// backticks (or, for a value TOML cannot read, the override `table.key=value`).
 fn names_a_key(message: &str, keys: &[String]) -> bool {
-    keys.iter().any(|k| message.contains(k.as_str()))
-        || message.contains("box too small")
-        || message.contains("system.")
-        || message.contains("dynamics.")
+    keys.iter()
+        .any(|k| message.contains(&format!("`{k}`")) || message.contains(&format!("`{k}=")))
 }
 
 #[test]
@@ -178,7 +176,7 @@ fn random_flags_never_panic_and_name_what_they_refuse() {
             prop_assert!(matches!(code, Some(0..=2)), "{all:?}: exit {code:?}: {e}");
             prop_assert!(!e.contains("panicked"), "{all:?}: {e}");
             if code == Some(1) {
-                prop_assert!(e.contains('`') || e.contains("box too small"), "{all:?}: {e}");
+                prop_assert!(names_a_key(&e, &keys()), "{all:?}: {e}");
             }
             if code == Some(2) {
                 prop_assert!(flags.iter().any(|f| e.contains(f)), "{all:?}: {e}");

@@ -116,16 +116,21 @@ fn an_interrupted_batch_resumes_bit_for_bit() {
         std::fs::write(d.join("sweep.toml"), SWEEP).unwrap();
     }
     run_sweep(&whole, &gpu());
-    // Stop at the second poll once every point is prepared (the preparations poll too): after
-    // two chunks of the driver, 1000 of the 4000 steps.
+    // Stop at the second poll once every point is prepared and started (the preparations
+    // poll too): after two chunks of the driver, 1000 of the 4000 steps.
     let (_, planned) = sweep_points(&cut.join("sweep.toml"), Some(&cut.join("out"))).unwrap();
     let files: Vec<PathBuf> = planned.iter().map(|p| p.config.output.path.clone()).collect();
     let calls = Arc::new(AtomicUsize::new(0));
     let c = calls.clone();
     let opts = RunOptions {
         interrupt: Interrupt {
+            // Prepared and started: each file holds its first snapshot (a laid-out file without
+            // data is a few kilobytes).
             poll: Some(Arc::new(move || {
-                files.iter().all(|f| f.exists()) && c.fetch_add(1, Ordering::SeqCst) >= 1
+                files
+                    .iter()
+                    .all(|f| std::fs::metadata(f).is_ok_and(|m| m.len() > 100_000))
+                    && c.fetch_add(1, Ordering::SeqCst) >= 1
             })),
             ..Default::default()
         },

@@ -390,7 +390,7 @@ fn unwritable_output_fails_before_running() {
     assert!(!o.status.success());
     let e = stderr(&o);
     assert!(
-        e.contains("no/such/dir/r.h5") && e.contains("cannot create"),
+        e.contains("no/such/dir/r.h5") && e.contains("does not exist"),
         "{e}"
     );
     assert!(!e.contains("preparing"), "the run started: {e}");

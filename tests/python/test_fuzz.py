@@ -32,10 +32,14 @@ DTYPES = st.sampled_from(["f8", "f4", "i8", "u1", "b1", "c16", "M8[s]", "m8[s]",
 
 
 def _named(e: BaseException, *names: str) -> None:
+    """The message names one of `names`: in backticks (an argument, `name`), as the last part
+    of a dotted key (`table.name`), or, for a TypeError, in pyo3's quotes ('name')."""
     text = str(e)
     assert text, f"an empty message: {e!r}"
+    marks = [f"`{n}`" for n in names] + [f".{n}`" for n in names] + [f"'{n}'" for n in names]
+    marks += [f"`{n}=" for n in names] + [f".{n}=" for n in names]
     if isinstance(e, spherocyl.SpherocylError):
-        assert any(n in text for n in names), f"{text!r} names none of {names}"
+        assert any(m in text for m in marks), f"{text!r} names none of {names}"
 
 
 def _array(data, shape):
@@ -97,12 +101,18 @@ def test_simulation_parameters_and_run_arguments_are_refused_by_name(data):
     if isinstance(steps, (int, np.integer)) and not isinstance(steps, bool) and 0 < steps:
         assume(steps <= 200)
     strain = run.get("strain")
-    if isinstance(strain, float) and math.isfinite(strain) and strain > 0 and p["shear_rate"] != 0:
-        assume(strain / (abs(p["shear_rate"]) * p["dt"]) <= 200)
+    try:
+        g = float(strain) if strain is not None and not isinstance(strain, str) else math.nan
+    except (TypeError, ValueError, OverflowError):
+        g = math.nan
+    if math.isfinite(g) and g > 0 and p["shear_rate"] != 0:
+        assume(g / (abs(p["shear_rate"]) * p["dt"]) <= 200)
     try:
         out = sim.run(progress=False, **run)
     except ALLOWED as e:
-        _named(e, "steps", "strain", "sample_every", "instability", "shear_rate")
+        if "numerical instability" in str(e):
+            return
+        _named(e, "steps", "strain", "sample_every", "shear_rate")
         return
     assert set(out) >= {"step", "strain", "shear_stress", "fabric_tensor"}
 
@@ -137,7 +147,11 @@ def test_protocol_keys_are_planned_or_refused_by_name(protocol, data):
     try:
         plan = spherocyl.plan(protocol, **kwargs)
     except ALLOWED as e:
-        names = [k.split("__")[-1] for k in keys] + ["box too small", "system.", "dynamics.", "output."]
+        from spherocyl.runs import SHORTCUTS
+
+        names = [SHORTCUTS[k][1] if k in SHORTCUTS else k.split("__")[-1] for k in keys]
+        # Keys that decide a plan together: the box (n, and the shape), the steps (the rate).
+        names += ["n", "shear_rate", "compression_rate", "max_relax_steps", "nonsense"]
         _named(e, *names)
         return
     assert all(math.isfinite(v) and v >= 0 for v in plan.values()), plan
@@ -172,3 +186,6 @@ def test_the_boundary_refuses_these_by_name():
         spherocyl.s2(np.zeros((0, 3)))
     with pytest.raises(spherocyl.InvalidParameterError, match="box"):
         spherocyl.System.from_arrays(s.positions, s.quaternions, s.diameters, s.lengths, box=(1e300,) * 3)
+    # A system that would not fit in memory is refused before anything is allocated.
+    with pytest.raises(spherocyl.InvalidParameterError, match="`n`.*memory"):
+        spherocyl.System.random(n=4_000_000_000)

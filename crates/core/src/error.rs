@@ -25,7 +25,8 @@ pub enum Error {
     },
     /// The box is too small for the interaction range under the minimum-image convention.
     #[error(
-        "box too small: the interaction range {range} (spine lengths + diameters + skin) must be below half of every box length {lengths:?}; use more particles or shorter ones"
+        "box too small: the interaction range {} (spine lengths + diameters + `skin`) must be below half of every `box` length ({}, {}, {}); use more particles, a larger box or shorter ones",
+        compact(*range), compact(lengths[0]), compact(lengths[1]), compact(lengths[2])
     )]
     BoxTooSmall {
         /// Largest centre-centre interaction distance, including the skin.

@@ -122,7 +122,7 @@ impl SimParams {
                 "dt",
                 self.dt,
                 format!(
-                    "0 < dt <= {} (a twentieth of the contact time for these k_n, mass and restitution)",
+                    "0 < dt <= {} (a twentieth of the contact time for these `k_n`, `mass` and `restitution`)",
                     crate::error::compact(dt_max)
                 ),
             ));

@@ -3,7 +3,10 @@
 use pyo3::prelude::*;
 use spherocyl_core::{LeesEdwardsBox, ParticleState, PrepareParams};
 
-use crate::convert::{array1, core_err, count, invalid, rows, rows_array, vec3_array, vector};
+use crate::convert::{
+    array1, core_err, count, invalid, rows, rows_array, run_err, vec3_array, vector,
+};
+use crate::interrupt::PythonInterrupt;
 
 /// Particles in a Lees-Edwards box, before a simulation runs them.
 #[pyclass(name = "System", module = "spherocyl._core", frozen)]
@@ -43,10 +46,18 @@ impl PySystem {
             big_fraction,
             ..PrepareParams::default()
         };
-        let (state, domain) = py
-            .detach(|| spherocyl_core::prepare_random(&p))
-            .map_err(|e| core_err(py, e))?;
-        Ok(PySystem { state, domain })
+        spherocyl_run::preflight::check_preparation(&p).map_err(|e| run_err(py, e))?;
+        let (poll, interrupt) = PythonInterrupt::new();
+        let prepared = py.detach(|| {
+            spherocyl_core::protocol::prepare_random_until(&p, &|| interrupt.requested())
+        });
+        match prepared {
+            Ok((state, domain)) => Ok(PySystem { state, domain }),
+            Err(spherocyl_core::Error::Interrupted { during }) => Err(poll.take().unwrap_or_else(|| {
+                pyo3::exceptions::PyKeyboardInterrupt::new_err(format!("interrupted {during}"))
+            })),
+            Err(e) => Err(core_err(py, e)),
+        }
     }
 
     /// A state from arrays: positions (N, 3), unit quaternions [w, x, y, z] (N, 4) rotating

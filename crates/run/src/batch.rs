@@ -76,10 +76,22 @@ pub fn run_batch(
     let mut statuses: Vec<Option<PointStatus>> = vec![None; configs.len()];
     let mut pending = Vec::new();
     for (k, c) in configs.iter().enumerate() {
-        if results_complete(&c.output.path) {
-            // A kill between the results and the removal of the checkpoint leaves a stale one.
-            let _ = std::fs::remove_file(checkpoint_path(&c.output.path));
-            statuses[k] = Some(PointStatus::Skipped);
+        let path = &c.output.path;
+        if results_complete(path) {
+            // A kill between the results and the removal of the checkpoint leaves a stale one:
+            // removed (under the lock) if it is this run's, kept and reported if another's.
+            let stale = (|| -> Result<(), RunError> {
+                if checkpoint_path(path).exists() {
+                    let _lock = RunLock::acquire(path)?;
+                    let ckpt = read_checkpoint(&checkpoint_path(path))?;
+                    crate::run::remove_stale_checkpoint(path, &ckpt)?;
+                }
+                Ok(())
+            })();
+            statuses[k] = Some(match stale {
+                Ok(()) => PointStatus::Skipped,
+                Err(e) => PointStatus::Failed(e.to_string()),
+            });
         } else {
             pending.push(k);
         }

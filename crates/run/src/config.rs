@@ -168,7 +168,20 @@ impl Config {
             origin: origin.to_string(),
             message,
         };
-        let table: toml::Table = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
+        let table: toml::Table = toml::from_str(text).map_err(|e| {
+            match e.span().and_then(|span| key_at(text, span.start)) {
+                // A value TOML cannot read (an integer beyond 64 bits): name its key.
+                Some((key, value)) => ConfigError::OutOfRange {
+                    key,
+                    value,
+                    allowed: format!(
+                        "a value TOML reads ({})",
+                        e.message().trim().trim_end_matches('\n')
+                    ),
+                },
+                None => parse(e.to_string()),
+            }
+        })?;
         Self::from_table(table).map_err(|e| match e {
             ConfigError::Parse { message, .. } => parse(message),
             other => other,
@@ -188,11 +201,41 @@ impl Config {
                 });
             }
         }
-        toml::Value::Table(table)
+        toml::Value::Table(table.clone())
             .try_into()
-            .map_err(|e: toml::de::Error| ConfigError::Parse {
-                origin: "configuration".into(),
-                message: e.to_string(),
+            .map_err(|e: toml::de::Error| {
+                // Name the key that does not fit its type (a number beyond its range, a word
+                // for a number), trying each on its own.
+                let known = toml::Value::try_from(Config::default()).ok();
+                let is_known = |t: &str, k: &str| {
+                    known
+                        .as_ref()
+                        .and_then(|d| d.get(t))
+                        .and_then(|d| d.get(k))
+                        .is_some()
+                };
+                let all_known = table.iter().all(|(t, v)| {
+                    v.as_table().into_iter().flatten().all(|(k, _)| is_known(t, k))
+                });
+                let mut probe = Config::default();
+                // Unknown keys keep the parser's message (it names them, with the line).
+                for (t, v) in table.iter().filter(|_| all_known) {
+                    for (k, x) in v.as_table().into_iter().flatten() {
+                        if let Err(ConfigError::Parse { message, .. }) =
+                            probe.set(&format!("{t}.{k}"), &x.to_string())
+                        {
+                            return ConfigError::OutOfRange {
+                                key: format!("{t}.{k}"),
+                                value: x.to_string(),
+                                allowed: message,
+                            };
+                        }
+                    }
+                }
+                ConfigError::Parse {
+                    origin: "configuration".into(),
+                    message: e.to_string(),
+                }
             })
     }
 
@@ -257,6 +300,8 @@ impl Config {
     pub fn validate(&self, protocol: ProtocolKind) -> Result<(), ConfigError> {
         let mut system = self.system;
         if protocol == ProtocolKind::Compress {
+            // The cycle's own keys first: its phi_min is the prepared system's phi.
+            self.compress.validate()?;
             system.phi = self.compress.phi_min;
         }
         system.validate().map_err(|e| rename(e, "system."))?;
@@ -314,6 +359,22 @@ impl Config {
         }
         Ok(())
     }
+}
+
+/// The dotted key and the value text of the `key = value` line holding byte `at` of `text`,
+/// with the table from the nearest `[table]` header above it.
+fn key_at(text: &str, at: usize) -> Option<(String, String)> {
+    let start = text[..at.min(text.len())].rfind('\n').map_or(0, |k| k + 1);
+    let line = text[start..].lines().next()?;
+    let (key, value) = line.split_once('=')?;
+    let table = text[..start]
+        .lines()
+        .rev()
+        .find_map(|l| {
+            let l = l.trim();
+            l.strip_prefix('[')?.strip_suffix(']').map(str::trim)
+        })?;
+    Some((format!("{table}.{}", key.trim()), value.trim().to_string()))
 }
 
 /// A core range error as a configuration error, its field prefixed with its table

@@ -4,8 +4,10 @@
 //! (the default action, `abort`), or the step there fails with "no space left on device"
 //! (`enospc`). Unset, the cost is one look at an already-read variable.
 //!
-//! The points, in the order a run meets them: `create.layout` (the new run file laid out,
-//! before the preparation), `create.renamed` (moved into place), `sample.written` and
+//! The points, in the order a run meets them: `create.layout` (the new run file laid out
+//! beside the old one), `create.renamed` (moved into place: before the preparation for a new
+//! file, after it when an old one is kept until the new run is ready), `create.prepare` (the
+//! preparation starts), `sample.written` and
 //! `snapshot.written` (written, before the flush), `checkpoint.write` (before the temporary
 //! checkpoint is created), `checkpoint.written` (written, before it is synced and renamed),
 //! `checkpoint.renamed`, `results.written` (before the run file's `complete` mark),

@@ -119,14 +119,18 @@ pub fn holder(run: &Path) -> Option<String> {
 }
 
 fn holder_of(file: &mut File) -> String {
-    let mut text = String::new();
-    let _ = file.read_to_string(&mut text);
-    let text = text.trim();
-    if text.is_empty() {
-        "another process".into()
-    } else {
-        text.to_string()
+    // The holder writes its pid right after it takes the lock: wait a moment for it.
+    for _ in 0..50 {
+        let mut text = String::new();
+        let _ = file.rewind();
+        let _ = file.read_to_string(&mut text);
+        let text = text.trim();
+        if !text.is_empty() {
+            return text.to_string();
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
     }
+    "another process".into()
 }
 
 fn hostname() -> String {

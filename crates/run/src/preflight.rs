@@ -50,23 +50,44 @@ pub fn check(config: &Config, kind: ProtocolKind, backend: Backend) -> Result<Ru
     if kind == ProtocolKind::Compress {
         system.phi = config.compress.phi_min;
     }
+    let too_small = |range: f64, side: f64| {
+        refuse(
+            "system.n",
+            system.n.to_string(),
+            format!(
+                "enough particles for a box more than twice their interaction range (box too small: the range {} of system.aspect_ratio, the diameters and dynamics.skin needs a box side above {}, this one is {}): more particles, a lower volume fraction or shorter ones",
+                compact(range),
+                compact(2.0 * range),
+                compact(side)
+            ),
+        )
+    };
     let preparation = plan_preparation(&system).map_err(|e| match e {
-        Error::BoxTooSmall { .. } => RunError::Core(e),
+        Error::BoxTooSmall { range, lengths } => too_small(range, lengths[0]),
+        // A cycle prepares its system at compress.phi_min.
+        Error::InvalidParameter {
+            field: "phi",
+            value,
+            allowed,
+        } if kind == ProtocolKind::Compress => refuse("compress.phi_min", value, allowed),
         other => ConfigError::from_core(other, "system.").into(),
     })?;
-    // The run's own neighbour range (its skin) must fit the box too.
+    // The run's own neighbour range (its skin) must fit the smallest box of the run too: a
+    // compression cycle shrinks the box to phi_max.
     let d_max = if system.big_fraction > 0.0 {
         system.size_ratio.max(1.0)
     } else {
         1.0
     };
     let range = system.aspect_ratio * d_max + d_max + config.dynamics.skin;
-    if range >= 0.5 * preparation.box_side {
-        return Err(Error::BoxTooSmall {
-            range,
-            lengths: [preparation.box_side; 3],
+    let smallest = match kind {
+        ProtocolKind::Compress => {
+            preparation.box_side * (config.compress.phi_min / config.compress.phi_max).cbrt()
         }
-        .into());
+        _ => preparation.box_side,
+    };
+    if range >= 0.5 * smallest {
+        return Err(too_small(range, smallest));
     }
     let protocol_steps = match kind {
         ProtocolKind::Compress => {
@@ -95,7 +116,7 @@ pub fn check(config: &Config, kind: ProtocolKind, backend: Backend) -> Result<Ru
             "system.compression_rate",
             compact(system.compression_rate),
             format!(
-                "a rate whose compression from phi_insert to phi takes at most output.max_steps = {} steps (this one takes {})",
+                "a rate whose compression from phi_insert to phi takes at most `output.max_steps` = {} steps (this one takes {})",
                 compact(max),
                 compact(plan.preparation.compression_steps)
             ),
@@ -118,7 +139,7 @@ pub fn check(config: &Config, kind: ProtocolKind, backend: Backend) -> Result<Ru
             key,
             value,
             format!(
-                "a run of at most output.max_steps = {} steps; this one needs {} ({why}, plus the preparation): raise output.max_steps if you mean it",
+                "a run of at most `output.max_steps` = {} steps; this one needs {} ({why}, plus the preparation): raise `output.max_steps` if you mean it",
                 compact(max),
                 compact(plan.steps())
             ),
@@ -136,6 +157,30 @@ pub fn check(config: &Config, kind: ProtocolKind, backend: Backend) -> Result<Ru
                     bytes(available)
                 ),
             ));
+        }
+    }
+    Ok(plan)
+}
+
+/// The checks of a preparation alone (Python's `System.random`): its parameters, its box and
+/// the memory its system needs; errors name the keys without a table (`n`, `phi`).
+pub fn check_preparation(
+    params: &spherocyl_core::PrepareParams,
+) -> Result<PreparationPlan, RunError> {
+    let plan = plan_preparation(params)?;
+    let memory = params.n as f64 * BYTES_PER_PARTICLE;
+    if let Some(available) = available_memory() {
+        if memory > available {
+            return Err(Error::invalid(
+                "n",
+                params.n,
+                format!(
+                    "a system that fits in memory: this one needs about {}, this machine has {} available",
+                    bytes(memory),
+                    bytes(available)
+                ),
+            )
+            .into());
         }
     }
     Ok(plan)
@@ -180,6 +225,13 @@ mod tests {
         c.system.compression_rate = 0.02;
         c.system.n = 2;
         let e = check(&c, ProtocolKind::Shear, Backend::Cpu).unwrap_err().to_string();
+        assert!(e.contains("box too small") && e.contains("`system.n`"), "{e}");
+        // A compression cycle's box is smallest at phi_max.
+        c.system.n = 30;
+        c.compress.phi_min = 0.3;
+        c.compress.phi_max = 0.62;
+        c.compress.phi_step = 0.02;
+        let e = check(&c, ProtocolKind::Compress, Backend::Cpu).unwrap_err().to_string();
         assert!(e.contains("box too small"), "{e}");
         c.system.n = 1000;
         c.system.phi = 1e-300;

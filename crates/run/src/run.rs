@@ -69,10 +69,10 @@ pub struct Running {
 }
 
 /// Whether the existing run file at `path` may be replaced by a new run: refused when it holds
-/// a finished run, a checkpointed one, or anything that is not a readable run file, unless
-/// `overwrite`.
+/// a finished run, a checkpointed one (its checkpoint alone counts: `resume` rebuilds the file
+/// from it), or anything that is not a readable run file, unless `overwrite`.
 fn may_replace(path: &Path, overwrite: bool) -> Result<(), RunError> {
-    if overwrite || !path.exists() {
+    if overwrite {
         return Ok(());
     }
     let exists = |what: &str, advice: String| RunError::Exists {
@@ -81,6 +81,18 @@ fn may_replace(path: &Path, overwrite: bool) -> Result<(), RunError> {
         advice,
     };
     let force = "--force (overwrite=True in Python) replaces it";
+    let resume = format!("continue it with `spherocyl resume {}`", path.display());
+    if checkpoint_path(path).exists() {
+        let what = if path.exists() {
+            "an interrupted run with a checkpoint"
+        } else {
+            "nothing, but its checkpoint is there (`resume` rebuilds the run file from it)"
+        };
+        return Err(exists(what, format!("{resume}; {force}")));
+    }
+    if !path.exists() {
+        return Ok(());
+    }
     if read_run_config(path).is_err() {
         return Err(exists(
             "something that is not a readable spherocyl run file",
@@ -93,13 +105,77 @@ fn may_replace(path: &Path, overwrite: bool) -> Result<(), RunError> {
             format!("choose another output path; {force}"),
         ));
     }
-    if checkpoint_path(path).exists() {
-        return Err(exists(
-            "an interrupted run with a checkpoint",
-            format!("continue it with `spherocyl resume {}`; {force}", path.display()),
-        ));
-    }
     Ok(())
+}
+
+/// Removes what an earlier process of this run file left when it was killed in the middle of
+/// replacing a file (`<run>.new-<pid>`, `<run>.restore-<pid>`, `<run>.checkpoint.tmp`): only
+/// called with the run file's lock held, so no live process writes them.
+fn remove_leftovers(path: &Path) {
+    let (Some(dir), Some(name)) = (path.parent(), path.file_name()) else {
+        return;
+    };
+    let dir = if dir.as_os_str().is_empty() { Path::new(".") } else { dir };
+    let name = name.to_string_lossy();
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let f = e.file_name().to_string_lossy().into_owned();
+        let ours = [".new-", ".restore-", ".checkpoint.tmp"]
+            .iter()
+            .any(|tag| f.strip_prefix(name.as_ref()).is_some_and(|rest| rest.starts_with(tag)));
+        if ours {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+}
+
+/// The directory of `path` must exist (a clearer refusal than the lock file's).
+fn check_directory(path: &Path) -> Result<(), RunError> {
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    if dir.is_dir() {
+        Ok(())
+    } else {
+        Err(IoError::Format {
+            path: path.to_path_buf(),
+            message: format!("the directory {} does not exist", dir.display()),
+        }
+        .into())
+    }
+}
+
+/// Removes the checkpoint `c` beside the finished run file `path` if it is this run's own (the
+/// same protocol and configuration); another run's is refused and kept. The caller holds the
+/// run file's lock.
+pub fn remove_stale_checkpoint(path: &Path, c: &RunCheckpoint) -> Result<(), RunError> {
+    let (kind, text) = read_run_config(path)?;
+    if kind == c.kind && text == c.config_toml {
+        let _ = std::fs::remove_file(checkpoint_path(path));
+        Ok(())
+    } else {
+        Err(IoError::Format {
+            path: checkpoint_path(path),
+            message: "the checkpoint belongs to another run than the finished run file beside it: it is kept; remove it, or put it beside its own run file".into(),
+        }
+        .into())
+    }
+}
+
+/// Whether a process other than this one holds a file lock on `path` (HDF5 locks the files it
+/// opens).
+fn open_elsewhere(path: &Path) -> bool {
+    std::fs::File::open(path).is_ok_and(|f| matches!(f.try_lock(), Err(std::fs::TryLockError::WouldBlock)))
+}
+
+/// Where a damaged run file is kept: `<run>.damaged-<seconds since 1970>`.
+fn damaged_name(path: &Path) -> std::path::PathBuf {
+    let t = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let mut s = path.as_os_str().to_owned();
+    s.push(format!(".damaged-{t}"));
+    s.into()
 }
 
 impl Running {
@@ -116,15 +192,18 @@ impl Running {
     ) -> Result<Running, RunError> {
         crate::preflight::check(config, kind, opts.backend)?;
         let path = config.output.path.clone();
+        check_directory(&path)?;
         let lock = match lock {
             Some(l) => l,
             None => RunLock::acquire(&path)?,
         };
         may_replace(&path, opts.overwrite)?;
+        remove_leftovers(&path);
+        let existed_before = path.exists();
         // A run file worth keeping (finished, checkpointed, or not a run) is replaced only once
         // the new run is prepared; anything else is replaced at once, so that a run killed
         // while it prepares leaves a run file that `resume` starts over.
-        let keep_until_ready = path.exists() && may_replace(&path, false).is_err();
+        let keep_until_ready = existed_before && may_replace(&path, false).is_err();
         let mut system = config.system;
         let mut dynamics = config.dynamics;
         if kind == ProtocolKind::Compress {
@@ -135,16 +214,30 @@ impl Running {
         // Lay the new file out beside the old one first: an unwritable place fails before the
         // preparation, and the old file is untouched until the new one is ready.
         let tmp = temporary_beside(&path, "new");
-        let mut writer = H5mdWriter::create(
+        let mut writer = match H5mdWriter::create(
             &tmp,
             &config_toml,
             kind.name(),
             system.n,
             kind != ProtocolKind::Compress,
-        )?;
+        ) {
+            Ok(w) => w,
+            Err(e) => {
+                let _ = std::fs::remove_file(&tmp);
+                return Err(e.into());
+            }
+        };
+        if let Err(source) = crate::faults::point("create.layout") {
+            drop(writer);
+            let _ = std::fs::remove_file(&tmp);
+            return Err(IoError::Fs {
+                path: tmp.clone(),
+                action: "cannot lay out the run file".into(),
+                source,
+            }
+            .into());
+        }
         let place = |writer: &mut H5mdWriter| -> Result<(), RunError> {
-            // Committed: the old run's checkpoint goes, the new file takes the old one's place.
-            let _ = std::fs::remove_file(checkpoint_path(&path));
             writer.file().flush().map_err(|source| IoError::Hdf5 {
                 path: tmp.clone(),
                 action: "cannot flush the new run file".into(),
@@ -152,6 +245,10 @@ impl Running {
             })?;
             replace_atomically(&tmp, &path, "run file")?;
             writer.set_path(&path);
+            // Committed: the new file holds the place; the old run's checkpoint goes (a kill
+            // before this leaves it beside the new file, where `resume` refuses it as another
+            // run's, or finds it the same run's).
+            let _ = std::fs::remove_file(checkpoint_path(&path));
             let _ = crate::faults::point("create.renamed");
             Ok(())
         };
@@ -163,9 +260,9 @@ impl Running {
             }
         }
         let ready = (|| -> Result<RunEngine, RunError> {
-            crate::faults::point("create.layout").map_err(|source| IoError::Fs {
-                path: tmp.clone(),
-                action: "cannot lay out the run file".into(),
+            crate::faults::point("create.prepare").map_err(|source| IoError::Fs {
+                path: path.clone(),
+                action: "cannot prepare the run".into(),
                 source,
             })?;
             sink.note(&format!(
@@ -196,9 +293,13 @@ impl Running {
             Err(e) => {
                 // The new run's file holds no sample: it goes, but for an interrupted
                 // preparation in place, which `resume` starts over.
+                // A file placed over one that was there stays (it holds what the old one held
+                // for a resume: the configuration, no sample).
                 let placed = writer.path().to_path_buf();
                 drop(writer);
-                if placed != path || !matches!(e, RunError::Interrupted { .. }) {
+                let keep = placed == path
+                    && (existed_before || matches!(e, RunError::Interrupted { .. }));
+                if !keep {
                     let _ = std::fs::remove_file(&placed);
                 }
                 return Err(e);
@@ -271,25 +372,66 @@ impl Running {
         opts.backend.check(kind)?;
         let mut config = Config::from_toml(&c.config_toml, &ckpt.display().to_string())?;
         config.output.path = path.to_path_buf();
-        let writer = match H5mdWriter::reopen(path, c.samples, c.stages, c.snapshots) {
-            Ok(w) => w,
-            Err(damage) if !c.run_file.is_empty() => {
-                sink.note(&format!(
-                    "{}: the run file cannot be continued ({damage}); rebuilding it from its checkpoint at step {}",
-                    path.display(),
-                    c.sim.step
-                ));
-                let tmp = temporary_beside(path, "restore");
-                std::fs::write(&tmp, &c.run_file).map_err(|source| IoError::Fs {
+        remove_leftovers(path);
+        let mut rebuild = |why: String| -> Result<H5mdWriter, RunError> {
+            if c.run_file.is_empty() {
+                return Err(IoError::Format {
+                    path: path.to_path_buf(),
+                    message: format!("the run file cannot be continued ({why}) and its checkpoint holds no copy of it"),
+                }
+                .into());
+            }
+            sink.note(&format!(
+                "{}: the run file cannot be continued ({why}); rebuilding it from its checkpoint at step {}",
+                path.display(),
+                c.sim.step
+            ));
+            // The damaged file is kept aside, never overwritten.
+            if path.exists() {
+                let aside = damaged_name(path);
+                std::fs::rename(path, &aside).map_err(|source| IoError::Fs {
+                    path: path.to_path_buf(),
+                    action: "cannot move the damaged run file aside".into(),
+                    source,
+                })?;
+                sink.note(&format!("the damaged file is kept as {}", aside.display()));
+            }
+            let tmp = temporary_beside(path, "restore");
+            let written = std::fs::write(&tmp, &c.run_file)
+                .map_err(|source| IoError::Fs {
                     path: tmp.clone(),
                     action: "cannot rebuild the run file from its checkpoint".into(),
                     source,
-                })?;
-                replace_atomically(&tmp, path, "run file")?;
-                let _ = crate::faults::point("resume.restored");
-                H5mdWriter::reopen(path, c.samples, c.stages, c.snapshots)?
+                })
+                .and_then(|_| replace_atomically(&tmp, path, "run file"));
+            if let Err(e) = written {
+                let _ = std::fs::remove_file(&tmp);
+                return Err(e.into());
             }
-            Err(e) => return Err(e.into()),
+            let _ = crate::faults::point("resume.restored");
+            Ok(H5mdWriter::reopen(path, c.samples, c.stages, c.snapshots)?)
+        };
+        let writer = if !path.exists() {
+            rebuild("it is missing".into())?
+        } else {
+            if open_elsewhere(path) {
+                return Err(IoError::Format {
+                    path: path.to_path_buf(),
+                    message: "the run file is open in another program (it holds HDF5's lock on it): close it there, then resume".into(),
+                }
+                .into());
+            }
+            if hdf5::File::open(path).is_ok() && read_run_config(path).is_err() {
+                return Err(RunError::Exists {
+                    path: path.to_path_buf(),
+                    what: "a readable HDF5 file that is not a spherocyl run file".into(),
+                    advice: "move it away; `resume` then rebuilds the run file from its checkpoint".into(),
+                });
+            }
+            match H5mdWriter::reopen(path, c.samples, c.stages, c.snapshots) {
+                Ok(w) => w,
+                Err(damage) => rebuild(damage.to_string())?,
+            }
         };
         let _ = crate::faults::point("resume.reopened");
         let sim = RunEngine::new(Simulation::restore(c.sim)?, opts.backend, kind, opts.row_capacity)?;
@@ -319,6 +461,13 @@ impl Running {
     pub fn checkpoint(&mut self) -> Result<(), RunError> {
         let sim = self.sim.engine().simulation()?.checkpoint();
         let path = self.writer.path().to_path_buf();
+        if !self.writer.still_at_its_path() {
+            return Err(IoError::Format {
+                path: path.clone(),
+                message: "the run file was replaced or removed by another program while this run wrote it: the run stops, its last checkpoint is kept".into(),
+            }
+            .into());
+        }
         self.writer.file().flush().map_err(|source| IoError::Hdf5 {
             path: path.clone(),
             action: "cannot flush the run file".into(),
@@ -537,8 +686,9 @@ pub fn resume(
     // Nothing is read into the run before the checkpoint is known sound.
     let c = read_checkpoint(&ckpt)?;
     if results_complete(path) {
-        // A kill between the results and the removal of the checkpoint leaves a stale one.
-        let _ = std::fs::remove_file(&ckpt);
+        // A kill between the results and the removal of the checkpoint leaves a stale one:
+        // removed if it is this run's, refused (and kept) if another's.
+        remove_stale_checkpoint(path, &c)?;
         return Ok(Outcome::AlreadyFinished);
     }
     let step = c.sim.step;

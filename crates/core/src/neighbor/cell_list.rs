@@ -19,17 +19,21 @@ pub struct CellList {
 /// gets wider cells instead of a grid far larger than its particles). Every count is at
 /// least 1.
 pub fn cell_dims(lengths: [f64; 3], min_width: f64, n: usize) -> [usize; 3] {
-    let fit = lengths.map(|l| (l / min_width).floor().clamp(1.0, 1e15));
-    let total: f64 = fit.iter().product();
+    let mut dims = lengths.map(|l| (l / min_width).floor().clamp(1.0, 1e15));
     let cap = max_cells(n) as f64;
-    // Shrink every axis by the same factor until the grid fits the cap.
-    let shrink = if total > cap { (total / cap).cbrt() } else { 1.0 };
-    let mut dims = fit.map(|f| ((f / shrink).floor() as usize).max(1));
-    while dims.iter().product::<usize>() > max_cells(n) {
-        let d = (0..3).max_by_key(|&d| dims[d]).expect("three axes");
-        dims[d] -= 1;
+    // Cut the longest axis in proportion until the grid fits the cap (each cut leaves the
+    // product at most the cap, or the axis at 1: three cuts at most).
+    loop {
+        let total: f64 = dims.iter().product();
+        if total <= cap {
+            break;
+        }
+        let d = (0..3)
+            .max_by(|&a, &b| dims[a].total_cmp(&dims[b]))
+            .expect("three axes");
+        dims[d] = (dims[d] * cap / total).floor().max(1.0);
     }
-    dims
+    dims.map(|x| x as usize)
 }
 
 /// Most cells of a grid for `n` particles: `2 n + 64` (memory O(N) whatever the box).
@@ -134,5 +138,9 @@ mod tests {
             assert!(d.iter().all(|&k| l / k as f64 >= 3.0));
         }
         assert_eq!(cell_dims([2.0, 50.0, 2.0], 3.0, 10), [1, 16, 1]);
+        // One long axis, two of one cell: no loop over the long one's cells.
+        let t0 = std::time::Instant::now();
+        let d = cell_dims([1e9, 1e-5, 1e-5], 1e-6, 2);
+        assert!(d.iter().product::<usize>() <= max_cells(2) && t0.elapsed().as_secs_f64() < 0.01, "{d:?}");
     }
 }

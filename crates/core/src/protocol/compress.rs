@@ -82,7 +82,7 @@ impl CompressParams {
                 "compress.phi_min",
                 self.phi_min,
                 format!(
-                    "0 < phi_min < compress.phi_max = {}",
+                    "0 < phi_min < `compress.phi_max` = {}",
                     crate::error::compact(self.phi_max)
                 ),
             ));
@@ -103,7 +103,7 @@ impl CompressParams {
                 "compress.phi_step",
                 self.phi_step,
                 format!(
-                    "(phi_max - phi_min) / {MAX_STAGES_PER_BRANCH} <= phi_step <= phi_max - phi_min = {}",
+                    "(`compress.phi_max` - `compress.phi_min`) / {MAX_STAGES_PER_BRANCH} <= phi_step <= phi_max - phi_min = {}",
                     crate::error::compact(span)
                 ),
             ));
@@ -122,12 +122,11 @@ impl CompressParams {
                 "a finite number > 0",
             ));
         }
-        if self.max_relax_steps == 0 || self.check_every == 0 {
-            return Err(Error::invalid(
-                "compress.max_relax_steps / check_every",
-                format!("{} / {}", self.max_relax_steps, self.check_every),
-                "at least 1 step each",
-            ));
+        if self.max_relax_steps == 0 {
+            return Err(Error::invalid("compress.max_relax_steps", 0, "at least 1 step"));
+        }
+        if self.check_every == 0 {
+            return Err(Error::invalid("compress.check_every", 0, "at least 1 step"));
         }
         if !(self.damping.is_finite() && self.damping >= 0.0) {
             return Err(Error::invalid(

@@ -162,12 +162,18 @@ pub fn random_quaternion(rng: &mut impl Rng) -> Quaternion<f64> {
     )
 }
 
-/// Random sequential addition of `diameters.len()` spherocylinders into a cube of side `l`.
+/// Most attempts to place one particle before the insertion gives up (the box is too full for
+/// random addition at `phi_insert`).
+const MAX_TRIES_PER_PARTICLE: u64 = 1_000_000;
+
+/// Random sequential addition of `diameters.len()` spherocylinders into a cube of side `l`,
+/// asking `stop` every 10 000 attempts.
 fn insert_random(
     diameters: &[f64],
     lengths: &[f64],
     l: f64,
     rng: &mut impl Rng,
+    stop: &dyn Fn() -> bool,
 ) -> Result<(Vec<[f64; 3]>, Vec<[f64; 4]>)> {
     let n = diameters.len();
     let bx = LeesEdwardsBox::new([l; 3], 0.0)?;
@@ -191,13 +197,20 @@ fn insert_random(
     order.sort_by(|&a, &b| diameters[b].total_cmp(&diameters[a]));
     let mut placed = vec![usize::MAX; n];
     for &p in &order {
+        let mut tries = 0u64;
         loop {
             attempts += 1;
-            if attempts > max_attempts {
+            tries += 1;
+            if attempts > max_attempts || tries > MAX_TRIES_PER_PARTICLE {
                 return Err(Error::Preparation(format!(
                     "random insertion placed only {} of {n} particles; lower phi_insert",
                     pos.len()
                 )));
+            }
+            if attempts % 10_000 == 0 && stop() {
+                return Err(Error::Interrupted {
+                    during: "the preparation",
+                });
             }
             let r = Vector3::new(
                 rng.random::<f64>() * l,
@@ -371,7 +384,7 @@ pub fn prepare_random_until(
     let phi0 = params.phi_insert.min(params.phi);
     let l0 = (volume / phi0).cbrt();
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
-    let (positions, quaternions) = insert_random(&diameters, &lengths, l0, &mut rng)?;
+    let (positions, quaternions) = insert_random(&diameters, &lengths, l0, &mut rng, stop)?;
     let dyn_params = SimParams {
         mu: 0.0,
         shear_rate: 0.0,

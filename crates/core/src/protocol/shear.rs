@@ -147,7 +147,7 @@ impl ShearParams {
             return Err(Error::invalid(
                 "shear.sample_interval",
                 self.sample_interval,
-                format!("0 < interval <= shear.strain = {}", self.strain),
+                format!("0 < interval <= `shear.strain` = {}", self.strain),
             ));
         }
         let snap = self.snapshot_interval;
@@ -156,7 +156,7 @@ impl ShearParams {
                 "shear.snapshot_interval",
                 snap,
                 format!(
-                    "0 (first and last only) or a strain >= shear.sample_interval = {}",
+                    "0 (first and last only) or a strain >= `shear.sample_interval` = {}",
                     self.sample_interval
                 ),
             ));

@@ -57,6 +57,13 @@ pub struct H5mdWriter {
     /// Stage series (compression runs), empty otherwise.
     stages: Vec<Element>,
     n: usize,
+    /// Device and inode of the file this writer opened, to tell whether `path` still names it.
+    inode: Option<(u64, u64)>,
+}
+
+fn inode_of(path: &Path) -> Option<(u64, u64)> {
+    use std::os::unix::fs::MetadataExt;
+    std::fs::metadata(path).ok().map(|m| (m.dev(), m.ino()))
 }
 
 fn flat3(v: &[nalgebra::Vector3<f64>]) -> Vec<f64> {
@@ -165,6 +172,7 @@ impl H5mdWriter {
                 strain,
                 stages,
                 n,
+                inode: inode_of(path),
             })
         })()
         .ctx(path, "cannot lay out the run file")?;
@@ -223,6 +231,7 @@ impl H5mdWriter {
                 },
                 n,
                 file: file.clone(),
+                inode: inode_of(path),
             };
             // Every series must hold at least the rows the checkpoint counts (fewer: the file
             // lost rows it had, and must be rebuilt), then loses those written after it.
@@ -278,6 +287,12 @@ impl H5mdWriter {
     /// Names the file by `path` from now on (after it was renamed there).
     pub(crate) fn set_path(&mut self, path: &Path) {
         self.path = path.to_path_buf();
+    }
+
+    /// Whether the writer's path still names the file it writes (no other program replaced or
+    /// removed it).
+    pub fn still_at_its_path(&self) -> bool {
+        self.inode.is_some() && inode_of(&self.path) == self.inode
     }
 
     /// The open file (for the results group).

@@ -20,11 +20,17 @@ use super::{Ctx, IoError, IoResult};
 /// Writes every snapshot of the run file `input` as extended XYZ to the file `output`, which is
 /// replaced atomically: a failing export leaves an existing `output` as it was and no partial
 /// file behind, and `output` may not be `input` itself. Returns the number of frames.
-pub fn export_xyz_file(input: &Path, output: &Path) -> IoResult<usize> {
+pub fn export_xyz_file(input: &Path, output: &Path, force: bool) -> IoResult<usize> {
     if same_path(input, output) {
         return Err(IoError::Format {
             path: output.to_path_buf(),
             message: "the export would replace the run file it reads: give another --out".into(),
+        });
+    }
+    if !force && precious(output) {
+        return Err(IoError::Format {
+            path: output.to_path_buf(),
+            message: "holds an HDF5 file, a checkpoint or a lock, not an export: give another --out (--force replaces it)".into(),
         });
     }
     // The input first: nothing is created for a file that is not a run.
@@ -56,6 +62,22 @@ pub fn export_xyz_file(input: &Path, output: &Path) -> IoResult<usize> {
         let _ = std::fs::remove_file(&tmp);
     }
     result
+}
+
+/// Whether `path` holds something an export must not replace unasked: an HDF5 file (a run file,
+/// a checkpoint), or a file of a run's (`.checkpoint`, `.lock`).
+fn precious(path: &Path) -> bool {
+    if !path.exists() {
+        return false;
+    }
+    let ext = path.extension().map(|e| e.to_string_lossy().to_lowercase());
+    if matches!(ext.as_deref(), Some("h5" | "hdf5" | "checkpoint" | "lock")) {
+        return true;
+    }
+    let mut head = [0u8; 8];
+    std::fs::File::open(path)
+        .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut head))
+        .is_ok_and(|_| &head == b"\x89HDF\r\n\x1a\n")
 }
 
 /// Whether two paths name the same file (or would: `output` need not exist yet).

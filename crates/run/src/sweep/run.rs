@@ -309,19 +309,20 @@ pub fn write_summary(
         action: "cannot write the sweep summary".into(),
         source,
     };
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let tmp = PathBuf::from(tmp);
+    let tmp = crate::io::temporary_beside(path, "tmp");
     let mut out = std::io::BufWriter::new(std::fs::File::create(&tmp).map_err(fs)?);
     writeln!(out, "{}", columns.join(",")).map_err(fs)?;
     for row in rows {
         let line: Vec<String> = row.iter().map(Cell::csv).collect();
         writeln!(out, "{}", line.join(",")).map_err(fs)?;
     }
-    out.into_inner()
-        .map_err(|e| fs(e.into_error()))?
-        .sync_all()
-        .map_err(fs)?;
-    std::fs::rename(&tmp, path).map_err(fs)?;
-    Ok(())
+    let written = out
+        .into_inner()
+        .map_err(|e| fs(e.into_error()))
+        .and_then(|f| f.sync_all().map_err(fs))
+        .and_then(|_| std::fs::rename(&tmp, path).map_err(fs));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    Ok(written?)
 }
