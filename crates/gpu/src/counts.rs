@@ -417,7 +417,7 @@ impl Workload {
         for (b, &built0) in builds0.iter().enumerate() {
             let c = ens.download_checkpoint(b)?;
             let n = c.position.len() as f64;
-            let dims = crate::layout::cell_dims(c.lengths, c.range);
+            let dims = crate::layout::cell_dims(c.lengths, c.range, c.position.len());
             let ncells = dims.iter().map(|&d| d as f64).product::<f64>();
             // Cells visited per particle: three along each axis that has three, else all.
             let visited: f64 = dims.iter().map(|&d| (d.min(3)) as f64).product();

@@ -115,7 +115,7 @@ impl Systems {
         let flags0 = flag::TABLE.record(|init| init, 0);
         for c in checkpoints {
             let n = c.position.len();
-            let dims = cell_dims(c.lengths, c.range);
+            let dims = cell_dims(c.lengths, c.range, n);
             let index = SystemIndex {
                 first: s.particles as u32,
                 count: n as u32,

@@ -228,10 +228,11 @@ pub const fn real_field(byte_offset: usize) -> usize {
     byte_offset / std::mem::size_of::<f64>()
 }
 
-/// Cells per axis of a system's cell list: as many as fit cells at least `range` wide
-/// (`neighbor::CellList::build`).
-pub fn cell_dims(lengths: [f64; 3], range: f64) -> [u32; 3] {
-    lengths.map(|l| ((l / range).floor() as u32).max(1))
+/// Cells per axis of the cell list of a system of `n` particles: the core's grid
+/// ([`spherocyl_core::neighbor::cell_dims`]: cells at least `range` wide, at most `2 n + 64`
+/// of them, so a dilute box gets wider cells instead of a grid far larger than its particles).
+pub fn cell_dims(lengths: [f64; 3], range: f64, n: usize) -> [u32; 3] {
+    spherocyl_core::neighbor::cell_dims(lengths, range, n).map(|d| d as u32)
 }
 
 impl SystemReal {
