@@ -65,13 +65,22 @@ fn killed_and_resumed_run_is_bit_identical() {
     let mut child = spawn(&dir, &cut);
     let mut kills = 0;
     let mut terms = 0;
+    let mut terms_in_preparation = 0;
     for k in 0..40 {
         sleep(one_go.mul_f64(0.1 + 0.05 * k as f64));
         if child.try_wait().unwrap().is_some() {
             break;
         }
-        if k == 1 {
-            // Once as Ctrl-C / SIGTERM would: the run checkpoints and exits with 130.
+        if k >= 1 && terms == 0 {
+            // As Ctrl-C / SIGTERM would: the run checkpoints and exits with 130. A signal that
+            // lands in the preparation (nothing to checkpoint yet) exits with 130 and says so;
+            // then the next interruption is a SIGTERM again, until one lands in the protocol.
+            let stamp = || {
+                std::fs::metadata(dir.join("cut.h5.checkpoint"))
+                    .and_then(|m| m.modified())
+                    .ok()
+            };
+            let before = stamp();
             let pid = child.id().to_string();
             assert!(
                 std::process::Command::new("kill")
@@ -83,8 +92,17 @@ fn killed_and_resumed_run_is_bit_identical() {
             let out = child.wait_with_output().unwrap();
             let err = String::from_utf8_lossy(&out.stderr).into_owned();
             assert_eq!(out.status.code(), Some(130), "{err}");
-            assert!(dir.join("cut.h5.checkpoint").exists());
-            terms += 1;
+            let after = stamp();
+            if after.is_some() && after != before {
+                // This SIGTERM wrote the checkpoint.
+                terms += 1;
+            } else {
+                assert!(
+                    err.contains("interrupted the preparation, before the first sample"),
+                    "a SIGTERM after the preparation leaves a checkpoint: {err}"
+                );
+                terms_in_preparation += 1;
+            }
         } else {
             child.kill().unwrap();
             child.wait().unwrap();
@@ -103,7 +121,8 @@ fn killed_and_resumed_run_is_bit_identical() {
     );
     assert!(
         kills >= 3 && terms == 1,
-        "the run ended before the kills ({kills} kills)"
+        "the run ended before the kills ({kills} kills, {terms} SIGTERMs, \
+         {terms_in_preparation} in the preparation)"
     );
     assert!(
         !dir.join("cut.h5.checkpoint").exists(),
