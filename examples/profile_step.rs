@@ -41,10 +41,35 @@ fn main() {
     }
     let n = sim.state().len() as f64;
     let b0 = sim.neighbors().builds();
+    // Timed in windows of 500 steps: the best window is the rate least disturbed by other
+    // work on the machine; the whole run's mean is printed last.
     let t = Instant::now();
-    sim.run(steps).unwrap();
+    let mut windows = Vec::new();
+    let mut done = 0;
+    while done < steps {
+        let k = 500.min(steps - done);
+        let w = Instant::now();
+        sim.run(k).unwrap();
+        windows.push(n * k as f64 / w.elapsed().as_secs_f64());
+        done += k;
+    }
     let dt = t.elapsed().as_secs_f64();
+    windows.sort_by(f64::total_cmp);
+    eprintln!(
+        "windows: best {:.3e}, median {:.3e} particle-steps/s",
+        windows[windows.len() - 1],
+        windows[windows.len() / 2]
+    );
     let o = sim.observe().unwrap();
+    // A digest of the final state's bits, to compare builds and paths.
+    let mut digest = 0xcbf2_9ce4_8422_2325_u64;
+    let s = sim.state();
+    for v in s.positions().iter().chain(s.velocities()).chain(s.angular_velocities()) {
+        for c in v.iter() {
+            digest = (digest ^ c.to_bits()).wrapping_mul(0x100_0000_01b3);
+        }
+    }
+    eprintln!("state digest {digest:016x}");
     eprintln!(
         "{:.3e} particle-steps/s, {} builds in {steps} steps, {} contacts, {} pairs, sigma {:e}",
         n * steps as f64 / dt,

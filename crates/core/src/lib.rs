@@ -14,7 +14,9 @@
 //! assert!(obs.pressure().is_finite());
 //! ```
 
-#![forbid(unsafe_code)]
+// The one `unsafe` is the call of the force passes compiled for an instruction set the CPU
+// was checked to have (`simulation/forces.rs`, `dispatch_pass`).
+#![deny(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod contact;
@@ -22,11 +24,13 @@ pub mod domain;
 pub mod error;
 pub mod geometry;
 pub mod integrate;
+pub mod lanes;
 pub mod neighbor;
 pub mod observables;
 pub mod params;
 pub mod protocol;
 pub mod restart;
+pub mod simd;
 pub mod simulation;
 pub mod state;
 pub mod units;
@@ -38,5 +42,6 @@ pub use observables::Observation;
 pub use params::SimParams;
 pub use protocol::{PrepareParams, prepare_random};
 pub use restart::SimulationCheckpoint;
+pub use simd::SimdPath;
 pub use simulation::Simulation;
 pub use state::ParticleState;

@@ -18,6 +18,7 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::geometry::closest_points_segment_segment_rel;
+use crate::lanes::{F, M, V3};
 use crate::params::SimParams;
 
 /// The constants of the contact law, derived once from [`SimParams`].
@@ -138,9 +139,7 @@ pub fn contact_force(
 }
 
 /// [`contact_force`] with the spine parameters `(s, t)` of the closest points already known
-/// (`(0, 0)` for spheres).
-///
-/// The law runs in three stages: [`normal_stage`], [`history_stage`], [`tangential_stage`].
+/// (`(0, 0)` for spheres): [`contact_law_lanes`] with one lane.
 #[inline(always)]
 pub fn contact_force_at(
     k: &PairKinematics,
@@ -149,123 +148,205 @@ pub fn contact_force_at(
     law: &ContactLaw,
     xi: &mut Vector3<f64>,
 ) -> Option<ContactForce> {
-    let Some(ns) = normal_stage(k, s, t, law) else {
-        *xi = Vector3::zeros();
-        return None;
+    let pairs = PairLanes::<1> {
+        branch: k.branch.into(),
+        dv: k.dv.into(),
+        u_i: k.u_i.into(),
+        u_j: k.u_j.into(),
+        h_i: F([k.h_i]),
+        h_j: F([k.h_j]),
+        rad_i: F([k.rad_i]),
+        rad_j: F([k.rad_j]),
+        w_i: k.w_i.into(),
+        w_j: k.w_j.into(),
+        s: F([s]),
+        t: F([t]),
     };
-    if law.mu == 0.0 {
-        // Frictionless: the Coulomb limit is zero, so the spring and its force are zero.
-        *xi = Vector3::zeros();
-        return Some(ns.with_tangential(Vector3::zeros(), false));
-    }
-    history_stage(xi, &ns, law);
-    Some(tangential_stage(xi, &ns, law))
+    let mut x = V3::from(*xi);
+    let out = contact_law_lanes::<1, false>(&pairs, law, &mut x);
+    *xi = x.at(0);
+    out.touching.0[0].then(|| out.contact(0))
 }
 
-/// What the normal part of the law yields for a touching pair.
+/// `L` pairs for [`contact_law_lanes`]: the fields of [`PairKinematics`] in lanes, plus the
+/// spine parameters `s`, `t` of the closest points.
 #[derive(Debug, Clone, Copy)]
-pub struct NormalStage {
-    s: f64,
-    t: f64,
-    normal: Vector3<f64>,
-    overlap: f64,
-    lever_i: Vector3<f64>,
-    v_t: Vector3<f64>,
-    f_n: Vector3<f64>,
+pub struct PairLanes<const L: usize> {
+    /// Minimum-image branch vectors `r_i - r_j`.
+    pub branch: V3<L>,
+    /// `v_i - v_j` with the Lees-Edwards jump of j's image.
+    pub dv: V3<L>,
+    /// Spine axes of i.
+    pub u_i: V3<L>,
+    /// Spine axes of j.
+    pub u_j: V3<L>,
+    /// Spine half-lengths of i.
+    pub h_i: F<L>,
+    /// Spine half-lengths of j.
+    pub h_j: F<L>,
+    /// Radii of i.
+    pub rad_i: F<L>,
+    /// Radii of j.
+    pub rad_j: F<L>,
+    /// Angular velocities of i.
+    pub w_i: V3<L>,
+    /// Angular velocities of j.
+    pub w_j: V3<L>,
+    /// Spine parameters of the closest points on i.
+    pub s: F<L>,
+    /// Spine parameters of the closest points on j.
+    pub t: F<L>,
 }
 
-impl NormalStage {
-    /// The law's output once the tangential force is known.
+impl<const L: usize> Default for PairLanes<L> {
     #[inline(always)]
-    fn with_tangential(&self, f_t: Vector3<f64>, sliding: bool) -> ContactForce {
-        ContactForce {
-            s_i: self.s,
-            s_j: self.t,
-            normal: self.normal,
-            overlap: self.overlap,
-            lever_i: self.lever_i,
-            f_n: self.f_n,
-            f_t,
-            sliding,
+    fn default() -> Self {
+        let (v, f) = (V3::zeros(), F::splat(0.0));
+        PairLanes {
+            branch: v,
+            dv: v,
+            u_i: v,
+            u_j: v,
+            h_i: f,
+            h_j: f,
+            rad_i: f,
+            rad_j: f,
+            w_i: v,
+            w_j: v,
+            s: f,
+            t: f,
         }
     }
 }
 
-/// Stage 1: contact geometry, relative velocity at the contact and the normal force, or `None`
-/// when the spherocylinders do not overlap.
-#[inline(always)]
-pub fn normal_stage(k: &PairKinematics, s: f64, t: f64, law: &ContactLaw) -> Option<NormalStage> {
-    // Closest points relative to r_i; r_j sits at -branch. Points (spheres) need no products.
-    let (p_j, sep) = if k.h_i == 0.0 && k.h_j == 0.0 {
-        (-k.branch, k.branch)
-    } else {
-        let p_j = k.u_j * t - k.branch;
-        (p_j, k.u_i * s - p_j)
-    };
-    let r2 = sep.norm_squared();
-    let reach = k.rad_i + k.rad_j;
-    if r2 >= reach * reach {
-        return None;
+/// What [`contact_law_lanes`] gives for `L` pairs (a lane that does not touch holds values
+/// of no meaning, but for `touching`).
+#[derive(Debug, Clone, Copy)]
+pub struct LawLanes<const L: usize> {
+    /// Whether the pair overlaps.
+    pub touching: M<L>,
+    /// Whether the Coulomb limit truncated the spring.
+    pub sliding: M<L>,
+    /// Unit normals from j to i.
+    pub normal: V3<L>,
+    /// Overlaps.
+    pub overlap: F<L>,
+    /// Lever arms `a_i`.
+    pub lever_i: V3<L>,
+    /// Normal forces on i.
+    pub f_n: V3<L>,
+    /// Tangential forces on i.
+    pub f_t: V3<L>,
+    /// Total forces on i, `f_n + f_t`.
+    pub force: V3<L>,
+    /// Torques on i, `a_i x f`.
+    pub torque_i: V3<L>,
+    /// Torques on j, `a_j x (-f)`.
+    pub torque_j: V3<L>,
+    /// Spine parameters the law was given.
+    pub s: F<L>,
+    /// Spine parameters the law was given.
+    pub t: F<L>,
+}
+
+impl<const L: usize> LawLanes<L> {
+    /// Lane `l` as a [`ContactForce`].
+    #[inline(always)]
+    pub fn contact(&self, l: usize) -> ContactForce {
+        ContactForce {
+            s_i: self.s.at(l),
+            s_j: self.t.at(l),
+            normal: self.normal.at(l),
+            overlap: self.overlap.at(l),
+            lever_i: self.lever_i.at(l),
+            f_n: self.f_n.at(l),
+            f_t: self.f_t.at(l),
+            sliding: self.sliding.0[l],
+        }
     }
-    let r = r2.sqrt();
-    let normal = if r > 0.0 {
-        sep * (1.0 / r)
+}
+
+/// The contact law (the module's equations) for `L` pairs at once, updating their histories
+/// `xi` in place and clearing those of the pairs that do not touch.
+///
+/// Branch-free ([`crate::lanes`]): every alternative of the law (the spines touching exactly,
+/// an empty history, the Coulomb truncation) is computed and one selected, so that the lanes
+/// vectorise, and each lane gives the bits of this function with one lane
+/// ([`contact_force_at`]) on any instruction set. `POINTS` skips the closest-point products
+/// when every particle is a sphere (the caller knows; a sphere pair gives the same values
+/// either way). The friction branches depend on `law` only.
+#[inline(always)]
+pub fn contact_law_lanes<const L: usize, const POINTS: bool>(
+    p: &PairLanes<L>,
+    law: &ContactLaw,
+    xi: &mut V3<L>,
+) -> LawLanes<L> {
+    let zero = F::splat(0.0);
+    let b = p.branch;
+    // Closest points relative to r_i; r_j sits at -branch. A point pair (both half-lengths
+    // zero) takes the centre line directly.
+    let (p_j, sep) = if POINTS {
+        (-b, b)
     } else {
-        // Spines touching exactly: fall back on the centre line, then on any direction.
-        let b = k.branch.norm();
-        if b > 0.0 { k.branch / b } else { Vector3::x() }
+        let points = p.h_i.eq(zero) & p.h_j.eq(zero);
+        let pj = p.u_j * p.t - b;
+        let sep = p.u_i * p.s - pj;
+        (V3::select(points, -b, pj), V3::select(points, b, sep))
     };
+    let r2 = sep.dot(&sep);
+    let reach = p.rad_i + p.rad_j;
+    let touching = r2.lt(reach * reach);
+    let r = r2.sqrt();
+    // Spines touching exactly: the centre line, then any direction.
+    let bn = b.dot(&b).sqrt();
+    let fallback = V3::select(bn.gt(zero), b / bn, V3::splat(1.0, 0.0, 0.0));
+    let normal = V3::select(r.gt(zero), sep * (1.0 / r), fallback);
     let overlap = reach - r;
-    let contact = p_j + normal * (k.rad_j - 0.5 * overlap);
+    let contact = p_j + normal * (p.rad_j - 0.5 * overlap);
     let lever_i = contact;
-    let lever_j = contact + k.branch;
-    let v_rel = k.dv + k.w_i.cross(&lever_i) - k.w_j.cross(&lever_j);
+    let lever_j = contact + b;
+    let v_rel = p.dv + p.w_i.cross(&lever_i) - p.w_j.cross(&lever_j);
     let v_n = normal * v_rel.dot(&normal);
     let v_t = v_rel - v_n;
     let f_n = normal * (law.k_n * overlap) - v_n * law.c_n;
-    Some(NormalStage {
-        s,
-        t,
+    let (f_t, x, sliding) = if law.mu != 0.0 {
+        // The history rotated into the tangent plane (its length kept), loaded by v_t dt.
+        let x0 = *xi;
+        let len2 = x0.dot(&x0);
+        let proj = x0 - normal * x0.dot(&normal);
+        let p2 = proj.dot(&proj);
+        let rotated = V3::select(p2.gt(zero), proj * (len2 / p2).sqrt(), V3::zeros());
+        let x1 = V3::select(len2.gt(zero), rotated, x0) + v_t * law.dt;
+        // The tangential force, truncated at the Coulomb limit (with the spring).
+        let mut f_t = -(x1 * law.k_t);
+        if law.c_t != 0.0 {
+            f_t = f_t - v_t * law.c_t;
+        }
+        let ft2 = f_t.dot(&f_t);
+        let limit2 = law.mu * law.mu * f_n.dot(&f_n);
+        let truncated = ft2.gt(limit2);
+        let f_t = V3::select(truncated, f_t * (limit2 / ft2).sqrt(), f_t);
+        (f_t, V3::select(truncated, f_t * (-1.0 / law.k_t), x1), truncated)
+    } else {
+        // Frictionless: the Coulomb limit is zero, so the spring and its force are zero.
+        (V3::zeros(), V3::zeros(), M::splat(false))
+    };
+    *xi = V3::select(touching, x, V3::zeros());
+    let force = f_n + f_t;
+    LawLanes {
+        touching,
+        sliding,
         normal,
         overlap,
         lever_i,
-        v_t,
         f_n,
-    })
-}
-
-/// Stage 2: the history spring rotated into the current tangent plane (its length kept), then
-/// loaded by `v_t dt`.
-#[inline(always)]
-pub fn history_stage(xi: &mut Vector3<f64>, ns: &NormalStage, law: &ContactLaw) {
-    let len2 = xi.norm_squared();
-    if len2 > 0.0 {
-        let proj = *xi - ns.normal * xi.dot(&ns.normal);
-        let p2 = proj.norm_squared();
-        *xi = if p2 > 0.0 {
-            proj * (len2 / p2).sqrt()
-        } else {
-            Vector3::zeros()
-        };
+        f_t,
+        force,
+        torque_i: lever_i.cross(&force),
+        torque_j: lever_j.cross(&(-force)),
+        s: p.s,
+        t: p.t,
     }
-    *xi += ns.v_t * law.dt;
-}
-
-/// Stage 3: the tangential force with Coulomb truncation (which also truncates the spring).
-#[inline(always)]
-pub fn tangential_stage(xi: &mut Vector3<f64>, ns: &NormalStage, law: &ContactLaw) -> ContactForce {
-    let mut f_t = -(*xi * law.k_t);
-    if law.c_t != 0.0 {
-        f_t -= ns.v_t * law.c_t;
-    }
-    let ft2 = f_t.norm_squared();
-    let limit2 = law.mu * law.mu * ns.f_n.norm_squared();
-    let truncated = ft2 > limit2;
-    if truncated {
-        f_t *= (limit2 / ft2).sqrt();
-        *xi = f_t * (-1.0 / law.k_t);
-    }
-    ns.with_tangential(f_t, truncated && law.mu > 0.0)
 }
 
 /// Whether a contact lies on the cylindrical side of a particle (spine parameter strictly inside
@@ -318,6 +399,98 @@ mod tests {
         assert!(c.sliding);
         assert!((c.f_t.norm() - 0.5 * c.f_n.norm()).abs() < 1e-15);
         assert!((xi * law.k_t + c.f_t).norm() < 1e-15);
+    }
+
+    /// Random pairs near contact, with the cases the law selects between: spines touching
+    /// exactly, empty histories, histories along the normal, sliding and sticking, spheres.
+    fn random_pair(rng: &mut impl rand::Rng, case: usize) -> (PairKinematics, Vector3<f64>) {
+        fn unit(rng: &mut impl rand::Rng) -> Vector3<f64> {
+            let v = Vector3::new(
+                rng.random::<f64>() - 0.5,
+                rng.random::<f64>() - 0.5,
+                rng.random::<f64>() - 0.5,
+            );
+            v / v.norm()
+        }
+        let h = if case % 5 == 0 { 0.0 } else { 0.5 };
+        let u_i = unit(rng);
+        let u_j = unit(rng);
+        let mut branch = unit(rng) * (0.6 + 0.8 * rng.random::<f64>());
+        if case % 7 == 3 {
+            branch = Vector3::zeros();
+        }
+        let kin = PairKinematics {
+            branch,
+            dv: unit(rng) * rng.random::<f64>() * 0.1,
+            u_i,
+            u_j,
+            h_i: h,
+            h_j: h,
+            rad_i: 0.5,
+            rad_j: 0.7,
+            w_i: unit(rng) * 0.05,
+            w_j: unit(rng) * 0.05,
+        };
+        let xi = match case % 4 {
+            0 => Vector3::zeros(),
+            1 => branch * 0.01,
+            _ => unit(rng) * rng.random::<f64>() * 0.05,
+        };
+        (kin, xi)
+    }
+
+    #[test]
+    fn eight_lanes_give_the_bits_of_one_pair_at_a_time() {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        for (mu, c_t) in [(1.0, 0.0), (0.1, 0.02), (0.0, 0.0)] {
+            let law = ContactLaw::from(&SimParams {
+                mu,
+                c_t,
+                ..Default::default()
+            });
+            let mut touching = 0;
+            for batch in 0..200 {
+                let pairs: Vec<_> = (0..8).map(|l| random_pair(&mut rng, batch * 8 + l)).collect();
+                let mut lanes = PairLanes::<8>::default();
+                let mut xi = V3::<8>::zeros();
+                let mut st = Vec::new();
+                for (l, (k, x)) in pairs.iter().enumerate() {
+                    let (s, t) =
+                        closest_points_segment_segment_rel(&k.branch, &k.u_i, k.h_i, &k.u_j, k.h_j);
+                    st.push((s, t));
+                    lanes.branch.set(l, &k.branch);
+                    lanes.dv.set(l, &k.dv);
+                    lanes.u_i.set(l, &k.u_i);
+                    lanes.u_j.set(l, &k.u_j);
+                    lanes.w_i.set(l, &k.w_i);
+                    lanes.w_j.set(l, &k.w_j);
+                    (lanes.h_i.0[l], lanes.h_j.0[l]) = (k.h_i, k.h_j);
+                    (lanes.rad_i.0[l], lanes.rad_j.0[l]) = (k.rad_i, k.rad_j);
+                    (lanes.s.0[l], lanes.t.0[l]) = (s, t);
+                    xi.set(l, x);
+                }
+                let out = contact_law_lanes::<8, false>(&lanes, &law, &mut xi);
+                for (l, (k, x)) in pairs.iter().enumerate() {
+                    let mut x1 = *x;
+                    let one = contact_force_at(k, st[l].0, st[l].1, &law, &mut x1);
+                    let bits = |v: Vector3<f64>| v.map(f64::to_bits);
+                    assert_eq!(bits(xi.at(l)), bits(x1), "history of lane {l}");
+                    assert_eq!(out.touching.0[l], one.is_some());
+                    if let Some(c) = one {
+                        touching += 1;
+                        let w = out.contact(l);
+                        assert_eq!(bits(w.force()), bits(c.force()));
+                        assert_eq!(bits(w.torque_i()), bits(c.torque_i()));
+                        assert_eq!(bits(out.torque_j.at(l)), bits(c.torque_j(&k.branch)));
+                        assert_eq!(bits(out.force.at(l)), bits(c.force()));
+                        assert_eq!(w.sliding, c.sliding);
+                        assert_eq!(w.overlap.to_bits(), c.overlap.to_bits());
+                    }
+                }
+            }
+            assert!(touching > 400, "{touching} of 1600 pairs touch: too few to test");
+        }
     }
 
     #[test]

@@ -4,7 +4,7 @@ mod force_law;
 mod record;
 
 pub use force_law::{
-    ContactForce, ContactLaw, NormalStage, PairKinematics, contact_force, contact_force_at,
-    history_stage, is_side_contact, normal_stage, tangential_stage,
+    ContactForce, ContactLaw, LawLanes, PairKinematics, PairLanes, contact_force,
+    contact_force_at, contact_law_lanes, is_side_contact,
 };
 pub use record::Contact;

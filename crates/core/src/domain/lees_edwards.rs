@@ -9,6 +9,7 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::lanes::{F, V3};
 
 /// A periodic box with a Lees-Edwards shear offset in y.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -190,20 +191,39 @@ impl LeesEdwardsBox {
     }
 
     /// Minimum-image branch vector `r_i - r_j'` for `dr = r_i - r_j` (both in the box), and the
-    /// image of j it refers to.
+    /// image of j it refers to: [`LeesEdwardsBox::minimum_image_lanes`] with one lane.
     #[inline]
     pub fn minimum_image(&self, dr: &Vector3<f64>) -> (Vector3<f64>, Image) {
+        let mut d = V3::from(*dr);
+        let shift = self.minimum_image_lanes::<1>(&mut d);
+        (
+            d.at(0),
+            Image {
+                shift_y: shift.at(0) as i32,
+            },
+        )
+    }
+
+    /// The minimum image of `L` separations at once ([`crate::lanes`]), replaced in place;
+    /// returns each lane's `shift_y` (-1, 0 or 1, as a float). Branch-free, so that the lanes
+    /// vectorise, with the bits of one lane whatever the instruction set.
+    #[inline(always)]
+    pub fn minimum_image_lanes<const L: usize>(&self, d: &mut V3<L>) -> F<L> {
         let [lx, ly, lz] = self.lengths;
         let [ix, _, iz] = self.inverse;
-        let mut d = *dr;
-        // Branch-free choice of the y image: -1, 0 or +1.
-        let shift = (d.y > 0.5 * ly) as i32 - (d.y < -0.5 * ly) as i32;
-        let s = shift as f64;
-        d.y -= s * ly;
-        d.x -= s * self.offset;
-        d.x -= lx * round_to_integer(d.x * ix);
-        d.z -= lz * round_to_integer(d.z * iz);
-        (d, Image { shift_y: shift })
+        let half = F::splat(0.5 * ly);
+        // The y image: -1, 0 or +1.
+        let one = F::splat(1.0);
+        let s = F::select(
+            d.y.gt(half),
+            one,
+            F::select(d.y.lt(-half), -one, F::splat(0.0)),
+        );
+        d.y = d.y - s * ly;
+        let x = d.x - s * self.offset;
+        d.x = x - lx * round_to_integer(x * ix);
+        d.z = d.z - lz * round_to_integer(d.z * iz);
+        s
     }
 
     /// Velocity of j's image minus j's own velocity, `shift_y gd Ly e_x`.
@@ -216,7 +236,10 @@ impl LeesEdwardsBox {
 /// Nearest integer (ties to even) of `x` for `|x| < 2^51`, by the add-and-subtract trick: no
 /// libm call on CPUs without a rounding instruction.
 #[inline]
-fn round_to_integer(x: f64) -> f64 {
+fn round_to_integer<X>(x: X) -> X
+where
+    X: std::ops::Add<f64, Output = X> + std::ops::Sub<f64, Output = X>,
+{
     const SHIFT: f64 = 6_755_399_441_055_744.0; // 2^52 + 2^51
     (x + SHIFT) - SHIFT
 }

@@ -6,6 +6,8 @@
 
 use nalgebra::Vector3;
 
+use crate::lanes::{F, V3};
+
 /// Squared sine of the angle between two spines below which they are treated as parallel and the
 /// overlap-midpoint rule of MODEL.md is used: an angle below about 1e-7 rad, the rounding level
 /// of unit axes computed from quaternions. Within it the midpoint distance exceeds the true
@@ -44,54 +46,50 @@ pub fn closest_points_segment_segment_rel(
     u2: &Vector3<f64>,
     h2: f64,
 ) -> (f64, f64) {
-    let lane = |v: &Vector3<f64>| [[v.x], [v.y], [v.z]];
-    let (s, t) =
-        closest_points_segment_segment_lanes::<1>(&lane(d), &lane(u1), &[h1], &lane(u2), &[h2]);
-    (s[0], t[0])
+    let (s, t) = closest_points_segment_segment_lanes::<1>(
+        &(*d).into(),
+        &(*u1).into(),
+        F([h1]),
+        &(*u2).into(),
+        F([h2]),
+    );
+    (s.at(0), t.at(0))
 }
 
-/// [`closest_points_segment_segment_rel`] for `L` pairs at once, vectors given as components
-/// `[x, y, z]` of `L` lanes each. Branch-free (both the general and the parallel answers are
-/// computed and one is selected) so that the lanes vectorise; every lane gives the bits the
-/// one-pair function gives, which is this function with one lane.
+/// [`closest_points_segment_segment_rel`] for `L` pairs at once ([`crate::lanes`]).
+/// Branch-free (both the general and the parallel answers are computed and one is selected)
+/// so that the lanes vectorise; every lane gives the bits the one-pair function gives, which is
+/// this function with one lane.
 #[inline(always)]
 pub fn closest_points_segment_segment_lanes<const L: usize>(
-    d: &[[f64; L]; 3],
-    u1: &[[f64; L]; 3],
-    h1: &[f64; L],
-    u2: &[[f64; L]; 3],
-    h2: &[f64; L],
-) -> ([f64; L], [f64; L]) {
-    let mut s = [0.0; L];
-    let mut t = [0.0; L];
-    for l in 0..L {
-        let b = u1[0][l] * u2[0][l] + u1[1][l] * u2[1][l] + u1[2][l] * u2[2][l];
-        let c = u1[0][l] * d[0][l] + u1[1][l] * d[1][l] + u1[2][l] * d[2][l];
-        let f = u2[0][l] * d[0][l] + u2[1][l] * d[1][l] + u2[2][l] * d[2][l];
-        let (h1, h2) = (h1[l], h2[l]);
-        let denom = 1.0 - b * b;
-        // General case: clamp s on the free optimum, then t, then s again if t was clamped.
-        let s0 = ((b * f - c) / denom).max(-h1).min(h1);
-        let t_free = b * s0 + f;
-        let t_gen = t_free.max(-h2).min(h2);
-        let s1 = (b * t_gen - c).max(-h1).min(h1);
-        let s_gen = if t_gen != t_free { s1 } else { s0 };
-        // Parallel spines: the midpoint of the overlap of segment 1 with the projection of
-        // segment 2's ends on line 1, or the nearest end of segment 1 without overlap.
-        let half = (b * h2).abs();
-        let lo = (-c - half).max(-h1);
-        let hi = (-c + half).min(h1);
-        let s_par = if lo <= hi {
-            0.5 * (lo + hi)
-        } else {
-            (-c).max(-h1).min(h1)
-        };
-        let t_par = (b * s_par + f).max(-h2).min(h2);
-        let parallel = denom <= PARALLEL_SIN2_TOLERANCE;
-        s[l] = if parallel { s_par } else { s_gen };
-        t[l] = if parallel { t_par } else { t_gen };
-    }
-    (s, t)
+    d: &V3<L>,
+    u1: &V3<L>,
+    h1: F<L>,
+    u2: &V3<L>,
+    h2: F<L>,
+) -> (F<L>, F<L>) {
+    let b = u1.dot(u2);
+    let c = u1.dot(d);
+    let f = u2.dot(d);
+    let denom = 1.0 - b * b;
+    // General case: clamp s on the free optimum, then t, then s again if t was clamped.
+    let s0 = ((b * f - c) / denom).clamp_sym(h1);
+    let t_free = b * s0 + f;
+    let t_gen = t_free.clamp_sym(h2);
+    let s1 = (b * t_gen - c).clamp_sym(h1);
+    let s_gen = F::select(t_gen.ne(t_free), s1, s0);
+    // Parallel spines: the midpoint of the overlap of segment 1 with the projection of
+    // segment 2's ends on line 1, or the nearest end of segment 1 without overlap.
+    let half = (b * h2).abs();
+    let lo = (-c - half).max(-h1);
+    let hi = (-c + half).min(h1);
+    let s_par = F::select(lo.le(hi), 0.5 * (lo + hi), (-c).clamp_sym(h1));
+    let t_par = (b * s_par + f).clamp_sym(h2);
+    let parallel = denom.le(F::splat(PARALLEL_SIN2_TOLERANCE));
+    (
+        F::select(parallel, s_par, s_gen),
+        F::select(parallel, t_par, t_gen),
+    )
 }
 
 /// Distance between two segments, from [`closest_points_segment_segment_rel`].

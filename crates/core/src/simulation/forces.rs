@@ -1,7 +1,11 @@
 //! The force passes: the packed geometry, the closest points of every listed pair, the contact
-//! law and the per-particle sums, serial or on the rayon pool (the same bits either way).
+//! law and the per-particle sums, serial or on the rayon pool, on the widest instruction set
+//! the CPU has ([`crate::simd`]); the same bits every way.
 
 use super::*;
+use crate::contact::{ContactForce, LawLanes, PairLanes, contact_law_lanes};
+use crate::lanes::{F, V3};
+use crate::simd::SimdPath;
 
 /// What the force passes need of one particle: the geometry pass reads the first cache line,
 /// the contact law both.
@@ -62,28 +66,6 @@ impl Simulation {
         }
     }
 
-    /// Kinematics of listed pair `(i, j)` relative to i, through the minimum image.
-    #[inline(always)]
-    fn pair_kinematics(
-        bx: &LeesEdwardsBox,
-        gi: &PackedGeometry,
-        gj: &PackedGeometry,
-    ) -> PairKinematics {
-        let (branch, image) = bx.minimum_image(&(gi.position - gj.position));
-        PairKinematics {
-            branch,
-            dv: gi.velocity - gj.velocity - bx.image_velocity(image),
-            u_i: gi.axis,
-            u_j: gj.axis,
-            h_i: gi.half_length,
-            h_j: gj.half_length,
-            rad_i: gi.radius,
-            rad_j: gj.radius,
-            w_i: gi.angular_velocity,
-            w_j: gj.angular_velocity,
-        }
-    }
-
     fn forces_serial(&mut self, record: bool) {
         if self.spheres {
             self.forces_serial_for::<true>(record)
@@ -92,115 +74,47 @@ impl Simulation {
         }
     }
 
-    /// The geometry of every pair of a slice of the list: writes the indices (within the slice)
-    /// of the touching pairs to `touching` and, unless spheres, their spine parameters to
-    /// `params`; clears the history of the others. Returns how many touch. Spherocylinders get
-    /// the closest points of four pairs at a time, in lanes (about 15% faster at AR = 1 than one
-    /// pair at a time; eight lanes were slower); spheres skip them.
-    #[inline(always)]
-    fn geometry_pass<const SPHERES: bool>(
-        bx: &LeesEdwardsBox,
-        packed: &[PackedGeometry],
-        owner: &[u32],
-        partner: &[u32],
-        history: &mut [Vector3<f64>],
-        touching: &mut [u32],
-        params: &mut [(f64, f64)],
-    ) -> usize {
-        const GL: usize = 4;
-        let mut count = 0;
-        let n = owner.len();
-        let mut start = 0;
-        while start < n {
-            let m = GL.min(n - start);
-            let mut d = [[0.0; GL]; 3];
-            let mut u1 = [[0.0; GL]; 3];
-            let mut u2 = [[0.0; GL]; 3];
-            let (mut h1, mut h2, mut reach) = ([0.0; GL], [0.0; GL], [0.0; GL]);
-            for l in 0..m {
-                let (gi, gj) = (
-                    &packed[owner[start + l] as usize],
-                    &packed[partner[start + l] as usize],
-                );
-                let (branch, _) = bx.minimum_image(&(gi.position - gj.position));
-                for c in 0..3 {
-                    d[c][l] = branch[c];
-                    u1[c][l] = gi.axis[c];
-                    u2[c][l] = gj.axis[c];
-                }
-                (h1[l], h2[l]) = (gi.half_length, gj.half_length);
-                reach[l] = gi.radius + gj.radius;
-            }
-            let (sp, tp) = if SPHERES {
-                ([0.0; GL], [0.0; GL])
-            } else {
-                closest_points_segment_segment_lanes::<GL>(&d, &u1, &h1, &u2, &h2)
-            };
-            for l in 0..m {
-                let k = start + l;
-                let sep = Vector3::new(d[0][l], d[1][l], d[2][l])
-                    + Vector3::new(u1[0][l], u1[1][l], u1[2][l]) * sp[l]
-                    - Vector3::new(u2[0][l], u2[1][l], u2[2][l]) * tp[l];
-                let touch = sep.norm_squared() < reach[l] * reach[l];
-                touching[count] = k as u32;
-                if !SPHERES {
-                    params[count] = (sp[l], tp[l]);
-                }
-                count += touch as usize;
-                let xi = &mut history[k];
-                *xi = if touch { *xi } else { Vector3::zeros() };
-            }
-            start += m;
-        }
-        count
-    }
-
-    /// Two passes: the geometry of every listed pair, compacting the touching ones (clearing the
-    /// history of the others), then the contact law over the touching pairs in pair order.
+    /// The two passes over the whole list, on this thread, summing each touching pair's force
+    /// and torques into its particles in pair order (and recording the contacts if asked).
     fn forces_serial_for<const SPHERES: bool>(&mut self, record: bool) {
         let s = &mut self.state;
         let nl = &mut self.neighbors;
-        let bx = &self.domain;
-        let law = &self.law;
         let npairs = nl.owner.len();
-        let (touching, params) = (&mut self.touching, &mut self.touching_params);
-        touching.resize(npairs, 0);
+        self.touching.resize(npairs, 0);
         if !SPHERES {
-            params.resize(npairs, (0.0, 0.0));
+            self.touching_params.resize(npairs, (0.0, 0.0));
         }
-        let count = Self::geometry_pass::<SPHERES>(
-            bx,
-            &self.packed,
-            &nl.owner,
-            &nl.partner,
-            &mut nl.history,
-            touching,
-            params,
-        );
         s.force.iter_mut().for_each(|f| *f = Vector3::zeros());
         s.torque.iter_mut().for_each(|t| *t = Vector3::zeros());
         if record {
             self.contacts.clear();
-            self.contacts.reserve_exact(count);
         }
-        for (c, &k) in touching[..count].iter().enumerate() {
-            let k = k as usize;
-            let (sp, tp) = if SPHERES { (0.0, 0.0) } else { params[c] };
-            let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
-            let kin = Self::pair_kinematics(bx, &self.packed[i], &self.packed[j]);
-            let xi = &mut nl.history[k];
-            if let Some(c) = contact_force_at(&kin, sp, tp, law, xi) {
-                let f = c.force();
-                s.force[i] += f;
-                s.force[j] += -f;
-                s.torque[i] += c.torque_i();
-                s.torque[j] += c.torque_j(&kin.branch);
-                if record {
-                    self.contacts.push(Contact::new(
-                        i as u32, j as u32, kin.branch, c, *xi, kin.h_i, kin.h_j,
-                    ));
-                }
-            }
+        let input = PassInput {
+            bx: &self.domain,
+            packed: &self.packed,
+            law: &self.law,
+        };
+        let (owner, partner) = (&nl.owner, &nl.partner);
+        let (force, torque, contacts) = (&mut s.force, &mut s.torque, &mut self.contacts);
+        let pairs = PairSlice {
+            owner,
+            partner,
+            history: &mut nl.history,
+            touching: &mut self.touching,
+            params: &mut self.touching_params,
+        };
+        let sums = SerialSums {
+            owner,
+            partner,
+            force,
+            torque,
+            contacts,
+            packed: &self.packed,
+        };
+        if record {
+            dispatch_pass::<SPHERES, _>(self.simd, &input, pairs, Recording(sums));
+        } else {
+            dispatch_pass::<SPHERES, _>(self.simd, &input, pairs, sums);
         }
     }
 
@@ -221,9 +135,12 @@ impl Simulation {
         self.neighbors.ensure_incidence(self.state.len());
         let s = &mut self.state;
         let nl = &mut self.neighbors;
-        let bx = &self.domain;
-        let law = &self.law;
-        let packed = &self.packed;
+        let input = PassInput {
+            bx: &self.domain,
+            packed: &self.packed,
+            law: &self.law,
+        };
+        let simd = self.simd;
         let npairs = nl.owner.len();
         self.chunk_output
             .resize_with(npairs.div_ceil(CHUNK), Vec::new);
@@ -243,23 +160,14 @@ impl Simulation {
             .for_each(|(owner, partner, history, out, slot, touching, params)| {
                 slot.iter_mut().for_each(|x| *x = NO_OUTPUT);
                 out.clear();
-                let count = Self::geometry_pass::<SPHERES>(
-                    bx, packed, owner, partner, history, touching, params,
-                );
-                for (c, &k) in touching[..count].iter().enumerate() {
-                    let k = k as usize;
-                    let (sp, tp) = if SPHERES { (0.0, 0.0) } else { params[c] };
-                    let (i, j) = (owner[k] as usize, partner[k] as usize);
-                    let kin = Self::pair_kinematics(bx, &packed[i], &packed[j]);
-                    if let Some(c) = contact_force_at(&kin, sp, tp, law, &mut history[k]) {
-                        slot[k] = out.len() as u32;
-                        out.push(PairOutput {
-                            force: c.force(),
-                            torque_i: c.torque_i(),
-                            torque_j: c.torque_j(&kin.branch),
-                        });
-                    }
-                }
+                let pairs = PairSlice {
+                    owner,
+                    partner,
+                    history,
+                    touching,
+                    params,
+                };
+                dispatch_pass::<SPHERES, _>(simd, &input, pairs, ChunkOutputs { slot, out });
             });
         let (out, slot) = (&self.chunk_output, &self.pair_slot);
         let (start, inc) = (&nl.incidence_start, &nl.incidence);
@@ -288,4 +196,281 @@ impl Simulation {
                 *t = ts;
             });
     }
+}
+
+/// What every pair pass reads: the box, the packed particles and the law.
+struct PassInput<'a> {
+    bx: &'a LeesEdwardsBox,
+    packed: &'a [PackedGeometry],
+    law: &'a ContactLaw,
+}
+
+/// A run of listed pairs (the whole list, or one chunk of it) with their histories and the
+/// scratch of the pass: `touching` and `params` at least as long as the run.
+struct PairSlice<'a> {
+    owner: &'a [u32],
+    partner: &'a [u32],
+    history: &'a mut [Vector3<f64>],
+    touching: &'a mut [u32],
+    params: &'a mut [(f64, f64)],
+}
+
+/// What a pass gives for one touching pair (the callers use what they need; the rest is
+/// never computed once inlined).
+struct PairResult {
+    force: Vector3<f64>,
+    torque_i: Vector3<f64>,
+    torque_j: Vector3<f64>,
+    branch: Vector3<f64>,
+    contact: ContactForce,
+    /// The pair's history after this step.
+    history: Vector3<f64>,
+}
+
+/// Where a pass puts the result of each touching pair (a trait rather than a closure, so
+/// that it is inlined into each instruction-set variant of the pass).
+trait PairSink {
+    /// Takes pair `k` of the run (pairs come in pair order).
+    fn take(&mut self, k: usize, r: &PairResult);
+}
+
+/// The serial pass: sums into the particles, in pair order.
+struct SerialSums<'a> {
+    owner: &'a [u32],
+    partner: &'a [u32],
+    force: &'a mut [Vector3<f64>],
+    torque: &'a mut [Vector3<f64>],
+    contacts: &'a mut Vec<Contact>,
+    packed: &'a [PackedGeometry],
+}
+
+impl PairSink for SerialSums<'_> {
+    #[inline(always)]
+    fn take(&mut self, k: usize, r: &PairResult) {
+        let (i, j) = (self.owner[k] as usize, self.partner[k] as usize);
+        self.force[i] += r.force;
+        self.force[j] += -r.force;
+        self.torque[i] += r.torque_i;
+        self.torque[j] += r.torque_j;
+    }
+}
+
+/// The serial pass that also records the contacts.
+struct Recording<'a>(SerialSums<'a>);
+
+impl PairSink for Recording<'_> {
+    #[inline(always)]
+    fn take(&mut self, k: usize, r: &PairResult) {
+        self.0.take(k, r);
+        let s = &mut self.0;
+        let (i, j) = (s.owner[k] as usize, s.partner[k] as usize);
+        s.contacts.push(Contact::new(
+            i as u32,
+            j as u32,
+            r.branch,
+            r.contact,
+            r.history,
+            s.packed[i].half_length,
+            s.packed[j].half_length,
+        ));
+    }
+}
+
+/// A chunk of the parallel pass: keeps each touching pair's output and where it is.
+struct ChunkOutputs<'a> {
+    slot: &'a mut [u32],
+    out: &'a mut Vec<PairOutput>,
+}
+
+impl PairSink for ChunkOutputs<'_> {
+    #[inline(always)]
+    fn take(&mut self, k: usize, r: &PairResult) {
+        self.slot[k] = self.out.len() as u32;
+        self.out.push(PairOutput {
+            force: r.force,
+            torque_i: r.torque_i,
+            torque_j: r.torque_j,
+        });
+    }
+}
+
+/// Lanes of the baseline path (SSE2 holds two f64).
+const LANES_BASELINE: usize = 2;
+/// Lanes of the AVX2 path.
+const LANES_AVX2: usize = 4;
+/// Lanes of the AVX-512 path.
+const LANES_AVX512: usize = 8;
+
+/// [`pair_pass`] compiled for `path` (which the caller has checked this CPU runs).
+#[inline(always)]
+#[allow(unsafe_code)]
+fn dispatch_pass<const SPHERES: bool, E>(
+    path: SimdPath,
+    input: &PassInput,
+    pairs: PairSlice,
+    emit: E,
+) where
+    E: PairSink,
+{
+    match path {
+        #[cfg(target_arch = "x86_64")]
+        SimdPath::Avx512 => {
+            // SAFETY: a `Simulation` takes only a path its CPU runs (`SimdPath::is_available`).
+            unsafe { pair_pass_avx512::<SPHERES, E>(input, pairs, emit) }
+        }
+        #[cfg(target_arch = "x86_64")]
+        SimdPath::Avx2 => {
+            // SAFETY: as above.
+            unsafe { pair_pass_avx2::<SPHERES, E>(input, pairs, emit) }
+        }
+        _ => pair_pass::<LANES_BASELINE, SPHERES, E>(input, pairs, emit),
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn pair_pass_avx2<const SPHERES: bool, E>(input: &PassInput, pairs: PairSlice, emit: E)
+where
+    E: PairSink,
+{
+    pair_pass::<LANES_AVX2, SPHERES, E>(input, pairs, emit)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
+fn pair_pass_avx512<const SPHERES: bool, E>(input: &PassInput, pairs: PairSlice, emit: E)
+where
+    E: PairSink,
+{
+    pair_pass::<LANES_AVX512, SPHERES, E>(input, pairs, emit)
+}
+
+/// The two passes over a run of pairs, `W` pairs at a time: the geometry of every listed pair
+/// (compacting the touching ones, clearing the history of the others), then the contact law
+/// over the touching ones. `emit(k, result)` gets each pair `k` (within the run) that touches,
+/// in pair order.
+#[inline(always)]
+fn pair_pass<const W: usize, const SPHERES: bool, E>(input: &PassInput, pairs: PairSlice, mut emit: E)
+where
+    E: PairSink,
+{
+    let PairSlice {
+        owner,
+        partner,
+        history,
+        touching,
+        params,
+    } = pairs;
+    let PassInput { bx, packed, law } = *input;
+    let count = geometry_pass::<W, SPHERES>(bx, packed, owner, partner, history, touching, params);
+    let jump = bx.velocity_jump();
+    let mut start = 0;
+    while start < count {
+        let m = W.min(count - start);
+        let mut p = PairLanes::<W>::default();
+        let mut xi = V3::<W>::zeros();
+        let mut dv = V3::<W>::zeros();
+        for l in 0..m {
+            let k = touching[start + l] as usize;
+            let (gi, gj) = (
+                &packed[owner[k] as usize],
+                &packed[partner[k] as usize],
+            );
+            p.branch.set(l, &(gi.position - gj.position));
+            dv.set(l, &(gi.velocity - gj.velocity));
+            p.u_i.set(l, &gi.axis);
+            p.u_j.set(l, &gj.axis);
+            p.w_i.set(l, &gi.angular_velocity);
+            p.w_j.set(l, &gj.angular_velocity);
+            xi.set(l, &history[k]);
+            (p.h_i.0[l], p.h_j.0[l]) = (gi.half_length, gj.half_length);
+            (p.rad_i.0[l], p.rad_j.0[l]) = (gi.radius, gj.radius);
+            if !SPHERES {
+                (p.s.0[l], p.t.0[l]) = params[start + l];
+            }
+        }
+        let shift = bx.minimum_image_lanes::<W>(&mut p.branch);
+        // The velocity of j's image: the Lees-Edwards jump along x.
+        dv.x = dv.x - shift * jump;
+        p.dv = dv;
+        let out: LawLanes<W> = contact_law_lanes::<W, SPHERES>(&p, law, &mut xi);
+        for l in 0..m {
+            let k = touching[start + l] as usize;
+            let x = xi.at(l);
+            history[k] = x;
+            if out.touching.0[l] {
+                emit.take(
+                    k,
+                    &PairResult {
+                        force: out.force.at(l),
+                        torque_i: out.torque_i.at(l),
+                        torque_j: out.torque_j.at(l),
+                        branch: p.branch.at(l),
+                        contact: out.contact(l),
+                        history: x,
+                    },
+                );
+            }
+        }
+        start += m;
+    }
+}
+
+/// The geometry of every pair of a run of the list, `W` at a time: writes the indices (within
+/// the run) of the touching pairs to `touching` and, unless spheres, their spine parameters to
+/// `params`; clears the history of the others. Returns how many touch. Spheres skip the
+/// closest points.
+#[inline(always)]
+fn geometry_pass<const W: usize, const SPHERES: bool>(
+    bx: &LeesEdwardsBox,
+    packed: &[PackedGeometry],
+    owner: &[u32],
+    partner: &[u32],
+    history: &mut [Vector3<f64>],
+    touching: &mut [u32],
+    params: &mut [(f64, f64)],
+) -> usize {
+    let mut count = 0;
+    let n = owner.len();
+    let mut start = 0;
+    while start < n {
+        let m = W.min(n - start);
+        let mut d = V3::<W>::zeros();
+        let mut u1 = V3::<W>::zeros();
+        let mut u2 = V3::<W>::zeros();
+        let (mut h1, mut h2, mut reach) = (F::splat(0.0), F::splat(0.0), F::splat(0.0));
+        for l in 0..m {
+            let (gi, gj) = (
+                &packed[owner[start + l] as usize],
+                &packed[partner[start + l] as usize],
+            );
+            d.set(l, &(gi.position - gj.position));
+            if !SPHERES {
+                u1.set(l, &gi.axis);
+                u2.set(l, &gj.axis);
+                (h1.0[l], h2.0[l]) = (gi.half_length, gj.half_length);
+            }
+            reach.0[l] = gi.radius + gj.radius;
+        }
+        bx.minimum_image_lanes::<W>(&mut d);
+        let (sp, tp) = if SPHERES {
+            (F::splat(0.0), F::splat(0.0))
+        } else {
+            closest_points_segment_segment_lanes::<W>(&d, &u1, h1, &u2, h2)
+        };
+        let sep = d + u1 * sp - u2 * tp;
+        let touch = sep.dot(&sep).lt(reach * reach);
+        for l in 0..m {
+            let k = start + l;
+            touching[count] = k as u32;
+            if !SPHERES {
+                params[count] = (sp.at(l), tp.at(l));
+            }
+            count += touch.0[l] as usize;
+            let xi = &mut history[k];
+            *xi = if touch.0[l] { *xi } else { Vector3::zeros() };
+        }
+        start += m;
+    }
+    count
 }

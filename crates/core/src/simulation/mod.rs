@@ -3,10 +3,11 @@
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
-use crate::contact::{Contact, ContactLaw, PairKinematics, contact_force_at};
+use crate::contact::{Contact, ContactLaw};
 use crate::domain::LeesEdwardsBox;
 use crate::error::{Error, Result};
 use crate::geometry::closest_points_segment_segment_lanes;
+use crate::simd::SimdPath;
 use crate::integrate::{omega_from_angular_momentum, rotate_richardson_batch};
 use crate::neighbor::NeighborList;
 use crate::observables::{
@@ -61,6 +62,8 @@ pub struct Simulation {
     packed: Vec<PackedGeometry>,
     /// Whether every spine has zero length (AR = 0).
     pub(crate) spheres: bool,
+    /// The instruction-set path of the force passes (one this CPU runs).
+    simd: SimdPath,
 }
 
 impl Simulation {
@@ -118,6 +121,7 @@ impl Simulation {
             touching_params: Vec::new(),
             packed: Vec::new(),
             spheres: state_is_spheres,
+            simd: SimdPath::default_path(),
         };
         sim.neighbors.build(&sim.state, &sim.domain);
         sim.refresh_forces();
@@ -154,6 +158,7 @@ impl Simulation {
             touching_params: Vec::new(),
             packed: Vec::new(),
             spheres,
+            simd: SimdPath::default_path(),
         }
     }
 
@@ -321,6 +326,32 @@ impl Simulation {
         p.validate()?;
         self.params = p;
         self.domain.set_shear_rate(shear_rate);
+        Ok(())
+    }
+
+    /// The instruction-set path of the force passes ([`crate::simd`]).
+    pub fn simd_path(&self) -> SimdPath {
+        self.simd
+    }
+
+    /// Runs the force passes on `path` from now on (every path gives the same bits), or an
+    /// error naming the paths this CPU runs.
+    pub fn set_simd_path(&mut self, path: SimdPath) -> Result<()> {
+        if !path.is_available() {
+            return Err(Error::invalid(
+                "simd_path",
+                path.name(),
+                format!(
+                    "a path this CPU runs: {}",
+                    SimdPath::available()
+                        .iter()
+                        .map(|p| p.name())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            ));
+        }
+        self.simd = path;
         Ok(())
     }
 
