@@ -1,11 +1,13 @@
 //! Step throughput of dense sheared systems (phi = 0.58, mu = 1, shear rate 1e-3, after a
-//! transient): N = 1000 at AR = 0 and AR = 1 on one thread, N = 1e4 and 1e5 on all threads.
-//! Criterion reports elements per second = particle-steps per second; memory per particle is
-//! printed beside it.
+//! transient): N = 1000 at AR = 0, 1 and 2 on one thread, on the widest instruction-set path
+//! and on the baseline one; N = 1e4 and 1e5 (replicas of N = 1000) on one and two threads.
+//! Criterion reports elements per second = particle-steps per second; the path taken and the
+//! memory per particle are printed beside it. `BENCH_BIG=0` leaves out N = 1e5, `BENCH_BIG=2`
+//! adds N = 1e6.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use spherocyl_core::protocol::replicate;
-use spherocyl_core::{PrepareParams, SimParams, Simulation, prepare_random};
+use spherocyl_core::{PrepareParams, SimParams, SimdPath, Simulation, prepare_random};
 
 /// A steady sheared system of `1000 * copies` particles.
 fn steady(aspect_ratio: f64, copies: [usize; 3]) -> Simulation {
@@ -35,11 +37,13 @@ fn steady(aspect_ratio: f64, copies: [usize; 3]) -> Simulation {
     sim
 }
 
-fn report(name: &str, sim: &Simulation) {
+fn report(name: &str, sim: &mut Simulation) {
     let n = sim.state().len();
+    sim.step_recording().unwrap();
     let o = sim.observe().unwrap();
     println!(
-        "{name}: N = {n}, {} listed pairs, Z = {:.2}, shear stress {:.3e}, {:.0} bytes per particle",
+        "{name}: N = {n}, path {}, {} listed pairs, Z = {:.2}, shear stress {:.3e}, {:.0} bytes per particle",
+        sim.simd_path(),
         sim.neighbors().len(),
         o.contacts.coordination,
         o.shear_stress(),
@@ -50,24 +54,44 @@ fn report(name: &str, sim: &Simulation) {
 fn bench_step(c: &mut Criterion) {
     let mut group = c.benchmark_group("step");
     group.sample_size(20);
-    let one = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .unwrap();
-    for ar in [0.0, 1.0] {
-        let name = format!("N1000_AR{ar}_1thread");
+    let pool = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+    };
+    let one = pool(1);
+    let widest = SimdPath::widest();
+    for ar in [0.0, 1.0, 2.0] {
         let mut sim = one.install(|| steady(ar, [1, 1, 1]));
-        report(&name, &sim);
-        group.throughput(Throughput::Elements(1000));
-        group.bench_function(&name, |b| one.install(|| b.iter(|| sim.step().unwrap())));
+        for path in [widest, SimdPath::Baseline] {
+            if path == SimdPath::Baseline && widest == SimdPath::Baseline && ar > 0.0 {
+                continue;
+            }
+            sim.set_simd_path(path).unwrap();
+            let name = format!("N1000_AR{ar}_1thread_{path}");
+            report(&name, &mut sim);
+            group.throughput(Throughput::Elements(1000));
+            group.bench_function(&name, |b| one.install(|| b.iter(|| sim.step().unwrap())));
+        }
     }
-    for (copies, label) in [([5, 2, 1], "N1e4"), ([5, 5, 4], "N1e5")] {
-        let name = format!("{label}_AR1_allthreads");
-        let mut sim = steady(1.0, copies);
-        report(&name, &sim);
-        group.throughput(Throughput::Elements(sim.state().len() as u64));
-        group.sample_size(10);
-        group.bench_function(&name, |b| b.iter(|| sim.step().unwrap()));
+    let sizes: &[([usize; 3], &str)] = match std::env::var("BENCH_BIG").as_deref() {
+        Ok("0") => &[([5, 2, 1], "N1e4")],
+        Ok("2") => &[([5, 2, 1], "N1e4"), ([5, 5, 4], "N1e5"), ([10, 10, 10], "N1e6")],
+        _ => &[([5, 2, 1], "N1e4"), ([5, 5, 4], "N1e5")],
+    };
+    for &(copies, label) in sizes {
+        for ar in [0.0, 1.0] {
+            let mut sim = steady(ar, copies);
+            for threads in [1, 2] {
+                let name = format!("{label}_AR{ar}_{threads}threads");
+                let p = pool(threads);
+                p.install(|| report(&name, &mut sim));
+                group.throughput(Throughput::Elements(sim.state().len() as u64));
+                group.sample_size(10);
+                group.bench_function(&name, |b| p.install(|| b.iter(|| sim.step().unwrap())));
+            }
+        }
     }
     group.finish();
 }

@@ -99,14 +99,27 @@ impl NeighborList {
         let mut max_e = 0.0_f64;
         let mut bad = false;
         for i in 0..state.len() {
-            let d = self.displacement[i];
-            let tip = (state.axis[i] - self.reference_axis[i]) * (0.5 * state.length[i]);
-            let e2 = (d + tip).norm_squared().max((d - tip).norm_squared());
+            let e2 = self.end_displacement2(i, &state.axis[i], state.length[i]);
             bad |= !e2.is_finite();
             max_e = max_e.max(e2);
         }
+        (self.rebuild_needed(max_e, bx), bad)
+    }
+
+    /// The squared largest peculiar displacement of a spine end of particle `i` since the
+    /// build, for its current `axis` and spine `length`.
+    #[inline(always)]
+    pub(crate) fn end_displacement2(&self, i: usize, axis: &Vector3<f64>, length: f64) -> f64 {
+        let d = self.displacement[i];
+        let tip = (axis - self.reference_axis[i]) * (0.5 * length);
+        (d + tip).norm_squared().max((d - tip).norm_squared())
+    }
+
+    /// [`NeighborList::needs_rebuild`] from the largest [`NeighborList::end_displacement2`].
+    #[inline]
+    pub(crate) fn rebuild_needed(&self, max_end_displacement2: f64, bx: &LeesEdwardsBox) -> bool {
         let affine = (bx.strain_path() - self.reference_strain_path) * (self.range + self.skin);
-        (2.0 * max_e.sqrt() + affine + self.slack > self.skin, bad)
+        2.0 * max_end_displacement2.sqrt() + affine + self.slack > self.skin
     }
 
     /// Rebuilds the list from the current state, keeping the history of pairs still listed.

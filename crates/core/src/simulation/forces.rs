@@ -35,34 +35,18 @@ impl Simulation {
         self.state.len() >= PARALLEL_MIN_PARTICLES && rayon::current_num_threads() > 1
     }
 
+    /// The forces and torques of the current state (packing it first unless this step's drift
+    /// did), recording the contacts if asked.
     pub(super) fn compute_forces(&mut self, record: bool) {
-        self.pack_geometry();
+        if !self.packed_fresh {
+            self.packed.resize(self.state.len(), PackedGeometry::default());
+            pack_particles(&mut self.packed, &self.state, &self.neighbors, 0);
+        }
+        self.packed_fresh = false;
         if record || !self.parallel() {
             self.forces_serial(record);
         } else {
             self.forces_parallel();
-        }
-    }
-
-    /// Refreshes the packed per-particle data from the state.
-    fn pack_geometry(&mut self) {
-        let s = &self.state;
-        self.packed.resize(s.len(), PackedGeometry::default());
-        let shape = s
-            .position
-            .iter()
-            .zip(&s.axis)
-            .zip(s.length.iter().zip(&s.diameter));
-        let motion = s.velocity.iter().zip(&s.angular_velocity);
-        for (g, (((r, u), (l, d)), (v, w))) in self.packed.iter_mut().zip(shape.zip(motion)) {
-            *g = PackedGeometry {
-                position: *r,
-                axis: *u,
-                half_length: 0.5 * l,
-                radius: 0.5 * d,
-                velocity: *v,
-                angular_velocity: *w,
-            };
         }
     }
 
@@ -128,10 +112,12 @@ impl Simulation {
 
     /// Pairs in chunks of a fixed size (whatever the thread count), each chunk run as the
     /// serial two passes but keeping the outputs of its touching pairs; then each particle sums
-    /// its touching pairs' outputs in pair order, as the serial pass does.
+    /// its pairs' outputs in pair order, as the serial pass does. A pair that does not touch
+    /// points at the chunk's zero output (slot 0), so the sum has no branch: adding +0 leaves
+    /// every sum's bits as they are (a sum that starts at +0 is never -0).
     fn forces_parallel_for<const SPHERES: bool>(&mut self) {
         const CHUNK: usize = 2048;
-        const NO_OUTPUT: u32 = u32::MAX;
+        const NO_OUTPUT: u32 = 0;
         self.neighbors.ensure_incidence(self.state.len());
         let s = &mut self.state;
         let nl = &mut self.neighbors;
@@ -160,6 +146,7 @@ impl Simulation {
             .for_each(|(owner, partner, history, out, slot, touching, params)| {
                 slot.iter_mut().for_each(|x| *x = NO_OUTPUT);
                 out.clear();
+                out.push(PairOutput::default());
                 let pairs = PairSlice {
                     owner,
                     partner,
@@ -180,9 +167,6 @@ impl Simulation {
                 let mut ts = Vector3::zeros();
                 for &e in &inc[start[p] as usize..start[p + 1] as usize] {
                     let k = (e >> 1) as usize;
-                    if slot[k] == NO_OUTPUT {
-                        continue;
-                    }
                     let o = &out[k / CHUNK][slot[k] as usize];
                     if e & 1 == 0 {
                         fs += o.force;
@@ -196,6 +180,37 @@ impl Simulation {
                 *t = ts;
             });
     }
+}
+
+/// Packs particles `first..first + packed.len()` of `state` for the force passes; returns the
+/// largest [`NeighborList::end_displacement2`] among them (NaN-free: a non-finite one makes
+/// the second value true), for the rebuild check.
+pub(super) fn pack_particles(
+    packed: &mut [PackedGeometry],
+    state: &ParticleState,
+    neighbors: &NeighborList,
+    first: usize,
+) -> (f64, bool) {
+    let mut max_e2 = 0.0_f64;
+    let mut bad = false;
+    for (k, g) in packed.iter_mut().enumerate() {
+        let i = first + k;
+        let (u, l) = (&state.axis[i], state.length[i]);
+        *g = PackedGeometry {
+            position: state.position[i],
+            axis: *u,
+            half_length: 0.5 * l,
+            radius: 0.5 * state.diameter[i],
+            velocity: state.velocity[i],
+            angular_velocity: state.angular_velocity[i],
+        };
+        if !neighbors.displacement.is_empty() {
+            let e2 = neighbors.end_displacement2(i, u, l);
+            bad |= !e2.is_finite();
+            max_e2 = max_e2.max(e2);
+        }
+    }
+    (max_e2, bad)
 }
 
 /// What every pair pass reads: the box, the packed particles and the law.

@@ -50,7 +50,8 @@ pub struct Simulation {
     pub(crate) contacts_step: u64,
     /// Outputs of the touching pairs of each chunk of the parallel pass, in pair order.
     chunk_output: Vec<Vec<PairOutput>>,
-    /// For each listed pair, its index in its chunk's outputs, or `NO_OUTPUT`.
+    /// For each listed pair, its index in its chunk's outputs (0, the zero output, if it does
+    /// not touch).
     pair_slot: Vec<u32>,
     /// Box scaling per axis waiting for the next step's drift.
     pub(crate) pending_scale: [f64; 3],
@@ -64,6 +65,11 @@ pub struct Simulation {
     pub(crate) spheres: bool,
     /// The instruction-set path of the force passes (one this CPU runs).
     simd: SimdPath,
+    /// Whether `packed` holds the current state (set by the drift, used once).
+    packed_fresh: bool,
+    /// The drift's probe of the rebuild criterion: the largest squared peculiar displacement
+    /// of a spine end since the build, and whether one was not finite.
+    rebuild_probe: (f64, bool),
 }
 
 impl Simulation {
@@ -122,6 +128,8 @@ impl Simulation {
             packed: Vec::new(),
             spheres: state_is_spheres,
             simd: SimdPath::default_path(),
+            packed_fresh: false,
+            rebuild_probe: (0.0, false),
         };
         sim.neighbors.build(&sim.state, &sim.domain);
         sim.refresh_forces();
@@ -159,6 +167,8 @@ impl Simulation {
             packed: Vec::new(),
             spheres,
             simd: SimdPath::default_path(),
+            packed_fresh: false,
+            rebuild_probe: (0.0, false),
         }
     }
 
@@ -201,14 +211,28 @@ impl Simulation {
         Ok(())
     }
 
+    /// One step. Called from outside the rayon pool with a parallel step ahead, the step runs
+    /// on a worker: its parallel regions then start from within the pool, which wakes far less
+    /// than one injection per region from the outside.
     fn advance(&mut self, record: bool) -> Result<()> {
+        if self.parallel() && rayon::current_thread_index().is_none() {
+            rayon::scope(|_| self.advance_here(record))
+        } else {
+            self.advance_here(record)
+        }
+    }
+
+    fn advance_here(&mut self, record: bool) -> Result<()> {
         let dt = self.params.dt;
         self.domain.advance(dt);
         self.kick_drift(dt);
         if self.pending_scale != [1.0; 3] {
+            // Moves the particles (not their peculiar displacements): the probe stands.
             self.apply_scale();
+            self.packed_fresh = false;
         }
-        let (rebuild, bad) = self.neighbors.needs_rebuild(&self.state, &self.domain);
+        let (max_e2, bad) = self.rebuild_probe;
+        let rebuild = self.neighbors.rebuild_needed(max_e2, &self.domain);
         if bad {
             return Err(Error::Unstable {
                 step: self.step + 1,

@@ -3,7 +3,8 @@
 use super::*;
 
 impl Simulation {
-    /// First half kick, drift, rotation and wrap.
+    /// First half kick, drift, rotation and wrap; then the packing of the force passes and the
+    /// probe of the rebuild criterion.
     ///
     /// Spheres (AR = 0) carry angular momentum and angular velocity but their orientation is
     /// not integrated (as in LAMMPS' sphere style): nothing depends on it.
@@ -73,9 +74,29 @@ impl Simulation {
                     translate(r, v, j, w, d, img, f, tau, ii)
                 });
         }
-        if spheres {
-            return;
+        if !spheres {
+            self.rotate(dt);
         }
+        // Pack for this step's force passes and probe the rebuild criterion, in one pass.
+        let (s, nl) = (&self.state, &self.neighbors);
+        self.packed.resize(s.len(), PackedGeometry::default());
+        self.rebuild_probe = if serial {
+            forces::pack_particles(&mut self.packed, s, nl, 0)
+        } else {
+            const CHUNK: usize = 1024;
+            self.packed
+                .par_chunks_mut(CHUNK)
+                .enumerate()
+                .map(|(c, chunk)| forces::pack_particles(chunk, s, nl, c * CHUNK))
+                .reduce(|| (0.0, false), |a, b| (a.0.max(b.0), a.1 | b.1))
+        };
+        self.packed_fresh = true;
+    }
+
+    /// The rotation of the drift: `q` at fixed `J`, then the axes and angular velocities.
+    fn rotate(&mut self, dt: f64) {
+        let serial = !self.parallel();
+        let s = &mut self.state;
         const CHUNK: usize = 256;
         if serial {
             rotate_richardson_batch(
