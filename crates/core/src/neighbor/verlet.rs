@@ -110,8 +110,19 @@ impl NeighborList {
     /// build, for its current `axis` and spine `length`.
     #[inline(always)]
     pub(crate) fn end_displacement2(&self, i: usize, axis: &Vector3<f64>, length: f64) -> f64 {
-        let d = self.displacement[i];
-        let tip = (axis - self.reference_axis[i]) * (0.5 * length);
+        Self::end_displacement2_of(&self.displacement[i], axis, &self.reference_axis[i], length)
+    }
+
+    /// [`NeighborList::end_displacement2`] of a particle displaced by `d` whose axis was
+    /// `reference` at the build.
+    #[inline(always)]
+    pub(crate) fn end_displacement2_of(
+        d: &Vector3<f64>,
+        axis: &Vector3<f64>,
+        reference: &Vector3<f64>,
+        length: f64,
+    ) -> f64 {
+        let tip = (axis - reference) * (0.5 * length);
         (d + tip).norm_squared().max((d - tip).norm_squared())
     }
 

@@ -20,6 +20,29 @@ pub(super) struct PackedGeometry {
     angular_velocity: Vector3<f64>,
 }
 
+impl PackedGeometry {
+    /// The packed copy of a particle at `position` with spine `axis`, spine `length`,
+    /// `diameter`, `velocity` and `angular_velocity`.
+    #[inline(always)]
+    pub(super) fn new(
+        position: &Vector3<f64>,
+        axis: &Vector3<f64>,
+        length: f64,
+        diameter: f64,
+        velocity: &Vector3<f64>,
+        angular_velocity: &Vector3<f64>,
+    ) -> Self {
+        PackedGeometry {
+            position: *position,
+            axis: *axis,
+            half_length: 0.5 * length,
+            radius: 0.5 * diameter,
+            velocity: *velocity,
+            angular_velocity: *angular_velocity,
+        }
+    }
+}
+
 /// Result of the parallel force pass for one touching pair, summed per particle afterwards.
 #[derive(Debug, Clone, Copy, Default)]
 pub(super) struct PairOutput {
@@ -196,14 +219,14 @@ pub(super) fn pack_particles(
     for (k, g) in packed.iter_mut().enumerate() {
         let i = first + k;
         let (u, l) = (&state.axis[i], state.length[i]);
-        *g = PackedGeometry {
-            position: state.position[i],
-            axis: *u,
-            half_length: 0.5 * l,
-            radius: 0.5 * state.diameter[i],
-            velocity: state.velocity[i],
-            angular_velocity: state.angular_velocity[i],
-        };
+        *g = PackedGeometry::new(
+            &state.position[i],
+            u,
+            l,
+            state.diameter[i],
+            &state.velocity[i],
+            &state.angular_velocity[i],
+        );
         if !neighbors.displacement.is_empty() {
             let e2 = neighbors.end_displacement2(i, u, l);
             bad |= !e2.is_finite();

@@ -4,120 +4,49 @@ use super::*;
 
 impl Simulation {
     /// First half kick, drift, rotation and wrap; then the packing of the force passes and the
-    /// probe of the rebuild criterion.
+    /// probe of the rebuild criterion: one pass over the particles, in chunks on the rayon pool
+    /// when the step is parallel (each particle's arithmetic is the same either way).
     ///
     /// Spheres (AR = 0) carry angular momentum and angular velocity but their orientation is
     /// not integrated (as in LAMMPS' sphere style): nothing depends on it.
     pub(super) fn kick_drift(&mut self, dt: f64) {
-        let half = 0.5 * dt;
-        let inv_m = 1.0 / self.state.mass;
-        let bx = self.domain;
-        let spheres = self.spheres;
-        let serial = !self.parallel();
-        let s = &mut self.state;
-        let translate = |r: &mut Vector3<f64>,
-                         v: &mut Vector3<f64>,
-                         j: &mut Vector3<f64>,
-                         w: &mut Vector3<f64>,
-                         disp: &mut Vector3<f64>,
-                         img: &mut [i32; 3],
-                         f: &Vector3<f64>,
-                         tau: &Vector3<f64>,
-                         inv_i: &[f64; 2]| {
-            *v += f * (half * inv_m);
-            *j += tau * half;
-            let dr = *v * dt;
-            let mut peculiar = dr;
-            peculiar.x -= bx.streaming_velocity(r.y) * dt;
-            *r += dr;
-            *disp += peculiar;
-            let k = bx.wrap_image(r, v);
-            // Crossings are rare: leave the counter's cache line clean otherwise.
-            if k != [0; 3] {
-                for (c, dk) in img.iter_mut().zip(k) {
-                    *c += dk;
-                }
-            }
-            if spheres {
-                *w = *j * inv_i[1];
-            }
+        let step = DriftStep {
+            dt,
+            inv_m: 1.0 / self.state.mass,
+            bx: self.domain,
+            spheres: self.spheres,
         };
-        if serial {
-            for i in 0..s.len() {
-                translate(
-                    &mut s.position[i],
-                    &mut s.velocity[i],
-                    &mut s.angular_momentum[i],
-                    &mut s.angular_velocity[i],
-                    &mut self.neighbors.displacement[i],
-                    &mut s.image[i],
-                    &s.force[i],
-                    &s.torque[i],
-                    &s.inv_inertia[i],
-                );
-            }
-        } else {
-            (
-                &mut s.position,
-                &mut s.velocity,
-                &mut s.angular_momentum,
-                &mut s.angular_velocity,
-                &mut self.neighbors.displacement,
-                &mut s.image,
-                &s.force,
-                &s.torque,
-                &s.inv_inertia,
-            )
-                .into_par_iter()
-                .with_min_len(256)
-                .for_each(|(r, v, j, w, d, img, f, tau, ii)| {
-                    translate(r, v, j, w, d, img, f, tau, ii)
-                });
-        }
-        if !spheres {
-            self.rotate(dt);
-        }
-        // Pack for this step's force passes and probe the rebuild criterion, in one pass.
-        let (s, nl) = (&self.state, &self.neighbors);
-        self.packed.resize(s.len(), PackedGeometry::default());
+        let serial = !self.parallel();
+        let n = self.state.len();
+        self.packed.resize(n, PackedGeometry::default());
+        let s = &mut self.state;
+        let nl = &mut self.neighbors;
+        let all = DriftChunk {
+            position: &mut s.position,
+            velocity: &mut s.velocity,
+            angular_momentum: &mut s.angular_momentum,
+            angular_velocity: &mut s.angular_velocity,
+            orientation: &mut s.orientation,
+            axis: &mut s.axis,
+            image: &mut s.image,
+            displacement: &mut nl.displacement,
+            packed: &mut self.packed,
+            force: &s.force,
+            torque: &s.torque,
+            inv_inertia: &s.inv_inertia,
+            length: &s.length,
+            diameter: &s.diameter,
+            reference_axis: &nl.reference_axis,
+        };
         self.rebuild_probe = if serial {
-            forces::pack_particles(&mut self.packed, s, nl, 0)
+            all.run(&step)
         } else {
-            const CHUNK: usize = 1024;
-            self.packed
-                .par_chunks_mut(CHUNK)
-                .enumerate()
-                .map(|(c, chunk)| forces::pack_particles(chunk, s, nl, c * CHUNK))
+            all.split(1024)
+                .into_par_iter()
+                .map(|c| c.run(&step))
                 .reduce(|| (0.0, false), |a, b| (a.0.max(b.0), a.1 | b.1))
         };
         self.packed_fresh = true;
-    }
-
-    /// The rotation of the drift: `q` at fixed `J`, then the axes and angular velocities.
-    fn rotate(&mut self, dt: f64) {
-        let serial = !self.parallel();
-        let s = &mut self.state;
-        const CHUNK: usize = 256;
-        if serial {
-            rotate_richardson_batch(
-                &mut s.orientation,
-                &s.angular_momentum,
-                &mut s.axis,
-                &mut s.angular_velocity,
-                &s.inv_inertia,
-                dt,
-            );
-        } else {
-            (
-                s.orientation.par_chunks_mut(CHUNK),
-                s.angular_momentum.par_chunks(CHUNK),
-                s.axis.par_chunks_mut(CHUNK),
-                s.angular_velocity.par_chunks_mut(CHUNK),
-                s.inv_inertia.par_chunks(CHUNK),
-            )
-                .into_par_iter()
-                .for_each(|(q, j, u, w, ii)| rotate_richardson_batch(q, j, u, w, ii, dt));
-        }
     }
 
     /// Second half kick.
@@ -163,5 +92,160 @@ impl Simulation {
                 .with_min_len(256)
                 .for_each(|(v, j, w, u, f, tau, ii)| kernel(v, j, w, u, f, tau, ii));
         }
+    }
+}
+
+/// What the drift of one step needs besides the particles.
+struct DriftStep {
+    dt: f64,
+    inv_m: f64,
+    bx: LeesEdwardsBox,
+    spheres: bool,
+}
+
+/// A run of consecutive particles for the drift: their arrays, the list's displacement and
+/// reference axes, and their packed copies.
+struct DriftChunk<'a> {
+    position: &'a mut [Vector3<f64>],
+    velocity: &'a mut [Vector3<f64>],
+    angular_momentum: &'a mut [Vector3<f64>],
+    angular_velocity: &'a mut [Vector3<f64>],
+    orientation: &'a mut [nalgebra::Quaternion<f64>],
+    axis: &'a mut [Vector3<f64>],
+    image: &'a mut [[i32; 3]],
+    displacement: &'a mut [Vector3<f64>],
+    packed: &'a mut [PackedGeometry],
+    force: &'a [Vector3<f64>],
+    torque: &'a [Vector3<f64>],
+    inv_inertia: &'a [[f64; 2]],
+    length: &'a [f64],
+    diameter: &'a [f64],
+    reference_axis: &'a [Vector3<f64>],
+}
+
+impl<'a> DriftChunk<'a> {
+    /// Splits into runs of `size` particles (the last shorter).
+    fn split(self, size: usize) -> Vec<DriftChunk<'a>> {
+        let mut out = Vec::with_capacity(self.position.len().div_ceil(size));
+        let mut rest = self;
+        while rest.position.len() > size {
+            let (a, b) = rest.split_at(size);
+            out.push(a);
+            rest = b;
+        }
+        out.push(rest);
+        out
+    }
+
+    fn split_at(self, k: usize) -> (DriftChunk<'a>, DriftChunk<'a>) {
+        let (p0, p1) = self.position.split_at_mut(k);
+        let (v0, v1) = self.velocity.split_at_mut(k);
+        let (j0, j1) = self.angular_momentum.split_at_mut(k);
+        let (w0, w1) = self.angular_velocity.split_at_mut(k);
+        let (q0, q1) = self.orientation.split_at_mut(k);
+        let (u0, u1) = self.axis.split_at_mut(k);
+        let (i0, i1) = self.image.split_at_mut(k);
+        let (d0, d1) = self.displacement.split_at_mut(k);
+        let (g0, g1) = self.packed.split_at_mut(k);
+        let (f0, f1) = self.force.split_at(k);
+        let (t0, t1) = self.torque.split_at(k);
+        let (ii0, ii1) = self.inv_inertia.split_at(k);
+        let (l0, l1) = self.length.split_at(k);
+        let (dd0, dd1) = self.diameter.split_at(k);
+        let (r0, r1) = self.reference_axis.split_at(k);
+        (
+            DriftChunk {
+                position: p0,
+                velocity: v0,
+                angular_momentum: j0,
+                angular_velocity: w0,
+                orientation: q0,
+                axis: u0,
+                image: i0,
+                displacement: d0,
+                packed: g0,
+                force: f0,
+                torque: t0,
+                inv_inertia: ii0,
+                length: l0,
+                diameter: dd0,
+                reference_axis: r0,
+            },
+            DriftChunk {
+                position: p1,
+                velocity: v1,
+                angular_momentum: j1,
+                angular_velocity: w1,
+                orientation: q1,
+                axis: u1,
+                image: i1,
+                displacement: d1,
+                packed: g1,
+                force: f1,
+                torque: t1,
+                inv_inertia: ii1,
+                length: l1,
+                diameter: dd1,
+                reference_axis: r1,
+            },
+        )
+    }
+
+    /// Half kick, drift and wrap of each particle, the rotation of the run (spherocylinders),
+    /// then its packing; returns the run's largest squared peculiar displacement of a spine
+    /// end since the list's build and whether one was not finite.
+    fn run(self, st: &DriftStep) -> (f64, bool) {
+        let (dt, half, bx) = (st.dt, 0.5 * st.dt, &st.bx);
+        for i in 0..self.position.len() {
+            let (r, v) = (&mut self.position[i], &mut self.velocity[i]);
+            let j = &mut self.angular_momentum[i];
+            *v += self.force[i] * (half * st.inv_m);
+            *j += self.torque[i] * half;
+            let dr = *v * dt;
+            let mut peculiar = dr;
+            peculiar.x -= bx.streaming_velocity(r.y) * dt;
+            *r += dr;
+            self.displacement[i] += peculiar;
+            let k = bx.wrap_image(r, v);
+            // Crossings are rare: leave the counter's cache line clean otherwise.
+            if k != [0; 3] {
+                for (c, dk) in self.image[i].iter_mut().zip(k) {
+                    *c += dk;
+                }
+            }
+            if st.spheres {
+                self.angular_velocity[i] = *j * self.inv_inertia[i][1];
+            }
+        }
+        if !st.spheres {
+            rotate_richardson_batch(
+                self.orientation,
+                self.angular_momentum,
+                self.axis,
+                self.angular_velocity,
+                self.inv_inertia,
+                dt,
+            );
+        }
+        let mut max_e2 = 0.0_f64;
+        let mut bad = false;
+        let track = !self.reference_axis.is_empty();
+        for i in 0..self.position.len() {
+            let (u, l) = (&self.axis[i], self.length[i]);
+            self.packed[i] = PackedGeometry::new(
+                &self.position[i],
+                u,
+                l,
+                self.diameter[i],
+                &self.velocity[i],
+                &self.angular_velocity[i],
+            );
+            if track {
+                let e2 = NeighborList::end_displacement2_of(&self.displacement[i], u, &self.reference_axis[i], l);
+                bad |= !e2.is_finite();
+                max_e2 = max_e2.max(e2);
+            }
+        }
+        (max_e2, bad)
     }
 }
