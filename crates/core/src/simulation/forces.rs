@@ -332,6 +332,30 @@ impl PairSink for ChunkOutputs<'_> {
     }
 }
 
+/// Lanes of `f` of the particles `idx`: a gather built in registers, not through memory.
+#[inline(always)]
+fn gather<const W: usize>(
+    packed: &[PackedGeometry],
+    idx: &[usize; W],
+    f: impl Fn(&PackedGeometry) -> f64,
+) -> F<W> {
+    F(std::array::from_fn(|l| f(&packed[idx[l]])))
+}
+
+/// [`gather`] of a vector.
+#[inline(always)]
+fn gather3<const W: usize>(
+    packed: &[PackedGeometry],
+    idx: &[usize; W],
+    f: impl Fn(&PackedGeometry) -> &Vector3<f64>,
+) -> V3<W> {
+    V3 {
+        x: gather(packed, idx, |g| f(g).x),
+        y: gather(packed, idx, |g| f(g).y),
+        z: gather(packed, idx, |g| f(g).z),
+    }
+}
+
 /// Lanes of the baseline path (SSE2 holds two f64).
 const LANES_BASELINE: usize = 2;
 /// Lanes of the AVX2 path.
@@ -405,28 +429,31 @@ where
     let mut start = 0;
     while start < count {
         let m = W.min(count - start);
-        let mut p = PairLanes::<W>::default();
-        let mut xi = V3::<W>::zeros();
-        let mut dv = V3::<W>::zeros();
-        for l in 0..m {
-            let k = touching[start + l] as usize;
-            let (gi, gj) = (
-                &packed[owner[k] as usize],
-                &packed[partner[k] as usize],
-            );
-            p.branch.set(l, &(gi.position - gj.position));
-            dv.set(l, &(gi.velocity - gj.velocity));
-            p.u_i.set(l, &gi.axis);
-            p.u_j.set(l, &gj.axis);
-            p.w_i.set(l, &gi.angular_velocity);
-            p.w_j.set(l, &gj.angular_velocity);
-            xi.set(l, &history[k]);
-            (p.h_i.0[l], p.h_j.0[l]) = (gi.half_length, gj.half_length);
-            (p.rad_i.0[l], p.rad_j.0[l]) = (gi.radius, gj.radius);
-            if !SPHERES {
-                (p.s.0[l], p.t.0[l]) = params[start + l];
-            }
-        }
+        // A short last batch repeats its last pair in the spare lanes (computed, not used).
+        let ka: [usize; W] = std::array::from_fn(|l| touching[start + l.min(m - 1)] as usize);
+        let ia: [usize; W] = std::array::from_fn(|l| owner[ka[l]] as usize);
+        let ja: [usize; W] = std::array::from_fn(|l| partner[ka[l]] as usize);
+        let mut xi = V3 {
+            x: F(std::array::from_fn(|l| history[ka[l]].x)),
+            y: F(std::array::from_fn(|l| history[ka[l]].y)),
+            z: F(std::array::from_fn(|l| history[ka[l]].z)),
+        };
+        let mut dv = gather3(packed, &ia, |g| &g.velocity) - gather3(packed, &ja, |g| &g.velocity);
+        let z = F::splat(0.0);
+        let mut p = PairLanes::<W> {
+            branch: gather3(packed, &ia, |g| &g.position) - gather3(packed, &ja, |g| &g.position),
+            dv: V3::zeros(),
+            u_i: gather3(packed, &ia, |g| &g.axis),
+            u_j: gather3(packed, &ja, |g| &g.axis),
+            h_i: gather(packed, &ia, |g| g.half_length),
+            h_j: gather(packed, &ja, |g| g.half_length),
+            rad_i: gather(packed, &ia, |g| g.radius),
+            rad_j: gather(packed, &ja, |g| g.radius),
+            w_i: gather3(packed, &ia, |g| &g.angular_velocity),
+            w_j: gather3(packed, &ja, |g| &g.angular_velocity),
+            s: if SPHERES { z } else { F(std::array::from_fn(|l| params[start + l.min(m - 1)].0)) },
+            t: if SPHERES { z } else { F(std::array::from_fn(|l| params[start + l.min(m - 1)].1)) },
+        };
         let shift = bx.minimum_image_lanes::<W>(&mut p.branch);
         // The velocity of j's image: the Lees-Edwards jump along x.
         dv.x = dv.x - shift * jump;
@@ -473,23 +500,22 @@ fn geometry_pass<const W: usize, const SPHERES: bool>(
     let mut start = 0;
     while start < n {
         let m = W.min(n - start);
-        let mut d = V3::<W>::zeros();
-        let mut u1 = V3::<W>::zeros();
-        let mut u2 = V3::<W>::zeros();
-        let (mut h1, mut h2, mut reach) = (F::splat(0.0), F::splat(0.0), F::splat(0.0));
-        for l in 0..m {
-            let (gi, gj) = (
-                &packed[owner[start + l] as usize],
-                &packed[partner[start + l] as usize],
-            );
-            d.set(l, &(gi.position - gj.position));
-            if !SPHERES {
-                u1.set(l, &gi.axis);
-                u2.set(l, &gj.axis);
-                (h1.0[l], h2.0[l]) = (gi.half_length, gj.half_length);
-            }
-            reach.0[l] = gi.radius + gj.radius;
-        }
+        // A short last batch repeats its last pair in the spare lanes (computed, not used).
+        let ia: [usize; W] = std::array::from_fn(|l| owner[start + l.min(m - 1)] as usize);
+        let ja: [usize; W] = std::array::from_fn(|l| partner[start + l.min(m - 1)] as usize);
+        let mut d = gather3(packed, &ia, |g| &g.position) - gather3(packed, &ja, |g| &g.position);
+        let reach = gather(packed, &ia, |g| g.radius) + gather(packed, &ja, |g| g.radius);
+        let (u1, u2, h1, h2) = if SPHERES {
+            let z = F::splat(0.0);
+            (V3::zeros(), V3::zeros(), z, z)
+        } else {
+            (
+                gather3(packed, &ia, |g| &g.axis),
+                gather3(packed, &ja, |g| &g.axis),
+                gather(packed, &ia, |g| g.half_length),
+                gather(packed, &ja, |g| g.half_length),
+            )
+        };
         bx.minimum_image_lanes::<W>(&mut d);
         let (sp, tp) = if SPHERES {
             (F::splat(0.0), F::splat(0.0))
