@@ -1,6 +1,7 @@
 //! Step throughput of dense sheared systems (phi = 0.58, mu = 1, shear rate 1e-3, after a
-//! transient): N = 1000 at AR = 0, 1 and 2 on one thread, on the widest instruction-set path
-//! and on the baseline one; N = 1e4 and 1e5 (replicas of N = 1000) on one and two threads.
+//! transient): N = 1000 at AR = 0, 1 and 2 on one thread, on the path a simulation takes by
+//! itself ([`SimdPath::default_for`]) and on the baseline one; N = 1e4 and 1e5 (replicas of
+//! N = 1000) on one and two threads.
 //! Criterion reports elements per second = particle-steps per second; the path taken and the
 //! memory per particle are printed beside it. `BENCH_BIG=0` leaves out N = 1e5, `BENCH_BIG=2`
 //! adds N = 1e6.
@@ -61,13 +62,15 @@ fn bench_step(c: &mut Criterion) {
             .unwrap()
     };
     let one = pool(1);
-    let widest = SimdPath::widest();
     for ar in [0.0, 1.0, 2.0] {
         let mut sim = one.install(|| steady(ar, [1, 1, 1]));
-        for path in [widest, SimdPath::Baseline] {
-            if path == SimdPath::Baseline && widest == SimdPath::Baseline && ar > 0.0 {
-                continue;
-            }
+        // The path a simulation takes by itself, then the baseline for the ratio.
+        let default = sim.simd_path();
+        let mut paths = vec![default];
+        if default != SimdPath::Baseline {
+            paths.push(SimdPath::Baseline);
+        }
+        for path in paths {
             sim.set_simd_path(path).unwrap();
             let name = format!("N1000_AR{ar}_1thread_{path}");
             report(&name, &mut sim);

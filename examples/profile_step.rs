@@ -70,6 +70,7 @@ fn main() {
         }
     }
     eprintln!("state digest {digest:016x}");
+    eprintln!("{:.0} bytes per particle", sim.memory_bytes() as f64 / n);
     eprintln!(
         "{:.3e} particle-steps/s, {} builds in {steps} steps, {} contacts, {} pairs, sigma {:e}",
         n * steps as f64 / dt,

@@ -4,8 +4,9 @@
 //! [`crate::contact::contact_law_lanes`], [`crate::domain::LeesEdwardsBox::minimum_image_lanes`])
 //! are written once over `L` lanes. The force passes compile them three times: for the x86-64
 //! baseline (SSE2, two lanes), for AVX2 with FMA (four lanes) and for AVX-512 (eight lanes),
-//! and pick the widest the CPU has when a [`crate::Simulation`] is made, so that one binary or
-//! wheel runs at full width on any x86-64 machine. Other architectures take the portable path.
+//! and pick one when a [`crate::Simulation`] is made ([`SimdPath::default_for`]: the widest
+//! the CPU has, AVX2 for spheres), so that one binary or wheel runs at full width on any x86-64
+//! machine. Other architectures take the portable path.
 //!
 //! Every path gives the same bits. Each lane runs the one-lane arithmetic in the same order,
 //! IEEE addition, multiplication, division and square root are correctly rounded at any width,
@@ -13,7 +14,7 @@
 //! registers, not contract the arithmetic). `tests/simd_paths.rs` checks whole trajectories.
 //!
 //! `SPHEROCYL_SIMD=baseline|avx2|avx512` sets the path of new simulations (a path the CPU lacks
-//! falls back on the widest it has); [`crate::Simulation::set_simd_path`] sets one simulation's.
+//! is ignored); [`crate::Simulation::set_simd_path`] sets one simulation's.
 
 use std::sync::OnceLock;
 
@@ -79,17 +80,37 @@ impl SimdPath {
         *SimdPath::available().last().unwrap_or(&SimdPath::Baseline)
     }
 
-    /// The path of new simulations: `SPHEROCYL_SIMD` if set to a path this CPU runs, else the
-    /// widest (read once per process).
-    pub fn default_path() -> SimdPath {
-        static PATH: OnceLock<SimdPath> = OnceLock::new();
+    /// The path `SPHEROCYL_SIMD` asks for, if it names one this CPU runs (read once per
+    /// process).
+    pub fn requested() -> Option<SimdPath> {
+        static PATH: OnceLock<Option<SimdPath>> = OnceLock::new();
         *PATH.get_or_init(|| {
             std::env::var("SPHEROCYL_SIMD")
                 .ok()
                 .and_then(|v| SimdPath::from_name(v.trim()))
                 .filter(|p| p.is_available())
-                .unwrap_or_else(SimdPath::widest)
         })
+    }
+
+    /// The path of a new simulation: [`SimdPath::requested`] if any, else the widest; but
+    /// AVX2 for a system of spheres, whose passes are mostly gathers, which eight lanes do not
+    /// speed up (measured on an AVX-512 Xeon: AVX2 10% faster for spheres, AVX-512 5-10% faster
+    /// for spherocylinders; `docs/performance.md`).
+    pub fn default_for(spheres: bool) -> SimdPath {
+        if let Some(p) = SimdPath::requested() {
+            return p;
+        }
+        let widest = SimdPath::widest();
+        if spheres && widest == SimdPath::Avx512 && SimdPath::Avx2.is_available() {
+            SimdPath::Avx2
+        } else {
+            widest
+        }
+    }
+
+    /// The path of a new simulation of spherocylinders, [`SimdPath::default_for`].
+    pub fn default_path() -> SimdPath {
+        SimdPath::default_for(false)
     }
 }
 

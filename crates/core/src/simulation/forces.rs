@@ -268,6 +268,10 @@ struct PairResult {
 /// Where a pass puts the result of each touching pair (a trait rather than a closure, so
 /// that it is inlined into each instruction-set variant of the pass).
 trait PairSink {
+    /// Told how many pairs of the run touch, before the first [`PairSink::take`].
+    #[inline(always)]
+    fn expect(&mut self, _touching: usize) {}
+
     /// Takes pair `k` of the run (pairs come in pair order).
     fn take(&mut self, k: usize, r: &PairResult);
 }
@@ -297,6 +301,11 @@ impl PairSink for SerialSums<'_> {
 struct Recording<'a>(SerialSums<'a>);
 
 impl PairSink for Recording<'_> {
+    fn expect(&mut self, touching: usize) {
+        // At most this many contacts: no doubling of the record's capacity.
+        self.0.contacts.reserve_exact(touching);
+    }
+
     #[inline(always)]
     fn take(&mut self, k: usize, r: &PairResult) {
         self.0.take(k, r);
@@ -425,6 +434,7 @@ where
     } = pairs;
     let PassInput { bx, packed, law } = *input;
     let count = geometry_pass::<W, SPHERES>(bx, packed, owner, partner, history, touching, params);
+    emit.expect(count);
     let jump = bx.velocity_jump();
     let mut start = 0;
     while start < count {

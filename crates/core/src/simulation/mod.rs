@@ -127,7 +127,7 @@ impl Simulation {
             touching_params: Vec::new(),
             packed: Vec::new(),
             spheres: state_is_spheres,
-            simd: SimdPath::default_path(),
+            simd: SimdPath::default_for(state_is_spheres),
             packed_fresh: false,
             rebuild_probe: (0.0, false),
         };
@@ -166,7 +166,7 @@ impl Simulation {
             touching_params: Vec::new(),
             packed: Vec::new(),
             spheres,
-            simd: SimdPath::default_path(),
+            simd: SimdPath::default_for(spheres),
             packed_fresh: false,
             rebuild_probe: (0.0, false),
         }
