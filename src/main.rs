@@ -426,7 +426,7 @@ fn plan(
     Ok(out)
 }
 
-/// What `--check` prints: the run's box, steps and memory.
+/// What `--check` prints: the run's box, steps and memory, and the CPU's instruction-set path.
 fn describe_plan(config: &Config, kind: ProtocolKind, plan: &spherocyl_run::preflight::RunPlan) -> String {
     format!(
         "{} run of {} particles (AR = {}): a box of side {:.4}; {:.3e} preparation steps and {:.3e} protocol steps{}; about {} of memory; output {}\n",
@@ -439,7 +439,10 @@ fn describe_plan(config: &Config, kind: ProtocolKind, plan: &spherocyl_run::pref
         if kind == ProtocolKind::Compress { " at most" } else { "" },
         spherocyl_run::preflight::bytes(plan.memory_bytes),
         config.output.path.display()
-    )
+    ) + &match plan.cpu_path {
+        Some(path) => format!("CPU force passes: the {path} instruction-set path\n"),
+        None => String::new(),
+    }
 }
 
 fn main() -> ExitCode {

@@ -99,3 +99,24 @@ fn a_path_the_cpu_lacks_is_refused_with_the_ones_it_has() {
         }
     }
 }
+
+#[test]
+fn the_check_names_the_path_a_run_takes_and_the_variable_sets_it() {
+    let check = |simd: Option<&str>, ar: &str| {
+        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_spherocyl"));
+        c.args(["shear", "--check", "--ar", ar]);
+        match simd {
+            Some(v) => c.env("SPHEROCYL_SIMD", v),
+            None => c.env_remove("SPHEROCYL_SIMD"),
+        };
+        let o = c.output().unwrap();
+        assert!(o.status.success());
+        String::from_utf8(o.stdout).unwrap()
+    };
+    let spheres = SimdPath::default_for(true);
+    assert!(check(None, "0").contains(&format!("CPU force passes: the {spheres} instruction-set path")));
+    assert!(check(Some("baseline"), "1").contains("the baseline instruction-set path"));
+    // A path this CPU lacks, or no path at all, is ignored.
+    let widest = SimdPath::widest();
+    assert!(check(Some("sse9"), "1").contains(&format!("the {widest} instruction-set path")));
+}

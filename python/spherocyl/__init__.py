@@ -24,6 +24,7 @@ from ._core import (
     nematic_tensor,
     s2,
     series_names,
+    simd_paths,
 )
 from .errors import InvalidParameterError, SimulationError, SpherocylError
 from .io import RunFile, Snapshot, axes_from_quaternions
@@ -41,6 +42,7 @@ __all__ = [
     "System",
     "__version__",
     "axes_from_quaternions",
+    "simd_paths",
     "beta_xy",
     "build_config",
     "compress",

@@ -304,3 +304,20 @@ def test_a_finished_run_file_is_kept_unless_overwrite(tmp_path):
     assert plan["protocol_steps"] == 400_000 and plan["box_side"] > 10
     with pytest.raises(spherocyl.InvalidParameterError, match="dynamics.shear_rate"):
         spherocyl.plan("shear", rate=1e-300)
+
+
+def test_every_simd_path_gives_the_same_trajectory(system):
+    paths = spherocyl.simd_paths()
+    assert paths[0] == "baseline"
+    states = []
+    for path in paths:
+        sim = spherocyl.Simulation(system, mu=1.0, shear_rate=1e-2)
+        sim.simd_path = path
+        assert sim.simd_path == path
+        sim.run(steps=200)
+        states.append(np.concatenate([sim.positions, sim.velocities, sim.angular_velocities]))
+    for path, s in zip(paths[1:], states[1:]):
+        assert np.array_equal(s, states[0]), path
+    sim = spherocyl.Simulation(system, mu=1.0, shear_rate=1e-2)
+    with pytest.raises(spherocyl.InvalidParameterError, match="simd_path"):
+        sim.simd_path = "sse9"

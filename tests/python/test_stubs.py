@@ -36,7 +36,11 @@ def test_stubs_match_the_module():
         for mname, fn in members.items():
             if mname == "__init__":
                 assert _params(fn) == _runtime_params(runtime), cname
-            elif not any(isinstance(d, ast.Name) and d.id == "property" for d in fn.decorator_list):
+            elif not any(
+                (isinstance(d, ast.Name) and d.id == "property")
+                or (isinstance(d, ast.Attribute) and d.attr == "setter")
+                for d in fn.decorator_list
+            ):
                 assert _params(fn) == _runtime_params(getattr(runtime, mname)), f"{cname}.{mname}"
             else:
                 assert isinstance(inspect.getattr_static(runtime, mname), type(core.System.n)), f"{cname}.{mname}"

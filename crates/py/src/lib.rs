@@ -31,6 +31,24 @@ fn has_gpu_backend() -> bool {
     cfg!(feature = "gpu")
 }
 
+/// The instruction-set paths of the CPU force passes that this CPU runs, narrowest first.
+#[pyfunction]
+fn simd_paths() -> Vec<&'static str> {
+    spherocyl_core::SimdPath::available()
+        .into_iter()
+        .map(|p| p.name())
+        .collect()
+}
+
+/// Every path's name, for messages.
+pub(crate) fn simd_path_names() -> String {
+    spherocyl_core::SimdPath::ALL
+        .iter()
+        .map(|p| format!("{:?}", p.name()))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<system::PySystem>()?;
@@ -58,6 +76,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(runs::schema, m)?)?;
     m.add_function(wrap_pyfunction!(series_names, m)?)?;
     m.add_function(wrap_pyfunction!(has_gpu_backend, m)?)?;
+    m.add_function(wrap_pyfunction!(simd_paths, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -226,6 +226,27 @@ impl PySimulation {
     fn quaternions<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray2<f64>> {
         rows_array(py, &self.sim.state().quaternion_arrays())
     }
+    /// The instruction-set path of the CPU force passes: "baseline", "avx2" or "avx512"
+    /// (every path gives the same bits; `spherocyl.simd_paths()` lists those this CPU runs).
+    #[getter]
+    fn simd_path(&self) -> &'static str {
+        self.sim.simd_path().name()
+    }
+    #[setter]
+    fn set_simd_path(&mut self, py: Python<'_>, name: &str) -> PyResult<()> {
+        let path = spherocyl_core::SimdPath::from_name(name).ok_or_else(|| {
+            crate::convert::invalid(
+                py,
+                format!(
+                    "invalid value for `simd_path`: {name:?} (allowed: one of {})",
+                    crate::simd_path_names()
+                ),
+            )
+        })?;
+        self.sim
+            .set_simd_path(path)
+            .map_err(|e| crate::convert::core_err(py, e))
+    }
     /// Spine axes u (N, 3).
     #[getter]
     fn axes<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray2<f64>> {

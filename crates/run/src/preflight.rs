@@ -24,6 +24,8 @@ pub struct RunPlan {
     pub protocol_steps: f64,
     /// Memory the run needs, in bytes (an estimate).
     pub memory_bytes: f64,
+    /// The instruction-set path of the CPU force passes on this machine (`None` on the GPU).
+    pub cpu_path: Option<spherocyl_core::SimdPath>,
 }
 
 impl RunPlan {
@@ -109,6 +111,8 @@ pub fn check(config: &Config, kind: ProtocolKind, backend: Backend) -> Result<Ru
         preparation,
         protocol_steps,
         memory_bytes: system.n as f64 * BYTES_PER_PARTICLE,
+        cpu_path: (backend == Backend::Cpu)
+            .then(|| spherocyl_core::SimdPath::default_for(system.aspect_ratio == 0.0)),
     };
     let max = config.output.max_steps as f64;
     if plan.preparation.compression_steps > max {
