@@ -70,13 +70,16 @@ fn every_path_gives_the_baseline_bits() {
 
 #[test]
 fn every_path_gives_the_same_bits_on_two_threads() {
-    // 4800 particles: above the parallel threshold.
-    let base = trajectory(SimdPath::Baseline, 1.0, 1.0, 2, 1);
-    for p in SimdPath::available() {
-        assert!(
-            trajectory(p, 1.0, 1.0, 2, 2) == base,
-            "{p} on two threads differs from the baseline on one"
-        );
+    // 4800 particles: above the parallel threshold. Spheres (the sphere passes), rods with
+    // and without friction.
+    for (ar, mu) in [(1.0, 1.0), (0.0, 1.0), (2.0, 0.0)] {
+        let base = trajectory(SimdPath::Baseline, ar, mu, 2, 1);
+        for p in SimdPath::available() {
+            assert!(
+                trajectory(p, ar, mu, 2, 2) == base,
+                "{p} on two threads differs from the baseline on one at AR = {ar}, mu = {mu}"
+            );
+        }
     }
 }
 

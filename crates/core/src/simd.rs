@@ -11,7 +11,11 @@
 //! Every path gives the same bits. Each lane runs the one-lane arithmetic in the same order,
 //! IEEE addition, multiplication, division and square root are correctly rounded at any width,
 //! and Rust never fuses a multiply and an add (enabling FMA lets the compiler use the wider
-//! registers, not contract the arithmetic). `tests/simd_paths.rs` checks whole trajectories.
+//! registers, not contract the arithmetic). The clamps use `f64::max`/`min`, whose sign of a
+//! zero on a tie Rust leaves open; x86 gives the same answer at every width (the compiler
+//! lowers them to the same `max`/`min` instructions with the same NaN handling), and a tie of
+//! zeros arises only for a spine of zero length next to a longer one. `tests/simd_paths.rs`
+//! checks whole trajectories.
 //!
 //! `SPHEROCYL_SIMD=baseline|avx2|avx512` sets the path of new simulations (a path the CPU lacks
 //! is ignored); [`crate::Simulation::set_simd_path`] sets one simulation's.
@@ -56,9 +60,13 @@ impl SimdPath {
                 std::arch::is_x86_feature_detected!("avx2")
                     && std::arch::is_x86_feature_detected!("fma")
             }
+            // Every feature the path's code is compiled with (`avx512f` implies AVX2, FMA and
+            // F16C), so that a CPU, or a VM, that masks one of them never runs it.
             #[cfg(target_arch = "x86_64")]
             SimdPath::Avx512 => {
-                std::arch::is_x86_feature_detected!("avx512f")
+                SimdPath::Avx2.is_available()
+                    && std::arch::is_x86_feature_detected!("f16c")
+                    && std::arch::is_x86_feature_detected!("avx512f")
                     && std::arch::is_x86_feature_detected!("avx512vl")
                     && std::arch::is_x86_feature_detected!("avx512dq")
             }

@@ -29,7 +29,7 @@ fn contact_force_at(k: Kinematics, s: real, t: real, law: Law, xi_in: vec3<real>
     out.touching = false;
     out.sliding = false;
     out.xi = vec3<real>(0.0);
-    // normal_stage
+    // contact_law_lanes (contact/force_law.rs), normal part
     var p_j: vec3<real>;
     var sep: vec3<real>;
     if (k.h_i == 0.0 && k.h_j == 0.0) {
@@ -65,7 +65,7 @@ fn contact_force_at(k: Kinematics, s: real, t: real, law: Law, xi_in: vec3<real>
     out.f_n = f_n;
     out.f_t = vec3<real>(0.0);
     if (law.mu == 0.0) { return out; }
-    // history_stage
+    // contact_law_lanes, the history rotated and loaded
     var xi = xi_in;
     let len2 = dot(xi, xi);
     if (len2 > 0.0) {
@@ -74,7 +74,7 @@ fn contact_force_at(k: Kinematics, s: real, t: real, law: Law, xi_in: vec3<real>
         if (p2 > 0.0) { xi = proj * sqrt(len2 / p2); } else { xi = vec3<real>(0.0); }
     }
     xi += v_t * law.dt;
-    // tangential_stage
+    // contact_law_lanes, the tangential force and the Coulomb truncation
     var f_t = -(xi * law.k_t);
     if (law.c_t != 0.0) { f_t -= v_t * law.c_t; }
     let ft2 = dot(f_t, f_t);

@@ -234,6 +234,14 @@ impl PySimulation {
     }
     #[setter]
     fn set_simd_path(&mut self, py: Python<'_>, name: &str) -> PyResult<()> {
+        if self.on_gpu() {
+            return Err(crate::convert::invalid(
+                py,
+                "invalid value for `simd_path`: this simulation runs on the GPU (allowed: a \
+                 simulation with backend=\"cpu\")"
+                    .into(),
+            ));
+        }
         let path = spherocyl_core::SimdPath::from_name(name).ok_or_else(|| {
             crate::convert::invalid(
                 py,

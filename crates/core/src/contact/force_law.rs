@@ -139,7 +139,8 @@ pub fn contact_force(
 }
 
 /// [`contact_force`] with the spine parameters `(s, t)` of the closest points already known
-/// (`(0, 0)` for spheres): [`contact_law_lanes`] with one lane.
+/// (`(0, 0)` for spheres): [`contact_law_lanes`] with one lane. A pair whose distance or
+/// reach is NaN does not touch (`None`, history cleared), as the force passes treat it.
 #[inline(always)]
 pub fn contact_force_at(
     k: &PairKinematics,

@@ -1,6 +1,6 @@
 //! The force passes: the packed geometry, the closest points of every listed pair, the contact
-//! law and the per-particle sums, serial or on the rayon pool, on the widest instruction set
-//! the CPU has ([`crate::simd`]); the same bits every way.
+//! law and the per-particle sums, serial or on the rayon pool, on the simulation's
+//! instruction-set path ([`crate::simd`]); the same bits every way.
 
 use super::*;
 use crate::contact::{ContactForce, LawLanes, PairLanes, contact_law_lanes};

@@ -234,6 +234,8 @@ impl Simulation {
         let (max_e2, bad) = self.rebuild_probe;
         let rebuild = self.neighbors.rebuild_needed(max_e2, &self.domain);
         if bad {
+            // The step stops here: the packed copy is not this state's to use later.
+            self.packed_fresh = false;
             return Err(Error::Unstable {
                 step: self.step + 1,
                 reason: "a position or orientation is not finite".into(),
