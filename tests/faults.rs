@@ -295,7 +295,7 @@ fn a_second_writer_is_refused_and_the_first_goes_on() {
     let dir = scratch("faults_two_writers");
     let mut slow = SHEAR.to_vec();
     slow[10] = "3.0"; // --strain: a run of some seconds
-    let mut first = bin()
+    let first = bin()
         .current_dir(&dir)
         .args(with(&slow, &["--out", "r.h5"]))
         .stderr(Stdio::piped())
@@ -497,7 +497,7 @@ fn a_hopeless_insertion_honours_a_signal() {
     let _one = serial();
     let dir = scratch("faults_insertion_signal");
     // Long rods of one size at the insertion's own volume fraction: random addition stalls.
-    let mut child = bin()
+    let child = bin()
         .current_dir(&dir)
         .args([
             "shear", "--ar", "20", "--n", "1500", "--phi", "0.3", "--set", "system.phi_insert=0.3",
@@ -600,7 +600,7 @@ fn a_signal_during_the_preparation_stops_it_at_once() {
     let _one = serial();
     let dir = scratch("faults_preparation_signal");
     // A preparation of many seconds (40 000 particles compressed from 0.2 to 0.6).
-    let mut child = bin()
+    let child = bin()
         .current_dir(&dir)
         .args(["shear", "--n", "40000", "--phi", "0.6", "--out", "big.h5", "--quiet", "--threads", "1"])
         .stderr(Stdio::piped())
