@@ -115,11 +115,6 @@ impl SimdPath {
             widest
         }
     }
-
-    /// The path of a new simulation of spherocylinders, [`SimdPath::default_for`].
-    pub fn default_path() -> SimdPath {
-        SimdPath::default_for(false)
-    }
 }
 
 impl std::fmt::Display for SimdPath {
@@ -139,6 +134,7 @@ mod tests {
         }
         assert_eq!(SimdPath::from_name("sse9"), None);
         assert!(SimdPath::available().contains(&SimdPath::Baseline));
-        assert!(SimdPath::default_path().is_available());
+        assert!(SimdPath::default_for(false).is_available());
+        assert!(SimdPath::default_for(true).is_available());
     }
 }

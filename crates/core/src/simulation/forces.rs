@@ -62,8 +62,7 @@ impl Simulation {
     /// did), recording the contacts if asked.
     pub(super) fn compute_forces(&mut self, record: bool) {
         if !self.packed_fresh {
-            self.packed.resize(self.state.len(), PackedGeometry::default());
-            pack_particles(&mut self.packed, &self.state, &self.neighbors, 0);
+            pack_particles(&mut self.packed, &self.state);
         }
         self.packed_fresh = false;
         if record || !self.parallel() {
@@ -205,35 +204,20 @@ impl Simulation {
     }
 }
 
-/// Packs particles `first..first + packed.len()` of `state` for the force passes; returns the
-/// largest [`NeighborList::end_displacement2`] among them (NaN-free: a non-finite one makes
-/// the second value true), for the rebuild check.
-pub(super) fn pack_particles(
-    packed: &mut [PackedGeometry],
-    state: &ParticleState,
-    neighbors: &NeighborList,
-    first: usize,
-) -> (f64, bool) {
-    let mut max_e2 = 0.0_f64;
-    let mut bad = false;
-    for (k, g) in packed.iter_mut().enumerate() {
-        let i = first + k;
-        let (u, l) = (&state.axis[i], state.length[i]);
-        *g = PackedGeometry::new(
+/// Packs every particle of `state` for the force passes (the drift packs as it goes; this is
+/// for a state changed since, or never drifted).
+fn pack_particles(packed: &mut Vec<PackedGeometry>, state: &ParticleState) {
+    packed.clear();
+    packed.extend((0..state.len()).map(|i| {
+        PackedGeometry::new(
             &state.position[i],
-            u,
-            l,
+            &state.axis[i],
+            state.length[i],
             state.diameter[i],
             &state.velocity[i],
             &state.angular_velocity[i],
-        );
-        if !neighbors.displacement.is_empty() {
-            let e2 = neighbors.end_displacement2(i, u, l);
-            bad |= !e2.is_finite();
-            max_e2 = max_e2.max(e2);
-        }
-    }
-    (max_e2, bad)
+        )
+    }));
 }
 
 /// What every pair pass reads: the box, the packed particles and the law.
