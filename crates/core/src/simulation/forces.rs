@@ -92,6 +92,7 @@ impl Simulation {
         }
         s.force.iter_mut().for_each(|f| *f = Vector3::zeros());
         s.torque.iter_mut().for_each(|t| *t = Vector3::zeros());
+        self.sums_pending = false;
         if record {
             self.contacts.clear();
         }
@@ -133,15 +134,15 @@ impl Simulation {
     }
 
     /// Pairs in chunks of a fixed size (whatever the thread count), each chunk run as the
-    /// serial two passes but keeping the outputs of its touching pairs; then each particle sums
-    /// its pairs' outputs in pair order, as the serial pass does. A pair that does not touch
-    /// points at the chunk's zero output (slot 0), so the sum has no branch: adding +0 leaves
-    /// every sum's bits as they are (a sum that starts at +0 is never -0).
+    /// serial two passes but keeping the outputs of its touching pairs; each particle sums its
+    /// pairs' outputs in pair order afterwards ([`PairSums`], in the kick's pass over the
+    /// particles), as the serial pass does. A pair that does not touch points at the chunk's
+    /// zero output (slot 0), so the sum has no branch: adding +0 leaves every sum's bits as
+    /// they are (a sum that starts at +0 is never -0).
     fn forces_parallel_for<const SPHERES: bool>(&mut self) {
-        const CHUNK: usize = 2048;
+        const CHUNK: usize = PAIR_CHUNK;
         const NO_OUTPUT: u32 = 0;
         self.neighbors.ensure_incidence(self.state.len());
-        let s = &mut self.state;
         let nl = &mut self.neighbors;
         let input = PassInput {
             bx: &self.domain,
@@ -178,29 +179,58 @@ impl Simulation {
                 };
                 dispatch_pass::<SPHERES, _>(simd, &input, pairs, ChunkOutputs { slot, out });
             });
-        let (out, slot) = (&self.chunk_output, &self.pair_slot);
-        let (start, inc) = (&nl.incidence_start, &nl.incidence);
-        (&mut s.force, &mut s.torque)
-            .into_par_iter()
-            .enumerate()
-            .with_min_len(256)
-            .for_each(|(p, (f, t))| {
-                let mut fs = Vector3::zeros();
-                let mut ts = Vector3::zeros();
-                for &e in &inc[start[p] as usize..start[p + 1] as usize] {
-                    let k = (e >> 1) as usize;
-                    let o = &out[k / CHUNK][slot[k] as usize];
-                    if e & 1 == 0 {
-                        fs += o.force;
-                        ts += o.torque_i;
-                    } else {
-                        fs += -o.force;
-                        ts += o.torque_j;
-                    }
-                }
-                *f = fs;
-                *t = ts;
-            });
+        self.sums_pending = true;
+    }
+}
+
+/// Pairs per chunk of the parallel pass (whatever the thread count).
+const PAIR_CHUNK: usize = 2048;
+
+/// The outputs of a parallel pass's touching pairs, with each particle's incidence list: what
+/// it takes to sum the force and torque on a particle in pair order, as the serial pass does.
+#[derive(Clone, Copy)]
+pub(super) struct PairSums<'a> {
+    out: &'a [Vec<PairOutput>],
+    slot: &'a [u32],
+    start: &'a [u32],
+    incidence: &'a [u32],
+}
+
+impl<'a> PairSums<'a> {
+    /// The sums of the outputs `out` (per chunk) at `slot` (per pair) over the incidence lists
+    /// `start`, `incidence` of [`NeighborList`].
+    pub(super) fn new(
+        out: &'a [Vec<PairOutput>],
+        slot: &'a [u32],
+        start: &'a [u32],
+        incidence: &'a [u32],
+    ) -> Self {
+        PairSums {
+            out,
+            slot,
+            start,
+            incidence,
+        }
+    }
+
+    /// The force and the torque on particle `p`. A pair that does not touch points at its
+    /// chunk's zero output, so the sum has no branch on it.
+    #[inline(always)]
+    pub(super) fn of(&self, p: usize) -> (Vector3<f64>, Vector3<f64>) {
+        let mut fs = Vector3::zeros();
+        let mut ts = Vector3::zeros();
+        for &e in &self.incidence[self.start[p] as usize..self.start[p + 1] as usize] {
+            let k = (e >> 1) as usize;
+            let o = &self.out[k / PAIR_CHUNK][self.slot[k] as usize];
+            if e & 1 == 0 {
+                fs += o.force;
+                ts += o.torque_i;
+            } else {
+                fs += -o.force;
+                ts += o.torque_j;
+            }
+        }
+        (fs, ts)
     }
 }
 

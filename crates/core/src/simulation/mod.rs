@@ -19,10 +19,11 @@ use crate::state::ParticleState;
 mod forces;
 mod motion;
 
-use forces::{PackedGeometry, PairOutput};
+use forces::{PackedGeometry, PairOutput, PairSums};
 
 /// Below this many particles every pass runs on the calling thread whatever the rayon pool:
-/// waking the workers for the six parallel regions of a step costs more than they save. Both
+/// waking the workers for the parallel regions of a step (two inside [`Simulation::run`]: the
+/// pair chunks, then the pass over the particles) costs more than they save. Both
 /// paths give the same bits, so this choice does not affect results.
 pub const PARALLEL_MIN_PARTICLES: usize = 4096;
 
@@ -70,6 +71,12 @@ pub struct Simulation {
     /// The drift's probe of the rebuild criterion: the largest squared peculiar displacement
     /// of a spine end since the build, and whether one was not finite.
     rebuild_probe: (f64, bool),
+    /// Whether the per-particle sums of the last parallel force pass are still to be made
+    /// (`state.force` and `state.torque` are stale until then).
+    sums_pending: bool,
+    /// Whether the second half kick of the last step is still to be made: inside
+    /// [`Simulation::run`], it is made by the next step's pass over the particles.
+    kick_pending: bool,
 }
 
 impl Simulation {
@@ -130,6 +137,8 @@ impl Simulation {
             simd: SimdPath::default_for(state_is_spheres),
             packed_fresh: false,
             rebuild_probe: (0.0, false),
+            sums_pending: false,
+            kick_pending: false,
         };
         sim.neighbors.build(&sim.state, &sim.domain);
         sim.refresh_forces();
@@ -169,6 +178,8 @@ impl Simulation {
             simd: SimdPath::default_for(spheres),
             packed_fresh: false,
             rebuild_probe: (0.0, false),
+            sums_pending: false,
+            kick_pending: false,
         }
     }
 
@@ -194,35 +205,56 @@ impl Simulation {
 
     /// Advances one time step.
     pub fn step(&mut self) -> Result<()> {
-        self.advance(false)
+        self.advance(false, false)
     }
 
     /// Advances one step and keeps the list of contacts of its force evaluation, for
     /// [`Simulation::contacts`] and [`Simulation::observe`].
     pub fn step_recording(&mut self) -> Result<()> {
-        self.advance(true)
+        self.advance(true, false)
     }
 
     /// Advances `steps` steps, recording the contacts of the last one.
+    ///
+    /// Each step but the last leaves its second half kick (and, on the parallel path, its
+    /// per-particle force sums) to the next step's pass over the particles, which makes them
+    /// first, with the same arithmetic: one pass over the particles per step instead of two
+    /// (three in parallel), and one parallel region fewer (two). Nothing outside this loop
+    /// sees the deferred state.
     pub fn run(&mut self, steps: u64) -> Result<()> {
         for k in 0..steps {
-            self.advance(k + 1 == steps)?;
+            let last = k + 1 == steps;
+            if let Err(e) = self.advance(last, !last) {
+                self.settle();
+                return Err(e);
+            }
         }
         Ok(())
     }
 
-    /// One step. Called from outside the rayon pool with a parallel step ahead, the step runs
-    /// on a worker: its parallel regions then start from within the pool, which wakes far less
-    /// than one injection per region from the outside.
-    fn advance(&mut self, record: bool) -> Result<()> {
+    /// One step, its second half kick deferred if `defer_kick`. Called from outside the rayon
+    /// pool with a parallel step ahead, the step runs on a worker: its parallel regions then
+    /// start from within the pool, which wakes far less than one injection per region from the
+    /// outside.
+    fn advance(&mut self, record: bool, defer_kick: bool) -> Result<()> {
         if self.parallel() && rayon::current_thread_index().is_none() {
-            rayon::scope(|_| self.advance_here(record))
+            rayon::scope(|_| self.advance_here(record, defer_kick))
         } else {
-            self.advance_here(record)
+            self.advance_here(record, defer_kick)
         }
     }
 
-    fn advance_here(&mut self, record: bool) -> Result<()> {
+    /// Makes what a step deferred (sums, second half kick), so that the state is that of the
+    /// end of the last step.
+    fn settle(&mut self) {
+        debug_assert!(self.kick_pending || !self.sums_pending);
+        if self.kick_pending {
+            let dt = self.params.dt;
+            self.kick(dt);
+        }
+    }
+
+    fn advance_here(&mut self, record: bool, defer_kick: bool) -> Result<()> {
         let dt = self.params.dt;
         self.domain.advance(dt);
         self.kick_drift(dt);
@@ -245,7 +277,11 @@ impl Simulation {
             self.neighbors.build(&self.state, &self.domain);
         }
         self.compute_forces(record);
-        self.kick(dt);
+        if defer_kick {
+            self.kick_pending = true;
+        } else {
+            self.kick(dt);
+        }
         self.step += 1;
         self.time += dt;
         self.strain += self.domain.shear_rate() * dt;

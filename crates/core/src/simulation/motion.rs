@@ -5,23 +5,30 @@ use super::*;
 impl Simulation {
     /// First half kick, drift, rotation and wrap; then the packing of the force passes and the
     /// probe of the rebuild criterion: one pass over the particles, in chunks on the rayon pool
-    /// when the step is parallel (each particle's arithmetic is the same either way).
+    /// when the step is parallel (each particle's arithmetic is the same either way). What the
+    /// last step deferred (its per-particle force sums, its second half kick) is made first, in
+    /// the same pass.
     ///
     /// Spheres (AR = 0) carry angular momentum and angular velocity but their orientation is
     /// not integrated (as in LAMMPS' sphere style): nothing depends on it.
     pub(super) fn kick_drift(&mut self, dt: f64) {
-        let step = DriftStep {
-            dt,
-            inv_m: 1.0 / self.state.mass,
-            bx: self.domain,
-            spheres: self.spheres,
-        };
         let serial = !self.parallel();
         let n = self.state.len();
         self.packed.resize(n, PackedGeometry::default());
         let s = &mut self.state;
         let nl = &mut self.neighbors;
+        let step = DriftStep {
+            dt,
+            inv_m: 1.0 / s.mass,
+            bx: self.domain,
+            spheres: self.spheres,
+            sums: self
+                .sums_pending
+                .then(|| PairSums::new(&self.chunk_output, &self.pair_slot, &nl.incidence_start, &nl.incidence)),
+            second_kick: self.kick_pending,
+        };
         let all = DriftChunk {
+            first: 0,
             position: &mut s.position,
             velocity: &mut s.velocity,
             angular_momentum: &mut s.angular_momentum,
@@ -31,8 +38,8 @@ impl Simulation {
             image: &mut s.image,
             displacement: &mut nl.displacement,
             packed: &mut self.packed,
-            force: &s.force,
-            torque: &s.torque,
+            force: &mut s.force,
+            torque: &mut s.torque,
             inv_inertia: &s.inv_inertia,
             length: &s.length,
             diameter: &s.diameter,
@@ -41,40 +48,53 @@ impl Simulation {
         self.rebuild_probe = if serial {
             all.run(&step)
         } else {
-            all.split(1024)
+            all.split(DRIFT_CHUNK)
                 .into_par_iter()
                 .map(|c| c.run(&step))
                 .reduce(|| (0.0, false), |a, b| (a.0.max(b.0), a.1 | b.1))
         };
         self.packed_fresh = true;
+        self.sums_pending = false;
+        self.kick_pending = false;
     }
 
-    /// Second half kick.
+    /// Second half kick (after the per-particle force sums, if pending).
     pub(super) fn kick(&mut self, dt: f64) {
         let parallel = self.parallel();
         let half = 0.5 * dt;
         let inv_m = 1.0 / self.state.mass;
         let s = &mut self.state;
-        let kernel = |v: &mut Vector3<f64>,
+        let sums = self
+            .sums_pending
+            .then(|| {
+                let nl = &self.neighbors;
+                PairSums::new(&self.chunk_output, &self.pair_slot, &nl.incidence_start, &nl.incidence)
+            });
+        let kernel = |p: usize,
+                      v: &mut Vector3<f64>,
                       j: &mut Vector3<f64>,
                       w: &mut Vector3<f64>,
                       u: &Vector3<f64>,
-                      f: &Vector3<f64>,
-                      tau: &Vector3<f64>,
+                      f: &mut Vector3<f64>,
+                      tau: &mut Vector3<f64>,
                       ii: &[f64; 2]| {
-            *v += f * (half * inv_m);
-            *j += tau * half;
+            if let Some(sums) = &sums {
+                (*f, *tau) = sums.of(p);
+            }
+            *v += *f * (half * inv_m);
+            *j += *tau * half;
             *w = omega_from_angular_momentum(j, u, *ii);
         };
         if !parallel {
             for i in 0..s.len() {
                 kernel(
+                    i,
                     &mut s.velocity[i],
                     &mut s.angular_momentum[i],
                     &mut s.angular_velocity[i],
                     &s.axis[i],
-                    &s.force[i],
-                    &s.torque[i],
+                    &mut s.force[i],
+                    &mut s.torque[i],
                     &s.inv_inertia[i],
                 );
             }
@@ -84,28 +104,39 @@ impl Simulation {
                 &mut s.angular_momentum,
                 &mut s.angular_velocity,
                 &s.axis,
-                &s.force,
-                &s.torque,
+                &mut s.force,
+                &mut s.torque,
                 &s.inv_inertia,
             )
                 .into_par_iter()
+                .enumerate()
                 .with_min_len(256)
-                .for_each(|(v, j, w, u, f, tau, ii)| kernel(v, j, w, u, f, tau, ii));
+                .for_each(|(p, (v, j, w, u, f, tau, ii))| kernel(p, v, j, w, u, f, tau, ii));
         }
+        self.sums_pending = false;
+        self.kick_pending = false;
     }
 }
 
+/// Particles per chunk of the parallel drift (whatever the thread count).
+const DRIFT_CHUNK: usize = 1024;
+
 /// What the drift of one step needs besides the particles.
-struct DriftStep {
+struct DriftStep<'a> {
     dt: f64,
     inv_m: f64,
     bx: LeesEdwardsBox,
     spheres: bool,
+    /// The last parallel force pass's sums, if still to be made.
+    sums: Option<PairSums<'a>>,
+    /// Whether the last step's second half kick is still to be made.
+    second_kick: bool,
 }
 
-/// A run of consecutive particles for the drift: their arrays, the list's displacement and
-/// reference axes, and their packed copies.
+/// A run of consecutive particles for the drift, from particle `first`: their arrays, the
+/// list's displacement and reference axes, and their packed copies.
 struct DriftChunk<'a> {
+    first: usize,
     position: &'a mut [Vector3<f64>],
     velocity: &'a mut [Vector3<f64>],
     angular_momentum: &'a mut [Vector3<f64>],
@@ -115,8 +146,8 @@ struct DriftChunk<'a> {
     image: &'a mut [[i32; 3]],
     displacement: &'a mut [Vector3<f64>],
     packed: &'a mut [PackedGeometry],
-    force: &'a [Vector3<f64>],
-    torque: &'a [Vector3<f64>],
+    force: &'a mut [Vector3<f64>],
+    torque: &'a mut [Vector3<f64>],
     inv_inertia: &'a [[f64; 2]],
     length: &'a [f64],
     diameter: &'a [f64],
@@ -147,14 +178,15 @@ impl<'a> DriftChunk<'a> {
         let (i0, i1) = self.image.split_at_mut(k);
         let (d0, d1) = self.displacement.split_at_mut(k);
         let (g0, g1) = self.packed.split_at_mut(k);
-        let (f0, f1) = self.force.split_at(k);
-        let (t0, t1) = self.torque.split_at(k);
+        let (f0, f1) = self.force.split_at_mut(k);
+        let (t0, t1) = self.torque.split_at_mut(k);
         let (ii0, ii1) = self.inv_inertia.split_at(k);
         let (l0, l1) = self.length.split_at(k);
         let (dd0, dd1) = self.diameter.split_at(k);
         let (r0, r1) = self.reference_axis.split_at(k);
         (
             DriftChunk {
+                first: self.first,
                 position: p0,
                 velocity: v0,
                 angular_momentum: j0,
@@ -172,6 +204,7 @@ impl<'a> DriftChunk<'a> {
                 reference_axis: r0,
             },
             DriftChunk {
+                first: self.first + k,
                 position: p1,
                 velocity: v1,
                 angular_momentum: j1,
@@ -191,14 +224,23 @@ impl<'a> DriftChunk<'a> {
         )
     }
 
-    /// Half kick, drift and wrap of each particle, the rotation of the run (spherocylinders),
-    /// then its packing; returns the run's largest squared peculiar displacement of a spine
-    /// end since the list's build and whether one was not finite.
+    /// The deferred force sums and second half kick of the last step if any (the angular
+    /// velocity of that kick is not needed: the drift sets it anew), then half kick, drift and
+    /// wrap of each particle, the rotation of the run (spherocylinders), then its packing;
+    /// returns the run's largest squared peculiar displacement of a spine end since the list's
+    /// build and whether one was not finite.
     fn run(self, st: &DriftStep) -> (f64, bool) {
         let (dt, half, bx) = (st.dt, 0.5 * st.dt, &st.bx);
         for i in 0..self.position.len() {
+            if let Some(sums) = &st.sums {
+                (self.force[i], self.torque[i]) = sums.of(self.first + i);
+            }
             let (r, v) = (&mut self.position[i], &mut self.velocity[i]);
             let j = &mut self.angular_momentum[i];
+            if st.second_kick {
+                *v += self.force[i] * (half * st.inv_m);
+                *j += self.torque[i] * half;
+            }
             *v += self.force[i] * (half * st.inv_m);
             *j += self.torque[i] * half;
             let dr = *v * dt;
