@@ -110,7 +110,7 @@ fn h5md_layout() {
     }
     assert_eq!(
         f.dataset("particles/all/box/edges/value").unwrap().shape(),
-        [snaps, 3]
+        [snaps, 3, 3]
     );
     assert_eq!(
         f.dataset("particles/all/box/lees_edwards_offset/value")
@@ -381,6 +381,58 @@ fn info_json_and_xyz_export() {
         .collect();
     assert_eq!(&cols[3..7], &[q[1], q[2], q[3], q[0]]);
     assert_eq!(&cols[7..10], &[0.5, 0.5, 1.5]);
+
+    // The cell is the file's, and every particle lies in it, moved from the file's position by
+    // whole box lengths along x only; species are names no reader takes for elements.
+    let edges: Vec<f64> = f.dataset("particles/all/box/edges/value").unwrap().read_raw().unwrap();
+    let pos: Vec<f64> = f.dataset("particles/all/position/value").unwrap().read_raw().unwrap();
+    let species: Vec<i32> = f.dataset("particles/all/species/value").unwrap().read_raw().unwrap();
+    for k in 0..5 {
+        let head = lines[k * (N + 2) + 1];
+        let m = &edges[9 * k..9 * k + 9];
+        let lattice = format!("Lattice=\"{} 0 0 {} {} 0 0 0 {}\"", m[0], m[3], m[4], m[8]);
+        assert!(head.contains(&lattice), "{head} vs {lattice}");
+        for i in 0..N {
+            let line = lines[k * (N + 2) + 2 + i];
+            let name = line.split_whitespace().next().unwrap();
+            assert_eq!(name, if species[k * N + i] == 0 { "small" } else { "big" });
+            let c: Vec<f64> = line.split_whitespace().skip(1).take(3).map(|c| c.parse().unwrap()).collect();
+            let sy = c[1] / m[4];
+            let sx = (c[0] - m[3] * sy) / m[0];
+            assert!((0.0..1.0).contains(&sx) && (0.0..1.0).contains(&sy), "frame {k} particle {i}: {c:?}");
+            let r = &pos[3 * (k * N + i)..3 * (k * N + i) + 3];
+            assert_eq!((c[1], c[2]), (r[1], r[2]));
+            let shift = (c[0] - r[0]) / m[0];
+            assert!((shift - shift.round()).abs() < 1e-9, "{c:?} vs {r:?}");
+        }
+    }
+}
+
+#[test]
+fn the_box_is_the_standard_triclinic_cell_of_the_offset() {
+    let dir = scratch("triclinic");
+    small_run(&dir);
+    let f = hdf5::File::open(dir.join("r.h5")).unwrap();
+    let e = f.dataset("particles/all/box/edges/value").unwrap();
+    assert_eq!(e.shape(), [5, 3, 3]);
+    let m: Vec<f64> = e.read_raw().unwrap();
+    let offsets: Vec<f64> = f
+        .dataset("particles/all/box/lees_edwards_offset/value")
+        .unwrap()
+        .read_raw()
+        .unwrap();
+    let mut tilted = 0;
+    for (k, &offset) in offsets.iter().enumerate() {
+        let r = &m[9 * k..9 * k + 9];
+        let (lx, ly, lz, tilt) = (r[0], r[4], r[8], r[3]);
+        assert!(lx > 0.0 && ly > 0.0 && lz > 0.0);
+        assert_eq!([r[1], r[2], r[5], r[6], r[7]], [0.0; 5], "frame {k}: {r:?}");
+        assert!((-0.5 * lx..0.5 * lx).contains(&tilt), "frame {k}: tilt {tilt}");
+        let whole = (offset - tilt) / lx;
+        assert!((whole - whole.round()).abs() < 1e-12, "frame {k}: offset {offset}, tilt {tilt}");
+        tilted += (tilt != 0.0) as usize;
+    }
+    assert!(tilted >= 4, "the box was sheared: {offsets:?}");
 }
 
 #[test]

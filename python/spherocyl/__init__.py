@@ -10,7 +10,7 @@ True
 Units: lengths in small-particle diameters D_s, masses in particle masses, times in
 sqrt(m / k_n); stresses in k_n / D_s. Quaternions are [w, x, y, z] and rotate the body z axis
 onto the spine axis. See ``help(spherocyl.Simulation)`` and the modules ``analysis``,
-``figures``, ``io``, ``runs``, ``sweep``.
+``figures``, ``interop`` (MDAnalysis, pandas), ``io``, ``runs``, ``sweep``.
 """
 
 from . import errors
@@ -29,6 +29,7 @@ from ._core import (
 from .errors import InvalidParameterError, SimulationError, SpherocylError
 from .io import RunFile, Snapshot, axes_from_quaternions
 from .io import open  # noqa: A004 (reads a run file)
+from .io import universe
 from .runs import build_config, compress, default_config, plan, pressure_shear, resume, shear
 from .sweep import sweep
 
@@ -59,4 +60,5 @@ __all__ = [
     "series_names",
     "shear",
     "sweep",
+    "universe",
 ]

@@ -1,5 +1,6 @@
 # Type stubs of the compiled module spherocyl._core (checked against it by
 # tests/python/test_stubs.py: every public name and parameter here exists there and back).
+import os
 from typing import Any
 
 import numpy as np
@@ -56,7 +57,7 @@ class Simulation:
         dt: float = 0.01,
         restitution: float = 0.7,
         k_n: float = 1.0,
-        kt_over_kn: float = 2.0 / 7.0,
+        kt_over_kn: float | None = None,
         c_t: float = 0.0,
         mass: float = 1.0,
         skin: float = 0.1,
@@ -133,6 +134,8 @@ def contact_classes(
     box: tuple[float, float, float],
     offset: float = 0.0,
 ) -> dict[str, npt.NDArray[Any]]: ...
+def export_xyz(path: str | os.PathLike[str], out: str | os.PathLike[str], overwrite: bool = False) -> int: ...
+def triclinic_cell(box: tuple[float, float, float], offset: float = 0.0) -> npt.NDArray[np.float64]: ...
 def run_protocol(
     protocol: str,
     config_toml: str,

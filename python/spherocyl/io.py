@@ -10,12 +10,16 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from . import _core, _toml
 from .errors import InvalidParameterError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import MDAnalysis
+    import pandas
 
 #: The run schema of the engine (``_core.schema()``): every group and dataset name, and the
 #: unit and meaning of each quantity.
@@ -39,12 +43,21 @@ def axes_from_quaternions(q: np.ndarray) -> np.ndarray:
 
 @dataclass
 class Snapshot:
-    """The particles at one snapshot (arrays are copies)."""
+    """The particles at one snapshot (arrays are copies).
+
+    ``box`` holds the box lengths (Lx, Ly, Lz) and ``offset`` the Lees-Edwards offset in
+    [0, Lx); ``cell`` is the same periodic box as the standard triclinic cell that the file's
+    ``box/edges`` holds: rows a = (Lx, 0, 0), b = (tilt, Ly, 0), c = (0, 0, Lz), the tilt being
+    the offset brought into [-Lx/2, Lx/2) (for freud, ``freud.box.Box.from_matrix(cell.T)``).
+    Positions are wrapped into the box [0, Lx) x [0, Ly) x [0, Lz), which any periodic reader
+    accepts with the cell.
+    """
 
     step: int
     time: float
     box: np.ndarray
     offset: float
+    cell: np.ndarray
     positions: np.ndarray
     images: np.ndarray
     velocities: np.ndarray
@@ -84,6 +97,34 @@ class RunFile:
         """Whether the run finished and wrote its results."""
         return bool(self.results.get(_P["complete"], 0) == 1)
 
+    def series_frame(self) -> "pandas.DataFrame":
+        """The samples as a pandas DataFrame, one row per sample: ``step``, ``time``,
+        ``strain``, each scalar observable, and each tensor as nine columns ``<name>_xx``,
+        ``<name>_xy``, ... (``tensor[i, j]``)."""
+        from .interop import frame
+
+        return frame(self.series)
+
+    def stages_frame(self) -> "pandas.DataFrame":
+        """The compression stages as a pandas DataFrame, one row per stage (as
+        :meth:`series_frame`)."""
+        from .interop import frame
+
+        return frame(self.stages)
+
+    def universe(self) -> "MDAnalysis.Universe":
+        """The snapshots as an MDAnalysis Universe with the triclinic cell
+        (:func:`spherocyl.interop.universe`)."""
+        from .interop import universe
+
+        return universe(self)
+
+    def export_xyz(self, out: str | os.PathLike, overwrite: bool = False) -> int:
+        """Writes every snapshot as extended XYZ to ``out`` for OVITO, as ``spherocyl export``
+        does: the triclinic cell, every particle inside it, species ``small`` and ``big``,
+        orientations and the spherocylinder shape. Returns the number of frames."""
+        return _core.export_xyz(self.path, os.fspath(out), overwrite)
+
     def snapshot(self, k: int = -1) -> Snapshot:
         """Snapshot ``k`` (negative counts from the end)."""
         import h5py
@@ -99,11 +140,14 @@ class RunFile:
             p = f[_P["particles"]]
             v = {name: p[name][_P["value"]][k] for name in PARTICLE_ELEMENTS}
             bx = p[_P["box"]]
+            offset = float(bx[_path(_P["offset"], _P["value"])][k])
+            box, cell = _box_and_cell(bx[_path(_P["edges"], _P["value"])][k], offset)
             return Snapshot(
                 step=int(p[_path("position", _P["step"])][k]),
                 time=float(p[_path("position", _P["time"])][k]),
-                box=bx[_path(_P["edges"], _P["value"])][k],
-                offset=float(bx[_path(_P["offset"], _P["value"])][k]),
+                box=box,
+                offset=offset,
+                cell=cell,
                 positions=v["position"],
                 images=v["image"],
                 velocities=v["velocity"],
@@ -113,6 +157,15 @@ class RunFile:
                 diameters=v["diameter"],
                 lengths=v["length"],
             )
+
+
+def _box_and_cell(edges: np.ndarray, offset: float) -> tuple[np.ndarray, np.ndarray]:
+    """Box lengths and triclinic cell from a row of ``box/edges``: the cell (3, 3), or in a file
+    of an earlier version the lengths (3,)."""
+    edges = np.asarray(edges, dtype=np.float64)
+    if edges.shape == (3, 3):
+        return np.diag(edges).copy(), edges
+    return edges, _core.triclinic_cell(tuple(edges), offset)
 
 
 def _series(group) -> dict[str, np.ndarray]:
@@ -176,3 +229,9 @@ def open(path: str | os.PathLike) -> RunFile:  # noqa: A001 (the package's reade
         results=results,
         snapshots=snapshots,
     )
+
+
+def universe(path: str | os.PathLike) -> "MDAnalysis.Universe":
+    """The snapshots of the run file at ``path`` as an MDAnalysis Universe, with the standard
+    triclinic cell and each frame's own step in ``ts.data`` (:func:`spherocyl.interop.universe`)."""
+    return open(path).universe()

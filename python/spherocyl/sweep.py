@@ -99,6 +99,18 @@ def file_points(path: str | os.PathLike, out_dir: str | os.PathLike | None = Non
     return protocol, [p[:4] for p in pts]
 
 
+def process_pool(max_workers: int | None = None) -> cf.ProcessPoolExecutor:
+    """The default pool of the sweeps: its workers start from a fresh process
+    (multiprocessing's ``forkserver`` where the platform has it, else ``spawn``), never as forks
+    of this one. A worker forked from a process that has run the engine would inherit its thread
+    pool without the threads and wait for them forever. As with any such pool, a script that
+    sweeps needs the ``if __name__ == "__main__":`` guard; notebooks and ``python -c`` do not."""
+    import multiprocessing as mp
+
+    method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
+    return cf.ProcessPoolExecutor(max_workers=max_workers, mp_context=mp.get_context(method))
+
+
 def _read_points(path: str | os.PathLike, out_dir: str | os.PathLike | None):
     path = os.fspath(path)
     try:
@@ -122,7 +134,7 @@ def _run(protocol: str, pts: list, executor: cf.Executor | None, max_workers: in
         statuses = _core.run_batch(protocol, texts, precision, True)
     elif backend == "cpu":
         own = executor is None
-        ex = executor or cf.ProcessPoolExecutor(max_workers=max_workers)
+        ex = executor or process_pool(max_workers)
         try:
             futures = [ex.submit(run_point, protocol, t) for t in texts]
             statuses = [f.result() for f in futures]
@@ -150,7 +162,7 @@ def sweep(
     precision: str = "f64",
     **keys: Any,
 ):
-    """Runs every point of ``grid`` on ``executor`` (default: a process pool of
+    """Runs every point of ``grid`` on ``executor`` (default: :func:`process_pool` of
     ``max_workers``) and returns the summary table as a pandas DataFrame, one row per point, in
     the engine's order (the five named keys, the last fastest, then any other).
 

@@ -321,3 +321,18 @@ def test_every_simd_path_gives_the_same_trajectory(system):
     sim = spherocyl.Simulation(system, mu=1.0, shear_rate=1e-2)
     with pytest.raises(spherocyl.InvalidParameterError, match="simd_path"):
         sim.simd_path = "sse9"
+
+
+def test_simulation_signature_and_docstring_document_every_parameter():
+    import inspect
+
+    sig = inspect.signature(spherocyl.Simulation)
+    assert "Ellipsis" not in str(sig), sig
+    doc = spherocyl.Simulation.__doc__
+    assert "see `spherocyl.Simulation`" not in doc
+    for name in sig.parameters:
+        assert f"- {name}:" in doc, f"{name} is not documented"
+    sim = spherocyl.Simulation(spherocyl.System.random(n=50, ar=1.0, phi=0.3, seed=1))
+    assert sim.params["kt_over_kn"] == 2.0 / 7.0
+    sim = spherocyl.Simulation(spherocyl.System.random(n=50, ar=1.0, phi=0.3, seed=1), kt_over_kn=0.5)
+    assert sim.params["kt_over_kn"] == 0.5

@@ -4,8 +4,6 @@ Runs a small shear run with the `spherocyl` binary (target/release/spherocyl, bu
 `cargo test --release`; set SPHEROCYL_BIN to use another) and reads it back.
 """
 
-import os
-import pathlib
 import subprocess
 
 import h5py
@@ -13,16 +11,7 @@ import MDAnalysis as mda
 import numpy as np
 import pytest
 
-ROOT = pathlib.Path(__file__).resolve().parents[2]
 N = 120
-
-
-@pytest.fixture(scope="module")
-def binary():
-    path = pathlib.Path(os.environ.get("SPHEROCYL_BIN", ROOT / "target" / "release" / "spherocyl"))
-    if not path.exists():
-        subprocess.run(["cargo", "build", "--release"], cwd=ROOT, check=True)
-    return path
 
 
 @pytest.fixture(scope="module")
@@ -54,10 +43,12 @@ def test_h5py_reads_the_h5md_layout(run_file):
         q = f["particles/all/orientation/value"][...]
         np.testing.assert_allclose(np.linalg.norm(q, axis=-1), 1.0, atol=1e-12)
         edges = f["particles/all/box/edges/value"][...]
-        assert edges.shape == (frames, 3)
+        # The standard triclinic cell: rows a, b, c; the box lengths on the diagonal.
+        assert edges.shape == (frames, 3, 3)
+        lengths = np.diagonal(edges, axis1=1, axis2=2)
         # Positions lie in the box.
         p = pos["value"][...]
-        assert np.all(p >= 0) and np.all(p < edges[:, None, :])
+        assert np.all(p >= 0) and np.all(p < lengths[:, None, :])
         sigma = f["observables/shear_stress/value"][...]
         assert sigma.shape[0] >= frames and np.all(np.isfinite(sigma))
         assert f["observables/pressure_tensor/value"].shape[1:] == (3, 3)
@@ -84,5 +75,5 @@ def test_mdanalysis_reads_the_trajectory(run_file):
     for k, ts in enumerate(u.trajectory):
         np.testing.assert_allclose(ts.positions, pos[k], rtol=1e-6)
         np.testing.assert_allclose(ts.velocities, vel[k], rtol=1e-6)
-        np.testing.assert_allclose(ts.dimensions[:3], edges[k], rtol=1e-6)
+        np.testing.assert_allclose(ts.triclinic_dimensions, edges[k], atol=1e-5)
         assert ts.data["step"] == steps[k]

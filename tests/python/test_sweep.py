@@ -103,3 +103,22 @@ def test_python_and_command_line_sweeps_share_their_points(tmp_path):
     assert np.array_equal(csv["shear_stress"].to_numpy(), table["shear_stress"].to_numpy())
     assert list(csv["system.n"]) == list(table["system.n"]) == [60, 80, 60, 80]
     assert set(spherocyl.io.SCHEMA["summary_results"]) <= set(csv.columns)
+
+
+def test_a_sweep_after_a_run_in_the_same_process_finishes(tmp_path):
+    """The default pool's workers do not fork a process whose engine has started its threads
+    (a forked worker would wait forever for the parent's thread pool)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import spherocyl\n"
+        "sim = spherocyl.Simulation(spherocyl.System.random(n=600, ar=1.0, phi=0.5, seed=1), mu=1.0, shear_rate=1e-2)\n"
+        "sim.run(steps=20, progress=False)\n"
+        "spherocyl.shear(n=300, ar=0.0, phi=0.55, rate=1e-2, transient=0.01, strain=0.01, out='first.h5')\n"
+        "t = spherocyl.sweep({'rate': [1e-2, 2e-2]}, out_dir='s', max_workers=2, n=300, ar=0.0, phi=0.55,\n"
+        "                    transient=0.01, strain=0.01)\n"
+        "assert list(t['status']) == ['ran', 'ran'], t['status']\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, timeout=240, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr

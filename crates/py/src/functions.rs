@@ -169,3 +169,23 @@ pub fn contact_classes<'py>(
     Ok(d)
 }
 
+
+/// The standard triclinic cell of a Lees-Edwards box of `box` lengths and `offset`, as the run
+/// file's `box/edges` holds it: rows `a = (Lx, 0, 0)`, `b = (tilt, Ly, 0)`, `c = (0, 0, Lz)`,
+/// the tilt being the offset brought into `[-Lx/2, Lx/2)`.
+#[pyfunction]
+#[pyo3(signature = (r#box, offset=0.0))]
+pub fn triclinic_cell<'py>(
+    py: Python<'py>,
+    r#box: (f64, f64, f64),
+    offset: f64,
+) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+    if !offset.is_finite() {
+        return Err(invalid(py, format!("`offset` must be finite, got {offset}")));
+    }
+    let bx = spherocyl_core::LeesEdwardsBox::new([r#box.0, r#box.1, r#box.2], 0.0)
+        .map_err(|e| core_err(py, e))?
+        .with_offset(offset);
+    let c = bx.cell();
+    Ok(matrix(py, &nalgebra::Matrix3::from_fn(|r, k| c[r][k])))
+}

@@ -62,11 +62,13 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(functions::side_end_ratio, m)?)?;
     m.add_function(wrap_pyfunction!(functions::jamming_density, m)?)?;
     m.add_function(wrap_pyfunction!(functions::contact_classes, m)?)?;
+    m.add_function(wrap_pyfunction!(functions::triclinic_cell, m)?)?;
     m.add_function(wrap_pyfunction!(runs::run_protocol, m)?)?;
     m.add_function(wrap_pyfunction!(runs::resume, m)?)?;
     m.add_function(wrap_pyfunction!(runs::run_point, m)?)?;
     m.add_function(wrap_pyfunction!(runs::run_batch, m)?)?;
     m.add_function(wrap_pyfunction!(runs::in_use, m)?)?;
+    m.add_function(wrap_pyfunction!(runs::export_xyz, m)?)?;
     m.add_function(wrap_pyfunction!(runs::check_run, m)?)?;
     m.add_function(wrap_pyfunction!(runs::default_config, m)?)?;
     m.add_function(wrap_pyfunction!(runs::check_config, m)?)?;

@@ -428,3 +428,13 @@ pub fn schema(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     d.set_item("summary_columns", run_schema::summary_columns(&[]))?;
     Ok(d)
 }
+
+/// Writes every snapshot of the run file `path` as extended XYZ to `out` (the command line's
+/// `export`, replaced atomically; an HDF5 file, checkpoint or lock at `out` only with
+/// `overwrite`). Returns the number of frames.
+#[pyfunction]
+#[pyo3(signature = (path, out, overwrite=false))]
+pub fn export_xyz(py: Python<'_>, path: PathBuf, out: PathBuf, overwrite: bool) -> PyResult<usize> {
+    py.detach(|| spherocyl_run::io::xyz::export_xyz_file(&path, &out, overwrite))
+        .map_err(|e| run_err(py, spherocyl_run::info::unreadable(&path, e).into()))
+}

@@ -19,7 +19,34 @@ use crate::convert::{
 use crate::interrupt::PythonInterrupt;
 use crate::system::PySystem;
 
-/// A running simulation (see `spherocyl.Simulation`).
+/// A system advancing in time under Lees-Edwards shear: velocity Verlet with quaternion
+/// rotations, linear spring-dashpot contacts with a tangential history spring and Coulomb
+/// friction (MODEL.md).
+///
+/// Parameters (reduced units: lengths in small diameters D_s, masses in particle masses m,
+/// times in sqrt(m / k_n)):
+///
+/// - system: a `spherocyl.System` (positions, orientations, sizes, box, offset).
+/// - mu: Coulomb friction coefficient, >= 0 (0 is frictionless). Default 1.
+/// - shear_rate: the Lees-Edwards shear rate, in 1 / time; 0 is an unsheared periodic box.
+///   Default 1e-3.
+/// - dt: time step. Default 0.01.
+/// - restitution: normal coefficient of restitution of a head-on collision, in (0, 1]; sets
+///   the normal damping. Default 0.7.
+/// - k_n: normal spring constant (the unit of force per length). Default 1.
+/// - kt_over_kn: tangential over normal spring constant; None is the model's 2/7.
+/// - c_t: tangential damping, in mass / time. Default 0.
+/// - mass: mass of every particle. Default 1.
+/// - skin: Verlet-list skin, in D_s (results do not depend on it). Default 0.1.
+/// - backend: "cpu", or "gpu" (the wgpu backend, where built and a device is present).
+/// - shear_profile: add the linear streaming profile to the system's velocities. Default True.
+/// - precision: "f64", or "f32" on the GPU backend.
+/// - row_capacity: GPU neighbour-row capacity per particle; None sizes it from the state.
+///
+/// Bad values raise `spherocyl.InvalidParameterError` naming the parameter and its range.
+/// `run(steps=..., strain=...)` advances and returns the sampled series; the state is read
+/// through properties (`positions`, `quaternions`, `velocities`, `axes`, `box`, `offset`, ...)
+/// and `contacts()`, `stress()`, `pressure_tensor()`, `energies()`.
 #[pyclass(name = "Simulation", module = "spherocyl._core")]
 pub struct PySimulation {
     /// The state; with the GPU backend, a mirror refreshed after each `run`.
@@ -96,7 +123,7 @@ impl PySimulation {
 #[pymethods]
 impl PySimulation {
     #[new]
-    #[pyo3(signature = (system, mu=1.0, shear_rate=1e-3, dt=0.01, restitution=0.7, k_n=1.0, kt_over_kn=2.0/7.0, c_t=0.0, mass=1.0, skin=0.1, backend="cpu", shear_profile=true, precision="f64", row_capacity=None))]
+    #[pyo3(signature = (system, mu=1.0, shear_rate=1e-3, dt=0.01, restitution=0.7, k_n=1.0, kt_over_kn=None, c_t=0.0, mass=1.0, skin=0.1, backend="cpu", shear_profile=true, precision="f64", row_capacity=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -106,7 +133,7 @@ impl PySimulation {
         dt: f64,
         restitution: f64,
         k_n: f64,
-        kt_over_kn: f64,
+        kt_over_kn: Option<f64>,
         c_t: f64,
         mass: f64,
         skin: f64,
@@ -120,7 +147,7 @@ impl PySimulation {
         let params = SimParams {
             dt,
             k_n,
-            kt_over_kn,
+            kt_over_kn: kt_over_kn.unwrap_or(SimParams::default().kt_over_kn),
             restitution,
             c_t,
             mu,

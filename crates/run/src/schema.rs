@@ -11,7 +11,9 @@
 //! ```text
 //! /h5md                     version = [1, 1]; author (name), creator (name, version)
 //! /particles/all/box        dimension = 3, boundary = periodic x3;
-//!     edges/{step,time,value (n, 3)}, lees_edwards_offset/{step,time,value (n,)}
+//!     edges/{step,time,value (n, 3, 3)}: the standard triclinic cell, rows a = (Lx, 0, 0),
+//!     b = (tilt, Ly, 0), c = (0, 0, Lz), tilt = the offset brought into [-Lx/2, Lx/2)
+//!     (files of earlier versions: (n, 3) lengths); lees_edwards_offset/{step,time,value (n,)}
 //! /particles/all/<PARTICLE_ELEMENTS>/{step, time, value}   one row per snapshot
 //! /observables/<SCALARS | TENSORS (n, 3, 3) | strain>/{step, time, value}   one row per sample
 //! /observables/stages/<STAGE_FIELDS>/{step, time, value}   one row per compression stage
@@ -33,7 +35,8 @@ pub mod h5 {
     pub const PARTICLES: &str = "particles/all";
     /// The simulation box, inside [`PARTICLES`].
     pub const BOX: &str = "box";
-    /// Box lengths per snapshot, inside [`BOX`].
+    /// The standard triclinic cell per snapshot, rows the edge vectors
+    /// ([`spherocyl_core::domain::triclinic_cell`]), inside [`BOX`].
     pub const EDGES: &str = "edges";
     /// Lees-Edwards offset per snapshot, inside [`BOX`].
     pub const OFFSET: &str = "lees_edwards_offset";

@@ -58,7 +58,7 @@ def make_quick_data(
     """
     import pandas as pd
 
-    from ..sweep import sweep_file
+    from ..sweep import process_pool, sweep_file
 
     data_dir = os.fspath(data_dir)
     sweeps = quick_datasets(name)
@@ -81,8 +81,8 @@ def make_quick_data(
 
     # One pool for all the sweeps, which run side by side (one thread each) so that the short
     # shear runs fill the gaps left by the long compression cycles. Every worker is started
-    # first, from this thread alone: forking once the threads run would be unsafe.
-    with cf.ProcessPoolExecutor(max_workers=max_workers) as pool:
+    # first, from this thread alone.
+    with process_pool(max_workers) as pool:
         list(pool.map(time.sleep, [0.05] * max_workers))
         with cf.ThreadPoolExecutor(max_workers=len(chains)) as threads:
             tables = sorted((t for ts in threads.map(run_chain, chains) for t in ts),

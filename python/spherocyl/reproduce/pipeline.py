@@ -8,6 +8,7 @@ import os
 from typing import Any, Callable, Iterable
 
 from ..errors import InvalidParameterError
+from ..sweep import process_pool
 from .fits import _FITS, ONSET_WINDOW, select_matched_viscosity
 from .points import _default_workers, plan, run_points
 from .report import results_table, write_report
@@ -70,7 +71,7 @@ def reproduce(
                 rows += [{"file": p.path, "status": s} for p, s in zip(batched.values(), statuses)]
         if todo:
             own = executor is None
-            ex = executor or cf.ProcessPoolExecutor(max_workers=max_workers or _default_workers())
+            ex = executor or process_pool(max_workers or _default_workers())
             try:
                 rows += run_points(todo, ex, log=log)
             finally:

@@ -106,6 +106,18 @@ impl LeesEdwardsBox {
         self
     }
 
+    /// The xy tilt of the standard triclinic cell of this box: the offset brought into
+    /// `[-Lx/2, Lx/2)` ([`triclinic_tilt`]).
+    #[inline]
+    pub fn tilt(&self) -> f64 {
+        triclinic_tilt(self.offset, self.lengths[0])
+    }
+
+    /// The edge vectors of the standard triclinic cell, as rows ([`triclinic_cell`]).
+    pub fn cell(&self) -> [[f64; 3]; 3] {
+        triclinic_cell(self.lengths, self.offset)
+    }
+
     /// Velocity jump `gd Ly` of the image above.
     #[inline]
     pub fn velocity_jump(&self) -> f64 {
@@ -262,6 +274,48 @@ fn wrap_periodic(x: f64, l: f64) -> f64 {
     }
 }
 
+/// The xy tilt of the triclinic cell equivalent to a Lees-Edwards box of x length `lx` and
+/// offset `offset`: `offset - k lx` in `[-lx/2, lx/2)`, for the integer `k` that brings it there.
+/// The cell's lattice vector `(tilt, Ly, 0)` differs from the image translation
+/// `(offset, Ly, 0)` by a whole `lx` along x, so both describe the same periodic system; the
+/// tilt is the smallest such shear (no cell more tilted than 45 degrees for a cubic box).
+pub fn triclinic_tilt(offset: f64, lx: f64) -> f64 {
+    let t = offset - lx * (offset / lx + 0.5).floor();
+    // Rounding can land one ulp outside the half-open range.
+    if t >= 0.5 * lx {
+        t - lx
+    } else if t < -0.5 * lx {
+        t + lx
+    } else {
+        t
+    }
+}
+
+/// The edge vectors, as rows, of the standard triclinic cell (LAMMPS', H5MD's and OVITO's
+/// convention) of a Lees-Edwards box of `lengths` and `offset`: `a = (Lx, 0, 0)`,
+/// `b = (tilt, Ly, 0)`, `c = (0, 0, Lz)`, with the tilt of [`triclinic_tilt`]; origin at 0.
+pub fn triclinic_cell(lengths: [f64; 3], offset: f64) -> [[f64; 3]; 3] {
+    let [lx, ly, lz] = lengths;
+    [[lx, 0.0, 0.0], [triclinic_tilt(offset, lx), ly, 0.0], [0.0, 0.0, lz]]
+}
+
+/// Position `r` of the box `[0, Lx) x [0, Ly) x [0, Lz)` moved by a lattice vector of the
+/// triclinic cell `cell` (rows, [`triclinic_cell`]) into that cell: `y` and `z` are unchanged
+/// (the box and the cell share them) and `x` moves by a whole `Lx` to lie in
+/// `[tilt y / Ly, tilt y / Ly + Lx)`.
+pub fn wrap_into_cell(r: [f64; 3], cell: &[[f64; 3]; 3]) -> [f64; 3] {
+    let (lx, tilt, ly) = (cell[0][0], cell[1][0], cell[1][1]);
+    let start = tilt * (r[1] / ly);
+    let mut x = r[0] - lx * ((r[0] - start) / lx).floor();
+    // Rounding can leave x one ulp outside [start, start + lx).
+    if x >= start + lx {
+        x -= lx;
+    } else if x < start {
+        x += lx;
+    }
+    [x, r[1], r[2]]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -332,4 +386,41 @@ mod tests {
             assert_eq!(w, if expect >= 10.0 { 0.0 } else { expect }, "{x}");
         }
     }
+
+    #[test]
+    fn tilt_is_the_offset_brought_into_the_half_open_range() {
+        let lx = 10.0;
+        for (offset, tilt) in [(0.0, 0.0), (4.999, 4.999), (5.0, -5.0), (9.99, -0.01), (-5.0, -5.0), (15.0, -5.0)] {
+            let t = triclinic_tilt(offset, lx);
+            assert!((t - tilt).abs() < 1e-12, "offset {offset}: tilt {t}, expected {tilt}");
+            assert!((-0.5 * lx..0.5 * lx).contains(&t));
+            // The same lattice: the tilt differs from the offset by whole box lengths.
+            let k = (offset - t) / lx;
+            assert!((k - k.round()).abs() < 1e-12);
+        }
+        // Just below Lx: the tilt must not round up to +Lx/2.
+        let t = triclinic_tilt(lx * (1.0 - f64::EPSILON), lx);
+        assert!((-0.5 * lx..0.5 * lx).contains(&t));
+    }
+
+    #[test]
+    fn wrapped_positions_lie_in_the_cell_and_are_images_of_the_box_positions() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let lengths = [7.0, 5.0, 3.0];
+        for _ in 0..2000 {
+            let offset = rng.random_range(0.0..7.0);
+            let cell = triclinic_cell(lengths, offset);
+            let r = [rng.random_range(0.0..7.0), rng.random_range(0.0..5.0), rng.random_range(0.0..3.0)];
+            let w = wrap_into_cell(r, &cell);
+            // Fractional coordinates in the cell's basis lie in [0, 1).
+            let sy = w[1] / cell[1][1];
+            let sx = (w[0] - cell[1][0] * sy) / cell[0][0];
+            assert!((0.0..1.0).contains(&sx) && (0.0..1.0).contains(&sy), "{r:?} -> {w:?}");
+            assert_eq!((w[1], w[2]), (r[1], r[2]));
+            let k = (w[0] - r[0]) / lengths[0];
+            assert!((k - k.round()).abs() < 1e-12);
+        }
+    }
 }
+

@@ -2,4 +2,6 @@
 
 mod lees_edwards;
 
-pub use lees_edwards::{Image, LeesEdwardsBox, MAX_BOX_LENGTH};
+pub use lees_edwards::{
+    Image, LeesEdwardsBox, MAX_BOX_LENGTH, triclinic_cell, triclinic_tilt, wrap_into_cell,
+};

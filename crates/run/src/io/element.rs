@@ -154,6 +154,11 @@ impl Element {
         self.time.resize(rows)
     }
 
+    /// The shape of one row.
+    pub fn tail(&self) -> &[usize] {
+        &self.tail
+    }
+
     /// The `value` dataset.
     pub fn value(&self) -> &Dataset {
         &self.value

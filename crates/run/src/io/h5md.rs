@@ -108,7 +108,9 @@ impl H5mdWriter {
                 "lees_edwards",
                 "y is the gradient direction: the image above is shifted by +offset in x",
             )?;
-            let edges = Element::create::<f64>(&bx, h5::EDGES, &[3])?;
+            // The standard triclinic cell (rows are the edge vectors), as H5MD allows for a
+            // triclinic box: readers that know nothing of Lees-Edwards see the right lattice.
+            let edges = Element::create::<f64>(&bx, h5::EDGES, &[3, 3])?;
             let offset = Element::create::<f64>(&bx, h5::OFFSET, &[])?;
             let mut particles = Vec::new();
             for name in PARTICLE_NAMES {
@@ -344,7 +346,12 @@ impl H5mdWriter {
             }
         }
         let bx = sim.domain();
-        self.edges.write(k, step, time, &bx.lengths())?;
+        // Files of earlier versions hold the lengths only: their rows keep that shape.
+        if self.edges.tail() == [3] {
+            self.edges.write(k, step, time, &bx.lengths())?;
+        } else {
+            self.edges.write(k, step, time, bx.cell().as_flattened())?;
+        }
         self.offset.write(k, step, time, &[bx.offset()])?;
         crate::faults::point("snapshot.written").map_err(|e| e.to_string())?;
         self.file.flush()

@@ -1,17 +1,21 @@
 //! Extended XYZ export of a run's snapshots, for OVITO.
 //!
-//! One frame per snapshot. The comment line carries the cell as `Lattice` with the
-//! Lees-Edwards offset as the x component of the y cell vector (the sheared image the offset
-//! describes), `Origin`, `pbc`, `Time` and `step`. Columns: `species` (S small, B big), `pos`,
-//! `orientation` as OVITO's quaternion order `x y z w`, `aspherical_shape` as
-//! `(radius, radius, spine length)`: OVITO's spherocylinder shape takes the radius from X and
-//! the cylinder length from Z, along the body z axis, which is the spine axis here. Select the
-//! "Spherocylinder" shape in OVITO's Particles visual element to see capsules.
+//! One frame per snapshot. The comment line carries the standard triclinic cell of the
+//! Lees-Edwards box as `Lattice` (rows `a = (Lx, 0, 0)`, `b = (tilt, Ly, 0)`, `c = (0, 0, Lz)`,
+//! the tilt being the offset brought into `[-Lx/2, Lx/2)`, as in the run file's `box/edges`),
+//! `Origin`, `pbc`, `Time` and `step`; positions are moved by lattice vectors into that cell,
+//! so every particle lies inside the drawn cell. Columns: `species` (`small`, `big`: names no
+//! reader takes for chemical elements), `pos`, `orientation` as OVITO's quaternion order
+//! `x y z w`, `aspherical_shape` as `(radius, radius, spine length)`: OVITO's spherocylinder
+//! shape takes the radius from X and the cylinder length from Z, along the body z axis, which
+//! is the spine axis here. Select the "Spherocylinder" shape in OVITO's Particles visual element
+//! to see capsules.
 
 use std::io::Write;
 use std::path::Path;
 
 use hdf5::File;
+use spherocyl_core::domain::{triclinic_cell, wrap_into_cell};
 
 use super::h5md::read_row;
 use crate::schema::{box_path, h5, particle_path};
@@ -128,18 +132,7 @@ pub fn export_xyz(input: &Path, out: &mut dyn Write) -> IoResult<usize> {
         let l = read("length")?;
         let v = read("velocity")?;
         let species = read_row::<i32>(&file, "species", k).ctx(input, "cannot read species")?;
-        let edges = {
-            let e = file
-                .dataset(&box_path(h5::EDGES, h5::VALUE))
-                .ctx(input, "no box edges")?;
-            e.read_slice::<f64, _, ndarray::Ix1>(ndarray::s![k, ..])
-                .ctx(input, "cannot read box edges")?
-                .to_vec()
-        };
-        let offset: f64 = file
-            .dataset(&box_path(h5::OFFSET, h5::VALUE))
-            .and_then(|e| e.read_slice::<f64, _, ndarray::Ix1>(ndarray::s![k..k + 1]))
-            .ctx(input, "cannot read the Lees-Edwards offset")?[0];
+        let cell = read_cell(&file, k).ctx(input, "cannot read the box")?;
         let n = d.len();
         writeln!(out, "{n}").map_err(fs_err)?;
         writeln!(
@@ -147,18 +140,19 @@ pub fn export_xyz(input: &Path, out: &mut dyn Write) -> IoResult<usize> {
             "Lattice=\"{} 0 0 {} {} 0 0 0 {}\" Origin=\"0 0 0\" pbc=\"T T T\" \
              Properties=species:S:1:pos:R:3:orientation:R:4:aspherical_shape:R:3:velo:R:3 \
              Time={} step={}",
-            edges[0], offset, edges[1], edges[2], times[k], steps[k]
+            cell[0][0], cell[1][0], cell[1][1], cell[2][2], times[k], steps[k]
         )
         .map_err(fs_err)?;
         for i in 0..n {
             let r = 0.5 * d[i];
+            let p = wrap_into_cell([pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]], &cell);
             writeln!(
                 out,
                 "{} {} {} {} {} {} {} {} {} {} {} {} {} {}",
-                if species[i] == 0 { "S" } else { "B" },
-                pos[3 * i],
-                pos[3 * i + 1],
-                pos[3 * i + 2],
+                if species[i] == 0 { SMALL } else { BIG },
+                p[0],
+                p[1],
+                p[2],
                 q[4 * i + 1],
                 q[4 * i + 2],
                 q[4 * i + 3],
@@ -174,4 +168,24 @@ pub fn export_xyz(input: &Path, out: &mut dyn Write) -> IoResult<usize> {
         }
     }
     Ok(frames)
+}
+
+/// The species name of the small particles in the export.
+pub const SMALL: &str = "small";
+/// The species name of the big particles in the export.
+pub const BIG: &str = "big";
+
+/// The triclinic cell (rows) of snapshot `k`: `box/edges` as written, or, in a file of an
+/// earlier version that holds the lengths only, the cell of those lengths and the offset.
+pub fn read_cell(file: &File, k: usize) -> hdf5::Result<[[f64; 3]; 3]> {
+    let e = file.dataset(&box_path(h5::EDGES, h5::VALUE))?;
+    if e.ndim() == 3 {
+        let m = e.read_slice::<f64, _, ndarray::Ix2>(ndarray::s![k, .., ..])?;
+        return Ok(std::array::from_fn(|r| std::array::from_fn(|c| m[[r, c]])));
+    }
+    let l = e.read_slice::<f64, _, ndarray::Ix1>(ndarray::s![k, ..])?;
+    let offset = file
+        .dataset(&box_path(h5::OFFSET, h5::VALUE))?
+        .read_slice::<f64, _, ndarray::Ix1>(ndarray::s![k..k + 1])?[0];
+    Ok(triclinic_cell([l[0], l[1], l[2]], offset))
 }

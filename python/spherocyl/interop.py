@@ -1,0 +1,139 @@
+"""Run files in the analysis tools of the field: MDAnalysis and pandas.
+
+>>> u = spherocyl.universe("run.h5")              # doctest: +SKIP
+>>> for ts in u.trajectory:                        # doctest: +SKIP
+...     ts.triclinic_dimensions, ts.data["step"], ts.data.get("shear_stress")
+
+Lengths stay in small-particle diameters D_s and times in sqrt(m / k_n): MDAnalysis takes them
+for its own units (Angstrom, ps) without conversion, which leaves distances, neighbour searches
+and time correlations right in the reduced units.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    import MDAnalysis
+    import pandas
+
+    from .io import RunFile
+
+_COMPONENTS = ("x", "y", "z")
+
+
+def frame(series: dict[str, np.ndarray]) -> "pandas.DataFrame":
+    """One row per entry of ``series`` (a run's ``series`` or ``stages``): scalars as columns,
+    each 3x3 tensor as nine columns ``<name>_xx``, ``<name>_xy``, ... (row index first, as
+    ``tensor[i, j]``), other arrays as ``<name>_0``, ``<name>_1``, ... in C order. ``step``,
+    ``time`` and ``strain`` come first where present."""
+    import pandas as pd
+
+    columns: dict[str, np.ndarray] = {}
+    first = [k for k in ("step", "time", "strain") if k in series]
+    for name in first + sorted(k for k in series if k not in first):
+        v = np.asarray(series[name])
+        if v.ndim == 1:
+            columns[name] = v
+        elif v.shape[1:] == (3, 3):
+            for i, a in enumerate(_COMPONENTS):
+                for j, b in enumerate(_COMPONENTS):
+                    columns[f"{name}_{a}{b}"] = v[:, i, j]
+        else:
+            flat = v.reshape(v.shape[0], -1)
+            for c in range(flat.shape[1]):
+                columns[f"{name}_{c}"] = flat[:, c]
+    return pd.DataFrame(columns)
+
+
+def _reader_class():
+    from MDAnalysis.coordinates.memory import MemoryReader
+
+    class RunReader(MemoryReader):
+        """MDAnalysis' in-memory reader with each frame's step, time and the observables
+        sampled at that very step (none where no sample falls on it)."""
+
+        format = "SPHEROCYL"
+
+        def __init__(self, coordinates, *, frame_data: list[dict[str, Any]], **kwargs):
+            self._frame_data = frame_data
+            super().__init__(coordinates, **kwargs)
+
+        def _read_next_timestep(self, ts=None):
+            ts = super()._read_next_timestep(ts)
+            for key in [k for k in ts.data if k not in ("dt", "time_offset")]:
+                del ts.data[key]
+            ts.data.update(self._frame_data[ts.frame])
+            return ts
+
+    return RunReader
+
+
+def universe(run: "RunFile") -> "MDAnalysis.Universe":
+    """An MDAnalysis Universe of every snapshot of ``run``: positions (wrapped into the box),
+    velocities, the standard triclinic cell of the Lees-Edwards box as each frame's dimensions,
+    atom names and types ``small`` / ``big``, masses and radii (D / 2); ``ts.time`` and
+    ``ts.data["step"]`` are the snapshot's, and ``ts.data`` holds the scalar and tensor
+    observables of the sample taken at the snapshot's step, and nothing where no sample falls
+    on it (never another step's values). All frames are read into memory (N x 3 x 8 bytes per
+    frame each for positions and velocities)."""
+    import h5py
+    import MDAnalysis as mda
+    from MDAnalysis.lib.mdamath import triclinic_box
+
+    from .io import SCHEMA, _box_and_cell
+
+    paths = SCHEMA["paths"]
+    if run.snapshots == 0:
+        from .errors import InvalidParameterError
+
+        raise InvalidParameterError(f"{run.path}: the run file holds no snapshot for a Universe")
+    with h5py.File(run.path, "r") as f:
+        p = f[paths["particles"]]
+        value = paths["value"]
+        pos = p["position"][value][...]
+        vel = p["velocity"][value][...]
+        steps = p["position"][paths["step"]][...]
+        times = p["position"][paths["time"]][...]
+        species = p["species"][value][0]
+        diameters = p["diameter"][value][0]
+        bx = p[paths["box"]]
+        edges = bx[paths["edges"]][value][...]
+        offsets = bx[paths["offset"]][value][...]
+    dims = np.array(
+        [triclinic_box(*_box_and_cell(edges[k], float(offsets[k]))[1]) for k in range(len(steps))]
+    )
+    sample_at = {int(s): i for i, s in enumerate(run.series.get("step", []))}
+    observables = {
+        name: v for name, v in run.series.items() if name not in ("step", "time") and len(v) == len(sample_at)
+    }
+    frame_data = []
+    for k, step in enumerate(steps):
+        d: dict[str, Any] = {"step": int(step), "time": float(times[k])}
+        i = sample_at.get(int(step))
+        if i is not None:
+            for name, v in observables.items():
+                d[name] = v[i] if np.ndim(v[i]) else float(v[i])
+        frame_data.append(d)
+    n = pos.shape[1]
+    u = mda.Universe.empty(n, trajectory=False)
+    names = np.where(species == 0, "small", "big")
+    u.add_TopologyAttr("names", names)
+    u.add_TopologyAttr("types", names)
+    mass = float(run.config.get("dynamics", {}).get("mass", 1.0))
+    u.add_TopologyAttr("masses", np.full(n, mass))
+    u.add_TopologyAttr("radii", 0.5 * np.asarray(diameters, dtype=np.float64))
+    u.load_new(
+        pos,
+        format=_reader_class(),
+        order="fac",
+        dimensions=dims,
+        velocities=vel,
+        frame_data=frame_data,
+    )
+    return u
+
+
+__all__ = ["frame", "universe"]
