@@ -48,29 +48,6 @@ def frame(series: dict[str, np.ndarray]) -> "pandas.DataFrame":
     return pd.DataFrame(columns)
 
 
-def _reader_class():
-    from MDAnalysis.coordinates.memory import MemoryReader
-
-    class RunReader(MemoryReader):
-        """MDAnalysis' in-memory reader with each frame's step, time and the observables
-        sampled at that very step (none where no sample falls on it)."""
-
-        format = "SPHEROCYL"
-
-        def __init__(self, coordinates, *, frame_data: list[dict[str, Any]], **kwargs):
-            self._frame_data = frame_data
-            super().__init__(coordinates, **kwargs)
-
-        def _read_next_timestep(self, ts=None):
-            ts = super()._read_next_timestep(ts)
-            for key in [k for k in ts.data if k not in ("dt", "time_offset")]:
-                del ts.data[key]
-            ts.data.update(self._frame_data[ts.frame])
-            return ts
-
-    return RunReader
-
-
 def universe(run: "RunFile") -> "MDAnalysis.Universe":
     """An MDAnalysis Universe of every snapshot of ``run``: positions (wrapped into the box),
     velocities, the standard triclinic cell of the Lees-Edwards box as each frame's dimensions,
@@ -83,6 +60,7 @@ def universe(run: "RunFile") -> "MDAnalysis.Universe":
     import MDAnalysis as mda
     from MDAnalysis.lib.mdamath import triclinic_box
 
+    from ._mda import RunReader
     from .io import SCHEMA, _box_and_cell
 
     paths = SCHEMA["paths"]
@@ -127,10 +105,12 @@ def universe(run: "RunFile") -> "MDAnalysis.Universe":
     u.add_TopologyAttr("radii", 0.5 * np.asarray(diameters, dtype=np.float64))
     u.load_new(
         pos,
-        format=_reader_class(),
+        format=RunReader,
         order="fac",
         dimensions=dims,
         velocities=vel,
+        # The snapshot interval (the last interval may be shorter: ts.time is exact).
+        dt=float(times[1] - times[0]) if len(times) > 1 else 1.0,
         frame_data=frame_data,
     )
     return u

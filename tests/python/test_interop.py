@@ -123,6 +123,16 @@ def test_mdanalysis_universe_has_the_triclinic_cell_and_each_frames_own_data(sph
         unsure = {(i, j) for i, j in found ^ brute if abs(r[i, j] - 1.2) < 1e-4}
         assert found ^ brute == unsure
     assert with_sample and without, (with_sample, without)
+    # Random access, a copy and a pickled Universe (MDAnalysis' parallel analyses) keep each
+    # frame's own data; dt is the snapshot interval.
+    import pickle
+
+    times = [run.snapshot(k).time for k in range(run.snapshots)]
+    assert u.trajectory.dt == pytest.approx(times[1] - times[0])
+    for v in (u, u.copy(), pickle.loads(pickle.dumps(u))):
+        for k in (3, 0, run.snapshots - 1):
+            ts = v.trajectory[k]
+            assert ts.data["step"] == run.snapshot(k).step and ts.time == pytest.approx(times[k])
 
 
 def test_ovito_imports_the_export_with_every_particle_in_its_cell(sphere_run, binary, tmp_path):
