@@ -255,13 +255,17 @@ fn the_run_file_holds_exactly_what_the_schema_names() {
     for q in schema::PARTICLE_ELEMENTS {
         expected.extend(element(schema::join(h5::PARTICLES, q.name)));
     }
-    for b in [h5::EDGES, h5::OFFSET] {
+    for b in [h5::EDGES, h5::OFFSET, h5::TOTAL_OFFSET] {
         expected.extend(element(schema::join(&schema::join(h5::PARTICLES, h5::BOX), b)));
     }
     for q in schema::SCALARS.iter().chain(&schema::TENSORS) {
         expected.extend(element(schema::join(h5::OBSERVABLES, q.name)));
     }
     expected.extend(element(schema::join(h5::OBSERVABLES, h5::STRAIN)));
+    for q in schema::CONTACT_FIELDS {
+        expected.push(schema::join(h5::CONTACTS, q.name));
+    }
+    expected.extend(element(schema::join(h5::CONTACTS, h5::CONTACT_COUNT)));
     expected.push(schema::join(h5::PARAMETERS, h5::CONFIG));
     let results = schema::results(ProtocolKind::Shear);
     for r in results.iter().filter(|r| r.kind != ResultKind::Attribute) {

@@ -27,7 +27,7 @@ from ._core import (
     simd_paths,
 )
 from .errors import InvalidParameterError, SimulationError, SpherocylError
-from .io import RunFile, Snapshot, axes_from_quaternions
+from .io import RunFile, Snapshot, Trajectory, axes_from_quaternions
 from .io import open  # noqa: A004 (reads a run file)
 from .io import universe
 from .runs import build_config, compress, default_config, plan, pressure_shear, resume, shear
@@ -41,6 +41,7 @@ __all__ = [
     "Snapshot",
     "SpherocylError",
     "System",
+    "Trajectory",
     "__version__",
     "axes_from_quaternions",
     "simd_paths",

@@ -1,4 +1,4 @@
-"""Run files in the analysis tools of the field: MDAnalysis and pandas.
+"""Run files in the analysis tools of the field: MDAnalysis, pandas and OVITO (contact bonds).
 
 >>> u = spherocyl.universe("run.h5")              # doctest: +SKIP
 >>> for ts in u.trajectory:                        # doctest: +SKIP
@@ -117,3 +117,37 @@ def universe(run: "RunFile") -> "MDAnalysis.Universe":
 
 
 __all__ = ["frame", "universe"]
+
+
+def contact_bonds(run: "RunFile"):
+    """An OVITO Python modifier that adds the contact network of each snapshot as bonds, for
+    a pipeline over the run's XYZ export (:meth:`RunFile.export_xyz`, whose frame k is
+    snapshot k), so that force chains can be drawn and coloured:
+
+    >>> pipeline = ovito.io.import_file("run.xyz")                # doctest: +SKIP
+    >>> pipeline.modifiers.append(spherocyl.interop.contact_bonds(run))  # doctest: +SKIP
+
+    Each contact (i, j) becomes a bond with ``Topology`` (i, j), the ``Periodic Image`` that
+    takes it to j's image across the (sheared) cell, ``Normal Force`` (the magnitude of the
+    normal force), ``Tangential Force`` (its magnitude), ``Overlap`` and ``Side Contact`` (1
+    where the contact lies on the sides of both particles). A Color coding modifier on
+    ``Normal Force`` then shows the force chains."""
+    from .io import RunFile  # noqa: F401 (the type of ``run``)
+
+    def modify(frame: int, data) -> None:
+        c = run.contacts(frame)
+        pos = np.asarray(data.particles.positions)
+        cell = np.asarray(data.cell[:, :3])  # columns: the edge vectors a, b, c
+        i, j = c["i"], c["j"]
+        # j's image is at r_i - branch: the cell vectors that take j's position there.
+        shift = pos[i] - c["branch"] - pos[j]
+        image = np.rint(np.linalg.solve(cell, shift.T).T).astype(np.int32)
+        bonds = data.particles_.create_bonds(count=len(i))
+        bonds.create_property("Topology", data=np.stack([i, j], axis=1))
+        bonds.create_property("Periodic Image", data=image)
+        bonds.create_property("Normal Force", data=np.linalg.norm(c["normal_force"], axis=1))
+        bonds.create_property("Tangential Force", data=np.linalg.norm(c["tangential_force"], axis=1))
+        bonds.create_property("Overlap", data=c["overlap"])
+        bonds.create_property("Side Contact", data=(c["side_i"] & c["side_j"]).astype(np.int32))
+
+    return modify

@@ -50,7 +50,9 @@ class Snapshot:
     ``box/edges`` holds: rows a = (Lx, 0, 0), b = (tilt, Ly, 0), c = (0, 0, Lz), the tilt being
     the offset brought into [-Lx/2, Lx/2) (for freud, ``freud.box.Box.from_matrix(cell.T)``).
     Positions are wrapped into the box [0, Lx) x [0, Ly) x [0, Lz), which any periodic reader
-    accepts with the cell.
+    accepts with the cell. ``total_offset`` is the total x shift D of the image above since
+    the start (the offset plus its whole turns of Lx; None in files of earlier versions), with
+    which :attr:`unwrapped` undoes every crossing.
     """
 
     step: int
@@ -66,11 +68,47 @@ class Snapshot:
     species: np.ndarray
     diameters: np.ndarray
     lengths: np.ndarray
+    total_offset: float | None = None
 
     @property
     def axes(self) -> np.ndarray:
         """Spine axes u (N, 3)."""
         return axes_from_quaternions(self.quaternions)
+
+    @property
+    def unwrapped(self) -> np.ndarray:
+        """Unwrapped positions (N, 3): each particle's position in the infinite lattice of
+        sheared images, ``r + (n_x Lx + n_y D, n_y Ly, n_z Lz)`` with the image counters n and
+        the total offset D (``_core.unwrap_positions``, the engine's definition). Continuous in
+        time across every crossing of the box, the sheared boundary included; its time
+        derivative is the stored (box) velocity plus the velocity ``n_y gd Ly`` of the image
+        the particle is in."""
+        if self.total_offset is None:
+            raise InvalidParameterError(
+                "this snapshot comes from a run file of an earlier version, which does not store "
+                f"box/{_P['total_offset']}: its trajectories cannot be unwrapped across the sheared boundary"
+            )
+        return _core.unwrap_positions(self.positions, self.images, self.total_offset, tuple(self.box))
+
+
+@dataclass
+class Trajectory:
+    """Every snapshot of a run, unwrapped (:meth:`RunFile.trajectory`); arrays over frames.
+
+    ``unwrapped`` (F, N, 3) are the positions in the infinite lattice of sheared images
+    (:attr:`Snapshot.unwrapped`), ``velocities`` (F, N, 3) their time derivatives (the stored
+    velocity plus ``n_y gd Ly`` of the particle's image), ``strain`` (F,) the shear strain of
+    each frame counted from the first (``(D_k - D_0) / Ly`` with the total offset D, exact at
+    fixed volume), ``box`` (F, 3) the box lengths; the particle order is the run's.
+    """
+
+    step: np.ndarray
+    time: np.ndarray
+    strain: np.ndarray
+    box: np.ndarray
+    unwrapped: np.ndarray
+    velocities: np.ndarray
+    shear_rate: float
 
 
 @dataclass
@@ -125,22 +163,104 @@ class RunFile:
         orientations and the spherocylinder shape. Returns the number of frames."""
         return _core.export_xyz(self.path, os.fspath(out), overwrite)
 
-    def snapshot(self, k: int = -1) -> Snapshot:
-        """Snapshot ``k`` (negative counts from the end)."""
+    def unwrapped(self, k: int = -1) -> np.ndarray:
+        """Unwrapped positions (N, 3) of snapshot ``k`` (:attr:`Snapshot.unwrapped`)."""
+        return self.snapshot(k).unwrapped
+
+    def trajectory(self) -> Trajectory:
+        """Every snapshot unwrapped, with the velocities of the unwrapped frame and the strain
+        of each frame (:class:`Trajectory`), for mean-squared and non-affine displacements
+        (:func:`spherocyl.analysis.non_affine_displacements`,
+        :func:`spherocyl.analysis.mean_squared_displacement`)."""
         import h5py
 
+        if self.snapshots == 0:
+            raise InvalidParameterError(f"{self.path}: the run file holds no snapshot")
+        rate = float(self.config.get("dynamics", {}).get("shear_rate", 0.0))
+        with h5py.File(self.path, "r") as f:
+            p = f[_P["particles"]]
+            bx = p[_P["box"]]
+            if _P["total_offset"] not in bx:
+                raise InvalidParameterError(
+                    f"{self.path}: a run file of an earlier version (no box/{_P['total_offset']}): "
+                    "its trajectories cannot be unwrapped across the sheared boundary"
+                )
+            value = _P["value"]
+            d = bx[_path(_P["total_offset"], value)][...]
+            edges = bx[_path(_P["edges"], value)][...]
+            lengths = np.array([np.diag(e) for e in edges]) if edges.ndim == 3 else edges
+            pos = p[_path("position", value)][...]
+            img = p[_path("image", value)][...]
+            vel = p[_path("velocity", value)][...]
+            step = p[_path("position", _P["step"])][...]
+            time = p[_path("position", _P["time"])][...]
+        unwrapped = np.stack(
+            [_core.unwrap_positions(pos[k], img[k], float(d[k]), tuple(lengths[k])) for k in range(len(pos))]
+        )
+        # The image n_y moves with n_y gd Ly relative to the box.
+        vel = vel.copy()
+        vel[..., 0] += img[..., 1] * (rate * lengths[:, None, 1])
+        return Trajectory(
+            step=step,
+            time=time,
+            strain=(d - d[0]) / lengths[:, 1],
+            box=lengths,
+            unwrapped=unwrapped,
+            velocities=vel,
+            shear_rate=rate,
+        )
+
+    def contacts(self, k: int = -1) -> dict[str, np.ndarray]:
+        """The contact network of snapshot ``k`` (negative counts from the end): the arrays of
+        :meth:`spherocyl.Simulation.contacts`, with the same names, dtypes and conventions
+        (``i < j``; ``point``, ``normal``, ``overlap``, ``normal_force``, ``tangential_force``
+        (forces on i), ``history``, ``branch`` (r_i - r_j', images included), ``side_i``,
+        ``side_j``, ``sliding``); units and meanings are in ``SCHEMA["contacts"]``."""
+        import h5py
+
+        k = self._snapshot_index(k)
+        with h5py.File(self.path, "r") as f:
+            if _P["contacts"] not in f:
+                raise InvalidParameterError(
+                    f"{self.path}: a run file of an earlier version (no /{_P['contacts']}): it holds no contact network"
+                )
+            g = f[_P["contacts"]]
+            counts = g[_path(_P["contact_count"], _P["value"])][...]
+            if k >= len(counts):
+                raise InvalidParameterError(f"{self.path}: snapshot {k} has no contact network (the run stopped while writing it)")
+            start = int(counts[:k].sum())
+            rows = slice(start, start + int(counts[k]))
+            out: dict[str, np.ndarray] = {}
+            for q in SCHEMA["contacts"]:
+                v = g[q["name"]][rows]
+                if q["name"] in ("i", "j"):
+                    v = v.astype(np.int64)
+                elif v.dtype == np.uint8:
+                    v = v.astype(bool)
+                out[q["name"]] = v
+            return out
+
+    def _snapshot_index(self, k: int) -> int:
         if self.snapshots == 0:
             raise InvalidParameterError(f"{self.path}: the run file holds no snapshot")
         if not -self.snapshots <= k < self.snapshots:
             raise InvalidParameterError(
                 f"snapshot index {k} out of range: allowed -{self.snapshots} <= k < {self.snapshots}"
             )
-        k %= self.snapshots
+        return k % self.snapshots
+
+    def snapshot(self, k: int = -1) -> Snapshot:
+        """Snapshot ``k`` (negative counts from the end)."""
+        import h5py
+
+        k = self._snapshot_index(k)
         with h5py.File(self.path, "r") as f:
             p = f[_P["particles"]]
             v = {name: p[name][_P["value"]][k] for name in PARTICLE_ELEMENTS}
             bx = p[_P["box"]]
             offset = float(bx[_path(_P["offset"], _P["value"])][k])
+            total = _path(_P["total_offset"], _P["value"])
+            total_offset = float(bx[total][k]) if total in bx else None
             box, cell = _box_and_cell(bx[_path(_P["edges"], _P["value"])][k], offset)
             return Snapshot(
                 step=int(p[_path("position", _P["step"])][k]),
@@ -156,6 +276,7 @@ class RunFile:
                 species=v["species"],
                 diameters=v["diameter"],
                 lengths=v["length"],
+                total_offset=total_offset,
             )
 
 

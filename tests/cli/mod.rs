@@ -60,6 +60,10 @@ pub fn dataset_bits(path: &Path) -> Vec<(String, Vec<u64>)> {
                         .iter()
                         .map(|&x| x as i64 as u64)
                         .collect()
+                } else if dt.is::<u32>() {
+                    d.read_raw::<u32>().unwrap().iter().map(|&x| x as u64).collect()
+                } else if dt.is::<u8>() {
+                    d.read_raw::<u8>().unwrap().iter().map(|&x| x as u64).collect()
                 } else {
                     // Text (the configuration): compare its bytes.
                     let t: hdf5::types::VarLenUnicode = d.read_scalar().unwrap();

@@ -33,6 +33,9 @@ pub struct SimulationCheckpoint {
     pub lengths: [f64; 3],
     /// Lees-Edwards offset.
     pub offset: f64,
+    /// Whole turns of the Lees-Edwards offset (0 in checkpoints of earlier versions).
+    #[serde(default)]
+    pub offset_turns: i64,
     /// Strain path `sum |gd| dt` of the box.
     pub strain_path: f64,
     /// Box scaling not yet applied.
@@ -104,6 +107,7 @@ impl Simulation {
             strain: self.strain,
             lengths: self.domain.lengths,
             offset: self.domain.offset,
+            offset_turns: self.domain.turns,
             strain_path: self.domain.strain_path,
             pending_scale: self.pending_scale,
             mass: s.mass,
@@ -184,6 +188,7 @@ impl Simulation {
         }
         let mut domain = LeesEdwardsBox::new(c.lengths, c.params.shear_rate)?;
         domain.offset = c.offset;
+        domain.turns = c.offset_turns;
         domain.strain_path = c.strain_path;
         let state = ParticleState {
             position: from_v3(&c.position),

@@ -27,8 +27,10 @@ pub struct ParticleState {
     /// `(1/I_par, 1/I_perp)` of each particle.
     pub(crate) inv_inertia: Vec<[f64; 2]>,
     pub(crate) mass: f64,
-    /// Periodic image of each particle: box crossings counted per axis since the start (the
-    /// x count excludes the Lees-Edwards shifts of y crossings).
+    /// Periodic image of each particle: box crossings counted per axis since the start, the x
+    /// count such that [`crate::domain::unwrap_position`] with the box's total offset gives
+    /// the particle's position in the infinite sheared lattice
+    /// ([`crate::domain::LeesEdwardsBox::count_crossings`]).
     pub(crate) image: Vec<[i32; 3]>,
 }
 
@@ -278,6 +280,17 @@ impl ParticleState {
     /// Periodic image counters (see the field's doc).
     pub fn images(&self) -> &[[i32; 3]] {
         &self.image
+    }
+
+    /// Unwrapped positions in the box `bx` this state lives in
+    /// ([`crate::domain::unwrap_position`]).
+    pub fn unwrapped_positions(&self, bx: &crate::domain::LeesEdwardsBox) -> Vec<[f64; 3]> {
+        let (d, l) = (bx.total_offset(), bx.lengths());
+        self.position
+            .iter()
+            .zip(&self.image)
+            .map(|(r, &k)| crate::domain::unwrap_position([r.x, r.y, r.z], k, d, l))
+            .collect()
     }
 
     /// Positions as plain arrays `[x, y, z]` (the layout [`ParticleState::from_arrays`] takes).

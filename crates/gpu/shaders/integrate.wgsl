@@ -27,11 +27,16 @@ fn first_kick_drift(i: u32, b: u32, v0: vec3<real>, j0: vec3<real>, f: vec3<real
     r += dr;
     let d = disp[i].xyz + peculiar;
     disp[i] = vec4<real>(d, 0.0);
-    let wr = wrap_image(b, next_offset(b), r, v);
+    let off = next_offset(b);
+    let wr = wrap_image(b, off.offset, r, v);
     pos[i] = vec4<real>(wr.r, 0.0);
     vel[i] = vec4<real>(wr.v, 0.0);
     angm[i] = vec4<real>(j, 0.0);
-    if (any(wr.k != vec3<i32>(0))) { image[i] = image[i] + vec4<i32>(wr.k, 0); }
+    // LeesEdwardsBox::count_crossings.
+    if (any(wr.k != vec3<i32>(0))) {
+        let k = vec3<i32>(wr.k.x - wr.k.y * i32(off.turns), wr.k.y, wr.k.z);
+        image[i] = image[i] + vec4<i32>(k, 0);
+    }
     var u = axis[i].xyz;
     if (sysi[b].spheres != 0u) {
         angv[i] = vec4<real>(j * sh.w, 0.0);

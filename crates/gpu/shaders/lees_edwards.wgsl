@@ -43,7 +43,7 @@ struct Wrapped { r: vec3<real>, v: vec3<real>, k: vec3<i32>, }
 
 // LeesEdwardsBox::wrap_image with the offset `off`: wraps r into the box with the
 // Lees-Edwards shift of x and v_x, returning the box lengths subtracted per axis (x without
-// the offset shifts).
+// the offset shifts; LeesEdwardsBox::count_crossings turns them into image counts).
 fn wrap_image(b: u32, off: real, r0: vec3<real>, v0: vec3<real>) -> Wrapped {
     let s = sys[b];
     if (r0.x >= 0.0 && r0.x < s.lx && r0.y >= 0.0 && r0.y < s.ly && r0.z >= 0.0 && r0.z < s.lz) {
@@ -83,25 +83,34 @@ fn wrap_x(b: u32, x: real) -> real {
     return w;
 }
 
-// LeesEdwardsBox::advance: the offset after this step, from the offset of the last one. The
-// first kernel of a step (which wraps the drifted positions) and `decide` (which stores it)
-// compute the same value.
-fn next_offset(b: u32) -> real {
+struct Offset { offset: real, turns: real, }
+
+// LeesEdwardsBox::advance: the offset after this step, from the offset of the last one, and
+// its whole turns. The first kernel of a step (which wraps the drifted positions) and `decide`
+// (which stores it) compute the same value.
+fn next_offset(b: u32) -> Offset {
     let s = sys[b];
-    var o: real;
+    var o0: real;
+    var turns: real;
     if (OFFSET_FROM_BASE) {
         // f32: increments far below the offset's ulp would vanish from a running sum; count
         // them from the exact offset the host wrote at the start of the submission instead.
         let k = atomicLoad(&flags[FLAGS * b + FLAG_BASE_STEPS]) + 1u;
-        o = dynr[b].offset_base + real(k) * s.shift_per_step;
-        o -= s.lx * floor(o * s.inv_lx);
+        o0 = dynr[b].offset_base + real(k) * s.shift_per_step;
+        turns = dynr[b].turns_base;
     } else {
         // f64: exactly the core's arithmetic (LeesEdwardsBox::advance).
-        o = dynr[b].offset + s.shift_per_step;
-        if (o >= s.lx) { o -= s.lx; } else if (o < 0.0) { o += s.lx; }
+        o0 = dynr[b].offset + s.shift_per_step;
+        turns = dynr[b].turns;
     }
+    var o = o0;
+    if (OFFSET_FROM_BASE) {
+        o -= s.lx * floor(o * s.inv_lx);
+    } else if (o >= s.lx) { o -= s.lx; } else if (o < 0.0) { o += s.lx; }
     if (o >= s.lx || o < 0.0) { o = 0.0; }
-    return o;
+    // The whole box lengths the wrap took off.
+    turns += round((o0 - o) * s.inv_lx);
+    return Offset(o, turns);
 }
 
 // One step of the box of system b (run by `decide` once the step's drift is done): the offset,
@@ -109,7 +118,8 @@ fn next_offset(b: u32) -> real {
 fn advance_box(b: u32) {
     let o = next_offset(b);
     if (OFFSET_FROM_BASE) { atomicAdd(&flags[FLAGS * b + FLAG_BASE_STEPS], 1u); }
-    dynr[b].offset = o;
+    dynr[b].offset = o.offset;
+    dynr[b].turns = o.turns;
     dynr[b].since_build += sys[b].dgamma_abs;
     if (ctl.record != 0u) {
         for (var k = 0u; k < BETA_BINS; k++) { atomicStore(&beta[BETA_BINS * b + k], 0u); }

@@ -279,3 +279,36 @@ fn an_outgrown_neighbour_row_stops_the_system_with_a_named_error() {
     let e = gpu.download(0).unwrap_err().to_string();
     assert!(e.contains("row capacity"), "{e}");
 }
+
+/// The device counts the whole turns of the offset as the core does, and adds them to the x
+/// image counts of particles crossing the sheared boundary, so that the unwrapped positions
+/// agree (they are continuous, so they agree even for a particle that crossed one step apart
+/// by rounding). The offset starts just below Lx and turns within the first step.
+#[test]
+fn unwrapped_positions_and_offset_turns_follow_the_core() {
+    for precision in [Precision::F64, Precision::F32] {
+        let ctx = common::context(precision);
+        let sim = common::sheared(300, 1.0, 0.55, 1.0, 1e-1, 6, 100);
+        let mut c = sim.checkpoint();
+        c.offset = c.lengths[0] - 1e-3;
+        let mut cpu = Simulation::restore(c).unwrap();
+        let opts = EnsembleOptions { precision, ..Default::default() };
+        let mut gpu = GpuEnsemble::new(&ctx, &[&cpu], opts).unwrap();
+        cpu.run(400).unwrap();
+        gpu.run(400).unwrap();
+        let got = gpu.download(0).unwrap();
+        assert!(cpu.domain().turns() >= 1);
+        assert_eq!(got.domain().turns(), cpu.domain().turns(), "{precision:?}: the same turns");
+        let crossed = cpu.state().images().iter().filter(|k| k[1] != 0).count();
+        assert!(crossed >= 1, "{precision:?}: no particle crossed the sheared boundary");
+        let (a, b) = (cpu.state().unwrapped_positions(cpu.domain()), got.state().unwrapped_positions(got.domain()));
+        let d = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (Vector3::from(*x) - Vector3::from(*y)).norm())
+            .fold(0.0, f64::max);
+        let tol = if precision == Precision::F64 { 1e-9 } else { 1e-2 };
+        println!("{precision:?}: {crossed} particles in another y image, unwrapped positions within {d:.1e}");
+        assert!(d < tol, "{precision:?}: unwrapped positions differ by {d}");
+    }
+}

@@ -170,6 +170,56 @@ pub fn contact_classes<'py>(
 }
 
 
+/// Fabric tensor `<n n^T>` (3, 3) of contact normals `normals` (M, 3), one per touching pair
+/// (normalised; zero rows refused): the engine's `observables::fabric_tensor`, the zero matrix
+/// for no contact.
+#[pyfunction]
+pub fn fabric_tensor<'py>(py: Python<'py>, normals: &Bound<'py, PyAny>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+    let n = axes(py, normals, "normals")?;
+    Ok(matrix(py, &spherocyl_core::observables::fabric_tensor_of_normals(n)))
+}
+
+/// Unwrapped positions (N, 3) of particles at `positions` in the box of `box` lengths, with
+/// image counters `images` (N, 3) and the box's total offset `total_offset` (the run file's
+/// `box/lees_edwards_total_offset`): `r + (n_x Lx + n_y D, n_y Ly, n_z Lz)`.
+#[pyfunction]
+pub fn unwrap_positions<'py>(
+    py: Python<'py>,
+    positions: &Bound<'py, PyAny>,
+    images: &Bound<'py, PyAny>,
+    total_offset: f64,
+    r#box: (f64, f64, f64),
+) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+    let r = rows::<3>(py, positions, "positions")?;
+    let k = rows::<3>(py, images, "images")?;
+    if k.len() != r.len() {
+        return Err(invalid(
+            py,
+            format!("`images` has {} rows, `positions` {}: allowed: one row per particle", k.len(), r.len()),
+        ));
+    }
+    let mut counts = Vec::with_capacity(k.len());
+    for (i, row) in k.iter().enumerate() {
+        if !row.iter().all(|c| c.fract() == 0.0 && c.abs() <= i32::MAX as f64) {
+            return Err(invalid(py, format!("`images` row {i} = {row:?}: allowed: whole numbers (32-bit)")));
+        }
+        counts.push(row.map(|c| c as i32));
+    }
+    let lengths = [r#box.0, r#box.1, r#box.2];
+    if !(total_offset.is_finite() && lengths.iter().all(|l| l.is_finite() && *l > 0.0)) {
+        return Err(invalid(
+            py,
+            format!("`total_offset` = {total_offset}, `box` = {lengths:?}: allowed: finite, box lengths > 0"),
+        ));
+    }
+    let out: Vec<[f64; 3]> = r
+        .iter()
+        .zip(&counts)
+        .map(|(&p, &n)| spherocyl_core::domain::unwrap_position(p, n, total_offset, lengths))
+        .collect();
+    Ok(crate::convert::rows_array(py, &out))
+}
+
 /// The standard triclinic cell of a Lees-Edwards box of `box` lengths and `offset`, as the run
 /// file's `box/edges` holds it: rows `a = (Lx, 0, 0)`, `b = (tilt, Ly, 0)`, `c = (0, 0, Lz)`,
 /// the tilt being the offset brought into `[-Lx/2, Lx/2)`.

@@ -63,6 +63,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(functions::jamming_density, m)?)?;
     m.add_function(wrap_pyfunction!(functions::contact_classes, m)?)?;
     m.add_function(wrap_pyfunction!(functions::triclinic_cell, m)?)?;
+    m.add_function(wrap_pyfunction!(functions::unwrap_positions, m)?)?;
+    m.add_function(wrap_pyfunction!(functions::fabric_tensor, m)?)?;
     m.add_function(wrap_pyfunction!(runs::run_protocol, m)?)?;
     m.add_function(wrap_pyfunction!(runs::resume, m)?)?;
     m.add_function(wrap_pyfunction!(runs::run_point, m)?)?;

@@ -384,6 +384,9 @@ pub fn schema(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
         ("box", h5::BOX),
         ("edges", h5::EDGES),
         ("offset", h5::OFFSET),
+        ("total_offset", h5::TOTAL_OFFSET),
+        ("contacts", h5::CONTACTS),
+        ("contact_count", h5::CONTACT_COUNT),
         ("observables", h5::OBSERVABLES),
         ("strain", h5::STRAIN),
         ("stages", h5::STAGES),
@@ -405,6 +408,7 @@ pub fn schema(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     d.set_item("scalars", quantities(py, &run_schema::SCALARS)?)?;
     d.set_item("tensors", quantities(py, &run_schema::TENSORS)?)?;
     d.set_item("stages", quantities(py, &run_schema::STAGE_FIELDS)?)?;
+    d.set_item("contacts", quantities(py, &run_schema::CONTACT_FIELDS)?)?;
     let results = PyDict::new(py);
     for kind in [ProtocolKind::Shear, ProtocolKind::PressureShear, ProtocolKind::Compress] {
         let list = PyList::empty(py);

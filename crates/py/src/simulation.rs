@@ -200,18 +200,76 @@ impl PySimulation {
         })
     }
 
+    /// Saves everything the next steps depend on (particles, forces of the last evaluation,
+    /// box and offset, the neighbour list with every tangential history spring) to `path`
+    /// (HDF5 with a SHA-256 digest, replaced atomically); `Simulation.load(path)` continues
+    /// bit for bit as this simulation would. An existing file is refused unless `overwrite`.
+    #[pyo3(signature = (path, overwrite=false))]
+    fn save(&mut self, py: Python<'_>, path: std::path::PathBuf, overwrite: bool) -> PyResult<()> {
+        if path.exists() && !overwrite {
+            return Err(crate::convert::invalid(
+                py,
+                format!("{} exists: pass overwrite=True to replace it", path.display()),
+            ));
+        }
+        self.sync_mirror(py)?;
+        let c = self.sim.checkpoint();
+        py.detach(|| spherocyl_run::io::write_state(&path, &c))
+            .map_err(|e| run_err(py, e.into()))
+    }
+
+    /// The simulation saved at `path` by `Simulation.save`, on `backend` ("cpu" or "gpu", in
+    /// `precision` "f64" or "f32"): its next steps are those the saved one would have taken.
+    #[staticmethod]
+    #[pyo3(signature = (path, backend="cpu", precision="f64", row_capacity=None))]
+    fn load(
+        py: Python<'_>,
+        path: std::path::PathBuf,
+        backend: &str,
+        precision: &str,
+        row_capacity: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let backend = backend_of(py, backend, precision)?;
+        let row_capacity = count(py, row_capacity, "row_capacity", None, 1, u32::MAX as u64)?.map(|k| k as u32);
+        let c = py
+            .detach(|| spherocyl_run::io::read_state(&path))
+            .map_err(|e| run_err(py, e.into()))?;
+        let sim = Simulation::restore(c).map_err(|e| core_err(py, e))?;
+        let _ = row_capacity;
+        #[cfg(feature = "gpu")]
+        let gpu = match backend {
+            Backend::Cpu => None,
+            Backend::Gpu(precision) => {
+                let ctx = spherocyl_run::backend::gpu_context(precision).map_err(|e| run_err(py, e))?;
+                let options = spherocyl_run::gpu::EnsembleOptions { precision, row_capacity, ..Default::default() };
+                Some(Box::new(GpuSimulation::new(ctx, sim.clone(), options).map_err(|e| run_err(py, e.into()))?))
+            }
+        };
+        #[cfg(not(feature = "gpu"))]
+        let Backend::Cpu = backend;
+        Ok(PySimulation {
+            sim,
+            #[cfg(feature = "gpu")]
+            gpu,
+            gpu_obs: None,
+        })
+    }
+
     /// Advances `steps` steps, or `strain` strain units, sampling every `sample_every` steps
     /// (default: 100 samples). The GIL is released while stepping; Ctrl-C raises
     /// KeyboardInterrupt between two chunks of steps, with the state intact. Returns the
-    /// samples as a dict of numpy arrays.
-    #[pyo3(signature = (steps=None, strain=None, sample_every=None, progress=true))]
+    /// samples as a dict of numpy arrays. `progress`: None or True shows the engine's bar on a
+    /// terminal and, in a notebook or a pipe, a tqdm bar (a line per few seconds without
+    /// tqdm; `spherocyl.progress`); False shows nothing; an object with `start`, `update`,
+    /// `note` and `close` receives the reports.
+    #[pyo3(signature = (steps=None, strain=None, sample_every=None, progress=None))]
     fn run<'py>(
         &mut self,
         py: Python<'py>,
         steps: Option<&Bound<'_, PyAny>>,
         strain: Option<f64>,
         sample_every: Option<&Bound<'_, PyAny>>,
-        progress: bool,
+        progress: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let steps = count(py, steps, "steps", None, 1, u64::MAX)?;
         let sample_every = count(py, sample_every, "sample_every", None, 1, u64::MAX)?;
@@ -220,11 +278,7 @@ impl PySimulation {
         let every = sample_every.unwrap_or((total / 100).max(1));
         let n = self.sim.state().len();
         let (poll, interrupt) = PythonInterrupt::new();
-        let mut sink: Box<dyn ProgressSink + Send> = if progress {
-            Box::new(Bar::default())
-        } else {
-            Box::new(Silent)
-        };
+        let mut sink: Box<dyn ProgressSink + Send> = progress_sink(py, progress)?;
         let engine = self.engine();
         let result = py.detach(|| -> Result<(Outcome, Vec<Sample>), RunError> {
             let mut job = Sampling::new(engine, n, total, every)?;
@@ -343,6 +397,18 @@ impl PySimulation {
     fn offset(&self) -> f64 {
         self.sim.domain().offset()
     }
+    /// Total x shift D of the image above since the box was made (the offset plus its whole
+    /// turns of Lx): the unwrapped position is r + (n_x Lx + n_y D, n_y Ly, n_z Lz).
+    #[getter]
+    fn total_offset(&self) -> f64 {
+        self.sim.domain().total_offset()
+    }
+    /// Unwrapped positions (N, 3): each particle's position in the infinite lattice of
+    /// sheared images, continuous in time across every boundary crossing.
+    #[getter]
+    fn unwrapped_positions<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray2<f64>> {
+        rows_array(py, &self.sim.state().unwrapped_positions(self.sim.domain()))
+    }
     /// Steps done.
     #[getter]
     fn step(&self) -> u64 {
@@ -451,35 +517,90 @@ impl PySimulation {
     }
 }
 
+/// Reports of a run to a Python object with the methods of `spherocyl.progress.LineProgress`
+/// (`start`, `update`, `note`, `close`), called with the GIL taken again; at most one update
+/// every 0.2 s reaches Python. A failing call is dropped (progress never stops a run).
+struct PyProgress {
+    target: Py<PyAny>,
+    last: Option<std::time::Instant>,
+}
+
+impl PyProgress {
+    fn call(&self, method: &str, args: impl for<'py> pyo3::call::PyCallArgs<'py>) {
+        Python::attach(|py| {
+            if let Err(e) = self.target.call_method1(py, method, args) {
+                e.print(py);
+            }
+        });
+    }
+}
+
+impl ProgressSink for PyProgress {
+    fn note(&mut self, text: &str) {
+        self.call("note", (text.to_string(),));
+    }
+    fn start(&mut self, p: &spherocyl_run::progress::Progress) {
+        self.call("start", (p.total,));
+    }
+    fn update(&mut self, p: &spherocyl_run::progress::Progress) {
+        for n in &p.notes {
+            self.note(n);
+        }
+        let now = std::time::Instant::now();
+        if p.done < p.total && self.last.is_some_and(|t| now.duration_since(t).as_secs_f64() < 0.2) {
+            return;
+        }
+        self.last = Some(now);
+        self.call("update", (p.done, p.total, p.message.clone()));
+    }
+    fn end(&mut self, finished: bool) {
+        self.call("close", (finished,));
+    }
+}
+
+/// The sink of `progress`: None or True, the engine's bar on a terminal and
+/// `spherocyl.progress.reporter()` elsewhere (notebooks, pipes); False, nothing; an object,
+/// that object.
+fn progress_sink(py: Python<'_>, progress: Option<&Bound<'_, PyAny>>) -> PyResult<Box<dyn ProgressSink + Send>> {
+    let target = match progress {
+        Some(p) if p.is_instance_of::<pyo3::types::PyBool>() && !p.extract::<bool>()? => return Ok(Box::new(Silent)),
+        Some(p) if !p.is_none() && !p.is_instance_of::<pyo3::types::PyBool>() => {
+            for m in ["start", "update", "note", "close"] {
+                if !p.hasattr(m)? {
+                    return Err(crate::convert::invalid(
+                        py,
+                        format!("`progress` has no method `{m}`: allowed: True, False, None or an object with start, update, note and close (spherocyl.progress.LineProgress)"),
+                    ));
+                }
+            }
+            p.clone().unbind()
+        }
+        _ => {
+            let r = py.import("spherocyl.progress")?.call_method0("reporter")?;
+            if r.is_none() {
+                return Ok(Box::new(Bar::default()));
+            }
+            r.unbind()
+        }
+    };
+    Ok(Box::new(PyProgress { target, last: None }))
+}
+
 pub(crate) fn contact_dict<'py>(
     py: Python<'py>,
     cs: &[spherocyl_core::Contact],
     positions: &[Vector3<f64>],
 ) -> PyResult<Bound<'py, PyDict>> {
+    use spherocyl_core::contact::{CONTACT_FIELDS, ContactColumn, contact_columns};
     let d = PyDict::new(py);
-    d.set_item("i", array1(py, cs.iter().map(|c| c.i as i64).collect()))?;
-    d.set_item("j", array1(py, cs.iter().map(|c| c.j as i64).collect()))?;
-    let pts: Vec<Vector3<f64>> = cs
-        .iter()
-        .map(|c| positions[c.i as usize] + c.force.lever_i)
-        .collect();
-    d.set_item("point", vec3_array(py, &pts))?;
-    let v = |f: &dyn Fn(&spherocyl_core::Contact) -> Vector3<f64>| cs.iter().map(f).collect::<Vec<_>>();
-    d.set_item("normal", vec3_array(py, &v(&|c| c.force.normal)))?;
-    d.set_item(
-        "overlap",
-        array1(py, cs.iter().map(|c| c.force.overlap).collect()),
-    )?;
-    d.set_item("normal_force", vec3_array(py, &v(&|c| c.force.f_n)))?;
-    d.set_item("tangential_force", vec3_array(py, &v(&|c| c.force.f_t)))?;
-    d.set_item("history", vec3_array(py, &v(&|c| c.history)))?;
-    d.set_item("branch", vec3_array(py, &v(&|c| c.branch)))?;
-    d.set_item("side_i", array1(py, cs.iter().map(|c| c.side_i).collect()))?;
-    d.set_item("side_j", array1(py, cs.iter().map(|c| c.side_j).collect()))?;
-    d.set_item(
-        "sliding",
-        array1(py, cs.iter().map(|c| c.force.sliding).collect()),
-    )?;
+    for (q, c) in CONTACT_FIELDS.iter().zip(contact_columns(cs, positions)) {
+        match c {
+            ContactColumn::Index(v) => d.set_item(q.name, array1(py, v.into_iter().map(i64::from).collect()))?,
+            ContactColumn::Real(v) => d.set_item(q.name, array1(py, v))?,
+            ContactColumn::Vector(v) => d.set_item(q.name, rows_array(py, &v))?,
+            ContactColumn::Flag(v) => d.set_item(q.name, array1(py, v))?,
+        }
+    }
     Ok(d)
 }
 

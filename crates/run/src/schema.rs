@@ -13,10 +13,15 @@
 //! /particles/all/box        dimension = 3, boundary = periodic x3;
 //!     edges/{step,time,value (n, 3, 3)}: the standard triclinic cell, rows a = (Lx, 0, 0),
 //!     b = (tilt, Ly, 0), c = (0, 0, Lz), tilt = the offset brought into [-Lx/2, Lx/2)
-//!     (files of earlier versions: (n, 3) lengths); lees_edwards_offset/{step,time,value (n,)}
+//!     (files of earlier versions: (n, 3) lengths); lees_edwards_offset/{step,time,value (n,)};
+//!     lees_edwards_total_offset/{step,time,value (n,)}: offset + turns Lx, for unwrapping
+//!     (absent in files of earlier versions)
 //! /particles/all/<PARTICLE_ELEMENTS>/{step, time, value}   one row per snapshot
 //! /observables/<SCALARS | TENSORS (n, 3, 3) | strain>/{step, time, value}   one row per sample
 //! /observables/stages/<STAGE_FIELDS>/{step, time, value}   one row per compression stage
+//! /contacts                 the contact network of every snapshot as one flat table:
+//!     <CONTACT_FIELDS> (M,) or (M, 3), the rows of all snapshots one after the other;
+//!     count/{step,time,value (n,)}: the rows of each snapshot (absent in earlier versions)
 //! /parameters               config (TOML text), protocol, code_version; one group per table
 //!                           with one attribute per key
 //! /results                  SHEAR_RESULTS or COMPRESS_RESULTS, and RUN_ATTRIBUTES
@@ -25,6 +30,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::config::{Config, ProtocolKind};
+pub use spherocyl_core::contact::CONTACT_FIELDS;
 pub use spherocyl_core::protocol::{Quantity, SCALARS, TENSORS};
 
 /// Groups, datasets and attributes of the run file.
@@ -40,6 +46,11 @@ pub mod h5 {
     pub const EDGES: &str = "edges";
     /// Lees-Edwards offset per snapshot, inside [`BOX`].
     pub const OFFSET: &str = "lees_edwards_offset";
+    /// Total x shift `D` of the image above per snapshot (the offset plus its whole turns,
+    /// [`spherocyl_core::domain::LeesEdwardsBox::total_offset`]), inside [`BOX`]: the unwrapped
+    /// position is `r + (n_x Lx + n_y D, n_y Ly, n_z Lz)` with the image counters `n`
+    /// ([`spherocyl_core::domain::unwrap_position`]).
+    pub const TOTAL_OFFSET: &str = "lees_edwards_total_offset";
     /// Time series of samples.
     pub const OBSERVABLES: &str = "observables";
     /// The strain of each sample, inside [`OBSERVABLES`]; written last, so that its length is
@@ -47,6 +58,10 @@ pub mod h5 {
     pub const STRAIN: &str = "strain";
     /// Compression stages, inside [`OBSERVABLES`].
     pub const STAGES: &str = "stages";
+    /// The contact network of every snapshot ([`CONTACT_FIELDS`] as flat datasets).
+    pub const CONTACTS: &str = "contacts";
+    /// The H5MD element of [`CONTACTS`] counting each snapshot's contacts.
+    pub const CONTACT_COUNT: &str = "count";
     /// Configuration and code version.
     pub const PARAMETERS: &str = "parameters";
     /// The configuration as TOML text, inside [`PARAMETERS`].
@@ -81,7 +96,8 @@ pub fn particle_path(name: &str, part: &str) -> String {
     format!("{}/{name}/{part}", h5::PARTICLES)
 }
 
-/// Dataset `part` of the box element `name` ([`h5::EDGES`], [`h5::OFFSET`]).
+/// Dataset `part` of the box element `name` ([`h5::EDGES`], [`h5::OFFSET`],
+/// [`h5::TOTAL_OFFSET`]).
 pub fn box_path(name: &str, part: &str) -> String {
     format!("{}/{}/{name}/{part}", h5::PARTICLES, h5::BOX)
 }
@@ -99,7 +115,7 @@ pub fn stage_path(name: &str, part: &str) -> String {
 /// The time-dependent elements of the particle group, in the order they are written.
 pub const PARTICLE_ELEMENTS: [Quantity; 8] = [
     q("position", "D_s", "centre, wrapped into the box"),
-    q("image", "1", "periodic image counters (x counts leave out the Lees-Edwards shifts)"),
+    q("image", "1", "periodic image counters n: the unwrapped position is r + (n_x Lx + n_y D, n_y Ly, n_z Lz), D the box's lees_edwards_total_offset"),
     q("velocity", "D_s sqrt(k_n/m)", "lab-frame velocity, shear profile included"),
     q("orientation", "1", "unit quaternion [w, x, y, z] rotating the body z axis onto the spine axis"),
     q("angular_velocity", "sqrt(k_n/m)", "space-frame angular velocity, radians per time unit"),

@@ -32,9 +32,14 @@ Frictionless scaling collapse (:mod:`.collapse`): :func:`collapse_coordinates`,
 :func:`collapse_quality`, :func:`fit_scaling_collapse`.
 Alignment (:mod:`.alignment`): :func:`nematic_tensor`, :func:`s2_and_director`,
 :func:`local_alignment`, :func:`beta_xy`, :func:`beta_xy_histogram`, :func:`beta_xy_peak`.
-Contacts (:mod:`.contacts`): :func:`side_end_ratio`.
+Contacts (:mod:`.contacts`): :func:`side_end_ratio`, :func:`fabric_tensor`,
+:func:`normal_force_distribution` (of the contact network :meth:`spherocyl.RunFile.contacts`
+reads).
 Jamming (:mod:`.jamming`): :func:`jamming_density_from_compression`,
 :func:`jamming_density_from_flow_curves`.
+Displacements (:mod:`.displacements`): :func:`non_affine_displacements`,
+:func:`mean_squared_displacement`, :func:`velocity_profile`, of the unwrapped trajectory that
+:meth:`spherocyl.RunFile.trajectory` reads.
 """
 
 from ._arrays import FloatArray, FloatOrArray
@@ -55,7 +60,14 @@ from .collapse import (
     collapse_quality,
     fit_scaling_collapse,
 )
-from .contacts import side_end_ratio
+from .contacts import ForceDistribution, fabric_tensor, normal_force_distribution, side_end_ratio
+from .displacements import (
+    MeanSquaredDisplacement,
+    VelocityProfile,
+    mean_squared_displacement,
+    non_affine_displacements,
+    velocity_profile,
+)
 from .flow_curves import (
     BAGNOLD_EXPONENT,
     HerschelBulkleyFit,
@@ -77,10 +89,13 @@ __all__ = [
     "BetaHistogram",
     "CollapseCoordinates",
     "FlowCurveJammingFit",
+    "ForceDistribution",
     "HerschelBulkleyFit",
     "LocalExponent",
+    "MeanSquaredDisplacement",
     "NematicOrder",
     "ScalingCollapseFit",
+    "VelocityProfile",
     "ViscosityCurve",
     "bagnold_viscosity",
     "beta_xy",
@@ -89,14 +104,19 @@ __all__ = [
     "collapse_coordinates",
     "collapse_quality",
     "eta_vs_sigma",
+    "fabric_tensor",
     "fit_herschel_bulkley",
     "fit_scaling_collapse",
     "jamming_density_from_compression",
     "jamming_density_from_flow_curves",
     "local_alignment",
     "local_exponent",
+    "mean_squared_displacement",
     "nematic_tensor",
+    "non_affine_displacements",
+    "normal_force_distribution",
     "s2_and_director",
     "side_end_ratio",
     "thickening_onset_stress",
+    "velocity_profile",
 ]

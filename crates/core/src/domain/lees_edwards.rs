@@ -4,6 +4,13 @@
 //! x by the offset `Delta = gd Ly t (mod Lx)` and moves with `+gd Ly` in x; the one below by
 //! `-Delta` and `-gd Ly`. A particle that leaves through the top re-enters at the bottom with
 //! `x -= Delta` and `v_x -= gd Ly` (and the reverse through the bottom).
+//!
+//! Unwrapping: the box counts the whole turns of the offset (`D = Delta + turns Lx` is the
+//! total shift `sum gd Ly dt` of the image above), and the image counters of a particle are
+//! kept such that `r + (n_x Lx + n_y D, n_y Ly, n_z Lz)` ([`unwrap_position`]) is its position
+//! in the infinite sheared lattice of images: continuous in time, moving with the particle's
+//! velocity plus the velocity `n_y gd Ly` of the image it is in (the convention of LAMMPS'
+//! image flags with a tilted box).
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -18,6 +25,10 @@ pub struct LeesEdwardsBox {
     pub(crate) inverse: [f64; 3],
     pub(crate) shear_rate: f64,
     pub(crate) offset: f64,
+    /// Whole turns of the offset since the box was made: the total shift of the image above is
+    /// `offset + turns Lx`.
+    #[serde(default)]
+    pub(crate) turns: i64,
     /// Strain path `sum |gd| dt`, for the neighbour-list criterion (it grows whatever the sign
     /// of the shear rate, so a reversal cannot hide a shift).
     #[serde(default)]
@@ -58,6 +69,7 @@ impl LeesEdwardsBox {
             inverse: lengths.map(|l| 1.0 / l),
             shear_rate,
             offset: 0.0,
+            turns: 0,
             strain_path: 0.0,
         })
     }
@@ -91,13 +103,33 @@ impl LeesEdwardsBox {
         self.offset
     }
 
+    /// Whole turns of the offset since the box was made (see [`LeesEdwardsBox::total_offset`]).
+    #[inline]
+    pub fn turns(&self) -> i64 {
+        self.turns
+    }
+
+    /// Total x shift `D = offset + turns Lx` of the image above since the box was made
+    /// (`sum gd Ly dt`, not wrapped): what [`unwrap_position`] adds per y image.
+    #[inline]
+    pub fn total_offset(&self) -> f64 {
+        self.offset + self.turns as f64 * self.lengths[0]
+    }
+
+    /// Sets the whole turns of the offset (for states read back from a file).
+    pub fn with_turns(mut self, turns: i64) -> Self {
+        self.turns = turns;
+        self
+    }
+
     /// Strain path since the box was made, `sum |gd| dt`.
     #[inline]
     pub fn strain_path(&self) -> f64 {
         self.strain_path
     }
 
-    /// Sets the offset, wrapped into `[0, Lx)` (for states read back from a file).
+    /// Sets the offset, wrapped into `[0, Lx)` (for states read back from a file); the turns
+    /// are left as they are.
     pub fn with_offset(mut self, offset: f64) -> Self {
         self.offset = offset.rem_euclid(self.lengths[0]);
         if self.offset >= self.lengths[0] {
@@ -135,10 +167,14 @@ impl LeesEdwardsBox {
     pub fn advance(&mut self, dt: f64) {
         let d = self.shear_rate * self.lengths[1] * dt;
         self.strain_path += (self.shear_rate * dt).abs();
-        self.offset = (self.offset + d).rem_euclid(self.lengths[0]);
-        if self.offset >= self.lengths[0] {
+        let lx = self.lengths[0];
+        let o = self.offset + d;
+        self.offset = o.rem_euclid(lx);
+        if self.offset >= lx {
             self.offset = 0.0;
         }
+        // The whole box lengths the wrap took off (0 when it took none: then o is the offset).
+        self.turns += ((o - self.offset) / lx).round() as i64;
     }
 
     /// Scales the box (and the offset) by `factor` in every direction.
@@ -146,7 +182,8 @@ impl LeesEdwardsBox {
         self.scale_axes([factor; 3]);
     }
 
-    /// Scales each box length by its own factor; the offset (an x distance) scales with x.
+    /// Scales each box length by its own factor; the offset (an x distance) scales with x, and
+    /// so does the total offset (the turns stay).
     pub fn scale_axes(&mut self, factors: [f64; 3]) {
         for (l, f) in self.lengths.iter_mut().zip(factors) {
             *l *= f;
@@ -169,6 +206,16 @@ impl LeesEdwardsBox {
         let nx = ((r0.x - ny * self.offset - r.x) * self.inverse[0]).round();
         let nz = ((r0.z - r.z) * self.inverse[2]).round();
         [nx as i32, ny as i32, nz as i32]
+    }
+
+    /// Adds the crossings `k` that [`LeesEdwardsBox::wrap_image`] returned to a particle's image
+    /// counters, in the convention of [`unwrap_position`]: a y crossing moved x by the offset
+    /// `D - turns Lx`, so the x count also takes off `k_y turns`.
+    #[inline]
+    pub fn count_crossings(&self, k: [i32; 3], image: &mut [i32; 3]) {
+        image[0] += k[0] - k[1] * self.turns as i32;
+        image[1] += k[1];
+        image[2] += k[2];
     }
 
     /// Wraps a position into the box, applying the Lees-Edwards shift to x and `vx`.
@@ -299,6 +346,19 @@ pub fn triclinic_cell(lengths: [f64; 3], offset: f64) -> [[f64; 3]; 3] {
     [[lx, 0.0, 0.0], [triclinic_tilt(offset, lx), ly, 0.0], [0.0, 0.0, lz]]
 }
 
+/// The unwrapped position of a particle at `r` in a box of `lengths` and total offset
+/// `total_offset` ([`LeesEdwardsBox::total_offset`]), with image counters `image`
+/// ([`LeesEdwardsBox::count_crossings`]): `r + (n_x Lx + n_y D, n_y Ly, n_z Lz)`, its position
+/// in the infinite lattice of sheared images, continuous across every crossing.
+#[inline]
+pub fn unwrap_position(r: [f64; 3], image: [i32; 3], total_offset: f64, lengths: [f64; 3]) -> [f64; 3] {
+    [
+        r[0] + image[0] as f64 * lengths[0] + image[1] as f64 * total_offset,
+        r[1] + image[1] as f64 * lengths[1],
+        r[2] + image[2] as f64 * lengths[2],
+    ]
+}
+
 /// Position `r` of the box `[0, Lx) x [0, Ly) x [0, Lz)` moved by a lattice vector of the
 /// triclinic cell `cell` (rows, [`triclinic_cell`]) into that cell: `y` and `z` are unchanged
 /// (the box and the cell share them) and `x` moves by a whole `Lx` to lie in
@@ -334,6 +394,39 @@ mod tests {
         assert_eq!(b.wrap_image(&mut r, &mut v), [1, 0, 0]);
         let mut r = Vector3::new(1.0, 4.0, 3.0);
         assert_eq!(b.wrap_image(&mut r, &mut v), [0, 0, 0]);
+    }
+
+    #[test]
+    fn unwrapped_positions_follow_the_motion_through_the_sheared_images() {
+        // A particle in free flight with a constant velocity U in the infinite sheared lattice,
+        // for long enough that it crosses the top many times and the offset turns several
+        // times (gd Ly t = 70 against Lx = 10). In the box its velocity is U less the velocity
+        // n_y gd Ly of the image it is in; its unwrapped position must be the straight line.
+        for gd in [0.37, -0.21] {
+            let mut b = LeesEdwardsBox::new([10.0, 8.0, 6.0], gd).unwrap();
+            let (dt, u0) = (0.01, Vector3::new(1.3, 9.0, -2.1));
+            let start = Vector3::new(4.0, 1.0, 2.0);
+            let (mut r, mut image) = (start, [0; 3]);
+            let mut v = u0;
+            let mut crossed = 0;
+            for step in 1..=2500 {
+                b.advance(dt);
+                r += v * dt;
+                let k = b.wrap_image(&mut r, &mut v);
+                crossed += k[1].abs();
+                b.count_crossings(k, &mut image);
+                let u = unwrap_position([r.x, r.y, r.z], image, b.total_offset(), b.lengths());
+                let want = start + u0 * (step as f64 * dt);
+                for d in 0..3 {
+                    assert!((u[d] - want[d]).abs() < 1e-9, "gd {gd} step {step} axis {d}: {} vs {}", u[d], want[d]);
+                }
+                // The box velocity is U less the image's velocity.
+                assert!((v.x + image[1] as f64 * b.velocity_jump() - u0.x).abs() < 1e-12);
+            }
+            assert!(crossed >= 20, "{crossed} crossings");
+            assert!(b.turns().abs() >= 3, "{} turns", b.turns());
+            assert!((b.total_offset() - gd * 8.0 * 25.0).abs() < 1e-9);
+        }
     }
 
     #[test]

@@ -3,5 +3,6 @@
 mod lees_edwards;
 
 pub use lees_edwards::{
-    Image, LeesEdwardsBox, MAX_BOX_LENGTH, triclinic_cell, triclinic_tilt, wrap_into_cell,
+    Image, LeesEdwardsBox, MAX_BOX_LENGTH, triclinic_cell, triclinic_tilt, unwrap_position,
+    wrap_into_cell,
 };

@@ -10,11 +10,17 @@ use crate::contact::Contact;
 /// when there is no contact. Under the flow `v_x = gd y`, `F_xy < 0` when the normals favour the
 /// compressional axis (x = -y), where the contact forces carry the shear stress.
 pub fn fabric_tensor(contacts: &[Contact]) -> Matrix3<f64> {
-    let mut t = Matrix3::zeros();
-    for c in contacts {
-        t += c.force.normal * c.force.normal.transpose();
+    fabric_tensor_of_normals(contacts.iter().map(|c| c.force.normal))
+}
+
+/// [`fabric_tensor`] of the unit contact normals `normals` (one per touching pair).
+pub fn fabric_tensor_of_normals(normals: impl IntoIterator<Item = nalgebra::Vector3<f64>>) -> Matrix3<f64> {
+    let (mut t, mut k) = (Matrix3::zeros(), 0);
+    for n in normals {
+        t += n * n.transpose();
+        k += 1;
     }
-    fabric_tensor_from_sum(&t, contacts.len())
+    fabric_tensor_from_sum(&t, k)
 }
 
 /// The fabric tensor of `contacts` touching pairs from the sum of their normal dyads

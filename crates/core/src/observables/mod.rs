@@ -12,7 +12,7 @@ pub use contacts::{
     ContactStats, contact_stats, coordination_without_rattlers, side_end_counts, side_end_ratio,
 };
 pub use energy::{Energies, energies};
-pub use fabric::{fabric_tensor, fabric_tensor_from_sum};
+pub use fabric::{fabric_tensor, fabric_tensor_from_sum, fabric_tensor_of_normals};
 pub use nematic::{
     DIRECTOR_SIGN_TOLERANCE, local_alignment, nematic_tensor, nematic_tensor_from_sum, s2_and_director,
 };

@@ -375,9 +375,10 @@ impl ShearRun {
     }
 
     /// What the next step of a started run is: `None` when the run is over, else whether the
-    /// step must be recorded (a sample or a pressure update follows it).
+    /// step must be recorded (a sample, a snapshot with its contacts or a pressure update
+    /// follows it).
     pub fn next_step(&self, p: &SimParams, step_count: u64) -> Result<Option<bool>> {
-        let (every, _, total, _) = self.schedule_for(p)?;
+        let (every, _, total, snap) = self.schedule_for(p)?;
         let start = self.start_step.ok_or_else(|| Error::invalid("shear run", "not started", "call start first"))?;
         let k = step_count - start;
         if k >= total {
@@ -385,7 +386,7 @@ impl ShearRun {
         }
         let next = k + 1;
         let fb_every = self.control.map_or(u64::MAX, |c| c.feedback_every);
-        Ok(Some(next % every == 0 || next == total || next % fb_every == 0))
+        Ok(Some(next % every == 0 || next == total || next % fb_every == 0 || next % snap == 0))
     }
 
     /// Everything due after a step: the pressure update, the sample, the snapshot.

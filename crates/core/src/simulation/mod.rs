@@ -300,6 +300,21 @@ impl Simulation {
         }
     }
 
+    /// The contacts of the current state: those recorded by its step if it was recorded (as
+    /// every step with a sample or a snapshot of a protocol is), otherwise those of a fresh
+    /// evaluation of the current positions and velocities with the springs as stored, not
+    /// advanced (a state read back from a device, say), which leaves this simulation as it is.
+    pub fn current_contacts(&self) -> std::borrow::Cow<'_, [Contact]> {
+        match self.contacts() {
+            Ok(c) => std::borrow::Cow::Borrowed(c),
+            Err(_) => {
+                let mut fresh = self.clone();
+                fresh.refresh_forces();
+                std::borrow::Cow::Owned(fresh.contacts)
+            }
+        }
+    }
+
     /// Every single-state observable of the current step. Needs the contacts of this step:
     /// advance with [`Simulation::step_recording`] (or [`Simulation::run`]) first.
     pub fn observe(&self) -> Result<Observation> {
@@ -367,9 +382,7 @@ impl Simulation {
             self.state.position[i].component_mul_assign(&f);
             let (r, v) = (&mut self.state.position[i], &mut self.state.velocity[i]);
             let k = self.domain.wrap_image(r, v);
-            for (c, dk) in self.state.image[i].iter_mut().zip(k) {
-                *c += dk;
-            }
+            self.domain.count_crossings(k, &mut self.state.image[i]);
         }
         // A pair that can touch was at most range / f_min apart before: it came closer by at
         // most (1/f_min - 1) range. Expansion brings no pair closer.

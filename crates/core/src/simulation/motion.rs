@@ -251,9 +251,7 @@ impl<'a> DriftChunk<'a> {
             let k = bx.wrap_image(r, v);
             // Crossings are rare: leave the counter's cache line clean otherwise.
             if k != [0; 3] {
-                for (c, dk) in self.image[i].iter_mut().zip(k) {
-                    *c += dk;
-                }
+                bx.count_crossings(k, &mut self.image[i]);
             }
             if st.spheres {
                 self.angular_velocity[i] = *j * self.inv_inertia[i][1];

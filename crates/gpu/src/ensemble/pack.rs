@@ -133,6 +133,8 @@ impl Systems {
                 offset_base: c.offset,
                 since_build: c.strain_path - c.reference_strain_path,
                 slack: c.slack,
+                turns: c.offset_turns as f64,
+                turns_base: c.offset_turns as f64,
             });
             s.flags.extend_from_slice(&flags0);
             s.host.push(host_system(c, s.particles, index)?);
@@ -182,7 +184,9 @@ fn host_system(c: &SimulationCheckpoint, first: usize, index: SystemIndex) -> Re
         time: c.time,
         strain: c.strain,
         strain_path: c.strain_path,
-        domain: LeesEdwardsBox::new(c.lengths, c.params.shear_rate)?.with_offset(c.offset),
+        domain: LeesEdwardsBox::new(c.lengths, c.params.shear_rate)?
+            .with_offset(c.offset)
+            .with_turns(c.offset_turns),
         builds0: c.builds,
         active: true,
         index,

@@ -273,6 +273,8 @@ impl GpuEnsemble {
                 Precision::F64 => dynr.offset,
                 Precision::F32 => s.domain.offset(),
             },
+            // The host's box follows the device's offset step by step, turns included.
+            offset_turns: s.domain.turns(),
             strain_path: s.strain_path,
             pending_scale: [1.0; 3],
             mass: s.mass,

@@ -52,10 +52,13 @@ impl GpuEnsemble {
     fn write_offset_bases(&self) {
         let p = Precision::F32;
         let base_at = real_field(offset_of!(SystemDyn, offset_base)) as u64 * p.bytes() as u64;
+        let turns_at = real_field(offset_of!(SystemDyn, turns_base)) as u64 * p.bytes() as u64;
         for (b, s) in self.systems.iter().enumerate() {
             let base = encode_reals(&[s.domain.offset()], p);
             let (dynr, at, _) = self.span(Buf::DynR, b as u64, 1);
             self.queue.write_buffer(dynr, at + base_at, &base);
+            let turns = encode_reals(&[s.domain.turns() as f64], p);
+            self.queue.write_buffer(dynr, at + turns_at, &turns);
             let (flags, at, _) = self.span(Buf::Flags, (flag::LEN * b + flag::BASE_STEPS) as u64, 1);
             self.queue.write_buffer(flags, at, bytemuck::bytes_of(&0u32));
         }

@@ -201,6 +201,10 @@ host_struct! {
         since_build,
         /// Scaling slack of the list criterion.
         slack,
+        /// Whole turns of the offset (`LeesEdwardsBox::turns`, a whole number).
+        turns,
+        /// f32: the host's turns at the start of the submission.
+        turns_base,
     }
 }
 

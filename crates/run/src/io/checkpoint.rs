@@ -77,6 +77,10 @@ struct Scalars {
     slack: f64,
     range: f64,
     builds: u64,
+    /// Whole turns of the Lees-Edwards offset (absent, so 0, in checkpoints of earlier
+    /// versions).
+    #[serde(default)]
+    offset_turns: i64,
 }
 
 /// The digest of a checkpoint: SHA-256 over its entries (name and bytes) in name order, so
@@ -162,6 +166,108 @@ fn counts(c: &RunCheckpoint) -> [(&'static str, i64); 6] {
 /// Version of the checkpoint layout; a checkpoint of another version is refused.
 const FORMAT: i64 = 2;
 
+/// Writes the `/simulation` group of `s` into `file`, adding its entries to the digest.
+fn put_simulation(d: &mut Digests, file: &File, s: &SimulationCheckpoint) -> hdf5::Result<()> {
+    let scalars = Scalars {
+        params: s.params,
+        step: s.step,
+        time: s.time,
+        strain: s.strain,
+        lengths: s.lengths,
+        offset: s.offset,
+        strain_path: s.strain_path,
+        pending_scale: s.pending_scale,
+        mass: s.mass,
+        reference_strain_path: s.reference_strain_path,
+        slack: s.slack,
+        range: s.range,
+        builds: s.builds,
+        offset_turns: s.offset_turns,
+    };
+    let g = file.create_group("simulation")?;
+    put(d, &g, "position", &s.position)?;
+    put(d, &g, "orientation", &s.orientation)?;
+    put(d, &g, "velocity", &s.velocity)?;
+    put(d, &g, "angular_momentum", &s.angular_momentum)?;
+    put(d, &g, "angular_velocity", &s.angular_velocity)?;
+    put(d, &g, "axis", &s.axis)?;
+    put(d, &g, "force", &s.force)?;
+    put(d, &g, "torque", &s.torque)?;
+    put1(d, &g, "diameter", &s.diameter)?;
+    put1(d, &g, "length", &s.length)?;
+    put(d, &g, "inv_inertia", &s.inv_inertia)?;
+    put(d, &g, "image", &s.image)?;
+    put1(d, &g, "pair_owner", &s.pair_owner)?;
+    put1(d, &g, "pair_partner", &s.pair_partner)?;
+    put(d, &g, "pair_history", &s.pair_history)?;
+    put(d, &g, "displacement", &s.displacement)?;
+    put(d, &g, "reference_axis", &s.reference_axis)?;
+    put1(d, &g, "scalars", &encode(&scalars))
+}
+
+/// Reads the `/simulation` group of `file`, adding its entries to the digest; the scalars
+/// come back undecoded (decode them only once the digest vouches for them).
+#[allow(clippy::type_complexity)]
+fn get_simulation(d: &mut Digests, file: &File) -> hdf5::Result<(Vec<u8>, SimulationCheckpoint)> {
+    let g = file.group("simulation")?;
+    let scalars_bytes = get1::<u8>(d, &g, "scalars")?;
+    let sim = SimulationCheckpoint {
+        params: SimParams::default(),
+        step: 0,
+        time: 0.0,
+        strain: 0.0,
+        lengths: [0.0; 3],
+        offset: 0.0,
+        offset_turns: 0,
+        strain_path: 0.0,
+        pending_scale: [1.0; 3],
+        mass: 0.0,
+        position: get(d, &g, "position")?,
+        orientation: get(d, &g, "orientation")?,
+        velocity: get(d, &g, "velocity")?,
+        angular_momentum: get(d, &g, "angular_momentum")?,
+        angular_velocity: get(d, &g, "angular_velocity")?,
+        axis: get(d, &g, "axis")?,
+        force: get(d, &g, "force")?,
+        torque: get(d, &g, "torque")?,
+        diameter: get1(d, &g, "diameter")?,
+        length: get1(d, &g, "length")?,
+        inv_inertia: get(d, &g, "inv_inertia")?,
+        image: get(d, &g, "image")?,
+        pair_owner: get1(d, &g, "pair_owner")?,
+        pair_partner: get1(d, &g, "pair_partner")?,
+        pair_history: get(d, &g, "pair_history")?,
+        displacement: get(d, &g, "displacement")?,
+        reference_axis: get(d, &g, "reference_axis")?,
+        reference_strain_path: 0.0,
+        slack: 0.0,
+        range: 0.0,
+        builds: 0,
+    };
+    Ok((scalars_bytes, sim))
+}
+
+/// Fills the scalars of `sim` from their decoded record.
+fn with_scalars(sim: SimulationCheckpoint, s: Scalars) -> SimulationCheckpoint {
+    SimulationCheckpoint {
+        params: s.params,
+        step: s.step,
+        time: s.time,
+        strain: s.strain,
+        lengths: s.lengths,
+        offset: s.offset,
+        offset_turns: s.offset_turns,
+        strain_path: s.strain_path,
+        pending_scale: s.pending_scale,
+        mass: s.mass,
+        reference_strain_path: s.reference_strain_path,
+        slack: s.slack,
+        range: s.range,
+        builds: s.builds,
+        ..sim
+    }
+}
+
 /// Writes a checkpoint atomically to `path`: a temporary file beside it, synced, renamed over
 /// the old one, and the directory synced, so that a kill at any moment leaves either the old
 /// checkpoint or the new one.
@@ -176,43 +282,9 @@ pub fn write_checkpoint(path: &Path, c: &RunCheckpoint) -> IoResult<()> {
             source,
         })?;
         let file = File::create(&tmp).ctx(&tmp, "cannot create the checkpoint")?;
-        let s = &c.sim;
-        let scalars = Scalars {
-            params: s.params,
-            step: s.step,
-            time: s.time,
-            strain: s.strain,
-            lengths: s.lengths,
-            offset: s.offset,
-            strain_path: s.strain_path,
-            pending_scale: s.pending_scale,
-            mass: s.mass,
-            reference_strain_path: s.reference_strain_path,
-            slack: s.slack,
-            range: s.range,
-            builds: s.builds,
-        };
         (|| -> hdf5::Result<()> {
             let mut d = Digests::default();
-            let g = file.create_group("simulation")?;
-            put(&mut d, &g, "position", &s.position)?;
-            put(&mut d, &g, "orientation", &s.orientation)?;
-            put(&mut d, &g, "velocity", &s.velocity)?;
-            put(&mut d, &g, "angular_momentum", &s.angular_momentum)?;
-            put(&mut d, &g, "angular_velocity", &s.angular_velocity)?;
-            put(&mut d, &g, "axis", &s.axis)?;
-            put(&mut d, &g, "force", &s.force)?;
-            put(&mut d, &g, "torque", &s.torque)?;
-            put1(&mut d, &g, "diameter", &s.diameter)?;
-            put1(&mut d, &g, "length", &s.length)?;
-            put(&mut d, &g, "inv_inertia", &s.inv_inertia)?;
-            put(&mut d, &g, "image", &s.image)?;
-            put1(&mut d, &g, "pair_owner", &s.pair_owner)?;
-            put1(&mut d, &g, "pair_partner", &s.pair_partner)?;
-            put(&mut d, &g, "pair_history", &s.pair_history)?;
-            put(&mut d, &g, "displacement", &s.displacement)?;
-            put(&mut d, &g, "reference_axis", &s.reference_axis)?;
-            put1(&mut d, &g, "scalars", &encode(&scalars))?;
+            put_simulation(&mut d, &file, &c.sim)?;
             put1(&mut d, &file, "protocol_state", &encode(&c.protocol))?;
             put1(&mut d, &file, "run_file", &c.run_file)?;
             text_dataset(&file, "config", &c.config_toml)?;
@@ -270,12 +342,11 @@ pub fn read_checkpoint(path: &Path) -> IoResult<RunCheckpoint> {
     }
     let read = || -> hdf5::Result<Verdict> {
         let mut d = Digests::default();
-        let g = file.group("simulation")?;
         let decode_err = |e: rmp_serde::decode::Error| -> hdf5::Error { e.to_string().into() };
         if file.attr("format").is_err() {
             return Ok(Verdict::Format(1));
         }
-        let scalars_bytes = get1::<u8>(&mut d, &g, "scalars")?;
+        let (scalars_bytes, sim) = get_simulation(&mut d, &file)?;
         let protocol_bytes = get1::<u8>(&mut d, &file, "protocol_state")?;
         let kind_text: hdf5::types::VarLenUnicode = file.attr("protocol")?.read_scalar()?;
         d.add("protocol", kind_text.as_bytes());
@@ -290,25 +361,6 @@ pub fn read_checkpoint(path: &Path) -> IoResult<RunCheckpoint> {
         let (timed_steps, _step, format) = (count("timed_steps")?, count("step")?, count("format")?);
         let wall_seconds: f64 = file.attr("wall_seconds")?.read_scalar()?;
         d.add("wall_seconds", &wall_seconds.to_le_bytes());
-        let sim_arrays = (
-            get(&mut d, &g, "position")?,
-            get(&mut d, &g, "orientation")?,
-            get(&mut d, &g, "velocity")?,
-            get(&mut d, &g, "angular_momentum")?,
-            get(&mut d, &g, "angular_velocity")?,
-            get(&mut d, &g, "axis")?,
-            get(&mut d, &g, "force")?,
-            get(&mut d, &g, "torque")?,
-        );
-        let diameter = get1(&mut d, &g, "diameter")?;
-        let length = get1(&mut d, &g, "length")?;
-        let inv_inertia = get(&mut d, &g, "inv_inertia")?;
-        let image = get(&mut d, &g, "image")?;
-        let pair_owner = get1(&mut d, &g, "pair_owner")?;
-        let pair_partner = get1(&mut d, &g, "pair_partner")?;
-        let pair_history = get(&mut d, &g, "pair_history")?;
-        let displacement = get(&mut d, &g, "displacement")?;
-        let reference_axis = get(&mut d, &g, "reference_axis")?;
         let run_file = get1::<u8>(&mut d, &file, "run_file")?;
         let stored: hdf5::types::VarLenUnicode = file.attr("sha256")?.read_scalar()?;
         let digest = d.hex();
@@ -326,40 +378,7 @@ pub fn read_checkpoint(path: &Path) -> IoResult<RunCheckpoint> {
         let usize_of = |name: &str, v: i64| -> hdf5::Result<usize> {
             usize::try_from(v).map_err(|_| format!("negative `{name}`").into())
         };
-        let (position, orientation, velocity, angular_momentum, angular_velocity, axis, force, torque) =
-            sim_arrays;
-        let sim = SimulationCheckpoint {
-            params: scalars.params,
-            step: scalars.step,
-            time: scalars.time,
-            strain: scalars.strain,
-            lengths: scalars.lengths,
-            offset: scalars.offset,
-            strain_path: scalars.strain_path,
-            pending_scale: scalars.pending_scale,
-            mass: scalars.mass,
-            position,
-            orientation,
-            velocity,
-            angular_momentum,
-            angular_velocity,
-            axis,
-            force,
-            torque,
-            diameter,
-            length,
-            inv_inertia,
-            image,
-            pair_owner,
-            pair_partner,
-            pair_history,
-            displacement,
-            reference_axis,
-            reference_strain_path: scalars.reference_strain_path,
-            slack: scalars.slack,
-            range: scalars.range,
-            builds: scalars.builds,
-        };
+        let sim = with_scalars(sim, scalars);
         Ok(Verdict::Sound(Box::new(RunCheckpoint {
             kind,
             config_toml,
@@ -380,5 +399,78 @@ pub fn read_checkpoint(path: &Path) -> IoResult<RunCheckpoint> {
         ))),
         Ok(Verdict::Mismatch) => Err(damaged("its content does not match its SHA-256 digest".into())),
         Err(e) => Err(damaged(e.to_string())),
+    }
+}
+
+/// The value of the `kind` attribute of a saved simulation state ([`write_state`]).
+const STATE_KIND: &str = "spherocyl simulation state";
+
+/// Saves one simulation's state (a [`SimulationCheckpoint`], no protocol, no run file) to
+/// `path` atomically, in the layout of a checkpoint's `/simulation` group with its digest:
+/// what `Simulation.save` writes, from which [`read_state`] continues bit for bit.
+pub fn write_state(path: &Path, sim: &SimulationCheckpoint) -> IoResult<()> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    let result = (|| -> IoResult<()> {
+        let file = File::create(&tmp).ctx(&tmp, "cannot create the state file")?;
+        (|| -> hdf5::Result<()> {
+            let mut d = Digests::default();
+            put_simulation(&mut d, &file, sim)?;
+            attr_str(&file, "kind", STATE_KIND)?;
+            d.add("kind", STATE_KIND.as_bytes());
+            attr_i64(&file, "format", FORMAT)?;
+            d.add("format", &FORMAT.to_le_bytes());
+            attr_str(&file, "sha256", &d.hex())?;
+            file.flush()
+        })()
+        .ctx(&tmp, "cannot write the state file")?;
+        file.close().ctx(&tmp, "cannot close the state file")?;
+        super::replace_atomically(&tmp, path, "state file")
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// Reads a state saved by [`write_state`]; a damaged file (its digest does not match), a file
+/// of another format or anything else is an error naming it.
+pub fn read_state(path: &Path) -> IoResult<SimulationCheckpoint> {
+    let bad = |message: String| IoError::Format {
+        path: path.to_path_buf(),
+        message,
+    };
+    let file = File::open(path).map_err(|e| bad(format!("cannot open it as a saved simulation state: {e}")))?;
+    let kind: Option<hdf5::types::VarLenUnicode> = file.attr("kind").and_then(|a| a.read_scalar()).ok();
+    if kind.as_ref().map(|k| k.as_str()) != Some(STATE_KIND) {
+        return Err(bad(if file.attr("protocol").is_ok() {
+            "this is the checkpoint of a run, not a saved simulation state: continue it with `spherocyl resume`".into()
+        } else {
+            "not a saved simulation state (no `kind` attribute naming one)".into()
+        }));
+    }
+    let read = || -> hdf5::Result<Result<SimulationCheckpoint, String>> {
+        let mut d = Digests::default();
+        let (scalars_bytes, sim) = get_simulation(&mut d, &file)?;
+        d.add("kind", STATE_KIND.as_bytes());
+        let format: i64 = file.attr("format")?.read_scalar()?;
+        d.add("format", &format.to_le_bytes());
+        let stored: hdf5::types::VarLenUnicode = file.attr("sha256")?.read_scalar()?;
+        if format != FORMAT {
+            return Ok(Err(format!(
+                "a state saved by another version of spherocyl (format {format}, this one reads {FORMAT})"
+            )));
+        }
+        if d.hex() != stored.as_str() {
+            return Ok(Err("damaged: its content does not match its SHA-256 digest".into()));
+        }
+        let scalars: Scalars = rmp_serde::from_slice(&scalars_bytes).map_err(|e| -> hdf5::Error { e.to_string().into() })?;
+        Ok(Ok(with_scalars(sim, scalars)))
+    };
+    match read() {
+        Ok(Ok(s)) => Ok(s),
+        Ok(Err(m)) => Err(bad(m)),
+        Err(e) => Err(bad(format!("damaged: {e}"))),
     }
 }

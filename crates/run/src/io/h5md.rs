@@ -14,6 +14,7 @@ use ndarray::s;
 use spherocyl_core::Simulation;
 use spherocyl_core::protocol::{RunSink, SCALAR_NAMES, Sample, Stage, TENSOR_NAMES};
 
+use super::contacts::ContactTable;
 use super::element::{Element, attr_f64, attr_i64, attr_str, read_text, text_dataset, vstr};
 use super::{Ctx, IoError, IoResult};
 use crate::config::ProtocolKind;
@@ -50,6 +51,10 @@ pub struct H5mdWriter {
     particles: Vec<Element>,
     edges: Element,
     offset: Element,
+    /// The total offset (absent in files of earlier versions, which are continued without it).
+    total_offset: Option<Element>,
+    /// The contact network of each snapshot (absent in files of earlier versions).
+    contacts: Option<ContactTable>,
     /// Sample series (shear runs), empty otherwise.
     scalars: Vec<Element>,
     tensors: Vec<Element>,
@@ -112,6 +117,7 @@ impl H5mdWriter {
             // triclinic box: readers that know nothing of Lees-Edwards see the right lattice.
             let edges = Element::create::<f64>(&bx, h5::EDGES, &[3, 3])?;
             let offset = Element::create::<f64>(&bx, h5::OFFSET, &[])?;
+            let total_offset = Some(Element::create::<f64>(&bx, h5::TOTAL_OFFSET, &[])?);
             let mut particles = Vec::new();
             for name in PARTICLE_NAMES {
                 let e = match name {
@@ -127,6 +133,7 @@ impl H5mdWriter {
                 let g = all.group(e.name)?;
                 attr_str(&g, "convention", e.meaning)?;
             }
+            let contacts = Some(ContactTable::create(&file)?);
             let obs = file.create_group(h5::OBSERVABLES)?;
             let (mut scalars, mut tensors, mut strain, mut stages) = (vec![], vec![], None, vec![]);
             if with_samples {
@@ -169,6 +176,8 @@ impl H5mdWriter {
                 particles,
                 edges,
                 offset,
+                total_offset,
+                contacts,
                 scalars,
                 tensors,
                 strain,
@@ -206,11 +215,17 @@ impl H5mdWriter {
                     .map(|n| Element::open(g, n))
                     .collect::<hdf5::Result<Vec<_>>>()
             };
-            let w = H5mdWriter {
+            let mut w = H5mdWriter {
+                contacts: ContactTable::open(&file)?,
                 path: path.to_path_buf(),
                 particles,
                 edges: Element::open(&bx, h5::EDGES)?,
                 offset: Element::open(&bx, h5::OFFSET)?,
+                total_offset: if bx.link_exists(h5::TOTAL_OFFSET) {
+                    Some(Element::open(&bx, h5::TOTAL_OFFSET)?)
+                } else {
+                    None
+                },
                 scalars: if with_samples {
                     open_all(&obs, &SCALAR_NAMES)?
                 } else {
@@ -240,7 +255,11 @@ impl H5mdWriter {
             let groups: [(&str, Vec<&Element>, usize); 3] = [
                 ("samples", w.scalars.iter().chain(&w.tensors).chain(&w.strain).collect(), samples),
                 ("stages", w.stages.iter().collect(), stages),
-                ("snapshots", w.particles.iter().chain([&w.edges, &w.offset]).collect(), snapshots),
+                (
+                    "snapshots",
+                    w.particles.iter().chain([&w.edges, &w.offset]).chain(&w.total_offset).collect(),
+                    snapshots,
+                ),
             ];
             for (what, elements, rows) in groups {
                 for e in elements {
@@ -253,6 +272,16 @@ impl H5mdWriter {
                     }
                     e.truncate(rows)?;
                 }
+            }
+            if let Some(t) = &mut w.contacts {
+                if t.len() < snapshots {
+                    return Err(format!(
+                        "it holds the contacts of {} snapshots where its checkpoint counts {snapshots}",
+                        t.len()
+                    )
+                    .into());
+                }
+                t.truncate(snapshots)?;
             }
             if file.link_exists(h5::RESULTS) {
                 file.unlink(h5::RESULTS)?;
@@ -353,6 +382,12 @@ impl H5mdWriter {
             self.edges.write(k, step, time, bx.cell().as_flattened())?;
         }
         self.offset.write(k, step, time, &[bx.offset()])?;
+        if let Some(e) = &self.total_offset {
+            e.write(k, step, time, &[bx.total_offset()])?;
+        }
+        if let Some(t) = &mut self.contacts {
+            t.write(k, sim)?;
+        }
         crate::faults::point("snapshot.written").map_err(|e| e.to_string())?;
         self.file.flush()
     }

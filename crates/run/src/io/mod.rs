@@ -2,6 +2,7 @@
 //! [`crate::schema`].
 
 pub mod checkpoint;
+mod contacts;
 mod element;
 pub mod h5md;
 pub mod results;
@@ -9,7 +10,7 @@ pub mod xyz;
 
 use std::path::{Path, PathBuf};
 
-pub use checkpoint::{ProtocolState, RunCheckpoint, read_checkpoint, write_checkpoint};
+pub use checkpoint::{ProtocolState, RunCheckpoint, read_checkpoint, read_state, write_checkpoint, write_state};
 
 pub use element::read_text;
 pub use h5md::{H5mdWriter, read_run_config};
