@@ -8,6 +8,7 @@ use std::sync::atomic::AtomicBool;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use spherocyl_run::info::read_info;
+use spherocyl_run::io::lammps::export_lammps_file;
 use spherocyl_run::io::xyz::export_xyz_file;
 use spherocyl_run::progress::{self, Lines, ProgressSink, Silent};
 use spherocyl_run::sweep::{PointStatus, planned_particle_steps, run_sweep, sweep_points};
@@ -92,6 +93,8 @@ enum Command {
 enum Format {
     /// Extended XYZ for OVITO (orientations and spherocylinder shapes).
     Xyz,
+    /// LAMMPS dump (custom, text) with quaternions and shapes, for OVITO and LAMMPS tools.
+    Lammps,
 }
 
 /// Which engine runs: not part of the physics, so not a configuration key.
@@ -378,10 +381,12 @@ fn main_inner(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
             out,
             force,
         } => {
-            let Format::Xyz = format;
-            let out = out.unwrap_or_else(|| file.with_extension("xyz"));
-            let frames = export_xyz_file(&file, &out, force)
-                .map_err(|e| spherocyl_run::info::unreadable(&file, e))?;
+            let (extension, export): (_, fn(&std::path::Path, &std::path::Path, bool) -> _) = match format {
+                Format::Xyz => ("xyz", export_xyz_file),
+                Format::Lammps => ("dump", export_lammps_file),
+            };
+            let out = out.unwrap_or_else(|| file.with_extension(extension));
+            let frames = export(&file, &out, force).map_err(|e| spherocyl_run::info::unreadable(&file, e))?;
             eprintln!("{frames} frames written to {}", out.display());
             Ok(ExitCode::SUCCESS)
         }

@@ -125,11 +125,11 @@ fn an_interrupted_batch_resumes_bit_for_bit() {
     let opts = RunOptions {
         interrupt: Interrupt {
             // Prepared and started: each file holds its first snapshot (a laid-out file without
-            // data is a few kilobytes).
+            // data is about 100 kB; the chunks of the first snapshot take it past 1.3 MB).
             poll: Some(Arc::new(move || {
                 files
                     .iter()
-                    .all(|f| std::fs::metadata(f).is_ok_and(|m| m.len() > 100_000))
+                    .all(|f| std::fs::metadata(f).is_ok_and(|m| m.len() > 1_000_000))
                     && c.fetch_add(1, Ordering::SeqCst) >= 1
             })),
             ..Default::default()

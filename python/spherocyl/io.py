@@ -98,8 +98,9 @@ class Trajectory:
     ``unwrapped`` (F, N, 3) are the positions in the infinite lattice of sheared images
     (:attr:`Snapshot.unwrapped`), ``velocities`` (F, N, 3) their time derivatives (the stored
     velocity plus ``n_y gd Ly`` of the particle's image), ``strain`` (F,) the shear strain of
-    each frame counted from the first (``(D_k - D_0) / Ly`` with the total offset D, exact at
-    fixed volume), ``box`` (F, 3) the box lengths; the particle order is the run's.
+    each frame counted from the first (``gd (t_k - t_0)``, the engine's ``sum gd dt``; 0 for a
+    compression cycle), ``box`` (F, 3) the box lengths; the particle order is the run's. Under
+    pressure control the box height changes, and positions and D scale with it.
     """
 
     step: np.ndarray
@@ -176,7 +177,8 @@ class RunFile:
 
         if self.snapshots == 0:
             raise InvalidParameterError(f"{self.path}: the run file holds no snapshot")
-        rate = float(self.config.get("dynamics", {}).get("shear_rate", 0.0))
+        # A compression cycle keeps the box unsheared whatever the configured rate.
+        rate = 0.0 if self.protocol == "compress" else float(self.config.get("dynamics", {}).get("shear_rate", 0.0))
         with h5py.File(self.path, "r") as f:
             p = f[_P["particles"]]
             bx = p[_P["box"]]
@@ -203,7 +205,9 @@ class RunFile:
         return Trajectory(
             step=step,
             time=time,
-            strain=(d - d[0]) / lengths[:, 1],
+            # The engine's strain, sum gd dt, at a constant rate (exact also when the box
+            # height follows a pressure, where D / Ly is not).
+            strain=rate * (time - time[0]),
             box=lengths,
             unwrapped=unwrapped,
             velocities=vel,
@@ -248,6 +252,16 @@ class RunFile:
                 f"snapshot index {k} out of range: allowed -{self.snapshots} <= k < {self.snapshots}"
             )
         return k % self.snapshots
+
+    def export_lammps(self, out: str | os.PathLike, overwrite: bool = False) -> int:
+        """Writes every snapshot as a LAMMPS dump (custom, text) to ``out``, as ``spherocyl
+        export --format lammps`` does: LAMMPS' tilted box (the same cell), every particle
+        inside it, ids in the run's order (1-based), types 1 (small) and 2 (big), velocities,
+        quaternions ``quatw quati quatj quatk``, ``shapex shapey shapez`` = (D, D, 2 L) so that
+        OVITO's Spherocylinder shape (radius from x, spine from z, after OVITO halves LAMMPS
+        shapes) draws the capsules, and ``diameter``, ``length`` as they are. Returns the
+        number of frames."""
+        return _core.export_lammps(self.path, os.fspath(out), overwrite)
 
     def snapshot(self, k: int = -1) -> Snapshot:
         """Snapshot ``k`` (negative counts from the end)."""
@@ -340,7 +354,12 @@ def open(path: str | os.PathLike) -> RunFile:  # noqa: A001 (the package's reade
                     results[name] = v
             for name, a in g.attrs.items():
                 results[name] = a.decode() if isinstance(a, bytes) else (a.item() if hasattr(a, "item") else a)
-        snapshots = f[_path(_P["particles"], "position", _P["value"])].shape[0]
+        # A run killed while writing a snapshot leaves some elements one row longer: count the
+        # snapshots every element holds.
+        p = f[_P["particles"]]
+        elements = [p[name][_P["value"]] for name in PARTICLE_ELEMENTS]
+        elements += [g[_P["value"]] for name, g in p[_P["box"]].items() if isinstance(g, h5py.Group)]
+        snapshots = min(e.shape[0] for e in elements)
     return RunFile(
         path=path,
         protocol=protocol,

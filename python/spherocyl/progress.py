@@ -69,7 +69,10 @@ class TqdmProgress:
         self._bar.refresh()
 
     def note(self, text: str) -> None:
-        (self._tqdm.write if self._bar is not None else print)(text)
+        if self._bar is not None:
+            self._tqdm.write(text, file=sys.stderr)
+        else:
+            print(text, file=sys.stderr, flush=True)
 
     def close(self, finished: bool) -> None:
         if self._bar is not None:

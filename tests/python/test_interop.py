@@ -187,3 +187,37 @@ def test_files_of_the_earlier_layout_read_and_export_with_the_same_cell(sphere_r
     subprocess.run([str(binary), "export", str(sphere_run), "--out", str(a)], check=True)
     subprocess.run([str(binary), "export", str(old), "--out", str(b)], check=True)
     assert a.read_text() == b.read_text()
+
+
+def test_ovito_reads_the_lammps_dump_as_the_run_file_holds_it(sphere_run, binary, tmp_path):
+    """The LAMMPS dump export in OVITO: the same cell, every particle inside it at the
+    position the XYZ export gives, velocities, orientations, radii and the spherocylinder
+    shape (OVITO halves LAMMPS' shape columns); the command line and Python write the same."""
+    from ovito.io import import_file
+
+    run = spherocyl.open(sphere_run)
+    dump = tmp_path / "run.dump"
+    assert run.export_lammps(dump) == run.snapshots
+    cli = tmp_path / "cli.dump"
+    subprocess.run([str(binary), "export", str(sphere_run), "--format", "lammps", "--out", str(cli)], check=True)
+    assert cli.read_bytes() == dump.read_bytes()
+    xyz = tmp_path / "run.xyz"
+    run.export_xyz(xyz)
+    from_dump, from_xyz = import_file(str(dump)), import_file(str(xyz))
+    assert from_dump.source.num_frames == run.snapshots
+    for k in (0, run.snapshots - 1):
+        d, x = from_dump.compute(k), from_xyz.compute(k)
+        s = run.snapshot(k)
+        assert d.attributes["Timestep"] == s.step
+        assert np.allclose(np.asarray(d.cell[:, :3]).T, s.cell, atol=1e-9)
+        pos = np.asarray(d.particles.positions)
+        assert np.allclose(pos, np.asarray(x.particles.positions), atol=1e-9)
+        assert np.array_equal(np.asarray(d.particles["Particle Identifier"]), np.arange(1, N + 1))
+        assert np.array_equal(np.asarray(d.particles["Particle Type"]), s.species + 1)
+        assert np.allclose(np.asarray(d.particles.velocities), s.velocities, atol=1e-9)
+        q = np.asarray(d.particles["Orientation"])  # OVITO's order x, y, z, w
+        assert np.allclose(q[:, [3, 0, 1, 2]], s.quaternions, atol=1e-12)
+        assert np.allclose(np.asarray(d.particles["Radius"]), 0.5 * s.diameters)
+        shape = np.asarray(d.particles["Aspherical Shape"])
+        assert np.allclose(shape, np.stack([0.5 * s.diameters, 0.5 * s.diameters, s.lengths], axis=1))
+        assert np.allclose(shape, np.asarray(x.particles["Aspherical Shape"]))

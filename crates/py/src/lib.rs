@@ -71,6 +71,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(runs::run_batch, m)?)?;
     m.add_function(wrap_pyfunction!(runs::in_use, m)?)?;
     m.add_function(wrap_pyfunction!(runs::export_xyz, m)?)?;
+    m.add_function(wrap_pyfunction!(runs::export_lammps, m)?)?;
     m.add_function(wrap_pyfunction!(runs::check_run, m)?)?;
     m.add_function(wrap_pyfunction!(runs::default_config, m)?)?;
     m.add_function(wrap_pyfunction!(runs::check_config, m)?)?;

@@ -442,3 +442,14 @@ pub fn export_xyz(py: Python<'_>, path: PathBuf, out: PathBuf, overwrite: bool) 
     py.detach(|| spherocyl_run::io::xyz::export_xyz_file(&path, &out, overwrite))
         .map_err(|e| run_err(py, spherocyl_run::info::unreadable(&path, e).into()))
 }
+
+/// Writes every snapshot of the run file `path` as a LAMMPS dump (custom, text) to `out`, as
+/// `spherocyl export --format lammps` does: the tilted box, ids in the run's order, types 1
+/// (small) and 2 (big), velocities, quaternions, shapes `(D, D, 2 L)` for OVITO's
+/// spherocylinder, `diameter` and `length`; replaced atomically. Returns the number of frames.
+#[pyfunction]
+#[pyo3(signature = (path, out, overwrite=false))]
+pub fn export_lammps(py: Python<'_>, path: PathBuf, out: PathBuf, overwrite: bool) -> PyResult<usize> {
+    py.detach(|| spherocyl_run::io::lammps::export_lammps_file(&path, &out, overwrite))
+        .map_err(|e| run_err(py, spherocyl_run::info::unreadable(&path, e).into()))
+}

@@ -519,7 +519,9 @@ impl PySimulation {
 
 /// Reports of a run to a Python object with the methods of `spherocyl.progress.LineProgress`
 /// (`start`, `update`, `note`, `close`), called with the GIL taken again; at most one update
-/// every 0.2 s reaches Python. A failing call is dropped (progress never stops a run).
+/// every 0.2 s reaches Python. A failing call is printed and dropped (a broken reporter never
+/// stops a run), except a KeyboardInterrupt: Ctrl-C pressed while Python ran the reporter is
+/// raised there, so it is re-armed for the run's own interrupt poll.
 struct PyProgress {
     target: Py<PyAny>,
     last: Option<std::time::Instant>,
@@ -529,7 +531,12 @@ impl PyProgress {
     fn call(&self, method: &str, args: impl for<'py> pyo3::call::PyCallArgs<'py>) {
         Python::attach(|py| {
             if let Err(e) = self.target.call_method1(py, method, args) {
-                e.print(py);
+                if e.is_instance_of::<pyo3::exceptions::PyKeyboardInterrupt>(py) {
+                    // SAFETY: called with the GIL held; only sets CPython's pending-signal flag.
+                    unsafe { pyo3::ffi::PyErr_SetInterrupt() };
+                } else {
+                    e.print(py);
+                }
             }
         });
     }

@@ -71,7 +71,7 @@ pub const CONTACT_FIELDS: [crate::protocol::Quantity; 12] = {
         Q::new("overlap", "D_s", "overlap delta > 0"),
         Q::new("normal_force", "k_n D_s", "normal force on i (j receives the opposite)"),
         Q::new("tangential_force", "k_n D_s", "tangential (friction) force on i"),
-        Q::new("history", "D_s", "tangential history spring xi after the step's update"),
+        Q::new("history", "D_s", "tangential history spring xi after the step's update (as stored, for a state re-evaluated without a step: Simulation::current_contacts)"),
         Q::new("branch", "D_s", "minimum-image branch vector r_i - r_j' (Lees-Edwards images included)"),
         Q::new("side_i", "1", "1: the contact lies on i's cylindrical side, 0: on a cap"),
         Q::new("side_j", "1", "1: the contact lies on j's cylindrical side, 0: on a cap"),

@@ -6,7 +6,8 @@
 //! `x -= Delta` and `v_x -= gd Ly` (and the reverse through the bottom).
 //!
 //! Unwrapping: the box counts the whole turns of the offset (`D = Delta + turns Lx` is the
-//! total shift `sum gd Ly dt` of the image above), and the image counters of a particle are
+//! total shift `sum gd Ly dt` of the image above, scaled with x when the box is rescaled, as
+//! the positions are), and the image counters of a particle are
 //! kept such that `r + (n_x Lx + n_y D, n_y Ly, n_z Lz)` ([`unwrap_position`]) is its position
 //! in the infinite sheared lattice of images: continuous in time, moving with the particle's
 //! velocity plus the velocity `n_y gd Ly` of the image it is in (the convention of LAMMPS'
@@ -110,7 +111,8 @@ impl LeesEdwardsBox {
     }
 
     /// Total x shift `D = offset + turns Lx` of the image above since the box was made
-    /// (`sum gd Ly dt`, not wrapped): what [`unwrap_position`] adds per y image.
+    /// (`sum gd Ly dt`, not wrapped, scaled with x by every rescaling of the box, like the
+    /// positions): what [`unwrap_position`] adds per y image.
     #[inline]
     pub fn total_offset(&self) -> f64 {
         self.offset + self.turns as f64 * self.lengths[0]

@@ -451,17 +451,17 @@ pub fn read_state(path: &Path) -> IoResult<SimulationCheckpoint> {
         }));
     }
     let read = || -> hdf5::Result<Result<SimulationCheckpoint, String>> {
-        let mut d = Digests::default();
-        let (scalars_bytes, sim) = get_simulation(&mut d, &file)?;
-        d.add("kind", STATE_KIND.as_bytes());
         let format: i64 = file.attr("format")?.read_scalar()?;
-        d.add("format", &format.to_le_bytes());
-        let stored: hdf5::types::VarLenUnicode = file.attr("sha256")?.read_scalar()?;
         if format != FORMAT {
             return Ok(Err(format!(
                 "a state saved by another version of spherocyl (format {format}, this one reads {FORMAT})"
             )));
         }
+        let mut d = Digests::default();
+        let (scalars_bytes, sim) = get_simulation(&mut d, &file)?;
+        d.add("kind", STATE_KIND.as_bytes());
+        d.add("format", &format.to_le_bytes());
+        let stored: hdf5::types::VarLenUnicode = file.attr("sha256")?.read_scalar()?;
         if d.hex() != stored.as_str() {
             return Ok(Err("damaged: its content does not match its SHA-256 digest".into()));
         }

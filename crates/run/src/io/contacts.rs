@@ -13,7 +13,7 @@ use super::element::{Element, attr_str};
 use crate::schema::h5;
 
 /// Rows per chunk of the flat datasets.
-const CHUNK_ROWS: usize = 4096;
+const CHUNK_ROWS: usize = 1024;
 
 /// The writer's handle on the contact table of a run file.
 #[derive(Debug)]
@@ -22,14 +22,6 @@ pub(crate) struct ContactTable {
     columns: Vec<Dataset>,
     /// Rows of the complete snapshots.
     rows: usize,
-}
-
-/// The width of each field's rows: 3 for vectors, 1 otherwise.
-fn width(name: &str) -> usize {
-    match name {
-        "point" | "normal" | "normal_force" | "tangential_force" | "history" | "branch" => 3,
-        _ => 1,
-    }
 }
 
 impl ContactTable {
@@ -44,18 +36,17 @@ impl ContactTable {
         )?;
         let count = Element::create::<i64>(&g, h5::CONTACT_COUNT, &[])?;
         let mut columns = Vec::new();
-        for q in CONTACT_FIELDS {
-            let d = match (q.name, width(q.name)) {
-                ("i" | "j", _) => g.new_dataset::<u32>().chunk(CHUNK_ROWS).shape(0..).create(q.name)?,
-                ("side_i" | "side_j" | "sliding", _) => {
-                    g.new_dataset::<u8>().chunk(CHUNK_ROWS).shape(0..).create(q.name)?
-                }
-                (_, 3) => g
+        // The kind of each column, as the core's columns of no contact say.
+        for (q, kind) in CONTACT_FIELDS.iter().zip(contact_columns(&[], &[])) {
+            let d = match kind {
+                ContactColumn::Index(_) => g.new_dataset::<u32>().chunk(CHUNK_ROWS).shape(0..).create(q.name)?,
+                ContactColumn::Flag(_) => g.new_dataset::<u8>().chunk(CHUNK_ROWS).shape(0..).create(q.name)?,
+                ContactColumn::Vector(_) => g
                     .new_dataset::<f64>()
                     .chunk((CHUNK_ROWS, 3))
                     .shape((0.., 3))
                     .create(q.name)?,
-                _ => g.new_dataset::<f64>().chunk(CHUNK_ROWS).shape(0..).create(q.name)?,
+                ContactColumn::Real(_) => g.new_dataset::<f64>().chunk(CHUNK_ROWS).shape(0..).create(q.name)?,
             };
             attr_str(&d, "unit", q.unit)?;
             attr_str(&d, "meaning", q.meaning)?;

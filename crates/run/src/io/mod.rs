@@ -4,7 +4,9 @@
 pub mod checkpoint;
 mod contacts;
 mod element;
+mod export;
 pub mod h5md;
+pub mod lammps;
 pub mod results;
 pub mod xyz;
 
