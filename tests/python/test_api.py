@@ -3,7 +3,6 @@ errors, GIL release, KeyboardInterrupt, and run files shared with the command li
 
 import _thread
 import os
-import pathlib
 import signal
 import subprocess
 import threading
@@ -14,7 +13,6 @@ import pytest
 
 import spherocyl
 
-ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
@@ -196,10 +194,7 @@ def test_protocol_interrupt_checkpoints_and_resumes(tmp_path, python_sigint):
     assert not run.complete
 
 
-def test_python_and_command_line_write_the_same_file(tmp_path):
-    binary = pathlib.Path(os.environ.get("SPHEROCYL_BIN", ROOT / "target" / "release" / "spherocyl"))
-    if not binary.exists():
-        subprocess.run(["cargo", "build", "--release"], cwd=ROOT, check=True)
+def test_python_and_command_line_write_the_same_file(tmp_path, binary):
     args = dict(n=120, ar=0.5, mu=0.5, phi=0.5, rate=1e-2, transient=0.05, strain=0.15, seed=7)
     py = spherocyl.shear(**args, out=tmp_path / "py.h5")
     subprocess.run(
