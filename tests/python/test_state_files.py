@@ -117,3 +117,14 @@ def test_default_progress_in_a_pipe_writes_lines_not_a_terminal_bar():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert done.stdout.strip() in ("TqdmProgress", "LineProgress")
     assert "500" in done.stderr
+
+
+def test_protocol_runs_report_to_python_in_a_pipe(tmp_path):
+    # spherocyl.shear(quiet=False) with stderr a pipe (as in a notebook, where the engine's own
+    # stderr is not shown): the reports reach Python's sys.stderr.
+    code = (
+        "import spherocyl\n"
+        f"spherocyl.shear(n=60, ar=0.0, phi=0.4, rate=1e-2, transient=0.01, strain=0.02, out={str(tmp_path / 'p.h5')!r}, quiet=False)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert "100%" in done.stderr, done.stderr

@@ -31,8 +31,10 @@ fn config_of(py: Python<'_>, text: &str, origin: &str) -> PyResult<Config> {
     Config::from_toml(text, origin).map_err(|e| invalid(py, e.to_string()))
 }
 
-fn sink_of(quiet: bool) -> Box<dyn ProgressSink + Send> {
-    if quiet { Box::new(Silent) } else { progress::auto() }
+/// Nothing when `quiet`, else what `Simulation.run(progress=True)` shows: the engine's bar on a
+/// terminal, `spherocyl.progress.reporter()` in a notebook or a pipe.
+fn sink_of(py: Python<'_>, quiet: bool) -> PyResult<Box<dyn ProgressSink + Send>> {
+    if quiet { Ok(Box::new(Silent)) } else { crate::simulation::progress_sink(py, None) }
 }
 
 /// KeyboardInterrupt after an interrupted run (its checkpoints written).
@@ -70,7 +72,7 @@ pub fn run_protocol(
         overwrite,
     };
     let path = config.output.path.display().to_string();
-    let mut sink = sink_of(quiet);
+    let mut sink = sink_of(py, quiet)?;
     match py.detach(|| spherocyl_run::start(&config, kind, &opts, sink.as_mut())) {
         Ok(Outcome::Interrupted) => Err(interrupted(
             &poll,
@@ -105,7 +107,7 @@ pub fn resume(
         overwrite: false,
     };
     let p = PathBuf::from(path);
-    let mut sink = sink_of(quiet);
+    let mut sink = sink_of(py, quiet)?;
     match py.detach(|| spherocyl_run::resume(&p, &opts, sink.as_mut())) {
         Ok(Outcome::Interrupted) => Err(interrupted(
             &poll,

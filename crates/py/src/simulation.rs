@@ -568,7 +568,7 @@ impl ProgressSink for PyProgress {
 /// The sink of `progress`: None or True, the engine's bar on a terminal and
 /// `spherocyl.progress.reporter()` elsewhere (notebooks, pipes); False, nothing; an object,
 /// that object.
-fn progress_sink(py: Python<'_>, progress: Option<&Bound<'_, PyAny>>) -> PyResult<Box<dyn ProgressSink + Send>> {
+pub(crate) fn progress_sink(py: Python<'_>, progress: Option<&Bound<'_, PyAny>>) -> PyResult<Box<dyn ProgressSink + Send>> {
     let target = match progress {
         Some(p) if p.is_instance_of::<pyo3::types::PyBool>() && !p.extract::<bool>()? => return Ok(Box::new(Silent)),
         Some(p) if !p.is_none() && !p.is_instance_of::<pyo3::types::PyBool>() => {
