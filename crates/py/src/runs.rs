@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use spherocyl_run::config::{Config, ProtocolKind};
-use spherocyl_run::progress::{self, ProgressSink, Silent};
+use spherocyl_run::progress::{ProgressSink, Silent};
 use spherocyl_run::schema as run_schema;
 use spherocyl_run::sweep::{self, Cell, PointStatus, SweepPoint};
 use spherocyl_run::{Outcome, RunOptions};
@@ -178,7 +178,7 @@ pub fn run_batch(
         let mut sink: Box<dyn ProgressSink + Send> = if quiet {
             Box::new(Silent)
         } else {
-            Box::new(progress::Lines::every_unit())
+            Box::new(spherocyl_run::progress::Lines::every_unit())
         };
         let statuses = py
             .detach(|| sweep::run_batched(&configs, kind, precision, &opts, sink.as_mut()))

@@ -120,6 +120,36 @@ impl PySimulation {
     }
 }
 
+impl PySimulation {
+    /// `sim` advanced by `backend`: the CPU, or a device copy of it (with `row_capacity`
+    /// partners per neighbour row) whose mirror `sim` stays.
+    fn on_backend(py: Python<'_>, sim: Simulation, backend: Backend, row_capacity: Option<u32>) -> PyResult<Self> {
+        let _ = (py, row_capacity);
+        #[cfg(feature = "gpu")]
+        let gpu = match backend {
+            Backend::Cpu => None,
+            Backend::Gpu(precision) => {
+                let ctx = spherocyl_run::backend::gpu_context(precision).map_err(|e| run_err(py, e))?;
+                let options = spherocyl_run::gpu::EnsembleOptions {
+                    precision,
+                    row_capacity,
+                    ..Default::default()
+                };
+                let g = GpuSimulation::new(ctx, sim.clone(), options).map_err(|e| run_err(py, e.into()))?;
+                Some(Box::new(g))
+            }
+        };
+        #[cfg(not(feature = "gpu"))]
+        let Backend::Cpu = backend;
+        Ok(PySimulation {
+            sim,
+            #[cfg(feature = "gpu")]
+            gpu,
+            gpu_obs: None,
+        })
+    }
+}
+
 #[pymethods]
 impl PySimulation {
     #[new]
@@ -174,30 +204,7 @@ impl PySimulation {
         if shear_profile && shear_rate != 0.0 {
             sim.add_shear_profile();
         }
-        let _ = row_capacity;
-        #[cfg(feature = "gpu")]
-        let gpu = match backend {
-            Backend::Cpu => None,
-            Backend::Gpu(precision) => {
-                let ctx = spherocyl_run::backend::gpu_context(precision).map_err(|e| run_err(py, e))?;
-                let options = spherocyl_run::gpu::EnsembleOptions {
-                    precision,
-                    row_capacity,
-                    ..Default::default()
-                };
-                let g = GpuSimulation::new(ctx, sim.clone(), options)
-                    .map_err(|e| run_err(py, e.into()))?;
-                Some(Box::new(g))
-            }
-        };
-        #[cfg(not(feature = "gpu"))]
-        let Backend::Cpu = backend;
-        Ok(PySimulation {
-            sim,
-            #[cfg(feature = "gpu")]
-            gpu,
-            gpu_obs: None,
-        })
+        PySimulation::on_backend(py, sim, backend, row_capacity)
     }
 
     /// Saves everything the next steps depend on (particles, forces of the last evaluation,
@@ -235,24 +242,7 @@ impl PySimulation {
             .detach(|| spherocyl_run::io::read_state(&path))
             .map_err(|e| run_err(py, e.into()))?;
         let sim = Simulation::restore(c).map_err(|e| core_err(py, e))?;
-        let _ = row_capacity;
-        #[cfg(feature = "gpu")]
-        let gpu = match backend {
-            Backend::Cpu => None,
-            Backend::Gpu(precision) => {
-                let ctx = spherocyl_run::backend::gpu_context(precision).map_err(|e| run_err(py, e))?;
-                let options = spherocyl_run::gpu::EnsembleOptions { precision, row_capacity, ..Default::default() };
-                Some(Box::new(GpuSimulation::new(ctx, sim.clone(), options).map_err(|e| run_err(py, e.into()))?))
-            }
-        };
-        #[cfg(not(feature = "gpu"))]
-        let Backend::Cpu = backend;
-        Ok(PySimulation {
-            sim,
-            #[cfg(feature = "gpu")]
-            gpu,
-            gpu_obs: None,
-        })
+        PySimulation::on_backend(py, sim, backend, row_capacity)
     }
 
     /// Advances `steps` steps, or `strain` strain units, sampling every `sample_every` steps

@@ -207,7 +207,6 @@ fn put_simulation(d: &mut Digests, file: &File, s: &SimulationCheckpoint) -> hdf
 
 /// Reads the `/simulation` group of `file`, adding its entries to the digest; the scalars
 /// come back undecoded (decode them only once the digest vouches for them).
-#[allow(clippy::type_complexity)]
 fn get_simulation(d: &mut Digests, file: &File) -> hdf5::Result<(Vec<u8>, SimulationCheckpoint)> {
     let g = file.group("simulation")?;
     let scalars_bytes = get1::<u8>(d, &g, "scalars")?;
