@@ -2,7 +2,8 @@
 //!
 //! The pair kernels ([`crate::geometry::closest_points_segment_segment_lanes`],
 //! [`crate::contact::contact_law_lanes`], [`crate::domain::LeesEdwardsBox::minimum_image_lanes`])
-//! are written once over `L` lanes. The force passes compile them three times: for the x86-64
+//! are written once over `L` lanes, and so is the rotation ([`crate::integrate::rotate_richardson_lanes`]).
+//! The force passes and the drift compile them three times: for the x86-64
 //! baseline (SSE2, two lanes), for AVX2 with FMA (four lanes) and for AVX-512 (eight lanes),
 //! and pick one when a [`crate::Simulation`] is made ([`SimdPath::default_for`]: the widest
 //! the CPU has, AVX2 for spheres), so that one binary or wheel runs at full width on any x86-64
@@ -21,6 +22,13 @@
 //! is ignored); [`crate::Simulation::set_simd_path`] sets one simulation's.
 
 use std::sync::OnceLock;
+
+/// Lanes of the baseline path (SSE2 holds two f64).
+pub(crate) const LANES_BASELINE: usize = 2;
+/// Lanes of the AVX2 path.
+pub(crate) const LANES_AVX2: usize = 4;
+/// Lanes of the AVX-512 path.
+pub(crate) const LANES_AVX512: usize = 8;
 
 /// One compiled variant of the force passes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

@@ -4,6 +4,7 @@
 //! the body z axis. Angular momentum `J` is kept in the space frame; for the axisymmetric
 //! spherocylinder `w = A diag(1/I) A^T J = J/I_perp + (1/I_par - 1/I_perp) (u . J) u`.
 
+use crate::lanes::{F, V3};
 use nalgebra::{Quaternion, Vector3};
 
 /// Spine axis `u = q e_z q*` of a unit quaternion.
@@ -29,19 +30,135 @@ pub fn omega_from_angular_momentum(
     j * inv_perp + u * ((inv_par - inv_perp) * u.dot(j))
 }
 
-/// `normalize(q + h (0, w) q)`: one first-order step of `dq/dt = (1/2) (0, w) q` of length
-/// `2 h`.
-#[inline]
-fn quaternion_euler_step(q: &Quaternion<f64>, w: &Vector3<f64>, h: f64) -> Quaternion<f64> {
-    let wq = Quaternion::from_imag(*w) * q;
-    let n = q + wq * h;
-    n * (1.0 / n.norm())
+/// `L` quaternions side by side (structure of arrays, like [`crate::lanes::V3`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QuatLanes<const L: usize> {
+    /// Real parts.
+    pub w: F<L>,
+    /// First imaginary parts.
+    pub i: F<L>,
+    /// Second imaginary parts.
+    pub j: F<L>,
+    /// Third imaginary parts.
+    pub k: F<L>,
 }
 
-/// Advances `q` by `dt` at constant space-frame angular momentum `j`.
+impl<const L: usize> QuatLanes<L> {
+    /// Lanes `q(l)`, `l = 0..L`: a gather built in registers.
+    #[inline(always)]
+    pub fn from_fn(q: impl Fn(usize) -> Quaternion<f64>) -> Self {
+        let all: [Quaternion<f64>; L] = std::array::from_fn(q);
+        QuatLanes {
+            w: F(std::array::from_fn(|l| all[l].w)),
+            i: F(std::array::from_fn(|l| all[l].i)),
+            j: F(std::array::from_fn(|l| all[l].j)),
+            k: F(std::array::from_fn(|l| all[l].k)),
+        }
+    }
+
+    /// Lane `l`.
+    #[inline(always)]
+    pub fn at(&self, l: usize) -> Quaternion<f64> {
+        Quaternion::new(self.w.0[l], self.i.0[l], self.j.0[l], self.k.0[l])
+    }
+
+    /// The norms, in nalgebra's order of the sum: `sqrt((i^2 + k^2) + (j^2 + w^2))`.
+    #[inline(always)]
+    fn norm(&self) -> F<L> {
+        let (a, b) = (self.i * self.i, self.j * self.j);
+        let (c, d) = (self.k * self.k, self.w * self.w);
+        ((a + c) + (b + d)).sqrt()
+    }
+
+    /// Every component times `s`.
+    #[inline(always)]
+    fn scale(&self, s: F<L>) -> Self {
+        QuatLanes {
+            w: self.w * s,
+            i: self.i * s,
+            j: self.j * s,
+            k: self.k * s,
+        }
+    }
+
+    /// `self / |self|`, as `self * (1 / |self|)`.
+    #[inline(always)]
+    fn normalized(&self) -> Self {
+        self.scale(F::splat(1.0) / self.norm())
+    }
+}
+
+/// Spine axes `u = q e_z q*` of unit quaternions.
+#[inline(always)]
+pub fn axis_lanes<const L: usize>(q: &QuatLanes<L>) -> V3<L> {
+    let QuatLanes { w, i: x, j: y, k: z } = *q;
+    V3 {
+        x: F::splat(2.0) * (x * z + w * y),
+        y: F::splat(2.0) * (y * z - w * x),
+        z: F::splat(1.0) - F::splat(2.0) * (x * x + y * y),
+    }
+}
+
+/// [`omega_from_angular_momentum`] in lanes: `w = j / I_perp + (1/I_par - 1/I_perp) (u . j) u`.
+#[inline(always)]
+pub fn omega_lanes<const L: usize>(j: &V3<L>, u: &V3<L>, inv_par: F<L>, inv_perp: F<L>) -> V3<L> {
+    *j * inv_perp + *u * ((inv_par - inv_perp) * u.dot(j))
+}
+
+/// `normalize(q + h (0, w) q)`: one first-order step of `dq/dt = (1/2) (0, w) q` of length
+/// `2 h`. The product is nalgebra's, term by term (the real part of `(0, w)` included).
+#[inline(always)]
+fn quaternion_euler_step<const L: usize>(q: &QuatLanes<L>, w: &V3<L>, h: f64) -> QuatLanes<L> {
+    let zero = F::splat(0.0);
+    let wq = QuatLanes {
+        w: zero * q.w - w.x * q.i - w.y * q.j - w.z * q.k,
+        i: zero * q.i + w.x * q.w + w.y * q.k - w.z * q.j,
+        j: zero * q.j - w.x * q.k + w.y * q.w + w.z * q.i,
+        k: zero * q.k + w.x * q.j - w.y * q.i + w.z * q.w,
+    };
+    let h = F::splat(h);
+    QuatLanes {
+        w: q.w + wq.w * h,
+        i: q.i + wq.i * h,
+        j: q.j + wq.j * h,
+        k: q.k + wq.k * h,
+    }
+    .normalized()
+}
+
+/// Advances orientations `q` (with axes `u`, as [`axis_lanes`] gives them) by `dt` at constant
+/// space-frame angular momenta `j`; inverse principal moments `inv_par`, `inv_perp`.
 ///
 /// One full first-order step and two half steps (re-evaluating `w` in between), combined by
-/// Richardson extrapolation `q = normalize(2 q_half - q_full)`, second-order accurate.
+/// Richardson extrapolation `q = normalize(2 q_half - q_full)`, second-order accurate. The
+/// scheme of every path: one lane is [`rotate_richardson`], more lanes give the same bits lane
+/// by lane.
+#[inline(always)]
+pub fn rotate_richardson_lanes<const L: usize>(
+    q: &QuatLanes<L>,
+    u: &V3<L>,
+    j: &V3<L>,
+    inv_par: F<L>,
+    inv_perp: F<L>,
+    dt: f64,
+) -> QuatLanes<L> {
+    let w = omega_lanes(j, u, inv_par, inv_perp);
+    let q_full = quaternion_euler_step(q, &w, 0.5 * dt);
+    let q_half = quaternion_euler_step(q, &w, 0.25 * dt);
+    let w_half = omega_lanes(j, &axis_lanes(&q_half), inv_par, inv_perp);
+    let q_half = quaternion_euler_step(&q_half, &w_half, 0.25 * dt);
+    let two = F::splat(2.0);
+    QuatLanes {
+        w: q_half.w * two - q_full.w,
+        i: q_half.i * two - q_full.i,
+        j: q_half.j * two - q_full.j,
+        k: q_half.k * two - q_full.k,
+    }
+    .normalized()
+}
+
+/// Advances `q` by `dt` at constant space-frame angular momentum `j`: the one-lane case of
+/// [`rotate_richardson_lanes`].
 #[inline]
 pub fn rotate_richardson(
     q: &Quaternion<f64>,
@@ -49,24 +166,26 @@ pub fn rotate_richardson(
     inv_inertia: [f64; 2],
     dt: f64,
 ) -> Quaternion<f64> {
-    let w = omega_from_angular_momentum(j, &axis_of(q), inv_inertia);
-    let q_full = quaternion_euler_step(q, &w, 0.5 * dt);
-    let q_half = quaternion_euler_step(q, &w, 0.25 * dt);
-    let w_half = omega_from_angular_momentum(j, &axis_of(&q_half), inv_inertia);
-    let q_half = quaternion_euler_step(&q_half, &w_half, 0.25 * dt);
-    let q_new = q_half * 2.0 - q_full;
-    q_new * (1.0 / q_new.norm())
+    let ql = QuatLanes::<1>::from_fn(|_| *q);
+    let [inv_par, inv_perp] = inv_inertia;
+    let u = axis_lanes(&ql);
+    rotate_richardson_lanes(&ql, &u, &V3::from(*j), F([inv_par]), F([inv_perp]), dt).at(0)
 }
 
-/// Lanes of [`rotate_richardson_batch`]: the stages of the scheme run over this many particles
-/// at a time so that their long dependency chains (three square roots and divisions each)
-/// overlap.
-const LANES: usize = 8;
+/// Particles per block of [`rotate_richardson_batch`]: gathered into structure-of-arrays
+/// buffers on the stack, rotated `L` at a time, scattered back.
+const BLOCK: usize = 64;
 
-/// [`rotate_richardson`] over many particles, bit-for-bit the same per particle, also updating
-/// each axis `u` and the angular velocity `w` from the new orientation. On entry `u[p]` must be
-/// the axis of `q[p]` (as [`axis_of`] gives it).
-pub fn rotate_richardson_batch(
+/// [`rotate_richardson`] over many particles, `L` at a time, bit-for-bit the same per particle
+/// whatever `L`, also updating each axis `u` and the angular velocity `w` from the new
+/// orientation. On entry `u[p]` must be the axis of `q[p]` (as [`axis_of`] gives it). Compiled
+/// inside an instruction-set path ([`crate::simd`]), each stage is one vector instruction over
+/// the lanes: the kernel runs between buffers of consecutive lanes (a block of particles
+/// gathered first), so that the compiler vectorises it across particles rather than across a
+/// quaternion's components. A short last batch repeats its block's last particle (computed,
+/// not stored).
+#[inline(always)]
+pub fn rotate_richardson_batch<const L: usize>(
     q: &mut [Quaternion<f64>],
     j: &[Vector3<f64>],
     u: &mut [Vector3<f64>],
@@ -74,32 +193,53 @@ pub fn rotate_richardson_batch(
     inv_inertia: &[[f64; 2]],
     dt: f64,
 ) {
+    // Inputs: q (4), j (3), u (3), 1/I (2); outputs: q (4), u (3), w (3).
+    let mut input = [[0.0_f64; BLOCK]; 12];
+    let mut output = [[0.0_f64; BLOCK]; 10];
     let n = q.len();
-    let mut start = 0;
-    while start < n {
-        let m = LANES.min(n - start);
-        let mut q_full = [Quaternion::identity(); LANES];
-        let mut q_half = [Quaternion::identity(); LANES];
-        for k in 0..m {
-            let p = start + k;
-            // u[p] holds the axis of q[p] on entry.
-            let wk = omega_from_angular_momentum(&j[p], &u[p], inv_inertia[p]);
-            q_full[k] = quaternion_euler_step(&q[p], &wk, 0.5 * dt);
-            q_half[k] = quaternion_euler_step(&q[p], &wk, 0.25 * dt);
+    let mut first = 0;
+    while first < n {
+        let m = BLOCK.min(n - first);
+        for b in 0..BLOCK {
+            let p = first + b.min(m - 1);
+            let (qp, jp, up, ip) = (&q[p], &j[p], &u[p], &inv_inertia[p]);
+            let v = [qp.w, qp.i, qp.j, qp.k, jp.x, jp.y, jp.z, up.x, up.y, up.z, ip[0], ip[1]];
+            for (c, x) in v.into_iter().enumerate() {
+                input[c][b] = x;
+            }
         }
-        for k in 0..m {
-            let p = start + k;
-            let wh = omega_from_angular_momentum(&j[p], &axis_of(&q_half[k]), inv_inertia[p]);
-            q_half[k] = quaternion_euler_step(&q_half[k], &wh, 0.25 * dt);
+        for s in (0..BLOCK).step_by(L) {
+            let lanes = |c: usize| F::<L>(std::array::from_fn(|l| input[c][s + l]));
+            let v3 = |c: usize| V3 {
+                x: lanes(c),
+                y: lanes(c + 1),
+                z: lanes(c + 2),
+            };
+            let ql = QuatLanes {
+                w: lanes(0),
+                i: lanes(1),
+                j: lanes(2),
+                k: lanes(3),
+            };
+            let (jl, ul, inv_par, inv_perp) = (v3(4), v3(7), lanes(10), lanes(11));
+            let q_new = rotate_richardson_lanes(&ql, &ul, &jl, inv_par, inv_perp, dt);
+            let u_new = axis_lanes(&q_new);
+            let w_new = omega_lanes(&jl, &u_new, inv_par, inv_perp);
+            let all = [
+                q_new.w, q_new.i, q_new.j, q_new.k, u_new.x, u_new.y, u_new.z, w_new.x, w_new.y, w_new.z,
+            ];
+            for (c, x) in all.into_iter().enumerate() {
+                output[c][s..s + L].copy_from_slice(&x.0);
+            }
         }
-        for k in 0..m {
-            let p = start + k;
-            let q_new = q_half[k] * 2.0 - q_full[k];
-            q[p] = q_new * (1.0 / q_new.norm());
-            u[p] = axis_of(&q[p]);
-            w[p] = omega_from_angular_momentum(&j[p], &u[p], inv_inertia[p]);
+        for b in 0..m {
+            let p = first + b;
+            let o = |c: usize| output[c][b];
+            q[p] = Quaternion::new(o(0), o(1), o(2), o(3));
+            u[p] = Vector3::new(o(4), o(5), o(6));
+            w[p] = Vector3::new(o(7), o(8), o(9));
         }
-        start += m;
+        first += m;
     }
 }
 
@@ -118,27 +258,70 @@ mod tests {
         assert!((u - uq * Vector3::z()).norm() < 1e-15);
     }
 
-    #[test]
-    fn batch_equals_one_by_one_bit_for_bit() {
-        let n = 19;
-        let mut q: Vec<Quaternion<f64>> = (0..n)
+    /// The scheme written with nalgebra's quaternions, as it was before the lanes: the lanes
+    /// must give its bits.
+    fn reference_richardson(
+        q: &Quaternion<f64>,
+        j: &Vector3<f64>,
+        inv_inertia: [f64; 2],
+        dt: f64,
+    ) -> Quaternion<f64> {
+        let step = |q: &Quaternion<f64>, w: &Vector3<f64>, h: f64| {
+            let n = q + Quaternion::from_imag(*w) * q * h;
+            n * (1.0 / n.norm())
+        };
+        let w = omega_from_angular_momentum(j, &axis_of(q), inv_inertia);
+        let q_full = step(q, &w, 0.5 * dt);
+        let q_half = step(q, &w, 0.25 * dt);
+        let w_half = omega_from_angular_momentum(j, &axis_of(&q_half), inv_inertia);
+        let q_half = step(&q_half, &w_half, 0.25 * dt);
+        let q_new = q_half * 2.0 - q_full;
+        q_new * (1.0 / q_new.norm())
+    }
+
+    fn batch_case(n: usize) -> (Vec<Quaternion<f64>>, Vec<Vector3<f64>>, Vec<[f64; 2]>) {
+        let q = (0..n)
             .map(|k| {
                 let a = Unit::new_normalize(Vector3::new(1.0, k as f64 * 0.3, -0.5));
-                *UnitQuaternion::from_axis_angle(&a, 0.1 * k as f64).quaternion()
+                *UnitQuaternion::from_axis_angle(&a, 0.1 * k as f64 - 0.7).quaternion()
             })
             .collect();
-        let j: Vec<Vector3<f64>> = (0..n)
-            .map(|k| Vector3::new(0.1, -0.02 * k as f64, 0.3))
+        let j = (0..n)
+            .map(|k| Vector3::new(0.1, -0.02 * k as f64, 0.3 - 0.05 * k as f64))
             .collect();
-        let inv: Vec<[f64; 2]> = (0..n).map(|k| [2.0 + k as f64, 1.0]).collect();
-        let expect: Vec<Quaternion<f64>> = (0..n)
-            .map(|k| rotate_richardson(&q[k], &j[k], inv[k], 0.01))
-            .collect();
+        let inv = (0..n).map(|k| [2.0 + k as f64, 1.0]).collect();
+        (q, j, inv)
+    }
+
+    fn batch<const L: usize>(n: usize) -> (Vec<Quaternion<f64>>, Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
+        let (mut q, j, inv) = batch_case(n);
         let mut u: Vec<Vector3<f64>> = q.iter().map(axis_of).collect();
         let mut w = vec![Vector3::zeros(); n];
-        rotate_richardson_batch(&mut q, &j, &mut u, &mut w, &inv, 0.01);
+        rotate_richardson_batch::<L>(&mut q, &j, &mut u, &mut w, &inv, 0.01);
+        (q, u, w)
+    }
+
+    #[test]
+    fn lanes_give_the_bits_of_the_nalgebra_scheme_at_every_width() {
+        let n = 19;
+        let (q0, j, inv) = batch_case(n);
+        let expect: Vec<Quaternion<f64>> = (0..n)
+            .map(|k| reference_richardson(&q0[k], &j[k], inv[k], 0.01))
+            .collect();
+        let one: Vec<Quaternion<f64>> = (0..n)
+            .map(|k| rotate_richardson(&q0[k], &j[k], inv[k], 0.01))
+            .collect();
+        assert_eq!(one, expect);
+        let (q, u, w) = batch::<1>(n);
         assert_eq!(q, expect);
-        assert_eq!(u[3], axis_of(&expect[3]));
+        for k in 0..n {
+            assert_eq!(u[k], axis_of(&expect[k]));
+            assert_eq!(w[k], omega_from_angular_momentum(&j[k], &u[k], inv[k]));
+        }
+        // 19 particles: every width has a short last batch.
+        assert_eq!(batch::<2>(n), (q.clone(), u.clone(), w.clone()));
+        assert_eq!(batch::<4>(n), (q.clone(), u.clone(), w.clone()));
+        assert_eq!(batch::<8>(n), (q, u, w));
     }
 
     /// Error of the axis after spinning a sphere about x at rate 0.5 for 10 time units.

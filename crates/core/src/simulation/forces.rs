@@ -5,7 +5,7 @@
 use super::*;
 use crate::contact::{ContactForce, LawLanes, PairLanes, contact_law_lanes};
 use crate::lanes::{F, V3};
-use crate::simd::SimdPath;
+use crate::simd::{LANES_AVX2, LANES_AVX512, LANES_BASELINE, SimdPath};
 
 /// What the force passes need of one particle: the geometry pass reads the first cache line,
 /// the contact law both.
@@ -40,6 +40,25 @@ impl PackedGeometry {
             velocity: *velocity,
             angular_velocity: *angular_velocity,
         }
+    }
+
+    /// Sets this copy to [`PackedGeometry::new`] of the same arguments, field by field.
+    #[inline(always)]
+    pub(super) fn set(
+        &mut self,
+        position: &Vector3<f64>,
+        axis: &Vector3<f64>,
+        length: f64,
+        diameter: f64,
+        velocity: &Vector3<f64>,
+        angular_velocity: &Vector3<f64>,
+    ) {
+        self.position = *position;
+        self.axis = *axis;
+        self.half_length = 0.5 * length;
+        self.radius = 0.5 * diameter;
+        self.velocity = *velocity;
+        self.angular_velocity = *angular_velocity;
     }
 }
 
@@ -110,14 +129,7 @@ impl Simulation {
             touching: &mut self.touching,
             params: &mut self.touching_params,
         };
-        let sums = SerialSums {
-            owner,
-            partner,
-            force,
-            torque,
-            contacts,
-            packed: &self.packed,
-        };
+        let sums = SerialSums::new(owner, partner, force, torque, contacts, &self.packed);
         if record {
             dispatch_pass::<SPHERES, _>(self.simd, &input, pairs, Recording(sums));
         } else {
@@ -288,9 +300,19 @@ trait PairSink {
 
     /// Takes pair `k` of the run (pairs come in pair order).
     fn take(&mut self, k: usize, r: &PairResult);
+
+    /// Told that the run's last pair has been taken.
+    #[inline(always)]
+    fn finish(&mut self) {}
 }
 
 /// The serial pass: sums into the particles, in pair order.
+///
+/// The list is sorted by owner and every partner comes after its owner (`j > i`), so the force
+/// and torque of the current owner are held in registers over its run of pairs: loaded when
+/// its first pair comes, stored when the next owner's does. Each particle still gets its
+/// pairs' terms added one by one in pair order, onto what the earlier pairs (as partner) left:
+/// the same sums, bit for bit, with half the scattered read-modify-writes.
 struct SerialSums<'a> {
     owner: &'a [u32],
     partner: &'a [u32],
@@ -298,16 +320,65 @@ struct SerialSums<'a> {
     torque: &'a mut [Vector3<f64>],
     contacts: &'a mut Vec<Contact>,
     packed: &'a [PackedGeometry],
+    /// The owner whose sums are held (none before the first pair).
+    held: Option<usize>,
+    held_force: Vector3<f64>,
+    held_torque: Vector3<f64>,
+}
+
+impl<'a> SerialSums<'a> {
+    fn new(
+        owner: &'a [u32],
+        partner: &'a [u32],
+        force: &'a mut [Vector3<f64>],
+        torque: &'a mut [Vector3<f64>],
+        contacts: &'a mut Vec<Contact>,
+        packed: &'a [PackedGeometry],
+    ) -> Self {
+        SerialSums {
+            owner,
+            partner,
+            force,
+            torque,
+            contacts,
+            packed,
+            held: None,
+            held_force: Vector3::zeros(),
+            held_torque: Vector3::zeros(),
+        }
+    }
+
+    /// Stores the held owner's sums.
+    #[inline(always)]
+    fn store_held(&mut self) {
+        if let Some(h) = self.held {
+            self.force[h] = self.held_force;
+            self.torque[h] = self.held_torque;
+        }
+    }
 }
 
 impl PairSink for SerialSums<'_> {
     #[inline(always)]
     fn take(&mut self, k: usize, r: &PairResult) {
         let (i, j) = (self.owner[k] as usize, self.partner[k] as usize);
-        self.force[i] += r.force;
+        debug_assert!(j > i, "the list holds each pair once, partner after owner");
+        if self.held != Some(i) {
+            self.store_held();
+            self.held = Some(i);
+            self.held_force = self.force[i];
+            self.held_torque = self.torque[i];
+        }
+        self.held_force += r.force;
         self.force[j] += -r.force;
-        self.torque[i] += r.torque_i;
+        self.held_torque += r.torque_i;
         self.torque[j] += r.torque_j;
+    }
+
+    #[inline(always)]
+    fn finish(&mut self) {
+        self.store_held();
+        self.held = None;
     }
 }
 
@@ -318,6 +389,11 @@ impl PairSink for Recording<'_> {
     fn expect(&mut self, touching: usize) {
         // At most this many contacts: no doubling of the record's capacity.
         self.0.contacts.reserve_exact(touching);
+    }
+
+    #[inline(always)]
+    fn finish(&mut self) {
+        self.0.finish();
     }
 
     #[inline(always)]
@@ -378,13 +454,6 @@ fn gather3<const W: usize>(
         z: gather(packed, idx, |g| f(g).z),
     }
 }
-
-/// Lanes of the baseline path (SSE2 holds two f64).
-const LANES_BASELINE: usize = 2;
-/// Lanes of the AVX2 path.
-const LANES_AVX2: usize = 4;
-/// Lanes of the AVX-512 path.
-const LANES_AVX512: usize = 8;
 
 /// [`pair_pass`] compiled for `path` (which the caller has checked this CPU runs).
 #[inline(always)]
@@ -503,6 +572,7 @@ where
         }
         start += m;
     }
+    emit.finish();
 }
 
 /// The geometry of every pair of a run of the list, `W` at a time: writes the indices (within

@@ -1,6 +1,7 @@
 //! The kicks and the drift of the velocity-Verlet step, with the rotation and the wrap.
 
 use super::*;
+use crate::simd::{LANES_AVX2, LANES_AVX512, LANES_BASELINE};
 
 impl Simulation {
     /// First half kick, drift, rotation and wrap; then the packing of the force passes and the
@@ -26,6 +27,7 @@ impl Simulation {
                 .sums_pending
                 .then(|| PairSums::new(&self.chunk_output, &self.pair_slot, &nl.incidence_start, &nl.incidence)),
             second_kick: self.kick_pending,
+            simd: self.simd,
         };
         let all = DriftChunk {
             first: 0,
@@ -131,6 +133,8 @@ struct DriftStep<'a> {
     sums: Option<PairSums<'a>>,
     /// Whether the last step's second half kick is still to be made.
     second_kick: bool,
+    /// The instruction-set path the pass is compiled for.
+    simd: SimdPath,
 }
 
 /// A run of consecutive particles for the drift, from particle `first`: their arrays, the
@@ -229,7 +233,22 @@ impl<'a> DriftChunk<'a> {
     /// wrap of each particle, the rotation of the run (spherocylinders), then its packing;
     /// returns the run's largest squared peculiar displacement of a spine end since the list's
     /// build and whether one was not finite.
+    #[allow(unsafe_code)]
     fn run(self, st: &DriftStep) -> (f64, bool) {
+        match st.simd {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: a `Simulation` takes only a path its CPU runs (`SimdPath::is_available`).
+            SimdPath::Avx512 => unsafe { drift_avx512(self, st) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as above.
+            SimdPath::Avx2 => unsafe { drift_avx2(self, st) },
+            _ => self.run_lanes::<LANES_BASELINE>(st),
+        }
+    }
+
+    /// [`DriftChunk::run`] with the rotation `W` particles at a time.
+    #[inline(always)]
+    fn run_lanes<const W: usize>(self, st: &DriftStep) -> (f64, bool) {
         let (dt, half, bx) = (st.dt, 0.5 * st.dt, &st.bx);
         for i in 0..self.position.len() {
             if let Some(sums) = &st.sums {
@@ -258,7 +277,7 @@ impl<'a> DriftChunk<'a> {
             }
         }
         if !st.spheres {
-            rotate_richardson_batch(
+            rotate_richardson_batch::<W>(
                 self.orientation,
                 self.angular_momentum,
                 self.axis,
@@ -272,7 +291,9 @@ impl<'a> DriftChunk<'a> {
         let track = !self.reference_axis.is_empty();
         for i in 0..self.position.len() {
             let (u, l) = (&self.axis[i], self.length[i]);
-            self.packed[i] = PackedGeometry::new(
+            // Field by field into place: a whole packed value built on the stack and copied
+            // over stalls on store forwarding (8-byte stores read back as 16-byte loads).
+            self.packed[i].set(
                 &self.position[i],
                 u,
                 l,
@@ -288,4 +309,16 @@ impl<'a> DriftChunk<'a> {
         }
         (max_e2, bad)
     }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn drift_avx2(chunk: DriftChunk, st: &DriftStep) -> (f64, bool) {
+    chunk.run_lanes::<LANES_AVX2>(st)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
+fn drift_avx512(chunk: DriftChunk, st: &DriftStep) -> (f64, bool) {
+    chunk.run_lanes::<LANES_AVX512>(st)
 }
