@@ -196,12 +196,22 @@ impl LeesEdwardsBox {
 
     /// [`LeesEdwardsBox::wrap`], returning the number of box lengths subtracted along each axis
     /// (for x, not counting the offset shift of a y crossing).
-    #[inline]
+    #[inline(always)]
     pub fn wrap_image(&self, r: &mut Vector3<f64>, v: &mut Vector3<f64>) -> [i32; 3] {
         let [lx, ly, lz] = self.lengths;
-        if r.x >= 0.0 && r.x < lx && r.y >= 0.0 && r.y < ly && r.z >= 0.0 && r.z < lz {
+        // One branch, not six: `&` does not short-circuit.
+        let inside = (r.x >= 0.0) & (r.x < lx) & (r.y >= 0.0) & (r.y < ly) & (r.z >= 0.0) & (r.z < lz);
+        if inside {
             return [0; 3];
         }
+        self.wrap_image_outside(r, v)
+    }
+
+    /// [`LeesEdwardsBox::wrap_image`] of a position outside the box (rare: out of line, so
+    /// that the test above inlines into the drift).
+    #[cold]
+    #[inline(never)]
+    fn wrap_image_outside(&self, r: &mut Vector3<f64>, v: &mut Vector3<f64>) -> [i32; 3] {
         let r0 = *r;
         self.wrap(r, v);
         let ny = ((r0.y - r.y) * self.inverse[1]).round();

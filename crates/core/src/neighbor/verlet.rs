@@ -31,10 +31,15 @@ pub struct NeighborList {
     pub(crate) owner: Vec<u32>,
     pub(crate) partner: Vec<u32>,
     pub(crate) history: Vec<Vector3<f64>>,
-    /// For each particle, the pairs it belongs to, in pair order: entry `2k` for pair k as its
-    /// first member, `2k + 1` as its second.
-    pub(crate) incidence_start: Vec<u32>,
-    pub(crate) incidence: Vec<u32>,
+    /// For each particle `i`, its run of pairs as owner: `run_start[i]..run_start[i + 1]` (the
+    /// list is sorted by owner).
+    pub(crate) run_start: Vec<u32>,
+    /// For each particle `j`, the pairs it is the partner of, in pair order:
+    /// `partner_pairs[partner_start[j]..partner_start[j + 1]]`. They all come before its run
+    /// (their owners are smaller).
+    pub(crate) partner_start: Vec<u32>,
+    pub(crate) partner_pairs: Vec<u32>,
+    /// Whether `run_start` and the partner lists belong to the last build.
     pub(crate) incidence_valid: bool,
     /// Peculiar displacement of each particle since the build, `sum dt v'`.
     pub(crate) displacement: Vec<Vector3<f64>>,
@@ -226,30 +231,34 @@ impl NeighborList {
     }
 
     /// Builds the per-particle incidence lists (for the parallel force pass) if the last build
-    /// has none yet: by counting sort, stable in pair order.
+    /// has none yet: the owner runs, and the partner lists by counting sort, stable in pair
+    /// order.
     pub(crate) fn ensure_incidence(&mut self, n: usize) {
         if self.incidence_valid {
             return;
         }
-        self.incidence_start.clear();
-        self.incidence_start.resize(n + 1, 0);
-        for k in 0..self.owner.len() {
-            self.incidence_start[self.owner[k] as usize + 1] += 1;
-            self.incidence_start[self.partner[k] as usize + 1] += 1;
+        let npairs = self.owner.len();
+        self.run_start.clear();
+        self.run_start.resize(n + 1, 0);
+        self.partner_start.clear();
+        self.partner_start.resize(n + 1, 0);
+        for k in 0..npairs {
+            self.run_start[self.owner[k] as usize + 1] += 1;
+            self.partner_start[self.partner[k] as usize + 1] += 1;
         }
         for i in 0..n {
-            self.incidence_start[i + 1] += self.incidence_start[i];
+            self.run_start[i + 1] += self.run_start[i];
+            self.partner_start[i + 1] += self.partner_start[i];
         }
-        let mut fill = self.incidence_start.clone();
-        self.incidence.clear();
-        self.incidence.resize(2 * self.owner.len(), 0);
-        for k in 0..self.owner.len() {
-            let (i, j) = (self.owner[k] as usize, self.partner[k] as usize);
-            self.incidence[fill[i] as usize] = 2 * k as u32;
-            fill[i] += 1;
-            self.incidence[fill[j] as usize] = 2 * k as u32 + 1;
+        let mut fill = self.partner_start.clone();
+        self.partner_pairs.clear();
+        self.partner_pairs.resize(npairs, 0);
+        for k in 0..npairs {
+            let j = self.partner[k] as usize;
+            self.partner_pairs[fill[j] as usize] = k as u32;
             fill[j] += 1;
         }
+        debug_assert!(self.owner.windows(2).all(|w| w[0] <= w[1]), "pairs sorted by owner");
         self.incidence_valid = true;
     }
 
@@ -269,8 +278,8 @@ impl NeighborList {
         self.owner.capacity() * 4
             + self.partner.capacity() * 4
             + self.history.capacity() * size_of::<Vector3<f64>>()
-            + self.incidence_start.capacity() * 4
-            + self.incidence.capacity() * 4
+            + (self.run_start.capacity() + self.partner_start.capacity()) * 4
+            + self.partner_pairs.capacity() * 4
             + (self.displacement.capacity() + self.reference_axis.capacity())
                 * size_of::<Vector3<f64>>()
     }

@@ -63,11 +63,13 @@ impl PackedGeometry {
 }
 
 /// Result of the parallel force pass for one touching pair, summed per particle afterwards.
+/// What the partner's sum reads (at random) is the first 48 bytes; the owner's reads are in
+/// pair order.
 #[derive(Debug, Clone, Copy, Default)]
 pub(super) struct PairOutput {
     force: Vector3<f64>,
-    torque_i: Vector3<f64>,
     torque_j: Vector3<f64>,
+    torque_i: Vector3<f64>,
 }
 
 impl Simulation {
@@ -198,49 +200,59 @@ impl Simulation {
 /// Pairs per chunk of the parallel pass (whatever the thread count).
 const PAIR_CHUNK: usize = 2048;
 
-/// The outputs of a parallel pass's touching pairs, with each particle's incidence list: what
+/// The outputs of a parallel pass's touching pairs, with each particle's incidence lists: what
 /// it takes to sum the force and torque on a particle in pair order, as the serial pass does.
 #[derive(Clone, Copy)]
 pub(super) struct PairSums<'a> {
     out: &'a [Vec<PairOutput>],
     slot: &'a [u32],
-    start: &'a [u32],
-    incidence: &'a [u32],
+    run_start: &'a [u32],
+    partner_start: &'a [u32],
+    partner_pairs: &'a [u32],
 }
 
 impl<'a> PairSums<'a> {
     /// The sums of the outputs `out` (per chunk) at `slot` (per pair) over the incidence lists
-    /// `start`, `incidence` of [`NeighborList`].
+    /// of [`NeighborList::ensure_incidence`]: `run_start`, `partner_start`, `partner_pairs`.
     pub(super) fn new(
         out: &'a [Vec<PairOutput>],
         slot: &'a [u32],
-        start: &'a [u32],
-        incidence: &'a [u32],
+        run_start: &'a [u32],
+        partner_start: &'a [u32],
+        partner_pairs: &'a [u32],
     ) -> Self {
         PairSums {
             out,
             slot,
-            start,
-            incidence,
+            run_start,
+            partner_start,
+            partner_pairs,
         }
     }
 
-    /// The force and the torque on particle `p`. A pair that does not touch points at its
-    /// chunk's zero output, so the sum has no branch on it.
+    #[inline(always)]
+    fn output(&self, k: usize) -> &PairOutput {
+        &self.out[k / PAIR_CHUNK][self.slot[k] as usize]
+    }
+
+    /// The force and the torque on particle `p`, in pair order: first the pairs it is the
+    /// partner of (their owners come first in the list), then its own run. A pair that does
+    /// not touch points at its chunk's zero output, so neither loop has a branch on it.
     #[inline(always)]
     pub(super) fn of(&self, p: usize) -> (Vector3<f64>, Vector3<f64>) {
+        let nl = self;
         let mut fs = Vector3::zeros();
         let mut ts = Vector3::zeros();
-        for &e in &self.incidence[self.start[p] as usize..self.start[p + 1] as usize] {
-            let k = (e >> 1) as usize;
-            let o = &self.out[k / PAIR_CHUNK][self.slot[k] as usize];
-            if e & 1 == 0 {
-                fs += o.force;
-                ts += o.torque_i;
-            } else {
-                fs += -o.force;
-                ts += o.torque_j;
-            }
+        let partners = nl.partner_start[p] as usize..nl.partner_start[p + 1] as usize;
+        for &k in &nl.partner_pairs[partners] {
+            let o = self.output(k as usize);
+            fs += -o.force;
+            ts += o.torque_j;
+        }
+        for k in nl.run_start[p] as usize..nl.run_start[p + 1] as usize {
+            let o = self.output(k);
+            fs += o.force;
+            ts += o.torque_i;
         }
         (fs, ts)
     }
@@ -425,8 +437,8 @@ impl PairSink for ChunkOutputs<'_> {
         self.slot[k] = self.out.len() as u32;
         self.out.push(PairOutput {
             force: r.force,
-            torque_i: r.torque_i,
             torque_j: r.torque_j,
+            torque_i: r.torque_i,
         });
     }
 }

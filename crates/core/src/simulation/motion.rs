@@ -25,7 +25,7 @@ impl Simulation {
             spheres: self.spheres,
             sums: self
                 .sums_pending
-                .then(|| PairSums::new(&self.chunk_output, &self.pair_slot, &nl.incidence_start, &nl.incidence)),
+                .then(|| PairSums::new(&self.chunk_output, &self.pair_slot, &nl.run_start, &nl.partner_start, &nl.partner_pairs)),
             second_kick: self.kick_pending,
             simd: self.simd,
         };
@@ -70,7 +70,7 @@ impl Simulation {
             .sums_pending
             .then(|| {
                 let nl = &self.neighbors;
-                PairSums::new(&self.chunk_output, &self.pair_slot, &nl.incidence_start, &nl.incidence)
+                PairSums::new(&self.chunk_output, &self.pair_slot, &nl.run_start, &nl.partner_start, &nl.partner_pairs)
             });
         let kernel = |p: usize,
                       v: &mut Vector3<f64>,
