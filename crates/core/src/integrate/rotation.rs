@@ -208,7 +208,10 @@ pub fn rotate_richardson_batch<const L: usize>(
                 input[c][b] = x;
             }
         }
-        for s in (0..BLOCK).step_by(L) {
+        // The last block stops at the batch holding its last particle (BLOCK is a multiple
+        // of every lane count, so a batch never runs past the buffers).
+        debug_assert!(BLOCK % L == 0);
+        for s in (0..m).step_by(L) {
             let lanes = |c: usize| F::<L>(std::array::from_fn(|l| input[c][s + l]));
             let v3 = |c: usize| V3 {
                 x: lanes(c),

@@ -21,28 +21,9 @@ pub(super) struct PackedGeometry {
 }
 
 impl PackedGeometry {
-    /// The packed copy of a particle at `position` with spine `axis`, spine `length`,
-    /// `diameter`, `velocity` and `angular_velocity`.
-    #[inline(always)]
-    pub(super) fn new(
-        position: &Vector3<f64>,
-        axis: &Vector3<f64>,
-        length: f64,
-        diameter: f64,
-        velocity: &Vector3<f64>,
-        angular_velocity: &Vector3<f64>,
-    ) -> Self {
-        PackedGeometry {
-            position: *position,
-            axis: *axis,
-            half_length: 0.5 * length,
-            radius: 0.5 * diameter,
-            velocity: *velocity,
-            angular_velocity: *angular_velocity,
-        }
-    }
-
-    /// Sets this copy to [`PackedGeometry::new`] of the same arguments, field by field.
+    /// Sets this copy to the particle at `position` with spine `axis`, spine `length`,
+    /// `diameter`, `velocity` and `angular_velocity`, field by field (a whole value built on
+    /// the stack and copied over stalls on store forwarding).
     #[inline(always)]
     pub(super) fn set(
         &mut self,
@@ -261,17 +242,17 @@ impl<'a> PairSums<'a> {
 /// Packs every particle of `state` for the force passes (the drift packs as it goes; this is
 /// for a state changed since, or never drifted).
 fn pack_particles(packed: &mut Vec<PackedGeometry>, state: &ParticleState) {
-    packed.clear();
-    packed.extend((0..state.len()).map(|i| {
-        PackedGeometry::new(
+    packed.resize(state.len(), PackedGeometry::default());
+    for (i, g) in packed.iter_mut().enumerate() {
+        g.set(
             &state.position[i],
             &state.axis[i],
             state.length[i],
             state.diameter[i],
             &state.velocity[i],
             &state.angular_velocity[i],
-        )
-    }));
+        );
+    }
 }
 
 /// What every pair pass reads: the box, the packed particles and the law.

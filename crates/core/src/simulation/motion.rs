@@ -291,8 +291,6 @@ impl<'a> DriftChunk<'a> {
         let track = !self.reference_axis.is_empty();
         for i in 0..self.position.len() {
             let (u, l) = (&self.axis[i], self.length[i]);
-            // Field by field into place: a whole packed value built on the stack and copied
-            // over stalls on store forwarding (8-byte stores read back as 16-byte loads).
             self.packed[i].set(
                 &self.position[i],
                 u,
