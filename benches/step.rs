@@ -32,14 +32,14 @@ fn steady(aspect_ratio: f64, copies: [usize; 3]) -> Simulation {
     if copies == [1, 1, 1] {
         return sim;
     }
-    let (big, bbox) = replicate(sim.state(), sim.domain(), copies).unwrap();
+    let (big, bbox) = replicate(&sim.state(), sim.domain(), copies).unwrap();
     let mut sim = Simulation::with_box(big, bbox, params).unwrap();
     sim.run(200).unwrap();
     sim
 }
 
 fn report(name: &str, sim: &mut Simulation) {
-    let n = sim.state().len();
+    let n = sim.particle_count();
     sim.step_recording().unwrap();
     let o = sim.observe().unwrap();
     println!(
@@ -90,7 +90,7 @@ fn bench_step(c: &mut Criterion) {
                 let name = format!("{label}_AR{ar}_{threads}threads");
                 let p = pool(threads);
                 p.install(|| report(&name, &mut sim));
-                group.throughput(Throughput::Elements(sim.state().len() as u64));
+                group.throughput(Throughput::Elements(sim.particle_count() as u64));
                 group.sample_size(10);
                 group.bench_function(&name, |b| p.install(|| b.iter(|| sim.step().unwrap())));
             }

@@ -1,5 +1,6 @@
 //! A dense sheared N = 1000 system for profiling (`perf record`):
-//! `SKIN=0.1 RATE=1e-3 cargo run --release --example profile_step -- AR STEPS`.
+//! `SKIN=0.1 RATE=1e-3 cargo run --release --example profile_step -- AR STEPS`; `REP=kx,ky,kz`
+//! replicates the sheared box, `SHUFFLE=1` then hands it over in a random particle order.
 use spherocyl_core::{PrepareParams, SimParams, Simulation, prepare_random};
 use std::time::Instant;
 
@@ -36,10 +37,17 @@ fn main() {
     if let Ok(rep) = std::env::var("REP") {
         let k: Vec<usize> = rep.split(',').map(|x| x.parse().unwrap()).collect();
         let (big, bbox) =
-            spherocyl_core::protocol::replicate(sim.state(), sim.domain(), [k[0], k[1], k[2]]).unwrap();
+            spherocyl_core::protocol::replicate(&sim.state(), sim.domain(), [k[0], k[1], k[2]]).unwrap();
+        // SHUFFLE=1 hands the replicas over in a random order of the particles (as a random
+        // insertion or a foreign data file gives them), not one replica after the other.
+        let big = if std::env::var("SHUFFLE").as_deref() == Ok("1") {
+            shuffled(&big)
+        } else {
+            big
+        };
         sim = Simulation::with_box(big, bbox, params).unwrap();
     }
-    let n = sim.state().len() as f64;
+    let n = sim.particle_count() as f64;
     let b0 = sim.neighbors().builds();
     // Timed in windows of 500 steps: the best window is the rate least disturbed by other
     // work on the machine; the whole run's mean is printed last.
@@ -79,4 +87,32 @@ fn main() {
         sim.neighbors().len(),
         o.shear_stress()
     );
+}
+
+/// The particles of `s` in a random order (a fixed seed).
+fn shuffled(s: &spherocyl_core::ParticleState) -> spherocyl_core::ParticleState {
+    use rand::SeedableRng;
+    use rand::seq::SliceRandom;
+    let mut perm: Vec<usize> = (0..s.len()).collect();
+    perm.shuffle(&mut rand_chacha::ChaCha8Rng::seed_from_u64(7));
+    let v3 = |v: &[nalgebra::Vector3<f64>]| -> Vec<[f64; 3]> { perm.iter().map(|&i| v[i].into()).collect() };
+    let q: Vec<[f64; 4]> = perm
+        .iter()
+        .map(|&i| {
+            let q = s.orientations()[i];
+            [q.w, q.i, q.j, q.k]
+        })
+        .collect();
+    let d: Vec<f64> = perm.iter().map(|&i| s.diameters()[i]).collect();
+    let l: Vec<f64> = perm.iter().map(|&i| s.lengths()[i]).collect();
+    spherocyl_core::ParticleState::from_arrays(
+        &v3(s.positions()),
+        &q,
+        &d,
+        &l,
+        Some(&v3(s.velocities())),
+        Some(&v3(s.angular_velocities())),
+        s.mass(),
+    )
+    .unwrap()
 }

@@ -46,7 +46,8 @@ fn collide(pos: [[f64; 3]; 2], quat: [[f64; 4]; 2], len: [f64; 2]) -> Outcome {
         }
     }
     assert!(touched, "the particles never met");
-    let v = sim.state().velocities();
+    let state = sim.state();
+    let v = state.velocities();
     Outcome {
         restitution: (v[1].x - v[0].x) / v0,
         contact_time: touching_steps as f64 * params.dt,

@@ -84,6 +84,11 @@ pub struct SimulationCheckpoint {
     pub range: f64,
     /// Number of builds so far.
     pub builds: u64,
+    /// The user's index of each particle of the per-particle arrays, which are in the
+    /// engine's order (empty: the identity, as in checkpoints written before the engine had
+    /// an order of its own).
+    #[serde(default)]
+    pub order: Vec<u32>,
 }
 
 fn v3(v: &[Vector3<f64>]) -> Vec<[f64; 3]> {
@@ -132,6 +137,7 @@ impl Simulation {
             slack: nl.slack,
             range: nl.range,
             builds: nl.builds,
+            order: self.order.clone(),
         }
     }
 
@@ -186,6 +192,23 @@ impl Simulation {
                 });
             }
         }
+        let order = if c.order.is_empty() {
+            (0..n as u32).collect()
+        } else {
+            check("order", c.order.len(), n)?;
+            let mut seen = vec![false; n];
+            for (k, &u) in c.order.iter().enumerate() {
+                if (u as usize) >= n || std::mem::replace(&mut seen[u as usize], true) {
+                    return Err(Error::InvalidArray {
+                        field: "order",
+                        reason: format!(
+                            "entry {k} = {u} is not a distinct particle index below {n} (the order must be a permutation of 0..{n})"
+                        ),
+                    });
+                }
+            }
+            c.order
+        };
         let mut domain = LeesEdwardsBox::new(c.lengths, c.params.shear_rate)?;
         domain.offset = c.offset;
         domain.turns = c.offset_turns;
@@ -228,6 +251,7 @@ impl Simulation {
             neighbors,
             (c.step, c.time, c.strain),
             c.pending_scale,
+            order,
         ))
     }
 }

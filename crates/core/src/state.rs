@@ -277,6 +277,30 @@ impl ParticleState {
         }
     }
 
+    /// The same particles in another order: entry `k` of the result is particle `from[k]` of
+    /// this state. `from` must be a permutation of `0..len()` (checked in debug builds).
+    pub(crate) fn permuted(&self, from: &[u32]) -> ParticleState {
+        debug_assert_eq!(from.len(), self.len());
+        fn pick<T: Copy>(v: &[T], from: &[u32]) -> Vec<T> {
+            from.iter().map(|&k| v[k as usize]).collect()
+        }
+        ParticleState {
+            position: pick(&self.position, from),
+            orientation: pick(&self.orientation, from),
+            velocity: pick(&self.velocity, from),
+            angular_momentum: pick(&self.angular_momentum, from),
+            angular_velocity: pick(&self.angular_velocity, from),
+            axis: pick(&self.axis, from),
+            force: pick(&self.force, from),
+            torque: pick(&self.torque, from),
+            diameter: pick(&self.diameter, from),
+            length: pick(&self.length, from),
+            inv_inertia: pick(&self.inv_inertia, from),
+            mass: self.mass,
+            image: pick(&self.image, from),
+        }
+    }
+
     /// Periodic image counters (see the field's doc).
     pub fn images(&self) -> &[[i32; 3]] {
         &self.image

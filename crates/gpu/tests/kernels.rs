@@ -170,12 +170,11 @@ fn symmetric_difference(a: &[(u32, u32)], b: &[(u32, u32)]) -> Vec<(u32, u32)> {
 fn surface_gap(sim: &spherocyl_core::Simulation, i: u32, j: u32) -> f64 {
     let (i, j) = (i as usize, j as usize);
     let s = sim.state();
-    let c = sim.checkpoint();
     let branch = sim.domain().minimum_image(&(s.positions()[i] - s.positions()[j])).0;
     let (u_i, u_j) = (s.axes()[i], s.axes()[j]);
-    let (h_i, h_j) = (0.5 * c.length[i], 0.5 * c.length[j]);
+    let (h_i, h_j) = (0.5 * s.lengths()[i], 0.5 * s.lengths()[j]);
     let (p, q) = closest_points_segment_segment_rel(&branch, &u_i, h_i, &u_j, h_j);
-    (branch + u_i * p - u_j * q).norm() - 0.5 * (c.diameter[i] + c.diameter[j])
+    (branch + u_i * p - u_j * q).norm() - 0.5 * (s.diameters()[i] + s.diameters()[j])
 }
 
 #[test]
@@ -187,8 +186,9 @@ fn one_step_forces_torques_and_contacts_match_the_core() {
         cpu.step_recording().unwrap();
         gpu.run(1).unwrap();
         let got = gpu.download(0).unwrap();
-        let (fc, fg) = (cpu.state().forces(), got.state().forces());
-        let (tc, tg) = (cpu.state().torques(), got.state().torques());
+        let (sc, sg) = (cpu.state(), got.state());
+        let (fc, fg) = (sc.forces(), sg.forces());
+        let (tc, tg) = (sc.torques(), sg.torques());
         let fs = fc.iter().map(|f| f.norm()).fold(0.0, f64::max);
         let ts = tc.iter().map(|t| t.norm()).fold(0.0, f64::max).max(1e-300);
         for i in 0..fc.len() {
@@ -205,13 +205,25 @@ fn one_step_forces_torques_and_contacts_match_the_core() {
             let gap = surface_gap(&cpu, i, j);
             assert!(gap.abs() < 1e-12, "AR {ar}: contact ({i}, {j}) {gap:e} from touching");
         }
-        let pairs = |c: &spherocyl_core::SimulationCheckpoint| c.pair_owner.iter().copied().zip(c.pair_partner.iter().copied()).collect::<Vec<_>>();
+        // The listed pairs in the user's indices (the CPU sorts its particles at a rebuild;
+        // the device keeps the order it was given).
+        let pairs = |c: &spherocyl_core::SimulationCheckpoint| {
+            let user = |i: u32| c.order.get(i as usize).copied().unwrap_or(i);
+            let mut v: Vec<(u32, u32)> = c
+                .pair_owner
+                .iter()
+                .zip(&c.pair_partner)
+                .map(|(&i, &j)| (user(i).min(user(j)), user(i).max(user(j))))
+                .collect();
+            v.sort_unstable();
+            v
+        };
         let (pa, pb) = (pairs(&a), pairs(&b));
         for (i, j) in symmetric_difference(&pa, &pb) {
             let gap = surface_gap(&cpu, i, j) - cpu.params().skin;
             assert!(gap.abs() < 1e-12, "AR {ar}: listed pair ({i}, {j}) {gap:e} from the cut");
         }
-        if pa != pb {
+        if pa != pb || a.order != b.order {
             continue;
         }
         let hs = a.pair_history.iter().map(|h| Vector3::from(*h).norm()).fold(0.0, f64::max);

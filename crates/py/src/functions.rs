@@ -163,7 +163,7 @@ pub fn contact_classes<'py>(
         .map_err(|e| core_err(py, e))?;
     let cs = sim.contacts().map_err(|e| core_err(py, e))?;
     let d = contact_dict(py, cs, sim.state().positions())?;
-    let (side, end) = spherocyl_core::observables::side_end_counts(cs, sim.state().len());
+    let (side, end) = spherocyl_core::observables::side_end_counts(cs, sim.particle_count());
     d.set_item("side", array1(py, side.into_iter().map(i64::from).collect()))?;
     d.set_item("end", array1(py, end.into_iter().map(i64::from).collect()))?;
     Ok(d)

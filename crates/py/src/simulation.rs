@@ -266,7 +266,7 @@ impl PySimulation {
         let p = *self.sim.params();
         let total = steps_of(steps, strain, &p).map_err(|e| run_err(py, e))?;
         let every = sample_every.unwrap_or((total / 100).max(1));
-        let n = self.sim.state().len();
+        let n = self.sim.particle_count();
         let (poll, interrupt) = PythonInterrupt::new();
         let mut sink: Box<dyn ProgressSink + Send> = progress_sink(py, progress)?;
         let engine = self.engine();
@@ -372,7 +372,7 @@ impl PySimulation {
             .flatten()
             .copied()
             .collect();
-        numpy::ndarray::Array2::from_shape_vec((self.sim.state().len(), 3), flat)
+        numpy::ndarray::Array2::from_shape_vec((self.sim.particle_count(), 3), flat)
             .expect("n x 3")
             .into_pyarray(py)
     }
@@ -497,7 +497,7 @@ impl PySimulation {
     fn __repr__(&self) -> String {
         format!(
             "Simulation(n={}, step={}, strain={:.4}, phi={:.4}, mu={}, shear_rate={})",
-            self.sim.state().len(),
+            self.sim.particle_count(),
             self.sim.step_count(),
             self.sim.strain(),
             self.sim.volume_fraction(),

@@ -66,7 +66,7 @@ impl RunEngine {
     /// Number of particles.
     pub fn len(&self) -> usize {
         match self {
-            RunEngine::Cpu(s) => s.state().len(),
+            RunEngine::Cpu(s) => s.particle_count(),
             #[cfg(feature = "gpu")]
             RunEngine::Gpu(g, _) => g.len(),
         }

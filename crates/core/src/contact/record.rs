@@ -35,6 +35,31 @@ impl Contact {
         self.force.torque_j(&self.branch)
     }
 
+    /// The same contact seen from j: the particles exchanged and every quantity of i's side
+    /// turned to j's (the branch `d_ji = -d_ij`, the normal from i to j, the forces on j, the
+    /// spring `-xi`, j's lever arm), so that forces and torques on each particle are unchanged.
+    pub fn swapped(&self) -> Contact {
+        let f = &self.force;
+        Contact {
+            i: self.j,
+            j: self.i,
+            branch: -self.branch,
+            force: ContactForce {
+                s_i: f.s_j,
+                s_j: f.s_i,
+                normal: -f.normal,
+                overlap: f.overlap,
+                lever_i: f.lever_j(&self.branch),
+                f_n: -f.f_n,
+                f_t: -f.f_t,
+                sliding: f.sliding,
+            },
+            history: -self.history,
+            side_i: self.side_j,
+            side_j: self.side_i,
+        }
+    }
+
     /// Builds the record of a touching pair with spine half-lengths `h_i`, `h_j`.
     #[inline]
     pub fn new(
@@ -129,4 +154,69 @@ pub fn contact_columns(contacts: &[Contact], positions: &[Vector3<f64>]) -> [Con
         ContactColumn::Flag(contacts.iter().map(|c| c.side_j).collect()),
         ContactColumn::Flag(contacts.iter().map(|c| c.force.sliding).collect()),
     ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::contact::{ContactLaw, PairKinematics, contact_force};
+    use crate::params::SimParams;
+
+    /// A frictional pair of spherocylinders with crossed axes, spinning and sliding.
+    fn pair() -> PairKinematics {
+        PairKinematics {
+            branch: Vector3::new(0.31, 0.92, -0.17),
+            dv: Vector3::new(0.02, -0.011, 0.007),
+            u_i: Vector3::new(1.0, 0.2, 0.1).normalize(),
+            u_j: Vector3::new(-0.3, 0.1, 1.0).normalize(),
+            h_i: 0.5,
+            h_j: 0.7,
+            rad_i: 0.5,
+            rad_j: 0.7,
+            w_i: Vector3::new(0.01, 0.0, -0.02),
+            w_j: Vector3::new(0.0, 0.03, 0.01),
+        }
+    }
+
+    #[test]
+    fn a_swapped_contact_is_the_law_seen_from_j() {
+        let law = ContactLaw::from(&SimParams { mu: 1.0, ..SimParams::default() });
+        let k = pair();
+        let xi0 = Vector3::new(1e-3, -2e-3, 5e-4);
+        let mut xi = xi0;
+        let f = contact_force(&k, &law, &mut xi).expect("the pair overlaps");
+        let c = Contact::new(3, 8, k.branch, f, xi, k.h_i, k.h_j);
+        // The law evaluated with the roles exchanged, from the negated spring.
+        let back = PairKinematics {
+            branch: -k.branch,
+            dv: -k.dv,
+            u_i: k.u_j,
+            u_j: k.u_i,
+            h_i: k.h_j,
+            h_j: k.h_i,
+            rad_i: k.rad_j,
+            rad_j: k.rad_i,
+            w_i: k.w_j,
+            w_j: k.w_i,
+        };
+        let mut xj = -xi0;
+        let g = contact_force(&back, &law, &mut xj).unwrap();
+        let want = Contact::new(8, 3, back.branch, g, xj, k.h_j, k.h_i);
+        let got = c.swapped();
+        assert_eq!((got.i, got.j, got.side_i, got.side_j), (want.i, want.j, want.side_i, want.side_j));
+        let close = |a: Vector3<f64>, b: Vector3<f64>, what: &str| {
+            assert!((a - b).norm() <= 1e-12 * (1.0 + b.norm()), "{what}: {a} vs {b}");
+        };
+        close(got.branch, want.branch, "branch");
+        close(got.history, want.history, "history");
+        close(got.force.normal, want.force.normal, "normal");
+        close(got.force.f_n, want.force.f_n, "f_n");
+        close(got.force.f_t, want.force.f_t, "f_t");
+        close(got.force.lever_i, want.force.lever_i, "lever");
+        close(got.torque_i(), c.torque_j(), "torque on the new i");
+        close(got.torque_j(), c.torque_i(), "torque on the new j");
+        assert!((got.force.s_i - want.force.s_i).abs() <= 1e-12);
+        assert!((got.force.s_j - want.force.s_j).abs() <= 1e-12);
+        assert!(f.f_t.norm() > 0.0, "the test exercises the spring");
+    }
 }

@@ -123,6 +123,46 @@ impl CellList {
     }
 }
 
+/// Spreads the low 21 bits of `x` three bits apart (bit `b` goes to bit `3 b`).
+#[inline]
+fn spread_bits3(x: u64) -> u64 {
+    let mut x = x & 0x1f_ffff;
+    x = (x | x << 32) & 0x001f_0000_0000_ffff;
+    x = (x | x << 16) & 0x001f_0000_ff00_00ff;
+    x = (x | x << 8) & 0x100f_00f0_0f00_f00f;
+    x = (x | x << 4) & 0x10c3_0c30_c30c_30c3;
+    x = (x | x << 2) & 0x1249_2492_4924_9249;
+    x
+}
+
+/// The Morton (Z-order) code of cell `(cx, cy, cz)`: its coordinates' bits interleaved, so
+/// that cells close in space are mostly close on the curve (coordinates beyond 2^21 - 1 are
+/// clamped, which keeps the order valid and only less local).
+#[inline]
+pub fn morton_code(c: [usize; 3]) -> u64 {
+    let m = |x: usize| spread_bits3((x as u64).min(0x1f_ffff));
+    m(c[0]) << 2 | m(c[1]) << 1 | m(c[2])
+}
+
+/// The particles in space-filling-curve order: binned into the cells of a grid at least
+/// `min_width` wide (the grid of [`cell_dims`]), cells visited along the Morton curve, the
+/// particles of one cell in index order. Entry `k` is the index of the `k`-th particle on the
+/// curve. The same positions give the same order.
+pub fn morton_order(positions: &[Vector3<f64>], bx: &LeesEdwardsBox, min_width: f64) -> Vec<u32> {
+    let lengths = bx.lengths();
+    let dims = cell_dims(lengths, min_width, positions.len());
+    let widths = [0, 1, 2].map(|d| lengths[d] / dims[d] as f64);
+    let coord = |x: f64, d: usize| ((x / widths[d]).floor().max(0.0) as usize).min(dims[d] - 1);
+    let mut keyed: Vec<(u64, u32)> = positions
+        .iter()
+        .enumerate()
+        .map(|(i, r)| (morton_code([coord(r.x, 0), coord(r.y, 1), coord(r.z, 2)]), i as u32))
+        .collect();
+    // The keys are distinct (the index breaks ties), so the unstable sort is deterministic.
+    keyed.sort_unstable();
+    keyed.into_iter().map(|(_, i)| i).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -142,5 +182,55 @@ mod tests {
         let t0 = std::time::Instant::now();
         let d = cell_dims([1e9, 1e-5, 1e-5], 1e-6, 2);
         assert!(d.iter().product::<usize>() <= max_cells(2) && t0.elapsed().as_secs_f64() < 0.01, "{d:?}");
+    }
+
+    #[test]
+    fn morton_codes_interleave_the_coordinates() {
+        assert_eq!(morton_code([0, 0, 0]), 0);
+        assert_eq!(morton_code([0, 0, 1]), 1);
+        assert_eq!(morton_code([0, 1, 0]), 2);
+        assert_eq!(morton_code([1, 0, 0]), 4);
+        assert_eq!(morton_code([1, 1, 1]), 7);
+        assert_eq!(morton_code([2, 0, 0]), 32);
+        // Bit b of x lands on bit 3 b + 2, for every b of the 21.
+        for b in 0..21 {
+            assert_eq!(morton_code([1 << b, 0, 0]), 1 << (3 * b + 2));
+            assert_eq!(morton_code([0, 0, 1 << b]), 1 << (3 * b));
+        }
+        // Clamped beyond 21 bits: still monotone along an axis.
+        assert_eq!(morton_code([1 << 22, 0, 0]), morton_code([0x1f_ffff, 0, 0]));
+    }
+
+    #[test]
+    fn morton_order_is_a_permutation_that_groups_cells() {
+        let bx = LeesEdwardsBox::new([8.0, 8.0, 8.0], 0.0).unwrap();
+        // A deterministic scatter of 500 points.
+        let mut x = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 * 8.0
+        };
+        let pos: Vec<Vector3<f64>> = (0..500).map(|_| Vector3::new(next(), next(), next())).collect();
+        let order = morton_order(&pos, &bx, 2.0);
+        let mut seen = order.clone();
+        seen.sort_unstable();
+        assert_eq!(seen, (0..500).collect::<Vec<u32>>());
+        // Along the curve, the cells (2 wide) never go back, and the eight cells of each
+        // 4-wide block are consecutive: the codes of the first half lie in the lower blocks.
+        let cell = |r: &Vector3<f64>| [r.x, r.y, r.z].map(|c| (c / 2.0) as usize);
+        let codes: Vec<u64> = order.iter().map(|&i| morton_code(cell(&pos[i as usize]))).collect();
+        assert!(codes.windows(2).all(|w| w[0] <= w[1]));
+        let block = |r: &Vector3<f64>| [r.x, r.y, r.z].map(|c| (c / 4.0) as usize);
+        let blocks: Vec<u64> = order.iter().map(|&i| morton_code(block(&pos[i as usize]))).collect();
+        assert!(blocks.windows(2).all(|w| w[0] <= w[1]));
+        // Within a cell, index order.
+        for w in order.windows(2) {
+            let (a, b) = (&pos[w[0] as usize], &pos[w[1] as usize]);
+            if cell(a) == cell(b) {
+                assert!(w[0] < w[1]);
+            }
+        }
     }
 }

@@ -3,5 +3,5 @@
 mod cell_list;
 mod verlet;
 
-pub use cell_list::{CellList, cell_dims, max_cells};
+pub use cell_list::{CellList, cell_dims, max_cells, morton_code, morton_order};
 pub use verlet::NeighborList;

@@ -225,6 +225,42 @@ impl NeighborList {
         self.builds += 1;
     }
 
+    /// Renumbers the particles: particle `i` becomes `new_index[i]` (a permutation). Each
+    /// pair keeps its history, seen from its new owner (the lower new index): a pair whose
+    /// particles swap roles has its spring negated, `xi_ji = -xi_ij`, as the relative motion
+    /// and the branch vector are. The pairs are sorted again by owner and partner, and the
+    /// per-particle references follow their particles.
+    pub(crate) fn renumber(&mut self, new_index: &[u32]) {
+        let mut pairs: Vec<(u32, u32, Vector3<f64>)> = (0..self.owner.len())
+            .map(|k| {
+                let (a, b) = (
+                    new_index[self.owner[k] as usize],
+                    new_index[self.partner[k] as usize],
+                );
+                if a < b {
+                    (a, b, self.history[k])
+                } else {
+                    (b, a, -self.history[k])
+                }
+            })
+            .collect();
+        // Distinct keys: the unstable sort is deterministic.
+        pairs.sort_unstable_by_key(|&(a, b, _)| (a, b));
+        self.owner = pairs.iter().map(|p| p.0).collect();
+        self.partner = pairs.iter().map(|p| p.1).collect();
+        self.history = pairs.iter().map(|p| p.2).collect();
+        let follow = |v: &[Vector3<f64>]| {
+            let mut out = vec![Vector3::zeros(); v.len()];
+            for (i, &x) in v.iter().enumerate() {
+                out[new_index[i] as usize] = x;
+            }
+            out
+        };
+        self.displacement = follow(&self.displacement);
+        self.reference_axis = follow(&self.reference_axis);
+        self.incidence_valid = false;
+    }
+
     /// Accounts for a box scaling that brought every pair closer by at most `amount`.
     pub(crate) fn add_slack(&mut self, amount: f64) {
         self.slack += amount;

@@ -310,12 +310,12 @@ impl CompressRun {
 
     fn finish_stage(&mut self, sim: &Simulation, phi: f64, ke: f64, converged: bool) -> Result<()> {
         let contacts = sim.contacts()?;
-        let n = sim.state().len();
+        let n = sim.particle_count();
         let stats = contact_stats(contacts, n);
         let (z, rattlers) =
             coordination_without_rattlers(contacts, n, self.params.rattler_contacts);
         let pressure =
-            crate::observables::pressure_tensor(sim.state(), sim.domain(), contacts).pressure();
+            crate::observables::pressure_tensor(&sim.state(), sim.domain(), contacts).pressure();
         let up = self.params.stages().len().div_ceil(2);
         self.done.push(Stage {
             phi,

@@ -57,7 +57,7 @@ impl Engine for Simulation {
     }
     fn pressure(&mut self) -> Result<f64> {
         Ok(
-            crate::observables::pressure_tensor(self.state(), self.domain(), self.contacts()?)
+            crate::observables::pressure_tensor(&self.state(), self.domain(), self.contacts()?)
                 .pressure(),
         )
     }

@@ -69,6 +69,9 @@ impl Simulation {
         self.packed_fresh = false;
         if record || !self.parallel() {
             self.forces_serial(record);
+            if record {
+                self.contacts_to_user_order();
+            }
         } else {
             self.forces_parallel();
         }

@@ -18,6 +18,7 @@ use crate::state::ParticleState;
 
 mod forces;
 mod motion;
+mod order;
 
 use forces::{PackedGeometry, PairOutput, PairSums};
 
@@ -77,6 +78,11 @@ pub struct Simulation {
     /// Whether the second half kick of the last step is still to be made: inside
     /// [`Simulation::run`], it is made by the next step's pass over the particles.
     kick_pending: bool,
+    /// The user's index of each particle of `state`, which is in the engine's order
+    /// (see [`order`]).
+    pub(crate) order: Vec<u32>,
+    /// Whether `order` is the identity.
+    in_user_order: bool,
 }
 
 impl Simulation {
@@ -116,6 +122,7 @@ impl Simulation {
             domain.wrap(r, v);
         }
         let state_is_spheres = state.length.iter().all(|&l| l == 0.0);
+        let n = state.len();
         let mut sim = Simulation {
             law: ContactLaw::from(&params),
             params,
@@ -139,7 +146,10 @@ impl Simulation {
             rebuild_probe: (0.0, false),
             sums_pending: false,
             kick_pending: false,
+            order: (0..n as u32).collect(),
+            in_user_order: true,
         };
+        sim.sort_particles();
         sim.neighbors.build(&sim.state, &sim.domain);
         sim.refresh_forces();
         Ok(sim)
@@ -155,8 +165,10 @@ impl Simulation {
         neighbors: NeighborList,
         (step, time, strain): (u64, f64, f64),
         pending_scale: [f64; 3],
+        order: Vec<u32>,
     ) -> Simulation {
         let spheres = state.length.iter().all(|&l| l == 0.0);
+        let in_user_order = order::is_identity(&order);
         Simulation {
             params,
             law,
@@ -180,6 +192,8 @@ impl Simulation {
             rebuild_probe: (0.0, false),
             sums_pending: false,
             kick_pending: false,
+            order,
+            in_user_order,
         }
     }
 
@@ -274,6 +288,7 @@ impl Simulation {
             });
         }
         if rebuild {
+            self.sort_particles();
             self.neighbors.build(&self.state, &self.domain);
         }
         self.compute_forces(record);
@@ -438,15 +453,18 @@ impl Simulation {
     pub fn law(&self) -> &ContactLaw {
         &self.law
     }
-    /// Particles.
-    pub fn state(&self) -> &ParticleState {
-        &self.state
+    /// Particles, in the user's order (the order of the state the simulation was made from).
+    /// The engine keeps its own order (see [`Simulation::particle_order`]), so this is a copy
+    /// made per call unless the two orders agree.
+    pub fn state(&self) -> std::borrow::Cow<'_, ParticleState> {
+        self.user_state()
     }
     /// Box.
     pub fn domain(&self) -> &LeesEdwardsBox {
         &self.domain
     }
-    /// Verlet list.
+    /// Verlet list; its pairs are in the engine's order of the particles
+    /// ([`Simulation::particle_order`] maps them to the user's).
     pub fn neighbors(&self) -> &NeighborList {
         &self.neighbors
     }

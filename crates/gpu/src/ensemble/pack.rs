@@ -22,6 +22,8 @@ pub(super) struct HostSystem {
     pub diameter: Vec<f64>,
     pub length: Vec<f64>,
     pub inv_inertia: Vec<[f64; 2]>,
+    /// The user's index of each particle (the core's engine order, which the device keeps).
+    pub order: Vec<u32>,
     pub step0: u64,
     pub step: u64,
     pub time: f64,
@@ -179,6 +181,7 @@ fn host_system(c: &SimulationCheckpoint, first: usize, index: SystemIndex) -> Re
         diameter: c.diameter.clone(),
         length: c.length.clone(),
         inv_inertia: c.inv_inertia.clone(),
+        order: c.order.clone(),
         step0: c.step,
         step: c.step,
         time: c.time,

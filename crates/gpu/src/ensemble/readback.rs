@@ -289,6 +289,7 @@ impl GpuEnsemble {
             diameter: s.diameter.clone(),
             length: s.length.clone(),
             inv_inertia: s.inv_inertia.clone(),
+            order: s.order.clone(),
             image,
             pair_owner: owner,
             pair_partner: partner,
@@ -302,8 +303,8 @@ impl GpuEnsemble {
         })
     }
 
-    /// Pairs `(i, j)`, `i < j`, of system `b` that touched at the last force evaluation, in
-    /// list order (the core's `Simulation::contacts` order).
+    /// Pairs `(i, j)`, `i < j`, of system `b` that touched at the last force evaluation, in the
+    /// user's particle indices and sorted (the core's `Simulation::contacts` order).
     pub fn touching_pairs(&mut self, b: usize) -> Result<Vec<(u32, u32)>> {
         let (ku, words_per) = (self.extent.ku, self.extent.touch_words());
         let rl = row::LEN as u64;
@@ -316,14 +317,18 @@ impl GpuEnsemble {
         let up_j: Vec<Vec<u32>> = bytes[1..1 + ku as usize].iter().map(|b| words(b)).collect();
         let touch: Vec<Vec<u32>> = bytes[1 + ku as usize..].iter().map(|b| words(b)).collect();
         let s = &self.systems[b];
+        // The user's index of each particle (the device keeps the order it was given).
+        let user = |i: u32| s.order.get(i as usize).copied().unwrap_or(i);
         let mut out = Vec::new();
         for i in 0..s.n {
             for k in 0..rown[row::LEN * i + row::UP] as usize {
                 if (touch[k / 32][i] >> (k % 32)) & 1 != 0 {
-                    out.push((i as u32, up_j[k][i] - s.first as u32));
+                    let (a, c) = (user(i as u32), user(up_j[k][i] - s.first as u32));
+                    out.push((a.min(c), a.max(c)));
                 }
             }
         }
+        out.sort_unstable();
         Ok(out)
     }
 

@@ -164,7 +164,7 @@ fn counts(c: &RunCheckpoint) -> [(&'static str, i64); 6] {
 }
 
 /// Version of the checkpoint layout; a checkpoint of another version is refused.
-const FORMAT: i64 = 2;
+const FORMAT: i64 = 3;
 
 /// Writes the `/simulation` group of `s` into `file`, adding its entries to the digest.
 fn put_simulation(d: &mut Digests, file: &File, s: &SimulationCheckpoint) -> hdf5::Result<()> {
@@ -202,6 +202,7 @@ fn put_simulation(d: &mut Digests, file: &File, s: &SimulationCheckpoint) -> hdf
     put(d, &g, "pair_history", &s.pair_history)?;
     put(d, &g, "displacement", &s.displacement)?;
     put(d, &g, "reference_axis", &s.reference_axis)?;
+    put1(d, &g, "order", &s.order)?;
     put1(d, &g, "scalars", &encode(&scalars))
 }
 
@@ -238,6 +239,7 @@ fn get_simulation(d: &mut Digests, file: &File) -> hdf5::Result<(Vec<u8>, Simula
         pair_history: get(d, &g, "pair_history")?,
         displacement: get(d, &g, "displacement")?,
         reference_axis: get(d, &g, "reference_axis")?,
+        order: get1(d, &g, "order")?,
         reference_strain_path: 0.0,
         slack: 0.0,
         range: 0.0,
