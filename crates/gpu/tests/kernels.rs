@@ -205,33 +205,39 @@ fn one_step_forces_torques_and_contacts_match_the_core() {
             let gap = surface_gap(&cpu, i, j);
             assert!(gap.abs() < 1e-12, "AR {ar}: contact ({i}, {j}) {gap:e} from touching");
         }
-        // The listed pairs in the user's indices (the CPU sorts its particles at a rebuild;
-        // the device keeps the order it was given).
-        let pairs = |c: &spherocyl_core::SimulationCheckpoint| {
+        // The listed pairs in the user's indices, each spring seen from the lower one (the
+        // CPU sorts its particles at a rebuild; the device keeps the order it was given).
+        let springs = |c: &spherocyl_core::SimulationCheckpoint| {
             let user = |i: u32| c.order.get(i as usize).copied().unwrap_or(i);
-            let mut v: Vec<(u32, u32)> = c
+            let mut v: Vec<((u32, u32), Vector3<f64>)> = c
                 .pair_owner
                 .iter()
                 .zip(&c.pair_partner)
-                .map(|(&i, &j)| (user(i).min(user(j)), user(i).max(user(j))))
+                .zip(&c.pair_history)
+                .map(|((&i, &j), h)| {
+                    let (a, b, h) = (user(i), user(j), Vector3::from(*h));
+                    if a < b { ((a, b), h) } else { ((b, a), -h) }
+                })
                 .collect();
-            v.sort_unstable();
+            v.sort_unstable_by_key(|p| p.0);
             v
         };
-        let (pa, pb) = (pairs(&a), pairs(&b));
+        let (sa, sb) = (springs(&a), springs(&b));
+        let pairs = |s: &[((u32, u32), Vector3<f64>)]| s.iter().map(|p| p.0).collect::<Vec<_>>();
+        let (pa, pb) = (pairs(&sa), pairs(&sb));
         for (i, j) in symmetric_difference(&pa, &pb) {
             let gap = surface_gap(&cpu, i, j) - cpu.params().skin;
             assert!(gap.abs() < 1e-12, "AR {ar}: listed pair ({i}, {j}) {gap:e} from the cut");
         }
-        if pa != pb || a.order != b.order {
+        if pa != pb {
             continue;
         }
-        let hs = a.pair_history.iter().map(|h| Vector3::from(*h).norm()).fold(0.0, f64::max);
+        let hs = sa.iter().map(|p| p.1.norm()).fold(0.0, f64::max);
         if mu > 0.0 {
             assert!(hs > 0.0, "AR {ar}: histories are loaded");
         }
-        for (x, y) in a.pair_history.iter().zip(&b.pair_history) {
-            assert!((Vector3::from(*x) - Vector3::from(*y)).norm() <= 1e-12 * hs.max(1e-300));
+        for ((p, x), (_, y)) in sa.iter().zip(&sb) {
+            assert!((x - y).norm() <= 1e-12 * hs.max(1e-300), "AR {ar}: spring of {p:?}");
         }
     }
 }

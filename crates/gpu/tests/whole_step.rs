@@ -71,11 +71,11 @@ fn two_hundred_steps_of_dense_shear_follow_the_core_in_f64() {
         assert!(dv < 1e-9 && dq < 1e-9, "AR {ar}: {dv} {dq}");
         assert_eq!(got.step_count(), cpu.step_count());
         assert_eq!(got.domain().offset(), cpu.domain().offset(), "the same Lees-Edwards offset");
-        let crossed_apart: Vec<usize> =
-            (0..cpu.state().len()).filter(|&i| got.state().images()[i] != cpu.state().images()[i]).collect();
+        let (ig, ic) = (got.state().images().to_vec(), cpu.state().images().to_vec());
+        let crossed_apart: Vec<usize> = (0..ic.len()).filter(|&i| ig[i] != ic[i]).collect();
         assert!(crossed_apart.len() <= 1, "AR {ar}: box crossings differ for {crossed_apart:?}");
         for &i in &crossed_apart {
-            let d: i32 = (0..3).map(|a| (got.state().images()[i][a] - cpu.state().images()[i][a]).abs()).sum();
+            let d: i32 = (0..3).map(|a| (ig[i][a] - ic[i][a]).abs()).sum();
             assert_eq!(d, 1, "AR {ar}: particle {i} crossed one face at another step, no more");
         }
         // The device rebuilt its list (cell list, rows, history carried) along the way.

@@ -82,7 +82,8 @@ impl NeighborList {
         self.builds
     }
 
-    /// Listed pairs `(i, j)`.
+    /// Listed pairs `(i, j)`, in the indices of the state the list was built from (a
+    /// simulation's engine order: see `Simulation::particle_order`).
     pub fn pairs(&self) -> impl Iterator<Item = (u32, u32)> + '_ {
         self.owner.iter().copied().zip(self.partner.iter().copied())
     }
@@ -298,7 +299,8 @@ impl NeighborList {
         self.incidence_valid = true;
     }
 
-    /// History spring of pair `(i, j)` with `i < j`, if listed.
+    /// History spring of pair `(i, j)` with `i < j`, if listed (indices as in
+    /// [`NeighborList::pairs`]).
     pub fn history_of(&self, i: u32, j: u32) -> Option<Vector3<f64>> {
         let start = self.owner.partition_point(|&o| o < i);
         let end = self.owner.partition_point(|&o| o <= i);

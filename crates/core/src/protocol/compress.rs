@@ -202,7 +202,8 @@ pub struct CompressRun {
 }
 
 fn kinetic_per_particle(sim: &Simulation) -> f64 {
-    let s = sim.state();
+    // A sum over the particles: the engine's order will do (no copy in the user's).
+    let s = &sim.state;
     let m = s.mass();
     let mut e = 0.0;
     for i in 0..s.len() {
@@ -221,7 +222,7 @@ fn force_balanced(sim: &Simulation, ratio: f64) -> Result<bool> {
     }
     let mean = contacts.iter().map(|c| c.force.f_n.norm()).sum::<f64>() / contacts.len() as f64;
     let max = sim
-        .state()
+        .state
         .forces()
         .iter()
         .map(|f| f.norm())
@@ -315,7 +316,7 @@ impl CompressRun {
         let (z, rattlers) =
             coordination_without_rattlers(contacts, n, self.params.rattler_contacts);
         let pressure =
-            crate::observables::pressure_tensor(&sim.state(), sim.domain(), contacts).pressure();
+            crate::observables::pressure_tensor(&sim.state, sim.domain(), contacts).pressure();
         let up = self.params.stages().len().div_ceil(2);
         self.done.push(Stage {
             phi,

@@ -53,11 +53,11 @@ impl Engine for Simulation {
     fn sample(&mut self, max_overlap: f64, bins: usize) -> Result<(Sample, Vec<f64>)> {
         check_stability(self, max_overlap)?;
         let (s, _) = Sample::of(self)?;
-        Ok((s, beta_xy_histogram(self.state().axes(), bins)))
+        Ok((s, beta_xy_histogram(&self.state.axis, bins)))
     }
     fn pressure(&mut self) -> Result<f64> {
         Ok(
-            crate::observables::pressure_tensor(&self.state(), self.domain(), self.contacts()?)
+            crate::observables::pressure_tensor(&self.state, self.domain(), self.contacts()?)
                 .pressure(),
         )
     }

@@ -182,25 +182,27 @@ impl Sample {
 /// Checks that a state has not blown up: every position and velocity finite, no overlap deeper
 /// than `max_overlap` times the smaller diameter of its pair. Names the step and particle.
 pub fn check_stability(sim: &Simulation, max_overlap: f64) -> Result<()> {
-    let s = sim.state();
+    // The engine's arrays, read in its order; messages name the user's particles.
+    let s = &sim.state;
     let step = sim.step_count();
-    for i in 0..s.len() {
-        let ok = s.positions()[i].iter().all(|x| x.is_finite())
-            && s.velocities()[i].iter().all(|x| x.is_finite())
-            && s.angular_momenta()[i].iter().all(|x| x.is_finite());
+    for k in 0..s.len() {
+        let ok = s.position[k].iter().all(|x| x.is_finite())
+            && s.velocity[k].iter().all(|x| x.is_finite())
+            && s.angular_momentum[k].iter().all(|x| x.is_finite());
         if !ok {
             return Err(Error::Unstable {
                 step,
                 reason: format!(
-                    "particle {i} has a non-finite position, velocity or angular momentum"
+                    "particle {} has a non-finite position, velocity or angular momentum",
+                    sim.order[k]
                 ),
             });
         }
     }
     if let Ok(contacts) = sim.contacts() {
-        let d = s.diameters();
+        let d = |user: u32| s.diameter[sim.engine_index(user)];
         for c in contacts {
-            let dmin = d[c.i as usize].min(d[c.j as usize]);
+            let dmin = d(c.i).min(d(c.j));
             if c.force.overlap > max_overlap * dmin {
                 return Err(Error::Unstable {
                     step,

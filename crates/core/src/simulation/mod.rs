@@ -81,6 +81,8 @@ pub struct Simulation {
     /// The user's index of each particle of `state`, which is in the engine's order
     /// (see [`order`]).
     pub(crate) order: Vec<u32>,
+    /// Its inverse: the engine's index of each of the user's particles.
+    from_user: Vec<u32>,
     /// Whether `order` is the identity.
     in_user_order: bool,
 }
@@ -147,6 +149,7 @@ impl Simulation {
             sums_pending: false,
             kick_pending: false,
             order: (0..n as u32).collect(),
+            from_user: (0..n as u32).collect(),
             in_user_order: true,
         };
         sim.sort_particles();
@@ -169,6 +172,7 @@ impl Simulation {
     ) -> Simulation {
         let spheres = state.length.iter().all(|&l| l == 0.0);
         let in_user_order = order::is_identity(&order);
+        let from_user = order::inverse(&order);
         Simulation {
             params,
             law,
@@ -193,6 +197,7 @@ impl Simulation {
             sums_pending: false,
             kick_pending: false,
             order,
+            from_user,
             in_user_order,
         }
     }
@@ -503,5 +508,6 @@ impl Simulation {
             + self.touching_params.capacity() * size_of::<(f64, f64)>()
             + self.packed.capacity() * size_of::<PackedGeometry>()
             + self.contacts.capacity() * size_of::<Contact>()
+            + (self.order.capacity() + self.from_user.capacity()) * size_of::<u32>()
     }
 }

@@ -17,7 +17,6 @@
 use std::borrow::Cow;
 
 use super::Simulation;
-use crate::contact::Contact;
 use crate::neighbor::{NeighborList, morton_order};
 use crate::state::ParticleState;
 
@@ -26,6 +25,11 @@ impl Simulation {
     /// checkpoint's per-particle arrays).
     pub fn particle_order(&self) -> &[u32] {
         &self.order
+    }
+
+    /// The engine's index of the user's particle `user`.
+    pub(crate) fn engine_index(&self, user: u32) -> usize {
+        self.from_user[user as usize] as usize
     }
 
     /// Number of particles.
@@ -47,8 +51,11 @@ impl Simulation {
     /// the state, the user's indices and the list's pairs with their histories. The packed copy
     /// is then stale.
     pub(crate) fn reorder(&mut self, from: &[u32]) {
+        // The pending sums read the list's incidence as it stands.
+        debug_assert!(!self.sums_pending && !self.kick_pending);
         self.state = self.state.permuted(from);
         self.order = from.iter().map(|&i| self.order[i as usize]).collect();
+        self.from_user = inverse(&self.order);
         self.in_user_order = is_identity(&self.order);
         self.neighbors.renumber(&inverse(from));
         self.packed_fresh = false;
@@ -59,13 +66,13 @@ impl Simulation {
         if self.in_user_order {
             Cow::Borrowed(&self.state)
         } else {
-            Cow::Owned(self.state.permuted(&inverse(&self.order)))
+            Cow::Owned(self.state.permuted(&self.from_user))
         }
     }
 
     /// Gives the recorded contacts the user's particle indices, each seen from its lower
-    /// index (`i < j`, [`Contact::swapped`] where the engine's order had them the other way),
-    /// sorted by `(i, j)` as a list built in the user's order would be.
+    /// index (`i < j`, [`crate::contact::Contact::swapped`] where the engine's order had them
+    /// the other way), sorted by `(i, j)` as a list built in the user's order would be.
     pub(super) fn contacts_to_user_order(&mut self) {
         if self.in_user_order {
             return;
@@ -98,6 +105,7 @@ pub(super) fn inverse(p: &[u32]) -> Vec<u32> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::contact::Contact;
     use crate::params::SimParams;
     use crate::protocol::{PrepareParams, prepare_random};
     use rand::SeedableRng;
@@ -214,6 +222,30 @@ mod tests {
             let (d, _) = a.domain().minimum_image(&(sa.positions()[i] - sb.positions()[i]));
             assert!(d.norm() <= 1e-9, "particle {i} drifted apart by {}", d.norm());
         }
+    }
+
+    #[test]
+    fn stability_errors_name_the_users_particles() {
+        use crate::protocol::sample::check_stability;
+        let mut sim = sheared();
+        assert!(!is_identity(sim.particle_order()));
+        sim.step_recording().unwrap();
+        // The deepest overlap relative to the smaller diameter (from the user's state): its
+        // particles' user indices are those of the message.
+        let d = sim.state().diameters().to_vec();
+        let depth = |c: &Contact| c.force.overlap / d[c.i as usize].min(d[c.j as usize]);
+        let contacts = sim.contacts().unwrap();
+        let c = contacts.iter().max_by(|a, b| depth(a).total_cmp(&depth(b))).unwrap().clone();
+        let deep = 0.999 * depth(&c);
+        assert_eq!(contacts.iter().filter(|x| depth(x) > deep).count(), 1, "one deepest contact");
+        let e = check_stability(&sim, deep).unwrap_err().to_string();
+        assert!(e.contains(&format!("particles {} and {}", c.i, c.j)), "{e}");
+        // A non-finite velocity of the user's particle 17.
+        let k = sim.engine_index(17);
+        assert_ne!(k, 17, "the engine holds particle 17 elsewhere");
+        sim.state.velocity[k].y = f64::NAN;
+        let e = check_stability(&sim, 0.5).unwrap_err().to_string();
+        assert!(e.contains("particle 17 "), "{e}");
     }
 
     #[test]
