@@ -42,7 +42,7 @@ impl Simulation {
     pub(super) fn sort_particles(&mut self) {
         let width = NeighborList::interaction_range(&self.state, self.params.skin);
         let from = morton_order(&self.state.position, &self.domain, width);
-        if from.iter().enumerate().any(|(k, &i)| i as usize != k) {
+        if !is_identity(&from) {
             self.reorder(&from);
         }
     }
