@@ -197,3 +197,40 @@ def test_the_gpu_backend_batches_the_shear_points_and_agrees_with_the_cpu(quick,
             assert abs(a - b) <= 4 * math.hypot(ea, eb), (f.name, name, a, ea, b, eb)
     with pytest.raises(InvalidParameterError, match="backend"):
         reproduce.reproduce("quick", tmp_path, figures=["r_con"], backend="tpu")
+
+
+def test_every_budget_plans_and_the_targeted_one_has_what_its_claims_need(tmp_path):
+    import tomllib
+
+    for budget in reproduce.BUDGETS:
+        assert reproduce.plan(budget, tmp_path / budget)  # no file with two configurations
+    points = reproduce.plan("targeted", tmp_path / "t")
+    conf = {p: tomllib.loads(pt.config_toml) for p, pt in points.items()}
+
+    def where(fig, **want):
+        out = []
+        for p, pt in points.items():
+            c = conf[p]
+            flat = {k2: v2 for v in c.values() if isinstance(v, dict) for k2, v2 in v.items()}
+            if fig in pt.figures and all(flat.get(k) == v for k, v in want.items()):
+                out.append(flat)
+        return out
+
+    # rows 4, 16: rates down to 1e-4, three per decade, three seeds, four aspect ratios
+    eta = where("eta_sigma", shear_rate=1e-4)
+    assert {c["aspect_ratio"] for c in eta} == {0.001, 0.5, 1.0, 2.0}
+    assert sorted({c["seed"] for c in eta}) == [1, 2, 3]
+    assert len({c["shear_rate"] for c in where("eta_sigma")}) == 7
+    # row 6: both sides of phi_c ~ 0.707, two seeds, and N = 4000
+    fc = where("flow_curves", mu=0.0)
+    assert {c["seed"] for c in fc if c["n"] == 1000} == {1, 2}
+    assert min(c["phi"] for c in fc) < 0.70 < 0.71 < max(c["phi"] for c in fc)
+    assert {c["phi"] for c in fc if c["n"] == 4000} == {0.68, 0.70, 0.72, 0.74}
+    # row 11: rate 1e-4, three seeds
+    assert sorted(c["seed"] for c in where("r_con", shear_rate=1e-4)) == [1, 2, 3]
+    # rows 14, 15: steps of 0.005, a cap of 2e5 steps, three seeds
+    cyc = where("compress_cycle")
+    assert len(cyc) == 3 and all(c["phi_step"] == 0.005 and c["max_relax_steps"] == 200000 for c in cyc)
+    # rows 17, 18: flow curves for phi_c at every AR, with and without friction
+    assert {(c["aspect_ratio"], c["mu"]) for c in where("phi_c")} == {(a, m) for a in (0.0, 0.1, 0.5, 1.0, 2.0)
+                                                                     for m in (0.0, 1.0)}

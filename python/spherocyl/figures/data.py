@@ -149,13 +149,18 @@ def _average(df, keys: Sequence[str], values: Sequence[str]):
                 err = max(err, float(np.std(x, ddof=1) / np.sqrt(len(g))))
             row[f"{v}_err"] = err
         rows.append(row)
-    return pd.DataFrame(rows)
+    columns = list(keys) + ["runs", "files"] + [c for v in values for c in (v, f"{v}_err")]
+    return pd.DataFrame(rows, columns=columns)
 
 
 def _shear(runs: Runs, what: str):
+    """The shear runs a figure draws: those of the system size most runs have (curves of
+    another N, kept for a finite-size comparison, are never averaged with them)."""
     if runs.shear.empty:
         raise FigureDataError(f"{what}: no complete shear runs in `{runs.data_dir}`")
-    return runs.shear
+    df = runs.shear
+    n = df["n"].mode().iloc[0]
+    return df[df["n"] == n]
 
 
 def _pick(values: Iterable[float], wanted: float | None, what: str) -> tuple[float, str | None]:

@@ -4,11 +4,13 @@ aspect ratio, and one cycle's pressure and contacts."""
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from .. import analysis
-from .data import FigureDataError, Runs, _pick
+from .data import FigureDataError, Runs, _average, _pick
 from .drawing import _mu_label, _new_figure, _note
 
 
@@ -23,10 +25,139 @@ def _cycle_bound(run) -> str:
     return "below"
 
 
+@dataclass
+class ShearedJamming:
+    """The jamming density of one (AR, mu) from its flow curves (the runs' seeds averaged).
+
+    ``sigma_y``: volume fraction -> (Herschel-Bulkley yield stress, error) of each curve with at
+    least 3 rates. ``yield_fit``: :func:`spherocyl.analysis.jamming_density_from_flow_curves`
+    over the curves whose yield stress is above twice its error (the exponent free with 3 or
+    more such curves, else fixed to 1), or the reason it could not be made. ``collapse``: for
+    ``mu = 0``, :func:`spherocyl.analysis.fit_scaling_collapse` of the curves, or the reason.
+    """
+
+    ar: float
+    mu: float
+    n: int
+    sigma_y: dict[float, tuple[float, float]]
+    yield_fit: Any
+    collapse: Any
+
+    @property
+    def phi_c(self) -> tuple[float, float, str] | None:
+        """The preferred estimate ``(phi_c, error, method)``: the collapse without friction
+        (both branches constrain it), else where the yield stress vanishes; None if neither."""
+        for fit, how in ((self.collapse, "collapse"), (self.yield_fit, "yield stress")):
+            if not isinstance(fit, str) and fit is not None and math.isfinite(fit.phi_c):
+                return float(fit.phi_c), float(fit.phi_c_err), how
+        return None
+
+
+def sheared_jamming(shear, *, ar: float, mu: float, n: int | None = None) -> ShearedJamming:
+    """:class:`ShearedJamming` of the shear runs of ``shear`` (a ``Runs.shear`` table) at this
+    AR, mu and N (default: the most common N of those runs)."""
+    sub = shear[(shear["ar"] == ar) & (shear["mu"] == mu)]
+    if sub.empty:
+        raise FigureDataError(f"no shear runs at AR = {ar:g}, mu = {mu:g}")
+    if n is None:
+        n = int(sub["n"].mode().iloc[0])
+    sub = sub[sub["n"] == n]
+    avg = _average(sub, ["phi", "rate"], ["sigma"])
+    sy: dict[float, tuple[float, float]] = {}
+    for phi, g in avg.groupby("phi"):
+        g = g.sort_values("rate")
+        if len(g) < 3:
+            continue
+        s = g["sigma"].to_numpy(float)
+        e = g["sigma_err"].to_numpy(float)
+        e = np.where(np.isfinite(e) & (e > 0), e, 0.05 * s)
+        try:
+            hb = analysis.fit_herschel_bulkley(g["rate"].to_numpy(float), s, e)
+        except Exception:  # a curve the law does not fit: no yield stress from it
+            continue
+        sy[float(phi)] = (float(hb.sigma_y), float(hb.sigma_y_err))
+    jammed = {p: v for p, v in sy.items() if v[0] > 2 * v[1]}
+    yield_fit: Any
+    try:
+        ph = sorted(jammed)
+        args = ([p for p in sorted(sy)], [sy[p][0] if p in jammed else 0.0 for p in sorted(sy)],
+                [max(sy[p][1], 1e-300) for p in sorted(sy)])
+        if len(ph) >= 3:
+            yield_fit = analysis.jamming_density_from_flow_curves(*args)
+        elif len(ph) == 2:
+            yield_fit = analysis.jamming_density_from_flow_curves(*args, exponent=1.0)
+        else:
+            yield_fit = f"{len(ph)} curve(s) with a yield stress above twice its error (2 needed)"
+    except Exception as ex:
+        yield_fit = f"yield-stress fit failed: {ex}"
+    collapse: Any = None
+    if mu == 0:
+        try:
+            s = avg["sigma"].to_numpy(float)
+            e = avg["sigma_err"].to_numpy(float)
+            e = np.where(np.isfinite(e) & (e > 0), e, 0.05 * s)
+            collapse = analysis.fit_scaling_collapse(avg["phi"], avg["rate"], s, sigma_err=e)
+        except Exception as ex:
+            collapse = f"scaling collapse failed: {ex}"
+    return ShearedJamming(float(ar), float(mu), int(n), sy, yield_fit, collapse)
+
+
+def _draw_sheared_phi_c(runs: Runs, ax_y, ax_j, colors: dict[float, str]) -> None:
+    """The jamming density under shear: the yield stress of each flow curve against phi on
+    ``ax_y`` (one colour per (mu, AR)), and phi_c(AR) per mu on ``ax_j`` (filled squares)."""
+    sh = runs.shear
+    pairs = sorted(set(zip(sh["mu"], sh["ar"])))
+    per_mu: dict[float, list[tuple[float, float, float]]] = {}
+    for i, (m, a) in enumerate(pairs):
+        sj = sheared_jamming(sh, ar=a, mu=m)
+        c = f"C{i % 10}"
+        if sj.sigma_y:
+            ph = np.array(sorted(sj.sigma_y))
+            sy = np.array([sj.sigma_y[p][0] for p in ph])
+            se = np.array([sj.sigma_y[p][1] for p in ph])
+            ok = sy > 2 * se
+            if ok.any():
+                ax_y.errorbar(ph[ok], sy[ok], yerr=se[ok], marker="s", ms=4, ls="-", color=c, capsize=2,
+                              label=f"$\\mu = {m:g}$, AR = {a:g}").lines[0].set_gid("sigma_y")
+        best = sj.phi_c
+        if best is not None:
+            per_mu.setdefault(m, []).append((a, best[0], best[1]))
+    for m, pts in per_mu.items():
+        pts.sort()
+        x, y, e = (np.array(v) for v in zip(*pts))
+        color = colors.get(m, "k")
+        ax_j.errorbar(x, y, yerr=e, fmt="none", ecolor=color, capsize=2)
+        (line,) = ax_j.plot(x, y, marker="s", ms=7, ls="-", color=color, label=f"$\\mu = {m:g}$ under shear")
+        line.set_gid("sheared")
+    ax_y.set_yscale("log")
+    ax_y.set_xlabel("volume fraction $\\phi$")
+    ax_y.set_ylabel("yield stress $\\sigma_y$ (Herschel-Bulkley)")
+    ax_y.set_title("under shear: the yield stress of each flow curve", fontsize=10)
+    if ax_y.get_legend_handles_labels()[0]:
+        ax_y.legend(fontsize=7, loc="lower right")
+    else:
+        _note(ax_y, "no flow curve with a yield stress above twice its error")
+
+
 def _draw_phi_c(runs: Runs):
     cp = runs.compress
+    if cp.empty and not runs.shear.empty:  # jamming under shear only
+        fig, axes = _new_figure("phi_c", 2)
+        ax_y, ax_j = axes[0]
+        mus = sorted(set(runs.shear["mu"]))
+        _draw_sheared_phi_c(runs, ax_y, ax_j, {m: f"C{i}" for i, m in enumerate(mus)})
+        ax_j.set_xlabel("aspect ratio AR")
+        ax_j.set_ylabel("jamming density $\\phi_c$")
+        ax_j.set_title("jamming density under shear (collapse without friction, else $\\sigma_y \\to 0$)",
+                       fontsize=9)
+        if ax_j.get_legend_handles_labels()[0]:
+            ax_j.legend(fontsize=7, loc="upper left")
+        else:
+            _note(ax_j, "no (AR, mu) with a jamming density from its flow curves")
+        fig.suptitle("Jamming under shear from the flow curves", fontsize=11)
+        return fig
     if cp.empty:
-        raise FigureDataError(f"phi_c: no complete compression runs in `{runs.data_dir}`")
+        raise FigureDataError(f"phi_c: no complete compression or shear runs in `{runs.data_dir}`")
     fig, axes = _new_figure("phi_c", 2)
     ax_p, ax_j = axes[0]
     mus = sorted(set(cp["mu"]))

@@ -19,6 +19,9 @@ run once. Budgets:
 
 ``quick``     N = 100-120, strains of 0.2: a smoke test of the chain (about a minute on 2 cores)
 ``standard``  N = 1000, strain 0.5 + 1.5, rates 3e-4 to 3e-2, a few volume fractions per curve
+``targeted``  the claims the standard budget left open: rates to 1e-4, three seeds near jamming,
+              N = 4000 beside N = 1000, cycles in steps of 0.005, phi_c under shear (about 2.3 h
+              on 2 cores)
 ``full``      the paper's ranges: rates 5e-5 to 5e-2, dense phi grids, strain 2 + 5, two seeds
               (for a GPU or a Dask cluster: ``--scheduler ADDRESS``)
 

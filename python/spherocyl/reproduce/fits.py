@@ -6,11 +6,12 @@ import math
 from typing import Any, Callable
 
 import numpy as np
+import pandas as pd
 
 from .. import analysis
 from ..figures.alignment import _histogram_of
 from ..figures.data import _average
-from ..figures.jamming import _cycle_bound
+from ..figures.jamming import _cycle_bound, sheared_jamming
 
 #: Rates per slope of the thickening onset (:func:`spherocyl.analysis.thickening_onset_stress`):
 #: the budgets have two or three rates per decade, so neighbouring rates.
@@ -65,6 +66,9 @@ def _curves(df, keys: list[str]):
 def _fit_flow_curves(runs) -> dict[str, Any]:
     out: dict[str, Any] = {}
     df = runs.shear
+    n_main = _main_n(df)
+    others = df[df["n"] != n_main]
+    df = df[df["n"] == n_main]
     fr = _average(df[df["mu"] > 0], ["mu", "phi", "rate"], ["sigma", "pressure"])
     hb_sy, hb_phi, hb_err = [], [], []
     for (mu, phi), g in _curves(fr, ["mu", "phi"]):
@@ -108,19 +112,56 @@ def _fit_flow_curves(runs) -> dict[str, Any]:
         if le.exponent.size:
             out[f"mu0_phi{phi:g}.exponent_max"] = _val(np.max(le.exponent),
                                                        note="largest local exponent (> 2: shear thickening)")
+    out.update(_collapse(f0, "", n=n_main))
+    # the spread between seeds: one collapse per seed
+    seeds = sorted(set(df[df["mu"] == 0]["seed"]))
+    if len(seeds) > 1:
+        for sd in seeds:
+            one = _average(df[(df["mu"] == 0) & (df["seed"] == sd)], ["phi", "rate"], ["sigma"])
+            out.update(_collapse(one, f"seed{sd}.", n=n_main))
+    # finite size: every N on the volume fractions and rates they all have
+    if not others.empty:
+        f_all = pd.concat([df, others])
+        f_all = f_all[f_all["mu"] == 0]
+        ns = sorted(set(f_all["n"]))
+        common_phi = set.intersection(*(set(f_all[f_all["n"] == k]["phi"]) for k in ns))
+        rate_min = max(f_all[f_all["n"] == k]["rate"].min() for k in ns)
+        win = f_all[f_all["phi"].isin(common_phi) & (f_all["rate"] >= rate_min * (1 - 1e-9))]
+        for k in ns:
+            one = _average(win[win["n"] == k], ["phi", "rate"], ["sigma"])
+            out.update(_collapse(one, f"n{k}.window.", n=k,
+                                 note=f"phi {', '.join(f'{p:g}' for p in sorted(common_phi))}, rates >= {rate_min:g}"))
+    return out
+
+
+def _main_n(df) -> int:
+    """The system size most runs of a table have (the figures' N; other sizes are compared to it)."""
+    return int(df["n"].mode().iloc[0]) if not df.empty else 0
+
+
+def _collapse(f0, prefix: str, *, n: int, note: str | None = None) -> dict[str, Any]:
+    """The frictionless scaling collapse of the averaged flow curves ``f0`` as fit entries
+    (``{prefix}collapse_phi_c`` ...), or why it failed."""
+    extra = {"n": n} if note is None else {"n": n, "note": note}
     try:
         e = f0["sigma_err"].to_numpy(float)
         s = f0["sigma"].to_numpy(float)
         e = np.where(np.isfinite(e) & (e > 0), e, 0.05 * s)
         fit = analysis.fit_scaling_collapse(f0["phi"], f0["rate"], s, sigma_err=e)
-        out["collapse_phi_c"] = _val(fit.phi_c, fit.phi_c_err)
-        out["collapse_a"] = _val(fit.a, fit.a_err)
-        out["collapse_b"] = _val(fit.b, fit.b_err)
-        out["collapse_hb_exponent_a_over_b"] = _val(fit.hb_exponent)
-        out["collapse_viscosity_exponent_a_minus_2b"] = _val(fit.a - 2 * fit.b)
     except Exception as ex:
-        out["collapse_phi_c"] = _fail(f"scaling collapse failed: {ex}")
-    return out
+        return {f"{prefix}collapse_phi_c": _fail(f"scaling collapse failed: {ex}")}
+    # x = a/b and a - 2b with their errors from the covariance of (phi_c, a, b)
+    ga = np.array([0.0, 1.0 / fit.b, -fit.a / fit.b**2])
+    gb = np.array([0.0, 1.0, -2.0])
+    return {
+        f"{prefix}collapse_phi_c": _val(fit.phi_c, fit.phi_c_err, **extra),
+        f"{prefix}collapse_a": _val(fit.a, fit.a_err),
+        f"{prefix}collapse_b": _val(fit.b, fit.b_err),
+        f"{prefix}collapse_hb_exponent_a_over_b": _val(fit.hb_exponent, math.sqrt(max(ga @ fit.cov @ ga, 0.0))),
+        f"{prefix}collapse_viscosity_exponent_a_minus_2b": _val(fit.a - 2 * fit.b,
+                                                                math.sqrt(max(gb @ fit.cov @ gb, 0.0))),
+        f"{prefix}collapse_spread": _val(fit.spread, note="rms deviation of ln sigma from the master curves"),
+    }
 
 
 def _fit_s2(runs) -> dict[str, Any]:
@@ -164,6 +205,12 @@ def _fit_r_con(runs) -> dict[str, Any]:
             out[f"{tag}.r_con_{label}"] = _val(r, rerr, rate=float(row["rate"]))
             out[f"{tag}.side_fraction_{label}"] = _val(side / (side + end) if side + end > 0 else math.nan,
                                                        rate=float(row["rate"]))
+        if len(g) > 2:  # the whole curve, to see whether it levels off
+            for row in g.itertuples():
+                side, end = float(row.side), float(row.end)
+                r = analysis.side_end_ratio(side, end)
+                rerr = r * math.hypot(row.side_err / side, row.end_err / end) if side > 0 and end > 0 else None
+                out[f"{tag}.r_con_rate{row.rate:g}"] = _val(r, rerr, runs=int(row.runs))
     return out
 
 
@@ -200,22 +247,79 @@ def _fit_eta_sigma(runs) -> dict[str, Any]:
         rate, sig = g["rate"].to_numpy(float), g["sigma"].to_numpy(float)
         eta = sig / rate**2
         tag = f"ar{ar:g}_phi{phi:g}"
+        out[f"{tag}.eta0"] = _val(eta[0], float(g["sigma_err"].iloc[0]) / rate[0] ** 2, rate=float(rate[0]),
+                                  runs=int(g["runs"].iloc[0]), note="Bagnold viscosity at the lowest rate")
         out[f"{tag}.onset_stress"] = _onset(rate, sig)
         out[f"{tag}.eta_max_over_eta0"] = _val(float(np.max(eta) / eta[0]),
                                                note="largest Bagnold viscosity / the lowest-rate one")
+        # the same numbers seed by seed: their spread is the error of the averaged curve's
+        sub = runs.shear[(runs.shear["ar"] == ar) & (runs.shear["phi"] == phi)]
+        seeds = sorted(set(sub["seed"]))
+        if len(seeds) > 1:
+            onsets, ratios = [], []
+            for sd in seeds:
+                one = sub[sub["seed"] == sd].sort_values("rate")
+                r1, s1 = one["rate"].to_numpy(float), one["sigma"].to_numpy(float)
+                if r1.size != rate.size:
+                    continue
+                onsets.append(analysis.thickening_onset_stress(r1, s1, window=ONSET_WINDOW))
+                e1 = s1 / r1**2
+                ratios.append(float(np.max(e1) / e1[0]))
+            out[f"{tag}.onset_stress_seeds"] = _val(_spread(onsets)[0], _spread(onsets)[1],
+                                                    found=int(np.isfinite(onsets).sum()), of=len(onsets),
+                                                    note="mean and standard error over the seeds that have an onset")
+            out[f"{tag}.eta_max_over_eta0_seeds"] = _val(*_spread(ratios), of=len(ratios),
+                                                         note="mean and standard error over the seeds")
     return out
 
 
+def _spread(values) -> tuple[float, float | None]:
+    """Mean and standard error of the finite values (None for the error with fewer than 2)."""
+    v = np.asarray([x for x in values if x is not None and math.isfinite(x)], float)
+    if v.size == 0:
+        return math.nan, None
+    return float(np.mean(v)), (float(np.std(v, ddof=1) / math.sqrt(v.size)) if v.size > 1 else None)
+
+
 def _fit_phi_c(runs) -> dict[str, Any]:
+    """Isotropic phi_c of each (mu, AR) cycle (the mean over seeds), and with shear runs the
+    sheared one (``sheared.mu<m>_ar<a>.*``: from the vanishing yield stress and, without
+    friction, from the scaling collapse)."""
     out: dict[str, Any] = {}
-    for row in runs.compress.sort_values(["mu", "ar"]).itertuples():
-        key = f"mu{row.mu:g}_ar{row.ar:g}.phi_c"
-        run = runs.files[row.file]
+    for (mu, ar), g in runs.compress.groupby(["mu", "ar"], sort=True):
+        key = f"mu{mu:g}_ar{ar:g}.phi_c"
+        run = runs.files[g["file"].iloc[0]]
         step = float(run.config["compress"]["phi_step"])
-        if math.isfinite(row.phi_c):
-            out[key] = _val(row.phi_c, step / 2, note="error: half the phi step")
+        v = g["phi_c"].to_numpy(float)
+        v = v[np.isfinite(v)]
+        if v.size:
+            err = step / 2 / math.sqrt(v.size)
+            if v.size > 1:
+                err = max(err, float(np.std(v, ddof=1) / math.sqrt(v.size)))
+            out[key] = _val(float(np.mean(v)), err, seeds=int(v.size),
+                            note="error: half the phi step, or the seeds' standard error if larger")
         else:
             out[key] = _fail(f"phi_c {_cycle_bound(run)} the cycle's range")
+    for (mu, ar), _g in runs.shear.groupby(["mu", "ar"], sort=True):
+        tag = f"sheared.mu{mu:g}_ar{ar:g}"
+        sj = sheared_jamming(runs.shear, ar=ar, mu=mu)
+        for phi, (sy, se) in sorted(sj.sigma_y.items()):
+            out[f"{tag}.sigma_y_phi{phi:g}"] = _val(sy, se)
+        if isinstance(sj.yield_fit, str):
+            out[f"{tag}.phi_c_yield_stress"] = _fail(sj.yield_fit)
+        else:
+            out[f"{tag}.phi_c_yield_stress"] = _val(sj.yield_fit.phi_c, sj.yield_fit.phi_c_err,
+                                                    exponent=_num(sj.yield_fit.exponent),
+                                                    curves=int(sj.yield_fit.n_points))
+        if sj.collapse is not None:
+            if isinstance(sj.collapse, str):
+                out[f"{tag}.phi_c_collapse"] = _fail(sj.collapse)
+            else:
+                out[f"{tag}.phi_c_collapse"] = _val(sj.collapse.phi_c, sj.collapse.phi_c_err,
+                                                    a=_num(sj.collapse.a), b=_num(sj.collapse.b))
+        best = sj.phi_c
+        out[f"{tag}.phi_c"] = _val(best[0], best[1], method=best[2]) if best else _fail(
+            "neither the yield stress nor the collapse gives phi_c", optional=True)
     return out
 
 
@@ -227,43 +331,113 @@ def _branches(st) -> tuple[np.ndarray, np.ndarray]:
     return up, np.r_[up[-1:], np.flatnonzero(~comp)]
 
 
-def _fit_compress_cycle(runs) -> dict[str, Any]:
+def extrapolate_to_jamming(phi, counts, phi_c: float) -> tuple[float, float | None]:
+    """Contacts per particle at ``phi_c`` from jammed stages above it: the least-squares line
+    ``z = z_c + A sqrt(phi - phi_c)`` (the square-root rise of the contact number above
+    jamming) through ``(phi, counts)``, all with ``phi > phi_c``. Returns ``(z_c, error)``: the
+    error from the residual scatter with 3 or more stages, None with 2; NaN with fewer."""
+    x = np.asarray(phi, float) - phi_c
+    y = np.asarray(counts, float)
+    keep = (x > 0) & np.isfinite(y)
+    x, y = np.sqrt(x[keep]), y[keep]
+    if x.size < 2:
+        return math.nan, None
+    a = np.column_stack([np.ones_like(x), x])
+    coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+    if x.size < 3:
+        return float(coef[0]), None
+    resid = y - a @ coef
+    s2 = float(resid @ resid) / (x.size - 2)
+    cov = s2 * np.linalg.inv(a.T @ a)
+    return float(coef[0]), float(math.sqrt(cov[0, 0]))
+
+
+def _cycle_numbers(run, phi_c: float) -> dict[str, Any]:
+    """The contact numbers of one cycle (the entries of :func:`_fit_compress_cycle` without
+    their AR/mu tag), or ``{"end_contacts_at_jamming": failure}``."""
     out: dict[str, Any] = {}
-    for row in runs.compress.itertuples():
-        run = runs.files[row.file]
-        st = run.stages
-        thr = float(run.config["compress"]["jammed_pressure"])
-        tag = f"mu{row.mu:g}_ar{row.ar:g}"
-        step = float(run.config["compress"]["phi_step"])
-        if math.isfinite(row.phi_c):
-            out[f"{tag}.phi_c"] = _val(row.phi_c, step / 2, note="error: half the phi step")
-        else:
-            out[f"{tag}.phi_c"] = _fail(f"phi_c {_cycle_bound(run)} the cycle's range")
-        up, down = _branches(st)
-        jammed = st["pressure"][down] > thr
-        if not jammed[0]:
-            out[f"{tag}.end_contacts_at_jamming"] = _fail("the top of the cycle is not jammed")
+    st = run.stages
+    thr = float(run.config["compress"]["jammed_pressure"])
+    up, down = _branches(st)
+    jammed = st["pressure"][down] > thr
+    if "converged" in st:
+        conv = np.asarray(st["converged"]) > 0
+        out["stages_in_force_balance"] = _val(int(conv.sum()), of=int(conv.size),
+                                              jammed_not_balanced=int((~conv & (st["pressure"] > thr)).sum()))
+    if not jammed[0]:
+        out["end_contacts_at_jamming"] = _fail("the top of the cycle is not jammed")
+        return out
+    # the last jammed stage before the first unjammed one on the way down
+    first_free = int(np.argmin(jammed)) if not jammed.all() else jammed.size
+    k = down[first_free - 1]
+    end, side = float(st["end_contacts_per_particle"][k]), float(st["side_contacts_per_particle"][k])
+    out["end_contacts_at_jamming"] = _val(end, phi=float(st["phi"][k]))
+    out["side_contacts_at_jamming"] = _val(side, phi=float(st["phi"][k]))
+    kept = down[:first_free]
+    ratios = np.asarray(analysis.side_end_ratio(st["side_contacts_per_particle"][kept],
+                                                st["end_contacts_per_particle"][kept]), float)
+    out["side_end_ratio_jammed"] = _val(float(np.mean(ratios)),
+                                        float(np.std(ratios, ddof=1)) if ratios.size > 1 else None,
+                                        note="mean over the jammed decompression stages (error: their spread)")
+    out["z_no_rattlers_at_jamming"] = _val(st["coordination_number_no_rattlers"][k], phi=float(st["phi"][k]))
+    if math.isfinite(phi_c):
+        ph = st["phi"][kept]
+        zs = {}
+        for name, what in (("end_contacts_per_particle", "end"), ("side_contacts_per_particle", "side")):
+            zc, ze = extrapolate_to_jamming(ph, st[name][kept], phi_c)
+            zs[what] = zc
+            out[f"{what}_contacts_at_phi_c"] = (
+                _val(zc, ze, stages=int(kept.size),
+                     note="z_c + A sqrt(phi - phi_c) through the jammed decompression stages")
+                if math.isfinite(zc) else
+                _fail(f"{kept.size} jammed decompression stage(s) above phi_c: 2 needed to extrapolate",
+                      optional=True))
+        if math.isfinite(zs["end"]) and math.isfinite(zs["side"]) and zs["end"] > 0:
+            out["side_end_ratio_at_phi_c"] = _val(zs["side"] / zs["end"])
+    # the compression branch jams earlier (each stage relaxes for a bounded time)
+    jam_up = st["pressure"][up] > thr
+    if jam_up.any():
+        k = up[int(np.argmax(jam_up))]
+        out["compression_jams_at"] = _val(st["phi"][k], note="first compression stage above the jammed pressure")
+        out["end_contacts_compression_jam"] = _val(st["end_contacts_per_particle"][k], phi=float(st["phi"][k]))
+        out["side_contacts_compression_jam"] = _val(st["side_contacts_per_particle"][k], phi=float(st["phi"][k]))
+    return out
+
+
+def _fit_compress_cycle(runs) -> dict[str, Any]:
+    """Per (mu, AR): phi_c and the contact numbers of the cycle; with several seeds, each
+    seed's under ``seed<k>.`` and their mean and standard error under the plain names."""
+    out: dict[str, Any] = {}
+    for (mu, ar), g in runs.compress.groupby(["mu", "ar"], sort=True):
+        tag = f"mu{mu:g}_ar{ar:g}"
+        per_seed = []
+        for row in g.sort_values("seed").itertuples():
+            run = runs.files[row.file]
+            step = float(run.config["compress"]["phi_step"])
+            one: dict[str, Any] = {}
+            if math.isfinite(row.phi_c):
+                one["phi_c"] = _val(row.phi_c, step / 2, note="error: half the phi step")
+            else:
+                one["phi_c"] = _fail(f"phi_c {_cycle_bound(run)} the cycle's range")
+            one.update(_cycle_numbers(run, float(row.phi_c)))
+            per_seed.append((int(row.seed), one))
+        if len(per_seed) == 1:
+            out.update({f"{tag}.{k}": v for k, v in per_seed[0][1].items()})
             continue
-        # the last jammed stage before the first unjammed one on the way down
-        first_free = int(np.argmin(jammed)) if not jammed.all() else jammed.size
-        k = down[first_free - 1]
-        end, side = float(st["end_contacts_per_particle"][k]), float(st["side_contacts_per_particle"][k])
-        out[f"{tag}.end_contacts_at_jamming"] = _val(end, phi=float(st["phi"][k]))
-        out[f"{tag}.side_contacts_at_jamming"] = _val(side, phi=float(st["phi"][k]))
-        kept = down[:first_free]
-        ratios = np.asarray(analysis.side_end_ratio(st["side_contacts_per_particle"][kept],
-                                                    st["end_contacts_per_particle"][kept]), float)
-        out[f"{tag}.side_end_ratio_jammed"] = _val(float(np.mean(ratios)),
-                                                   float(np.std(ratios, ddof=1)) if ratios.size > 1 else None,
-                                                   note="mean over the jammed decompression stages (error: their spread)")
-        out[f"{tag}.z_no_rattlers_at_jamming"] = _val(st["coordination_number_no_rattlers"][k], phi=float(st["phi"][k]))
-        # the compression branch jams earlier (each stage relaxes for a bounded time)
-        jam_up = st["pressure"][up] > thr
-        if jam_up.any():
-            k = up[int(np.argmax(jam_up))]
-            out[f"{tag}.compression_jams_at"] = _val(st["phi"][k], note="first compression stage above the jammed pressure")
-            out[f"{tag}.end_contacts_compression_jam"] = _val(st["end_contacts_per_particle"][k], phi=float(st["phi"][k]))
-            out[f"{tag}.side_contacts_compression_jam"] = _val(st["side_contacts_per_particle"][k], phi=float(st["phi"][k]))
+        for sd, one in per_seed:
+            out.update({f"{tag}.seed{sd}.{k}": v for k, v in one.items()})
+        names = dict.fromkeys(k for _, one in per_seed for k in one)
+        for k in names:
+            vals = [one[k]["value"] for _, one in per_seed if k in one and one[k].get("value") is not None]
+            if not vals:
+                first = next(one[k] for _, one in per_seed if k in one)
+                out[f"{tag}.{k}"] = _fail(f"no seed has a value ({first.get('reason', '')})",
+                                          optional=bool(first.get("optional")))
+                continue
+            m, e = _spread(vals)
+            if k == "phi_c" and e is not None:  # never below the resolution of the steps
+                e = max(e, per_seed[0][1]["phi_c"]["error"] / math.sqrt(len(vals)))
+            out[f"{tag}.{k}"] = _val(m, e, seeds=len(vals), note="mean and standard error over the seeds")
     return out
 
 

@@ -14,7 +14,7 @@ from .. import _toml
 from ..errors import InvalidParameterError
 from ..figures.drawing import FIGURES
 
-BUDGETS = ("quick", "standard", "full")
+BUDGETS = ("quick", "standard", "targeted", "full")
 
 
 @dataclass
