@@ -18,6 +18,9 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import os
+import signal
+import threading
+import time
 from typing import Any, Iterable
 
 from . import _core, _toml
@@ -76,10 +79,48 @@ def points(grid: dict[str, Iterable[Any]], **options: Any) -> list[dict[str, Any
     return [values for *_, values in pts]
 
 
+#: Set in a worker of :func:`process_pool` once the process that made the pool has gone.
+_ORPHANED = threading.Event()
+
+#: Seconds between a pool worker's checks that the process that made the pool is still there.
+PARENT_POLL_SECONDS = 1.0
+
+#: Seconds an orphaned worker is given to checkpoint its interrupted point before it ends.
+ORPHAN_GRACE_SECONDS = 120.0
+
+
+def _watch_parent(parent: int) -> None:
+    """Initializer of :func:`process_pool`'s workers: a daemon thread that, once the process
+    ``parent`` is gone (killed, say, by SIGTERM, which a pool does not forward), interrupts the
+    point in progress as Ctrl-C would (the engine checkpoints it, so the next sweep resumes it)
+    and makes :func:`run_point` end the worker instead of starting a queued point. Without it
+    an orphaned worker runs its points on, holding their files against the next sweep."""
+
+    def watch() -> None:
+        while True:
+            time.sleep(PARENT_POLL_SECONDS)
+            try:
+                os.kill(parent, 0)
+            except ProcessLookupError:
+                _ORPHANED.set()
+                os.kill(os.getpid(), signal.SIGINT)
+                # the interrupted run checkpoints within a chunk of steps; a worker still here
+                # long after (stuck on its dead parent's queues) ends (checkpoints are atomic)
+                time.sleep(ORPHAN_GRACE_SECONDS)
+                os._exit(1)
+            except PermissionError:  # alive, someone else's (pid reused): keep watching
+                pass
+
+    threading.Thread(target=watch, name="spherocyl-parent-watch", daemon=True).start()
+
+
 def run_point(protocol: str, config_toml: str, path: str | None = None, point: Any = None) -> str:
     """Runs (or resumes, or reads back) one point in a worker; returns its status ("ran",
     "resumed", "skipped", "interrupted" or "failed: <reason>"). ``path`` and ``point`` are not
-    needed (the configuration names the file) and are accepted for older callers."""
+    needed (the configuration names the file) and are accepted for older callers. In a worker
+    of :func:`process_pool` whose sweep has gone, it ends the worker instead."""
+    if _ORPHANED.is_set():
+        os._exit(1)
     return _core.run_point(protocol, config_toml)
 
 
@@ -104,11 +145,14 @@ def process_pool(max_workers: int | None = None) -> cf.ProcessPoolExecutor:
     (multiprocessing's ``forkserver`` where the platform has it, else ``spawn``), never as forks
     of this one. A worker forked from a process that has run the engine would inherit its thread
     pool without the threads and wait for them forever. As with any such pool, a script that
-    sweeps needs the ``if __name__ == "__main__":`` guard; notebooks and ``python -c`` do not."""
+    sweeps needs the ``if __name__ == "__main__":`` guard; notebooks and ``python -c`` do not.
+    Each worker watches the process that made the pool: when that one is killed, its workers
+    checkpoint the point in progress and end (:func:`_watch_parent`)."""
     import multiprocessing as mp
 
     method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
-    return cf.ProcessPoolExecutor(max_workers=max_workers, mp_context=mp.get_context(method))
+    return cf.ProcessPoolExecutor(max_workers=max_workers, mp_context=mp.get_context(method),
+                                  initializer=_watch_parent, initargs=(os.getpid(),))
 
 
 def _read_points(path: str | os.PathLike, out_dir: str | os.PathLike | None):

@@ -122,3 +122,59 @@ def test_a_sweep_after_a_run_in_the_same_process_finishes(tmp_path):
     )
     done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, timeout=240, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
+
+
+def test_killing_a_sweep_stops_its_workers_with_their_points_checkpointed(tmp_path):
+    """SIGTERM to the process that runs a sweep (a pool does not forward it): the workers notice
+    within seconds, checkpoint the points in progress and end, so that no orphan keeps their
+    files locked against the next sweep."""
+    import fcntl
+    import signal
+    import sys
+    import time
+
+    code = (
+        "import spherocyl\n"
+        "if __name__ == '__main__':\n"
+        "    spherocyl.sweep({'seed': [1, 2]}, out_dir='s', max_workers=2, n=400, ar=0.0, phi=0.5,\n"
+        "                    rate=1e-3, transient=0.0, strain=5.0)\n"
+    )
+    (tmp_path / "sweep_main.py").write_text(code)
+    proc = subprocess.Popen([sys.executable, "sweep_main.py"], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+
+    def held(lock: pathlib.Path) -> bool:
+        try:
+            with open(lock) as f:
+                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                return False
+        except FileNotFoundError:
+            return False
+        except BlockingIOError:
+            return True
+
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            locks = sorted((tmp_path / "s").glob("*.h5.lock"))
+            if len(locks) == 2 and all(held(p) for p in locks):
+                break
+            assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+            time.sleep(0.2)
+        else:
+            pytest.fail("the two points never started")
+        time.sleep(2.0)  # both past their preparation, stepping
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=30)
+        deadline = time.monotonic() + 20
+        while any(held(p) for p in locks) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert not any(held(p) for p in locks), "a worker outlived its sweep"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    for lock in locks:
+        run = pathlib.Path(str(lock)[: -len(".lock")])
+        # interrupted, not finished: the checkpoint is there for the next sweep to resume
+        assert pathlib.Path(str(run) + ".checkpoint").exists(), sorted(p.name for p in run.parent.iterdir())
+        assert not spherocyl.open(run).complete
