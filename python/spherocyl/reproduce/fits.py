@@ -265,9 +265,11 @@ def _fit_eta_sigma(runs) -> dict[str, Any]:
                 onsets.append(analysis.thickening_onset_stress(r1, s1, window=ONSET_WINDOW))
                 e1 = s1 / r1**2
                 ratios.append(float(np.max(e1) / e1[0]))
-            out[f"{tag}.onset_stress_seeds"] = _val(_spread(onsets)[0], _spread(onsets)[1],
-                                                    found=int(np.isfinite(onsets).sum()), of=len(onsets),
-                                                    note="mean and standard error over the seeds that have an onset")
+            found = int(np.isfinite(onsets).sum())
+            out[f"{tag}.onset_stress_seeds"] = (
+                _val(*_spread(onsets), found=found, of=len(onsets),
+                     note="mean and standard error over the seeds that have an onset")
+                if found else _fail(f"none of the {len(onsets)} seeds' curves has an onset", optional=True))
             out[f"{tag}.eta_max_over_eta0_seeds"] = _val(*_spread(ratios), of=len(ratios),
                                                          note="mean and standard error over the seeds")
     return out
