@@ -172,3 +172,13 @@ def test_the_phi_c_figure_draws_the_sheared_jamming_densities():
         phi_c, err, _ = sheared_jamming(shear, ar=1.0, mu=mu).phi_c
         assert value == phi_c and abs(phi_c - truth) < 3 * err, (mu, phi_c, err)
     assert [ln for ln in ax_y.get_lines() if ln.get_gid() == "sigma_y"]
+
+
+def test_a_jamming_density_at_the_bound_of_its_fit_is_refused():
+    # every curve jammed with nearly the same yield stress: nothing fixes where it vanishes
+    def flat(phi, rate):
+        return 1e-3 * (1.0 + 0.5 * (phi - 0.60)) + 0.01 * rate**0.5
+
+    sj = sheared_jamming(_table([0.60, 0.61, 0.62, 0.63], RATES, mu=1.0, sigma=flat, noise=0.003), ar=1.0, mu=1.0)
+    assert isinstance(sj.yield_fit, str) and "bound" in sj.yield_fit, sj.yield_fit
+    assert sj.phi_c is None

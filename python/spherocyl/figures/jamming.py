@@ -88,6 +88,15 @@ def sheared_jamming(shear, *, ar: float, mu: float, n: int | None = None) -> She
             yield_fit = analysis.jamming_density_from_flow_curves(*args, exponent=1.0)
         else:
             yield_fit = f"{len(ph)} curve(s) with a yield stress above twice its error (2 needed)"
+        if not isinstance(yield_fit, str):
+            # the fit bounds phi_c between the highest unjammed phi below the jammed ones (or 0)
+            # and the lowest jammed one: an estimate at a bound is no estimate
+            below = [p for p in sy if p < ph[0] and p not in jammed]
+            lo, hi = (max(below) if below else 0.0), ph[0]
+            span = max(ph) - lo if below else max(ph) - ph[0]
+            if min(yield_fit.phi_c - lo, hi - yield_fit.phi_c) < 1e-6 or not yield_fit.phi_c_err < span:
+                yield_fit = (f"phi_c at the bound of the fit ({yield_fit.phi_c:.4f} in [{lo:g}, {hi:g}], "
+                             f"error {yield_fit.phi_c_err:.2g}): the curves do not fix it")
     except Exception as ex:
         yield_fit = f"yield-stress fit failed: {ex}"
     collapse: Any = None
