@@ -153,14 +153,27 @@ def _average(df, keys: Sequence[str], values: Sequence[str]):
     return pd.DataFrame(rows, columns=columns)
 
 
+def main_n(df) -> int:
+    """The system size most runs of a table have (the one figures and fits draw; runs of
+    another N are kept for finite-size comparisons, never averaged with it); 0 for no runs."""
+    return int(df["n"].mode().iloc[0]) if not df.empty else 0
+
+
+def sigma_errors(df) -> np.ndarray:
+    """The ``sigma_err`` column of averaged curves where it is a usable fit weight (finite,
+    > 0), else 5% of ``sigma``."""
+    s = df["sigma"].to_numpy(float)
+    e = df["sigma_err"].to_numpy(float)
+    with np.errstate(invalid="ignore"):
+        return np.where(np.isfinite(e) & (e > 0), e, 0.05 * s)
+
+
 def _shear(runs: Runs, what: str):
-    """The shear runs a figure draws: those of the system size most runs have (curves of
-    another N, kept for a finite-size comparison, are never averaged with them)."""
+    """The shear runs a figure draws: those of :func:`main_n`."""
     if runs.shear.empty:
         raise FigureDataError(f"{what}: no complete shear runs in `{runs.data_dir}`")
     df = runs.shear
-    n = df["n"].mode().iloc[0]
-    return df[df["n"] == n]
+    return df[df["n"] == main_n(df)]
 
 
 def _pick(values: Iterable[float], wanted: float | None, what: str) -> tuple[float, str | None]:

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from .. import analysis
-from .data import FigureDataError, Runs, _average, _pick
+from .data import FigureDataError, Runs, _average, _pick, main_n, sigma_errors
 from .drawing import _mu_label, _new_figure, _note
 
 
@@ -53,6 +53,13 @@ class ShearedJamming:
         return None
 
 
+def collapse_of(avg):
+    """:func:`spherocyl.analysis.fit_scaling_collapse` of averaged frictionless flow curves
+    (columns ``phi, rate, sigma, sigma_err``), weighted by :func:`sigma_errors`."""
+    return analysis.fit_scaling_collapse(avg["phi"], avg["rate"], avg["sigma"].to_numpy(float),
+                                         sigma_err=sigma_errors(avg))
+
+
 def sheared_jamming(shear, *, ar: float, mu: float, n: int | None = None) -> ShearedJamming:
     """:class:`ShearedJamming` of the shear runs of ``shear`` (a ``Runs.shear`` table) at this
     AR, mu and N (default: the most common N of those runs)."""
@@ -60,7 +67,7 @@ def sheared_jamming(shear, *, ar: float, mu: float, n: int | None = None) -> She
     if sub.empty:
         raise FigureDataError(f"no shear runs at AR = {ar:g}, mu = {mu:g}")
     if n is None:
-        n = int(sub["n"].mode().iloc[0])
+        n = main_n(sub)
     sub = sub[sub["n"] == n]
     avg = _average(sub, ["phi", "rate"], ["sigma"])
     sy: dict[float, tuple[float, float]] = {}
@@ -68,11 +75,9 @@ def sheared_jamming(shear, *, ar: float, mu: float, n: int | None = None) -> She
         g = g.sort_values("rate")
         if len(g) < 3:
             continue
-        s = g["sigma"].to_numpy(float)
-        e = g["sigma_err"].to_numpy(float)
-        e = np.where(np.isfinite(e) & (e > 0), e, 0.05 * s)
         try:
-            hb = analysis.fit_herschel_bulkley(g["rate"].to_numpy(float), s, e)
+            hb = analysis.fit_herschel_bulkley(g["rate"].to_numpy(float), g["sigma"].to_numpy(float),
+                                               sigma_errors(g))
         except Exception:  # a curve the law does not fit: no yield stress from it
             continue
         sy[float(phi)] = (float(hb.sigma_y), float(hb.sigma_y_err))
@@ -102,10 +107,7 @@ def sheared_jamming(shear, *, ar: float, mu: float, n: int | None = None) -> She
     collapse: Any = None
     if mu == 0:
         try:
-            s = avg["sigma"].to_numpy(float)
-            e = avg["sigma_err"].to_numpy(float)
-            e = np.where(np.isfinite(e) & (e > 0), e, 0.05 * s)
-            collapse = analysis.fit_scaling_collapse(avg["phi"], avg["rate"], s, sigma_err=e)
+            collapse = collapse_of(avg)
         except Exception as ex:
             collapse = f"scaling collapse failed: {ex}"
     return ShearedJamming(float(ar), float(mu), int(n), sy, yield_fit, collapse)

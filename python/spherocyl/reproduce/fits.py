@@ -10,8 +10,8 @@ import pandas as pd
 
 from .. import analysis
 from ..figures.alignment import _histogram_of
-from ..figures.data import _average
-from ..figures.jamming import _cycle_bound, sheared_jamming
+from ..figures.data import _average, main_n, sigma_errors
+from ..figures.jamming import _cycle_bound, collapse_of, sheared_jamming
 
 #: Rates per slope of the thickening onset (:func:`spherocyl.analysis.thickening_onset_stress`):
 #: the budgets have two or three rates per decade, so neighbouring rates.
@@ -66,14 +66,14 @@ def _curves(df, keys: list[str]):
 def _fit_flow_curves(runs) -> dict[str, Any]:
     out: dict[str, Any] = {}
     df = runs.shear
-    n_main = _main_n(df)
+    n_main = main_n(df)
     others = df[df["n"] != n_main]
     df = df[df["n"] == n_main]
     fr = _average(df[df["mu"] > 0], ["mu", "phi", "rate"], ["sigma", "pressure"])
     hb_sy, hb_phi, hb_err = [], [], []
     for (mu, phi), g in _curves(fr, ["mu", "phi"]):
         tag = f"mu{mu:g}_phi{phi:g}"
-        rate, sig, err = g["rate"].to_numpy(float), g["sigma"].to_numpy(float), g["sigma_err"].to_numpy(float)
+        rate, sig = g["rate"].to_numpy(float), g["sigma"].to_numpy(float)
         le = analysis.local_exponent(rate, sig, window=2)
         out[f"{tag}.exponent_lowest_rate"] = _val(le.exponent[0] if le.exponent.size else math.nan,
                                                   note="d ln sigma / d ln rate between the two lowest rates")
@@ -82,8 +82,7 @@ def _fit_flow_curves(runs) -> dict[str, Any]:
         out[f"{tag}.onset_stress"] = _onset(rate, sig)
         try:
             with np.errstate(all="ignore"):
-                e = np.where(np.isfinite(err) & (err > 0), err, 0.05 * sig)
-                hb = analysis.fit_herschel_bulkley(rate, sig, e)
+                hb = analysis.fit_herschel_bulkley(rate, sig, sigma_errors(g))
             out[f"{tag}.hb_sigma_y"] = _val(hb.sigma_y, hb.sigma_y_err)
             out[f"{tag}.hb_exponent"] = _val(hb.exponent, hb.exponent_err)
             if hb.sigma_y > 2 * hb.sigma_y_err:  # a yield stress, not a fit at its bound 0
@@ -134,20 +133,12 @@ def _fit_flow_curves(runs) -> dict[str, Any]:
     return out
 
 
-def _main_n(df) -> int:
-    """The system size most runs of a table have (the figures' N; other sizes are compared to it)."""
-    return int(df["n"].mode().iloc[0]) if not df.empty else 0
-
-
 def _collapse(f0, prefix: str, *, n: int, note: str | None = None) -> dict[str, Any]:
     """The frictionless scaling collapse of the averaged flow curves ``f0`` as fit entries
     (``{prefix}collapse_phi_c`` ...), or why it failed."""
     extra = {"n": n} if note is None else {"n": n, "note": note}
     try:
-        e = f0["sigma_err"].to_numpy(float)
-        s = f0["sigma"].to_numpy(float)
-        e = np.where(np.isfinite(e) & (e > 0), e, 0.05 * s)
-        fit = analysis.fit_scaling_collapse(f0["phi"], f0["rate"], s, sigma_err=e)
+        fit = collapse_of(f0)
     except Exception as ex:
         return {f"{prefix}collapse_phi_c": _fail(f"scaling collapse failed: {ex}")}
     # x = a/b and a - 2b with their errors from the covariance of (phi_c, a, b)
