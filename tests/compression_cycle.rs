@@ -78,3 +78,51 @@ fn pressure_appears_above_jamming_and_vanishes_below() {
         phic[0]
     );
 }
+
+/// The same cycle relaxed by FIRE: every stage, the jammed ones included, comes to rest in force
+/// balance well before the cap, and, in force balance, the jammed packings are at least
+/// isostatic without rattlers (Maxwell: Z >= 2d (1 - 1/N') for N' load-bearing spheres).
+#[test]
+fn fire_balances_every_stage_and_jams_at_random_close_packing() {
+    let dir = scratch("compression_cycle_fire");
+    let o = run_in(
+        &dir,
+        &[
+            "compress", "--n", "150", "--ar", "0", "--mu", "0", "--phi-min", "0.6", "--phi-max",
+            "0.7", "--set", "compress.phi_step=0.025", "--set", "compress.max_relax_steps=40000",
+            "--set", "compress.relaxation=\"fire\"", "--seed", "2", "--out", "c.h5", "--quiet",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let f = hdf5::File::open(dir.join("c.h5")).unwrap();
+    let series = |name: &str| -> Vec<f64> {
+        f.dataset(&format!("observables/stages/{name}/value"))
+            .unwrap()
+            .read_raw()
+            .unwrap()
+    };
+    let (phi, p, z) = (
+        series("phi"),
+        series("pressure"),
+        series("coordination_number_no_rattlers"),
+    );
+    let (converged, steps, rattlers) = (series("converged"), series("relax_steps"), series("rattlers"));
+    assert_eq!(phi.len(), 9);
+    assert!(converged.iter().all(|&c| c == 1.0), "converged {converged:?}, steps {steps:?}");
+    assert!(steps.iter().all(|&s| s < 40000.0), "{steps:?}");
+    let jammed = 1e-6;
+    let mut seen = 0;
+    for k in 0..phi.len() {
+        if p[k] > 10.0 * jammed {
+            let n = 150.0 - rattlers[k];
+            assert!(z[k] >= 6.0 * (1.0 - 1.0 / n) - 1e-9, "Z = {} at phi {} ({n} spheres)", z[k], phi[k]);
+            seen += 1;
+        }
+    }
+    assert!(seen >= 3, "jammed stages: {p:?}");
+    for k in [0, phi.len() - 1] {
+        assert!(p[k] < jammed, "p({}) = {}", phi[k], p[k]);
+    }
+    let phic: Vec<f64> = f.dataset("results/jamming_density").unwrap().read_raw().unwrap();
+    assert!((0.635..=0.665).contains(&phic[0]), "phi_c = {} (pressures {p:?})", phic[0]);
+}

@@ -568,7 +568,10 @@ fn pressure_shear_compress_and_sweeps_resume_after_a_kill() {
         "compress.phi_step=0.02", "--set", "compress.max_relax_steps=3000", "--checkpoint-interval",
         "1e-9", "--threads", "1", "--quiet",
     ];
-    for (name, args) in [("p", pressure), ("c", compress)] {
+    // The FIRE relaxation carries its time step and mixing through the checkpoint.
+    let fire_args = with(&compress, &["--set", "compress.relaxation=\"fire\""]);
+    let fire: Vec<&str> = fire_args.iter().map(String::as_str).collect();
+    for (name, args) in [("p", pressure), ("c", compress), ("f", fire)] {
         let whole = dir.join(format!("{name}_whole.h5"));
         let o = run(&dir, &with(&args, &["--out", &whole.display().to_string()]), None);
         assert!(o.status.success(), "{name}: {}", stderr(&o));

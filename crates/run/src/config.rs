@@ -354,7 +354,7 @@ impl Config {
                 }
             }
             ProtocolKind::Compress => {
-                self.compress.validate()?;
+                self.compress.validate_for(&dynamics)?;
             }
         }
         Ok(())

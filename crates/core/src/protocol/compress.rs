@@ -2,15 +2,30 @@
 //!
 //! The volume fraction goes from `phi_min` up to `phi_max` and back in steps of `phi_step`
 //! (the last step up and down shortened to land on the ends). At each stage the box and every
-//! position are scaled affinely to the new `phi` in one step, then the system relaxes with the
-//! contact dissipation plus a velocity damping `v, J *= exp(-damping dt)` per step (a
-//! protocol device, as in the preparation; it is not part of the shear physics) until it is
-//! at rest and in force balance: the kinetic energy per particle below `relax_kinetic_energy`
-//! and the largest net force on a particle below `relax_force_ratio` times the mean normal
-//! contact force (trivially true without contacts). Kinetic energy alone is not enough: a
-//! state that starts at rest with unbalanced overlaps has almost none at first. After
-//! `max_relax_steps` steps the stage is reported as not converged. Each stage records the pressure, the
-//! coordination number with and without rattlers, side and end contacts.
+//! position are scaled affinely to the new `phi` in one step, then the system relaxes, with the
+//! contact law of the shear runs, until it is at rest and in force balance: the kinetic energy
+//! per particle below `relax_kinetic_energy`, and the largest net force on a particle below
+//! `relax_force_ratio` times the mean normal contact force, or times `jammed_pressure D_s^2`
+//! where that is larger (the forces of a network below the jamming threshold; true without
+//! contacts). Kinetic energy alone is not enough: a state that starts at rest with unbalanced
+//! overlaps has almost none at first. Torques are not part of the test: the overlap of two
+//! spherocylinders side by side has a kink at parallel spines (tilting either way brings an end
+//! closer), so a packing at rest with such a contact carries a one-sided torque of about
+//! `k_n delta L / 2` that no relaxation removes. After `max_relax_steps` steps the stage is
+//! reported as not converged. Each stage records the pressure, the coordination number with and
+//! without rattlers, side and end contacts.
+//!
+//! Two relaxations ([`Relaxation`]), both protocol devices that are not part of the shear
+//! physics:
+//! - `damped` (the default, and what every run file without the key did): a velocity damping
+//!   `v, J *= exp(-damping dt)` per step on top of the contact dissipation, as in the
+//!   preparation. Near jamming its slowest modes relax in far more steps than any cap allows.
+//! - `fire`: FIRE ([`crate::protocol::fire`]) on the translations, each stage started at rest
+//!   with the run's `dt`, the time step growing up to `fire_dt_max` times it while the motion
+//!   goes downhill; each particle's rotation is mixed towards its torque with the same weight
+//!   and stopped on its own where the torque opposes it, so that a particle rocking across the
+//!   kink of a side-by-side contact does not stop the whole system. The run's `dt` is restored
+//!   at the end of every stage.
 //!
 //! Jamming density: on the decompression branch the pressure of the linear contacts vanishes
 //! linearly at `phi_c`. Among the stages with `p > jammed_pressure`, the two of lowest `phi`
@@ -22,12 +37,35 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::observables::{contact_stats, coordination_without_rattlers};
+use crate::params::SimParams;
 use crate::protocol::PHI_MAX;
+use crate::protocol::fire::FireState;
 use crate::protocol::sample::RunSink;
 use crate::simulation::Simulation;
 
 /// Most stages of one branch of a cycle (`(phi_max - phi_min) / phi_step`).
 pub const MAX_STAGES_PER_BRANCH: usize = 100_000;
+
+/// How a stage relaxes (see the module doc).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Relaxation {
+    /// Velocity damping at rate `damping`.
+    #[default]
+    Damped,
+    /// FIRE with the time step up to `fire_dt_max` times the run's.
+    Fire,
+}
+
+impl Relaxation {
+    /// The name used in configurations.
+    pub fn name(self) -> &'static str {
+        match self {
+            Relaxation::Damped => "damped",
+            Relaxation::Fire => "fire",
+        }
+    }
+}
 
 /// Parameters of [`CompressRun`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -47,8 +85,13 @@ pub struct CompressParams {
     pub relax_force_ratio: f64,
     /// Step cap per stage. Default 200000.
     pub max_relax_steps: u64,
-    /// Velocity damping rate during relaxation, in `1/t`. Default 0.1.
+    /// How each stage relaxes: `damped` or `fire`. Default `damped`.
+    pub relaxation: Relaxation,
+    /// Velocity damping rate of the `damped` relaxation, in `1/t`. Default 0.1.
     pub damping: f64,
+    /// Largest time step of the `fire` relaxation, as a multiple of the run's `dt` (at most a
+    /// twentieth of the contact time in all, the limit of `dt`). Default 10.
+    pub fire_dt_max: f64,
     /// Steps between two kinetic-energy checks. Default 100.
     pub check_every: u64,
     /// A stage is jammed when its pressure exceeds this, in `k_n / D_s`. Default 1e-6.
@@ -66,7 +109,9 @@ impl Default for CompressParams {
             relax_kinetic_energy: 1e-12,
             relax_force_ratio: 1e-3,
             max_relax_steps: 200_000,
+            relaxation: Relaxation::Damped,
             damping: 0.1,
+            fire_dt_max: 10.0,
             check_every: 100,
             jammed_pressure: 1e-6,
             rattler_contacts: 4,
@@ -135,12 +180,40 @@ impl CompressParams {
                 "a finite rate >= 0",
             ));
         }
+        if !(self.fire_dt_max.is_finite() && self.fire_dt_max >= 1.0) {
+            return Err(Error::invalid(
+                "compress.fire_dt_max",
+                self.fire_dt_max,
+                "a finite multiple >= 1 of `dt`",
+            ));
+        }
         if !(self.jammed_pressure.is_finite() && self.jammed_pressure > 0.0) {
             return Err(Error::invalid(
                 "compress.jammed_pressure",
                 self.jammed_pressure,
                 "a finite number > 0",
             ));
+        }
+        Ok(())
+    }
+
+    /// Checks every field, and the largest FIRE time step against the limit of `dt` for the
+    /// run's `dynamics` (a twentieth of the contact time).
+    pub fn validate_for(&self, dynamics: &SimParams) -> Result<()> {
+        self.validate()?;
+        if self.relaxation == Relaxation::Fire {
+            let limit = dynamics.contact_time() / 20.0 / dynamics.dt;
+            if self.fire_dt_max > limit {
+                return Err(Error::invalid(
+                    "compress.fire_dt_max",
+                    self.fire_dt_max,
+                    format!(
+                        "1 <= fire_dt_max <= {} (a twentieth of the contact time over `dt` = {})",
+                        crate::error::compact((limit * 100.0).floor() / 100.0),
+                        crate::error::compact(dynamics.dt)
+                    ),
+                ));
+            }
         }
         Ok(())
     }
@@ -199,6 +272,10 @@ pub struct CompressRun {
     pub scaled: bool,
     /// Finished stages.
     pub done: Vec<Stage>,
+    /// The FIRE relaxation of the stage in progress (unused by `damped`; absent, so unused, in
+    /// checkpoints of earlier versions, which knew only `damped`).
+    #[serde(default)]
+    pub fire: FireState,
 }
 
 fn kinetic_per_particle(sim: &Simulation) -> f64 {
@@ -214,8 +291,9 @@ fn kinetic_per_particle(sim: &Simulation) -> f64 {
 }
 
 /// Whether the largest net force on a particle is below `ratio` times the mean normal contact
-/// force of the recorded contacts (true without contacts: nothing pushes).
-fn force_balanced(sim: &Simulation, ratio: f64) -> Result<bool> {
+/// force of the recorded contacts, or times `floor` where that is larger (true without
+/// contacts: nothing pushes).
+fn force_balanced(sim: &Simulation, ratio: f64, floor: f64) -> Result<bool> {
     let contacts = sim.contacts()?;
     if contacts.is_empty() {
         return Ok(true);
@@ -227,7 +305,7 @@ fn force_balanced(sim: &Simulation, ratio: f64) -> Result<bool> {
         .iter()
         .map(|f| f.norm())
         .fold(0.0_f64, f64::max);
-    Ok(max <= ratio * mean)
+    Ok(max <= ratio * mean.max(floor))
 }
 
 impl CompressRun {
@@ -241,6 +319,7 @@ impl CompressRun {
             relax_steps: 0,
             scaled: false,
             done: Vec::new(),
+            fire: FireState::default(),
         })
     }
 
@@ -270,6 +349,11 @@ impl CompressRun {
         }
         let stages = self.params.stages();
         let p = self.params;
+        let fire = p.relaxation == Relaxation::Fire;
+        if fire && self.fire.base_dt == 0.0 {
+            // Before the first stage, at the run's own time step (later, the stage's).
+            p.validate_for(sim.params())?;
+        }
         let damp = (-p.damping * sim.params().dt).exp();
         let mut left = max_steps;
         while left > 0 && !self.finished() {
@@ -278,6 +362,17 @@ impl CompressRun {
                 let phi = sim.volume_fraction();
                 if (phi - target).abs() > 1e-12 * target {
                     sim.scale_box((phi / target).cbrt())?;
+                }
+                if fire {
+                    // Every stage starts at rest, with the run's own time step.
+                    let base = if self.fire.base_dt > 0.0 {
+                        self.fire.base_dt
+                    } else {
+                        sim.params().dt
+                    };
+                    sim.damp_velocities(0.0);
+                    sim.set_time_step(base)?;
+                    self.fire = FireState::start(base);
                 }
                 self.scaled = true;
             }
@@ -288,15 +383,27 @@ impl CompressRun {
             } else {
                 sim.step()?;
             }
-            sim.damp_velocities(damp);
+            if fire {
+                let action = self.fire.after_step(sim.powers().0, p.fire_dt_max * self.fire.base_dt);
+                sim.steer(action, self.fire.alpha);
+                if sim.params().dt != self.fire.dt {
+                    sim.set_time_step(self.fire.dt)?;
+                }
+            } else {
+                sim.damp_velocities(damp);
+            }
             self.relax_steps += 1;
             left -= 1;
             if check {
                 crate::protocol::sample::check_stability(sim, 0.5)?;
                 let ke = kinetic_per_particle(sim);
                 let converged =
-                    ke < p.relax_kinetic_energy && force_balanced(sim, p.relax_force_ratio)?;
+                    ke < p.relax_kinetic_energy
+                        && force_balanced(sim, p.relax_force_ratio, p.jammed_pressure)?;
                 if converged || self.relax_steps >= p.max_relax_steps {
+                    if fire {
+                        sim.set_time_step(self.fire.base_dt)?;
+                    }
                     self.finish_stage(sim, target, ke, converged)?;
                     let stage = *self.done.last().expect("just pushed");
                     let step = sim.step_count();
@@ -437,6 +544,76 @@ mod tests {
             "p = {} once relaxed",
             first.pressure
         );
+    }
+
+    /// Three tilted AR = 0.5 particles pressed together: FIRE brings them to rest and apart,
+    /// in fewer steps than the damped relaxation, and hands the run's time step back. Their last
+    /// overlaps are some 1e-31: below the force floor, which the test of force balance needs
+    /// (relative to the mean contact force alone, it was never met).
+    #[test]
+    fn fire_relaxes_tilted_overlapping_particles() {
+        use crate::params::SimParams;
+        use crate::state::ParticleState;
+        let tilt = |a: f64| {
+            let h = 0.5 * a;
+            [h.cos(), 0.0, h.sin(), 0.0]
+        };
+        let run = |relaxation| {
+            let state = ParticleState::from_arrays(
+                &[[2.0, 2.5, 2.5], [2.8, 2.6, 2.5], [2.4, 3.3, 2.4]],
+                &[tilt(0.3), tilt(1.1), tilt(-0.7)],
+                &[1.0, 1.0, 1.0],
+                &[0.5, 0.5, 0.5],
+                None,
+                None,
+                1.0,
+            )
+            .unwrap();
+            let params = SimParams {
+                mu: 0.0,
+                shear_rate: 0.0,
+                ..SimParams::default()
+            };
+            let mut sim = Simulation::new(state, [6.0; 3], params).unwrap();
+            let phi = sim.volume_fraction();
+            let mut run = CompressRun::new(CompressParams {
+                phi_min: phi,
+                phi_max: phi * 1.001,
+                phi_step: phi * 0.0005,
+                relaxation,
+                ..Default::default()
+            })
+            .unwrap();
+            while run.done.is_empty() {
+                run.advance(&mut sim, 1000, &mut crate::protocol::NullSink).unwrap();
+            }
+            let largest = sim.state.forces().iter().map(|f| f.norm()).fold(0.0, f64::max);
+            (run.done[0], sim.params().dt, largest)
+        };
+        let (fire, dt, force) = run(Relaxation::Fire);
+        let (damped, _, _) = run(Relaxation::Damped);
+        assert!(fire.converged && damped.converged, "{fire:?} {damped:?}");
+        assert!(force < 1e-9, "largest net force {force}");
+        assert!(fire.pressure < 1e-12 && fire.kinetic_energy < 1e-12, "{fire:?}");
+        assert_eq!(dt, SimParams::default().dt, "the run's dt is restored");
+        assert!(fire.relax_steps < damped.relax_steps, "{fire:?} {damped:?}");
+    }
+
+    #[test]
+    fn fire_dt_max_beyond_the_limit_of_dt_is_refused() {
+        use crate::params::SimParams;
+        let p = CompressParams {
+            relaxation: Relaxation::Fire,
+            fire_dt_max: 12.0,
+            ..Default::default()
+        };
+        let e = p.validate_for(&SimParams::default()).unwrap_err().to_string();
+        assert!(e.contains("compress.fire_dt_max") && e.contains("11.17"), "{e}");
+        assert!(CompressParams { fire_dt_max: 11.0, ..p }.validate_for(&SimParams::default()).is_ok());
+        let e = CompressParams { fire_dt_max: 0.5, ..p }.validate().unwrap_err().to_string();
+        assert!(e.contains("compress.fire_dt_max"), "{e}");
+        // The damped relaxation does not use it.
+        assert!(CompressParams { relaxation: Relaxation::Damped, ..p }.validate_for(&SimParams::default()).is_ok());
     }
 
     #[test]

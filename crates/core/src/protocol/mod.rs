@@ -2,12 +2,13 @@
 
 mod compress;
 mod engine;
+pub mod fire;
 mod prepare;
 mod replicate;
 pub mod sample;
 mod shear;
 
-pub use compress::{CompressParams, CompressRun, Stage, jamming_density};
+pub use compress::{CompressParams, CompressRun, Relaxation, Stage, jamming_density};
 pub use engine::Engine;
 pub use prepare::{
     MAX_PARTICLES, PHI_MAX, PreparationPlan, PrepareParams, plan_preparation, prepare_random,

@@ -14,6 +14,7 @@ use crate::observables::{
     Observation, contact_stats, energies, fabric_tensor, nematic_tensor, pressure_tensor, s2_and_director,
 };
 use crate::params::SimParams;
+use crate::protocol::fire::FireAction;
 use crate::state::ParticleState;
 
 mod forces;
@@ -363,6 +364,48 @@ impl Simulation {
             s.velocity[i] *= factor;
             s.angular_momentum[i] *= factor;
             s.angular_velocity[i] *= factor;
+        }
+    }
+
+    /// Sets the time step from now on, checked as `dt` of [`SimParams`] is (the adaptive step
+    /// of a relaxation protocol; a shear run keeps the configured one). The contact law takes
+    /// it too, as it does from the parameters on a restart.
+    pub fn set_time_step(&mut self, dt: f64) -> Result<()> {
+        let p = SimParams { dt, ..self.params };
+        p.validate()?;
+        self.params = p;
+        self.law = ContactLaw::from(&p);
+        Ok(())
+    }
+
+    /// The powers of the current forces on the current velocities and of the current torques
+    /// on the current angular velocities, `(sum_i F_i . v_i, sum_i tau_i . w_i)`
+    /// ([`crate::protocol::fire::power`]).
+    pub fn powers(&self) -> (f64, f64) {
+        let s = &self.state;
+        (
+            crate::protocol::fire::power(&s.force, &s.velocity),
+            crate::protocol::fire::power(&s.torque, &s.angular_velocity),
+        )
+    }
+
+    /// FIRE's steering ([`crate::protocol::fire`]): the velocities mixed towards the forces
+    /// over the whole system, or stopped, as `translation` says
+    /// ([`crate::protocol::fire::mix_towards`]); each particle's angular momentum mixed towards
+    /// its torque with weight `alpha_rotation`, or stopped where the torque opposes the
+    /// rotation ([`crate::protocol::fire::mix_each_towards`]); then the angular velocities from
+    /// the new angular momenta.
+    pub fn steer(&mut self, translation: FireAction, alpha_rotation: f64) {
+        use crate::protocol::fire::{mix_each_towards, mix_towards};
+        let s = &mut self.state;
+        match translation {
+            FireAction::Mix(alpha) => mix_towards(&mut s.velocity, &s.force, alpha),
+            FireAction::Stop => s.velocity.iter_mut().for_each(|v| *v = Vector3::zeros()),
+        }
+        mix_each_towards(&mut s.angular_momentum, &s.torque, &s.angular_velocity, alpha_rotation);
+        for i in 0..s.len() {
+            s.angular_velocity[i] =
+                omega_from_angular_momentum(&s.angular_momentum[i], &s.axis[i], s.inv_inertia[i]);
         }
     }
 
