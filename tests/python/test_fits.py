@@ -77,6 +77,26 @@ def test_without_a_yield_stress_there_is_no_sheared_phi_c_and_the_reason_is_give
     assert sj.phi_c is None and "yield stress" in sj.yield_fit
 
 
+def test_the_sheared_phi_c_of_each_seed_and_their_spread():
+    def hb_at(phi_c):
+        def hb(phi, rate):
+            return 0.02 * max(phi - phi_c, 0.0) ** 1.5 + 0.01 * rate**0.4
+        return hb
+
+    phis = [0.585, 0.59, 0.60, 0.61, 0.62]
+    one = _table(phis, RATES, mu=1.0, sigma=hb_at(0.575), noise=0.005, seeds=(1,), seed=1)
+    two = _table(phis, RATES, mu=1.0, sigma=hb_at(0.580), noise=0.005, seeds=(2,), seed=2)
+    out = fits._sheared_phi_c_seeds(pd.concat([one, two], ignore_index=True), "t", ar=1.0, mu=1.0, n=1000)
+    s1, s2 = out["t.seed1.phi_c"], out["t.seed2.phi_c"]
+    assert abs(s1["value"] - 0.575) < max(3 * s1["error"], 2e-3), s1
+    assert abs(s2["value"] - 0.580) < max(3 * s2["error"], 2e-3), s2
+    both = out["t.phi_c_seeds"]
+    assert both["value"] == pytest.approx((s1["value"] + s2["value"]) / 2)
+    assert both["error"] == pytest.approx(abs(s1["value"] - s2["value"]) / 2)
+    # One seed: nothing to spread.
+    assert fits._sheared_phi_c_seeds(one, "t", ar=1.0, mu=1.0, n=1000) == {}
+
+
 def test_contacts_are_extrapolated_to_phi_c_along_the_square_root():
     phi = np.arange(0.685, 0.7051, 0.005)
     z = 5.0 + 3.0 * np.sqrt(phi - 0.683)

@@ -226,11 +226,18 @@ def test_every_budget_plans_and_the_targeted_one_has_what_its_claims_need(tmp_pa
     assert {c["seed"] for c in fc if c["n"] == 1000} == {1, 2}
     assert min(c["phi"] for c in fc) < 0.70 < 0.71 < max(c["phi"] for c in fc)
     assert {c["phi"] for c in fc if c["n"] == 4000} == {0.68, 0.70, 0.72, 0.74}
+    assert min(c["shear_rate"] for c in fc if c["n"] == 4000) == 3e-4
     # row 11: rate 1e-4, three seeds
     assert sorted(c["seed"] for c in where("r_con", shear_rate=1e-4)) == [1, 2, 3]
     # rows 14, 15: steps of 0.005, a cap of 2e5 steps, three seeds
     cyc = where("compress_cycle")
     assert len(cyc) == 3 and all(c["phi_step"] == 0.005 and c["max_relax_steps"] == 200000 for c in cyc)
+    assert all(c["relaxation"] == "fire" for c in cyc)  # force balance at every stage
     # rows 17, 18: flow curves for phi_c at every AR, with and without friction
     assert {(c["aspect_ratio"], c["mu"]) for c in where("phi_c")} == {(a, m) for a in (0.0, 0.1, 0.5, 1.0, 2.0)
                                                                      for m in (0.0, 1.0)}
+    # ... and AR = 0.1 and 0.5 near their phi_c from rate 3e-4 with three seeds
+    for ar in (0.1, 0.5):
+        for mu in (0.0, 1.0):
+            low = where("phi_c", aspect_ratio=ar, mu=mu, shear_rate=3e-4)
+            assert sorted({c["seed"] for c in low}) == [1, 2, 3] and len({c["phi"] for c in low}) >= 4, (ar, mu)

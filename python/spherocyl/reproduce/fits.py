@@ -313,6 +313,34 @@ def _fit_phi_c(runs) -> dict[str, Any]:
         best = sj.phi_c
         out[f"{tag}.phi_c"] = _val(best[0], best[1], method=best[2]) if best else _fail(
             "neither the yield stress nor the collapse gives phi_c", optional=True)
+        out.update(_sheared_phi_c_seeds(runs.shear, tag, ar=ar, mu=mu, n=sj.n))
+    return out
+
+
+def _sheared_phi_c_seeds(shear, tag: str, *, ar: float, mu: float, n: int) -> dict[str, Any]:
+    """The sheared phi_c of each seed on its own (``<tag>.seed<k>.phi_c``, each from the curves
+    that seed has) and their mean and standard error (``<tag>.phi_c_seeds``), where this (AR, mu)
+    has runs of more than one seed."""
+    out: dict[str, Any] = {}
+    sub = shear[(shear["ar"] == ar) & (shear["mu"] == mu) & (shear["n"] == n)]
+    seeds = sorted(int(s) for s in sub["seed"].unique())
+    if len(seeds) < 2:
+        return out
+    found = []
+    for seed in seeds:
+        best = sheared_jamming(sub[sub["seed"] == seed], ar=ar, mu=mu, n=n).phi_c
+        if best:
+            out[f"{tag}.seed{seed}.phi_c"] = _val(best[0], best[1], method=best[2])
+            found.append(best[0])
+        else:
+            out[f"{tag}.seed{seed}.phi_c"] = _fail(
+                "neither the yield stress nor the collapse gives phi_c", optional=True)
+    if len(found) >= 2:
+        out[f"{tag}.phi_c_seeds"] = _val(*_spread(found), found=len(found), of=len(seeds),
+                                         note="mean and standard error over the seeds that give phi_c")
+    else:
+        out[f"{tag}.phi_c_seeds"] = _fail(f"{len(found)} of {len(seeds)} seeds give phi_c (2 needed)",
+                                          optional=True)
     return out
 
 
