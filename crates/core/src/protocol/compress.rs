@@ -5,9 +5,10 @@
 //! position are scaled affinely to the new `phi` in one step, then the system relaxes, with the
 //! contact law of the shear runs, until it is at rest and in force balance: the kinetic energy
 //! per particle below `relax_kinetic_energy`, and the largest net force on a particle below
-//! `relax_force_ratio` times the mean normal contact force, or times `jammed_pressure D_s^2`
-//! where that is larger (the forces of a network below the jamming threshold; true without
-//! contacts). Kinetic energy alone is not enough: a state that starts at rest with unbalanced
+//! `relax_force_ratio` times the mean normal contact force (true without contacts); with
+//! `fire`, times `jammed_pressure D_s^2` where that is larger (the forces of a network below
+//! the jamming threshold: FIRE leaves an unjammed stage with overlaps of 1e-30 or so, whose
+//! forces no relative test balances). Kinetic energy alone is not enough: a state that starts at rest with unbalanced
 //! overlaps has almost none at first. Torques are not part of the test: the overlap of two
 //! spherocylinders side by side has a kink at parallel spines (tilting either way brings an end
 //! closer), so a packing at rest with such a contact carries a one-sided torque of about
@@ -249,11 +250,13 @@ pub struct Stage {
     pub side_per_particle: f64,
     /// End contacts per particle.
     pub end_per_particle: f64,
-    /// Kinetic energy per particle at the end of relaxation.
+    /// Kinetic energy per particle at the end of relaxation (with `fire`, of the last step
+    /// before its steering).
     pub kinetic_energy: f64,
     /// Relaxation steps taken.
     pub relax_steps: u64,
-    /// Whether the kinetic-energy threshold was reached before the step cap.
+    /// Whether the stage came to rest in force balance (the module doc's test) before the step
+    /// cap.
     pub converged: bool,
     /// Simulation step at the end of the stage.
     pub step: u64,
@@ -383,9 +386,17 @@ impl CompressRun {
             } else {
                 sim.step()?;
             }
+            // FIRE's stops zero velocities: its kinetic energy is that of the step, before them.
+            let ke_of_step = (fire && check).then(|| kinetic_per_particle(sim));
             if fire {
-                let action = self.fire.after_step(sim.powers().0, p.fire_dt_max * self.fire.base_dt);
-                sim.steer(action, self.fire.alpha);
+                // The largest step: fire_dt_max times the run's, within the limit of `dt`
+                // (the product may round one ulp above it).
+                let dt_max = (p.fire_dt_max * self.fire.base_dt)
+                    .min(sim.params().contact_time() / 20.0);
+                // Rotations are mixed with the weight the translations are, before the update.
+                let alpha = self.fire.alpha;
+                let action = self.fire.after_step(sim.power(), dt_max);
+                sim.steer(action, alpha);
                 if sim.params().dt != self.fire.dt {
                     sim.set_time_step(self.fire.dt)?;
                 }
@@ -396,10 +407,11 @@ impl CompressRun {
             left -= 1;
             if check {
                 crate::protocol::sample::check_stability(sim, 0.5)?;
-                let ke = kinetic_per_particle(sim);
+                let ke = ke_of_step.unwrap_or_else(|| kinetic_per_particle(sim));
+                // The floor is FIRE's: `damped` keeps the test its run files were made with.
+                let floor = if fire { p.jammed_pressure } else { 0.0 };
                 let converged =
-                    ke < p.relax_kinetic_energy
-                        && force_balanced(sim, p.relax_force_ratio, p.jammed_pressure)?;
+                    ke < p.relax_kinetic_energy && force_balanced(sim, p.relax_force_ratio, floor)?;
                 if converged || self.relax_steps >= p.max_relax_steps {
                     if fire {
                         sim.set_time_step(self.fire.base_dt)?;

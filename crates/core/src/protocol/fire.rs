@@ -5,23 +5,34 @@
 //! goes downhill.
 //!
 //! After every step of the integrator (velocity Verlet, the engine's own), with the power
-//! `P = sum_i F_i . v_i + tau_i . w_i` of the new forces and torques on the new motion:
-//! - `P > 0`: the motion is mixed towards the forces, `v <- (1 - alpha) v + alpha |v| F / |F|`
-//!   (norms of the 3N-vectors of the whole system), and likewise the angular momenta towards
-//!   the torques, `J <- (1 - alpha) J + alpha |J| tau / |tau|` (mixed on their own: their units
-//!   are not those of the velocities). After more than `delay` such steps in a row,
-//!   `dt <- min(f_inc dt, dt_max)` and `alpha <- f_alpha alpha`.
-//! - `P <= 0`: every particle is stopped, `alpha <- alpha_start`, and, once the first `delay`
-//!   steps of the relaxation are past (FIRE 2.0's initial delay), `dt <- max(f_dec dt, dt_min)`.
+//! `P = sum_i F_i . v_i` of the new forces on the new velocities:
+//! - `P > 0`: the velocities are mixed towards the forces, `v <- (1 - alpha) v + alpha |v| F / |F|`
+//!   (norms of the 3N-vectors of the whole system). After more than `DELAY` such steps in a
+//!   row, `dt <- min(F_INC dt, dt_max)` and `alpha <- F_ALPHA alpha`.
+//! - `P <= 0`: every velocity is set to zero, `alpha <- ALPHA_START`, and, once the first
+//!   `DELAY` steps of the relaxation are past (FIRE 2.0's initial delay),
+//!   `dt <- max(F_DEC dt, dt_min)`.
 //!
-//! The constants are those of FIRE 2.0 (its table 1). Its half step back of the positions on
-//! `P <= 0` is not made: positions move only by the integrator here, so that the Verlet list's
-//! bookkeeping of displacements stays the engine's. The contact law is the engine's, dissipation
-//! and friction included: with a tangential history spring the relaxation is a damped dynamics
-//! towards a force-balanced state, not the minimisation of an energy.
+//! Rotations are steered particle by particle ([`mix_each_towards`]): a particle's angular
+//! momentum is mixed towards its torque with the same `alpha`, or set to zero where its torque
+//! opposes its rotation. A global test would let one particle rocking across the kink of a
+//! side-by-side spherocylinder contact (where the torque changes sign with the tilt) stop every
+//! rotation in the system, again and again.
 //!
-//! The rule itself ([`FireState::after_step`]) and the mixing ([`mix_towards`]) are pure
-//! functions; [`crate::protocol::CompressRun`] applies them to a simulation.
+//! Where this differs from FIRE 2.0 (Guenole et al., algorithm 2), on purpose:
+//! - the mixing follows the step, with `alpha` from before the update (the order of Bitzek et
+//!   al.), rather than sitting inside the integrator between its kicks;
+//! - `dt` is clamped to `dt_min` rather than left alone when `F_DEC dt` would fall below it;
+//! - no half step back of the positions on `P <= 0`: positions move only by the integrator,
+//!   so that the Verlet list's bookkeeping of displacements stays the engine's;
+//! - no stop after a number of uphill steps in a row: the protocol's step cap is the limit.
+//!
+//! The constants are those of FIRE 2.0 (its table 1). The contact law is the engine's,
+//! dissipation and friction included: with a tangential history spring the relaxation is a
+//! damped dynamics towards a force-balanced state, not the minimisation of an energy.
+//!
+//! The rule ([`FireState::after_step`]) and the mixing ([`mix_towards`], [`mix_each_towards`])
+//! are pure functions; [`crate::protocol::CompressRun`] applies them to a simulation.
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -191,6 +202,27 @@ mod tests {
         let mut z = vec![Vector3::new(1.0, 2.0, 3.0)];
         mix_towards(&mut z, &[Vector3::zeros()], 0.5);
         assert_eq!(z[0], Vector3::new(1.0, 2.0, 3.0));
+    }
+
+    #[test]
+    fn rotations_are_steered_particle_by_particle() {
+        let mut j = vec![
+            Vector3::new(2.0, 0.0, 0.0),
+            Vector3::new(0.0, 1.0, 0.0),
+            Vector3::new(0.0, 0.0, 3.0),
+        ];
+        let tau = [Vector3::new(0.0, 4.0, 0.0), Vector3::new(0.0, -1.0, 0.0), Vector3::zeros()];
+        // Angular velocities along J: the first torque is at right angles to it (power 0:
+        // stopped), the second opposes it (stopped), the third is zero (stopped).
+        let w: Vec<_> = j.iter().map(|x| *x * 0.5).collect();
+        mix_each_towards(&mut j, &tau, &w, 0.5);
+        assert!(j.iter().all(|x| *x == Vector3::zeros()), "{j:?}");
+        // A torque with a component along the rotation: mixed, the norm kept when aligned.
+        let mut j = vec![Vector3::new(3.0, 0.0, 0.0)];
+        let tau = [Vector3::new(1.0, 1.0, 0.0)];
+        mix_each_towards(&mut j, &tau, &[Vector3::new(1.0, 0.0, 0.0)], 0.5);
+        let want = Vector3::new(1.5, 0.0, 0.0) + Vector3::new(1.0, 1.0, 0.0) * (1.5 / 2f64.sqrt());
+        assert!((j[0] - want).norm() < 1e-15, "{j:?}");
     }
 
     #[test]

@@ -378,15 +378,10 @@ impl Simulation {
         Ok(())
     }
 
-    /// The powers of the current forces on the current velocities and of the current torques
-    /// on the current angular velocities, `(sum_i F_i . v_i, sum_i tau_i . w_i)`
+    /// The power of the current forces on the current velocities, `sum_i F_i . v_i`
     /// ([`crate::protocol::fire::power`]).
-    pub fn powers(&self) -> (f64, f64) {
-        let s = &self.state;
-        (
-            crate::protocol::fire::power(&s.force, &s.velocity),
-            crate::protocol::fire::power(&s.torque, &s.angular_velocity),
-        )
+    pub fn power(&self) -> f64 {
+        crate::protocol::fire::power(&self.state.force, &self.state.velocity)
     }
 
     /// FIRE's steering ([`crate::protocol::fire`]): the velocities mixed towards the forces
