@@ -9,6 +9,16 @@ mod cli;
 
 use cli::{run_in, scratch, stderr};
 
+/// A dataset of a run file, as numbers.
+fn read(f: &hdf5::File, path: &str) -> Vec<f64> {
+    f.dataset(path).unwrap().read_raw().unwrap()
+}
+
+/// One field of every compression stage of a run file, in stage order.
+fn stage_series(f: &hdf5::File, name: &str) -> Vec<f64> {
+    read(f, &format!("observables/stages/{name}/value"))
+}
+
 #[test]
 fn pressure_appears_above_jamming_and_vanishes_below() {
     let dir = scratch("compression_cycle");
@@ -41,12 +51,7 @@ fn pressure_appears_above_jamming_and_vanishes_below() {
     );
     assert!(o.status.success(), "{}", stderr(&o));
     let f = hdf5::File::open(dir.join("c.h5")).unwrap();
-    let series = |name: &str| -> Vec<f64> {
-        f.dataset(&format!("observables/stages/{name}/value"))
-            .unwrap()
-            .read_raw()
-            .unwrap()
-    };
+    let series = |name: &str| stage_series(&f, name);
     let (phi, p, z) = (
         series("phi"),
         series("pressure"),
@@ -67,11 +72,7 @@ fn pressure_appears_above_jamming_and_vanishes_below() {
     }
     // Pressure grows with phi above jamming on the decompression branch.
     assert!(p[top] > p[top + 1], "{p:?}");
-    let phic: Vec<f64> = f
-        .dataset("results/jamming_density")
-        .unwrap()
-        .read_raw()
-        .unwrap();
+    let phic = read(&f, "results/jamming_density");
     assert!(
         (0.635..=0.665).contains(&phic[0]),
         "phi_c = {} (stages {phi:?}, pressures {p:?})",
@@ -95,12 +96,7 @@ fn fire_balances_every_stage_and_jams_at_random_close_packing() {
     );
     assert!(o.status.success(), "{}", stderr(&o));
     let f = hdf5::File::open(dir.join("c.h5")).unwrap();
-    let series = |name: &str| -> Vec<f64> {
-        f.dataset(&format!("observables/stages/{name}/value"))
-            .unwrap()
-            .read_raw()
-            .unwrap()
-    };
+    let series = |name: &str| stage_series(&f, name);
     let (phi, p, z) = (
         series("phi"),
         series("pressure"),
@@ -123,6 +119,6 @@ fn fire_balances_every_stage_and_jams_at_random_close_packing() {
     for k in [0, phi.len() - 1] {
         assert!(p[k] < jammed, "p({}) = {}", phi[k], p[k]);
     }
-    let phic: Vec<f64> = f.dataset("results/jamming_density").unwrap().read_raw().unwrap();
+    let phic = read(&f, "results/jamming_density");
     assert!((0.635..=0.665).contains(&phic[0]), "phi_c = {} (pressures {p:?})", phic[0]);
 }

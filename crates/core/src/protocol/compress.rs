@@ -58,16 +58,6 @@ pub enum Relaxation {
     Fire,
 }
 
-impl Relaxation {
-    /// The name used in configurations.
-    pub fn name(self) -> &'static str {
-        match self {
-            Relaxation::Damped => "damped",
-            Relaxation::Fire => "fire",
-        }
-    }
-}
-
 /// Parameters of [`CompressRun`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -509,17 +499,23 @@ pub fn jamming_density(
 mod tests {
     use super::*;
 
-    /// Regression: a stage that starts at rest with a small unbalanced overlap has almost no
-    /// kinetic energy at the first check and was reported relaxed, overlap and all.
-    #[test]
-    fn at_rest_start_with_an_overlap_is_not_relaxed() {
+    /// Frictionless particles of diameter 1 and spine `length` at rest in a cubic box of `side`,
+    /// relaxed by `relaxation` through the first stage of a cycle that starts at their phi.
+    fn first_stage(
+        positions: &[[f64; 3]],
+        quaternions: &[[f64; 4]],
+        length: f64,
+        side: f64,
+        relaxation: Relaxation,
+    ) -> (Stage, Simulation) {
         use crate::params::SimParams;
         use crate::state::ParticleState;
+        let n = positions.len();
         let state = ParticleState::from_arrays(
-            &[[2.0, 2.5, 2.5], [3.0 - 1e-7, 2.5, 2.5]],
-            &[[1.0, 0.0, 0.0, 0.0]; 2],
-            &[1.0, 1.0],
-            &[0.0, 0.0],
+            positions,
+            quaternions,
+            &vec![1.0; n],
+            &vec![length; n],
             None,
             None,
             1.0,
@@ -530,20 +526,33 @@ mod tests {
             shear_rate: 0.0,
             ..SimParams::default()
         };
-        let mut sim = Simulation::new(state, [5.0; 3], params).unwrap();
+        let mut sim = Simulation::new(state, [side; 3], params).unwrap();
         let phi = sim.volume_fraction();
         let mut run = CompressRun::new(CompressParams {
             phi_min: phi,
             phi_max: phi * 1.001,
             phi_step: phi * 0.0005,
+            relaxation,
             ..Default::default()
         })
         .unwrap();
         while run.done.is_empty() {
-            run.advance(&mut sim, 1000, &mut crate::protocol::NullSink)
-                .unwrap();
+            run.advance(&mut sim, 1000, &mut crate::protocol::NullSink).unwrap();
         }
-        let first = run.done[0];
+        (run.done[0], sim)
+    }
+
+    /// Regression: a stage that starts at rest with a small unbalanced overlap has almost no
+    /// kinetic energy at the first check and was reported relaxed, overlap and all.
+    #[test]
+    fn at_rest_start_with_an_overlap_is_not_relaxed() {
+        let (first, _) = first_stage(
+            &[[2.0, 2.5, 2.5], [3.0 - 1e-7, 2.5, 2.5]],
+            &[[1.0, 0.0, 0.0, 0.0]; 2],
+            0.0,
+            5.0,
+            Relaxation::Damped,
+        );
         assert!(first.converged);
         assert!(
             first.relax_steps > 100,
@@ -565,42 +574,20 @@ mod tests {
     #[test]
     fn fire_relaxes_tilted_overlapping_particles() {
         use crate::params::SimParams;
-        use crate::state::ParticleState;
         let tilt = |a: f64| {
             let h = 0.5 * a;
             [h.cos(), 0.0, h.sin(), 0.0]
         };
         let run = |relaxation| {
-            let state = ParticleState::from_arrays(
+            let (stage, sim) = first_stage(
                 &[[2.0, 2.5, 2.5], [2.8, 2.6, 2.5], [2.4, 3.3, 2.4]],
                 &[tilt(0.3), tilt(1.1), tilt(-0.7)],
-                &[1.0, 1.0, 1.0],
-                &[0.5, 0.5, 0.5],
-                None,
-                None,
-                1.0,
-            )
-            .unwrap();
-            let params = SimParams {
-                mu: 0.0,
-                shear_rate: 0.0,
-                ..SimParams::default()
-            };
-            let mut sim = Simulation::new(state, [6.0; 3], params).unwrap();
-            let phi = sim.volume_fraction();
-            let mut run = CompressRun::new(CompressParams {
-                phi_min: phi,
-                phi_max: phi * 1.001,
-                phi_step: phi * 0.0005,
+                0.5,
+                6.0,
                 relaxation,
-                ..Default::default()
-            })
-            .unwrap();
-            while run.done.is_empty() {
-                run.advance(&mut sim, 1000, &mut crate::protocol::NullSink).unwrap();
-            }
+            );
             let largest = sim.state.forces().iter().map(|f| f.norm()).fold(0.0, f64::max);
-            (run.done[0], sim.params().dt, largest)
+            (stage, sim.params().dt, largest)
         };
         let (fire, dt, force) = run(Relaxation::Fire);
         let (damped, _, _) = run(Relaxation::Damped);
