@@ -8,6 +8,9 @@ use crate::domain::LeesEdwardsBox;
 use crate::geometry::distance_segment_segment_rel;
 use crate::state::ParticleState;
 
+/// [`NeighborList::cross_slot`] of a pair inside one block.
+pub(crate) const NO_CROSS_SLOT: u32 = u32::MAX;
+
 /// Half list of pairs `i < j` whose spines were closer than `(D_i + D_j)/2 + skin` at the last
 /// build, sorted by `i` then `j`, with the history spring `xi` of each pair.
 ///
@@ -34,12 +37,22 @@ pub struct NeighborList {
     /// For each particle `i`, its run of pairs as owner: `run_start[i]..run_start[i + 1]` (the
     /// list is sorted by owner).
     pub(crate) run_start: Vec<u32>,
-    /// For each particle `j`, the pairs it is the partner of, in pair order:
-    /// `partner_pairs[partner_start[j]..partner_start[j + 1]]`. They all come before its run
-    /// (their owners are smaller).
-    pub(crate) partner_start: Vec<u32>,
-    pub(crate) partner_pairs: Vec<u32>,
-    /// Whether `run_start` and the partner lists belong to the last build.
+    /// The blocks of the force pass ([`NeighborList::ensure_incidence`]): particles
+    /// `b * block..(b + 1) * block` form block `b`; a *cross* pair has its partner in a later
+    /// block than its owner. `cross_slot[k]` is the index of pair `k` among the cross pairs in
+    /// pair order ([`NO_CROSS_SLOT`] if it is not one).
+    pub(crate) block: usize,
+    pub(crate) cross_slot: Vec<u32>,
+    /// For each particle `j`, the slots of the cross pairs it is the partner of, in pair order:
+    /// `cross_pairs[cross_start[j]..cross_start[j + 1]]`.
+    pub(crate) cross_start: Vec<u32>,
+    pub(crate) cross_pairs: Vec<u32>,
+    /// The particles that are the partner of some cross pair, in order.
+    pub(crate) cross_particles: Vec<u32>,
+    /// The first cross slot of each block's pairs: block `b`'s are
+    /// `block_cross[b]..block_cross[b + 1]`.
+    pub(crate) block_cross: Vec<u32>,
+    /// Whether `run_start` and the block incidence belong to the last build.
     pub(crate) incidence_valid: bool,
     /// Peculiar displacement of each particle since the build, `sum dt v'`.
     pub(crate) displacement: Vec<Vector3<f64>>,
@@ -267,36 +280,66 @@ impl NeighborList {
         self.slack += amount;
     }
 
-    /// Builds the per-particle incidence lists (for the parallel force pass) if the last build
-    /// has none yet: the owner runs, and the partner lists by counting sort, stable in pair
-    /// order.
-    pub(crate) fn ensure_incidence(&mut self, n: usize) {
-        if self.incidence_valid {
+    /// Builds the owner runs and the cross incidence of blocks of `block` particles (see the
+    /// fields) if the last build has none yet for this block size. Cross slots are numbered in
+    /// pair order, so each block's cross pairs have consecutive slots and each particle's list
+    /// is in pair order.
+    pub(crate) fn ensure_incidence(&mut self, n: usize, block: usize) {
+        if self.incidence_valid && self.block == block {
             return;
         }
+        debug_assert!(block > 0);
         let npairs = self.owner.len();
+        self.block = block;
         self.run_start.clear();
         self.run_start.resize(n + 1, 0);
-        self.partner_start.clear();
-        self.partner_start.resize(n + 1, 0);
+        self.cross_start.clear();
+        self.cross_start.resize(n + 1, 0);
+        self.cross_slot.clear();
+        self.cross_slot.resize(npairs, NO_CROSS_SLOT);
+        let blocks = n.div_ceil(block);
+        self.block_cross.clear();
+        self.block_cross.resize(blocks + 1, 0);
+        let mut slots = 0u32;
         for k in 0..npairs {
-            self.run_start[self.owner[k] as usize + 1] += 1;
-            self.partner_start[self.partner[k] as usize + 1] += 1;
+            let (i, j) = (self.owner[k] as usize, self.partner[k] as usize);
+            self.run_start[i + 1] += 1;
+            if i / block != j / block {
+                self.cross_slot[k] = slots;
+                slots += 1;
+                self.cross_start[j + 1] += 1;
+                self.block_cross[i / block + 1] += 1;
+            }
         }
+        for b in 0..blocks {
+            self.block_cross[b + 1] += self.block_cross[b];
+        }
+        self.cross_particles.clear();
         for i in 0..n {
+            if self.cross_start[i + 1] > 0 {
+                self.cross_particles.push(i as u32);
+            }
             self.run_start[i + 1] += self.run_start[i];
-            self.partner_start[i + 1] += self.partner_start[i];
+            self.cross_start[i + 1] += self.cross_start[i];
         }
-        let mut fill = self.partner_start.clone();
-        self.partner_pairs.clear();
-        self.partner_pairs.resize(npairs, 0);
+        let mut fill = self.cross_start.clone();
+        self.cross_pairs.clear();
+        self.cross_pairs.resize(slots as usize, 0);
         for k in 0..npairs {
-            let j = self.partner[k] as usize;
-            self.partner_pairs[fill[j] as usize] = k as u32;
-            fill[j] += 1;
+            let c = self.cross_slot[k];
+            if c != NO_CROSS_SLOT {
+                let j = self.partner[k] as usize;
+                self.cross_pairs[fill[j] as usize] = c;
+                fill[j] += 1;
+            }
         }
         debug_assert!(self.owner.windows(2).all(|w| w[0] <= w[1]), "pairs sorted by owner");
         self.incidence_valid = true;
+    }
+
+    /// Number of cross pairs of the last [`NeighborList::ensure_incidence`].
+    pub(crate) fn cross_count(&self) -> usize {
+        self.cross_pairs.len()
     }
 
     /// History spring of pair `(i, j)` with `i < j`, if listed (indices as in
@@ -316,8 +359,9 @@ impl NeighborList {
         self.owner.capacity() * 4
             + self.partner.capacity() * 4
             + self.history.capacity() * size_of::<Vector3<f64>>()
-            + (self.run_start.capacity() + self.partner_start.capacity()) * 4
-            + self.partner_pairs.capacity() * 4
+            + (self.run_start.capacity() + self.cross_start.capacity()) * 4
+            + (self.cross_slot.capacity() + self.cross_pairs.capacity()) * 4
+            + (self.block_cross.capacity() + self.cross_particles.capacity()) * 4
             + (self.displacement.capacity() + self.reference_axis.capacity())
                 * size_of::<Vector3<f64>>()
     }

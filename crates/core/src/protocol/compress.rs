@@ -340,14 +340,32 @@ impl CompressRun {
                 "0 for a compression cycle",
             ));
         }
-        let stages = self.params.stages();
         let p = self.params;
         let fire = p.relaxation == Relaxation::Fire;
         if fire && self.fire.base_dt == 0.0 {
             // Before the first stage, at the run's own time step (later, the stage's).
             p.validate_for(sim.params())?;
         }
-        let damp = (-p.damping * sim.params().dt).exp();
+        if !fire {
+            // Every step ends damped, in the step's own passes; set back when this call ends.
+            sim.set_velocity_damping((-p.damping * sim.params().dt).exp())?;
+        }
+        let done = self.relax(sim, max_steps, sink, fire);
+        sim.set_velocity_damping(1.0)?;
+        done?;
+        Ok(self.finished())
+    }
+
+    /// The stages' steps, at most `max_steps` (see [`CompressRun::advance`]).
+    fn relax(
+        &mut self,
+        sim: &mut Simulation,
+        max_steps: u64,
+        sink: &mut dyn RunSink,
+        fire: bool,
+    ) -> Result<()> {
+        let stages = self.params.stages();
+        let p = self.params;
         let mut left = max_steps;
         while left > 0 && !self.finished() {
             let target = stages[self.stage];
@@ -390,8 +408,6 @@ impl CompressRun {
                 if sim.params().dt != self.fire.dt {
                     sim.set_time_step(self.fire.dt)?;
                 }
-            } else {
-                sim.damp_velocities(damp);
             }
             self.relax_steps += 1;
             left -= 1;
@@ -415,7 +431,7 @@ impl CompressRun {
                 }
             }
         }
-        Ok(self.finished())
+        Ok(())
     }
 
     fn finish_stage(&mut self, sim: &Simulation, phi: f64, ke: f64, converged: bool) -> Result<()> {

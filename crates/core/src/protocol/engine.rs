@@ -21,6 +21,19 @@ pub trait Engine {
     fn step(&mut self) -> Result<()>;
     /// Advances one step, recording what [`Engine::sample`] reads.
     fn step_recording(&mut self) -> Result<()>;
+    /// Advances `steps` steps, recording the last (nothing for 0): the same trajectory as
+    /// `steps - 1` [`Engine::step`]s and one [`Engine::step_recording`], which is what it does
+    /// unless the engine has a faster way.
+    fn run(&mut self, steps: u64) -> Result<()> {
+        for k in 0..steps {
+            if k + 1 == steps {
+                self.step_recording()?;
+            } else {
+                self.step()?;
+            }
+        }
+        Ok(())
+    }
     /// The sample of the current recorded step and its `P(beta_xy)` over `bins` bins, after
     /// checking that the state is finite and no overlap is deeper than `max_overlap` times the
     /// smaller diameter of its pair.
@@ -49,6 +62,10 @@ impl Engine for Simulation {
     }
     fn step_recording(&mut self) -> Result<()> {
         Simulation::step_recording(self)
+    }
+    /// [`Simulation::run`]: each step's second half kick deferred to the next one's pass.
+    fn run(&mut self, steps: u64) -> Result<()> {
+        Simulation::run(self, steps)
     }
     fn sample(&mut self, max_overlap: f64, bins: usize) -> Result<(Sample, Vec<f64>)> {
         check_stability(self, max_overlap)?;

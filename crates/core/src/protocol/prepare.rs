@@ -400,7 +400,8 @@ pub fn prepare_random_until(
         dyn_params.mass,
     )?;
     let mut sim = Simulation::new(state, [l0; 3], dyn_params)?;
-    let damp = (-params.damping * dyn_params.dt).exp();
+    // Every step ends damped (in the step's own passes over the particles).
+    sim.set_velocity_damping((-params.damping * dyn_params.dt).exp())?;
     // Compress: each step scales lengths by (1 + rate dt)^(-1/3).
     let per_step = (params.compression_rate * dyn_params.dt).exp();
     let mut phi = phi0;
@@ -412,7 +413,6 @@ pub fn prepare_random_until(
         let next = (phi * per_step).min(params.phi);
         sim.scale_box((phi / next).cbrt())?;
         sim.step()?;
-        sim.damp_velocities(damp);
         phi = next;
         steps += 1;
         if steps % 100 == 0 && stop() {
@@ -424,12 +424,8 @@ pub fn prepare_random_until(
         if stop() {
             return Err(interrupted());
         }
-        for _ in 0..99 {
-            sim.step()?;
-            sim.damp_velocities(damp);
-        }
-        sim.step_recording()?;
-        sim.damp_velocities(damp);
+        // 100 steps, the last one recorded for the kinetic energy.
+        sim.run(100)?;
         relax += 100;
         let e = sim.observe()?.energies;
         if (e.translational + e.rotational) / (n as f64) < params.relax_kinetic_energy {

@@ -378,15 +378,18 @@ impl ShearRun {
     /// step must be recorded (a sample, a snapshot with its contacts or a pressure update
     /// follows it).
     pub fn next_step(&self, p: &SimParams, step_count: u64) -> Result<Option<bool>> {
+        Ok(self
+            .steps_to_record(p, step_count)?
+            .map(|steps| steps == 1))
+    }
+
+    /// How many steps a started run has to go to its next recorded step, that step included
+    /// (`None` when the run is over): nothing is due after the steps before it.
+    pub fn steps_to_record(&self, p: &SimParams, step_count: u64) -> Result<Option<u64>> {
         let (every, _, total, snap) = self.schedule_for(p)?;
         let start = self.start_step.ok_or_else(|| Error::invalid("shear run", "not started", "call start first"))?;
-        let k = step_count - start;
-        if k >= total {
-            return Ok(None);
-        }
-        let next = k + 1;
         let fb_every = self.control.map_or(u64::MAX, |c| c.feedback_every);
-        Ok(Some(next % every == 0 || next == total || next % fb_every == 0 || next % snap == 0))
+        Ok(steps_to_record(step_count - start, total, [every, fb_every, snap]))
     }
 
     /// Everything due after a step: the pressure update, the sample, the snapshot.
@@ -430,15 +433,15 @@ impl ShearRun {
         self.start(sim, sink)?;
         let mut left = max_steps;
         while left > 0 {
-            let Some(record) = self.next_step(&sim.params().clone(), sim.step_count())? else {
+            let Some(to_record) = self.steps_to_record(&sim.params().clone(), sim.step_count())? else {
                 break;
             };
-            if record {
-                sim.step_recording()?;
-            } else {
-                sim.step()?;
-            }
-            left -= 1;
+            // The steps up to the next recorded one in one go (the engine's fastest way; the
+            // last of them is recorded even where `max_steps` ends the batch early, which
+            // changes nothing but its cost): nothing is due after the others.
+            let batch = to_record.min(left);
+            sim.run(batch)?;
+            left -= batch;
             self.after_step(sim, sink)?;
         }
         self.finished(sim)
@@ -559,8 +562,41 @@ impl ShearRun {
     }
 }
 
+/// Steps from step `done` of a run of `total` steps to its next recorded one, that one
+/// included: the next multiple of any of `periods` (`u64::MAX` for none) or the last step;
+/// `None` once `done >= total`.
+pub fn steps_to_record(done: u64, total: u64, periods: [u64; 3]) -> Option<u64> {
+    if done >= total {
+        return None;
+    }
+    let next = periods
+        .iter()
+        .map(|&e| (done / e).saturating_add(1).saturating_mul(e))
+        .fold(total, u64::min);
+    Some(next - done)
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn steps_to_record_lands_on_every_recorded_step() {
+        // Against the step-by-step rule: a step is recorded when it is a multiple of a period
+        // or the last one.
+        for (total, periods) in [
+            (100, [7, u64::MAX, u64::MAX]),
+            (97, [10, 25, 40]),
+            (5, [1, u64::MAX, 3]),
+            (64, [64, u64::MAX, 16]),
+        ] {
+            let recorded = |m: u64| m == total || periods.iter().any(|&e| m % e == 0);
+            for done in 0..total {
+                let expect = (done + 1..=total).find(|&m| recorded(m)).unwrap() - done;
+                assert_eq!(super::steps_to_record(done, total, periods), Some(expect), "{done} {total} {periods:?}");
+            }
+            assert_eq!(super::steps_to_record(total, total, periods), None);
+        }
+    }
+
     use super::ratio_of_means;
 
     #[test]

@@ -43,15 +43,18 @@ impl PackedGeometry {
     }
 }
 
-/// Result of the parallel force pass for one touching pair, summed per particle afterwards.
-/// What the partner's sum reads (at random) is the first 48 bytes; the owner's reads are in
-/// pair order.
+/// The partner's half of a cross pair's result ([`NeighborList::ensure_incidence`]): the
+/// force on the owner (the partner takes its negative) and the torque on the partner.
 #[derive(Debug, Clone, Copy, Default)]
-pub(super) struct PairOutput {
+pub(super) struct PartnerTerm {
     force: Vector3<f64>,
     torque_j: Vector3<f64>,
-    torque_i: Vector3<f64>,
 }
+
+/// Particles per block of the force pass, whatever the thread count (so the sums, and the
+/// trajectory, do not depend on it). A system of at most this many particles is one block and
+/// has no cross pairs.
+pub(super) const FORCE_BLOCK: usize = 1024;
 
 impl Simulation {
     /// Whether this step's passes run on the rayon pool.
@@ -62,183 +65,249 @@ impl Simulation {
 
     /// The forces and torques of the current state (packing it first unless this step's drift
     /// did), recording the contacts if asked.
+    ///
+    /// The particles are cut into blocks of [`FORCE_BLOCK`] consecutive ones (the engine's
+    /// Morton order keeps most pairs inside one block), and the pairs go by the block of
+    /// their owner. A block's pass sums each touching pair's terms straight into its own
+    /// particles, in pair order, and keeps only the partner's half of a cross pair (a partner
+    /// in a later block); each particle with cross pairs then adds the sum of those, taken in
+    /// pair order from zero, to its block's sum. The blocks run one after the other on this
+    /// thread or side by side on the pool, with the same arithmetic: the same bits either way.
+    /// Unless the contacts are recorded, the cross sums are left to the next pass over the
+    /// particles (the kick's or the next drift's).
     pub(super) fn compute_forces(&mut self, record: bool) {
         if !self.packed_fresh {
             pack_particles(&mut self.packed, &self.state);
         }
         self.packed_fresh = false;
-        if record || !self.parallel() {
-            self.forces_serial(record);
-            if record {
-                self.contacts_to_user_order();
-            }
-        } else {
-            self.forces_parallel();
-        }
-    }
-
-    fn forces_serial(&mut self, record: bool) {
-        if self.spheres {
-            self.forces_serial_for::<true>(record)
-        } else {
-            self.forces_serial_for::<false>(record)
-        }
-    }
-
-    /// The two passes over the whole list, on this thread, summing each touching pair's force
-    /// and torques into its particles in pair order (and recording the contacts if asked).
-    fn forces_serial_for<const SPHERES: bool>(&mut self, record: bool) {
-        let s = &mut self.state;
-        let nl = &mut self.neighbors;
-        let npairs = nl.owner.len();
+        let n = self.state.len();
+        self.neighbors.ensure_incidence(n, FORCE_BLOCK);
+        let npairs = self.neighbors.owner.len();
         self.touching.resize(npairs, 0);
-        if !SPHERES {
-            self.touching_params.resize(npairs, (0.0, 0.0));
-        }
-        s.force.iter_mut().for_each(|f| *f = Vector3::zeros());
-        s.torque.iter_mut().for_each(|t| *t = Vector3::zeros());
-        self.sums_pending = false;
+        self.touching_params.resize(npairs, (0.0, 0.0));
+        self.cross_out
+            .resize(self.neighbors.cross_count(), PartnerTerm::default());
         if record {
             self.contacts.clear();
         }
-        let input = PassInput {
-            bx: &self.domain,
-            packed: &self.packed,
-            law: &self.law,
-        };
-        let (owner, partner) = (&nl.owner, &nl.partner);
-        let (force, torque, contacts) = (&mut s.force, &mut s.torque, &mut self.contacts);
-        let pairs = PairSlice {
-            owner,
-            partner,
-            history: &mut nl.history,
-            touching: &mut self.touching,
-            params: &mut self.touching_params,
-        };
-        let sums = SerialSums::new(owner, partner, force, torque, contacts, &self.packed);
-        if record {
-            dispatch_pass::<SPHERES, _>(self.simd, &input, pairs, Recording(sums));
-        } else {
-            dispatch_pass::<SPHERES, _>(self.simd, &input, pairs, sums);
-        }
-    }
-
-    fn forces_parallel(&mut self) {
         if self.spheres {
-            self.forces_parallel_for::<true>()
+            self.block_passes::<true>(record);
         } else {
-            self.forces_parallel_for::<false>()
+            self.block_passes::<false>(record);
+        }
+        if record {
+            self.contacts_to_user_order();
         }
     }
 
-    /// Pairs in chunks of a fixed size (whatever the thread count), each chunk run as the
-    /// serial two passes but keeping the outputs of its touching pairs; each particle sums its
-    /// pairs' outputs in pair order afterwards ([`PairSums`], in the kick's pass over the
-    /// particles), as the serial pass does. A pair that does not touch points at the chunk's
-    /// zero output (slot 0), so the sum has no branch: adding +0 leaves every sum's bits as
-    /// they are (a sum that starts at +0 is never -0).
-    fn forces_parallel_for<const SPHERES: bool>(&mut self) {
-        const CHUNK: usize = PAIR_CHUNK;
-        const NO_OUTPUT: u32 = 0;
-        self.neighbors.ensure_incidence(self.state.len());
-        let nl = &mut self.neighbors;
+    /// The pass of every block; then the cross sums if recording (the contacts' observers read
+    /// the forces), else they are left to the next pass over the particles.
+    fn block_passes<const SPHERES: bool>(&mut self, record: bool) {
+        let parallel = !record && self.parallel();
+        let simd = self.simd;
         let input = PassInput {
             bx: &self.domain,
             packed: &self.packed,
             law: &self.law,
         };
-        let simd = self.simd;
-        let npairs = nl.owner.len();
-        self.chunk_output
-            .resize_with(npairs.div_ceil(CHUNK), Vec::new);
-        self.pair_slot.resize(npairs, NO_OUTPUT);
-        self.touching.resize(npairs, 0);
-        self.touching_params.resize(npairs, (0.0, 0.0));
-        (
-            nl.owner.par_chunks(CHUNK),
-            nl.partner.par_chunks(CHUNK),
-            nl.history.par_chunks_mut(CHUNK),
-            self.chunk_output.par_iter_mut(),
-            self.pair_slot.par_chunks_mut(CHUNK),
-            self.touching.par_chunks_mut(CHUNK),
-            self.touching_params.par_chunks_mut(CHUNK),
-        )
-            .into_par_iter()
-            .for_each(|(owner, partner, history, out, slot, touching, params)| {
-                slot.iter_mut().for_each(|x| *x = NO_OUTPUT);
-                out.clear();
-                out.push(PairOutput::default());
-                let pairs = PairSlice {
-                    owner,
-                    partner,
-                    history,
-                    touching,
-                    params,
-                };
-                dispatch_pass::<SPHERES, _>(simd, &input, pairs, ChunkOutputs { slot, out });
+        let nl = &mut self.neighbors;
+        let s = &mut self.state;
+        let blocks = blocks_of(
+            nl,
+            &mut s.force,
+            &mut s.torque,
+            &mut self.touching,
+            &mut self.touching_params,
+            &mut self.cross_out,
+        );
+        if !record {
+            if parallel {
+                blocks
+                    .into_par_iter()
+                    .for_each(|b| b.run::<SPHERES, _>(simd, &input, |sums| sums));
+            } else {
+                for b in blocks {
+                    b.run::<SPHERES, _>(simd, &input, |sums| sums);
+                }
+            }
+            self.sums_pending = true;
+            return;
+        }
+        let (contacts, packed) = (&mut self.contacts, &self.packed[..]);
+        for b in blocks {
+            b.run::<SPHERES, _>(simd, &input, |sums| Recording {
+                sums,
+                contacts: &mut *contacts,
+                packed,
             });
-        self.sums_pending = true;
+        }
+        PairSums::new(&self.cross_out, &nl.cross_start, &nl.cross_pairs, &nl.cross_particles).add_range(0, &mut s.force, &mut s.torque);
+        self.sums_pending = false;
     }
 }
 
-/// Pairs per chunk of the parallel pass (whatever the thread count).
-const PAIR_CHUNK: usize = 2048;
-
-/// The outputs of a parallel pass's touching pairs, with each particle's incidence lists: what
-/// it takes to sum the force and torque on a particle in pair order, as the serial pass does.
+/// The cross pairs' partner terms with each particle's list of them: what a particle adds to
+/// its block's sum.
 #[derive(Clone, Copy)]
 pub(super) struct PairSums<'a> {
-    out: &'a [Vec<PairOutput>],
-    slot: &'a [u32],
-    run_start: &'a [u32],
-    partner_start: &'a [u32],
-    partner_pairs: &'a [u32],
+    cross: &'a [PartnerTerm],
+    cross_start: &'a [u32],
+    cross_pairs: &'a [u32],
+    particles: &'a [u32],
 }
 
 impl<'a> PairSums<'a> {
-    /// The sums of the outputs `out` (per chunk) at `slot` (per pair) over the incidence lists
-    /// of [`NeighborList::ensure_incidence`]: `run_start`, `partner_start`, `partner_pairs`.
+    /// The sums of the terms `cross` (per cross slot) over the lists of
+    /// [`NeighborList::ensure_incidence`]: `cross_start`, `cross_pairs`, `cross_particles`.
     pub(super) fn new(
-        out: &'a [Vec<PairOutput>],
-        slot: &'a [u32],
-        run_start: &'a [u32],
-        partner_start: &'a [u32],
-        partner_pairs: &'a [u32],
+        cross: &'a [PartnerTerm],
+        cross_start: &'a [u32],
+        cross_pairs: &'a [u32],
+        cross_particles: &'a [u32],
     ) -> Self {
         PairSums {
-            out,
-            slot,
-            run_start,
-            partner_start,
-            partner_pairs,
+            cross,
+            cross_start,
+            cross_pairs,
+            particles: cross_particles,
         }
     }
 
+    /// Adds to the block's sums `force` and `torque` of particle `p` the sum of its cross
+    /// pairs' terms, taken in pair order from zero.
     #[inline(always)]
-    fn output(&self, k: usize) -> &PairOutput {
-        &self.out[k / PAIR_CHUNK][self.slot[k] as usize]
-    }
-
-    /// The force and the torque on particle `p`, in pair order: first the pairs it is the
-    /// partner of (their owners come first in the list), then its own run. A pair that does
-    /// not touch points at its chunk's zero output, so neither loop has a branch on it.
-    #[inline(always)]
-    pub(super) fn of(&self, p: usize) -> (Vector3<f64>, Vector3<f64>) {
-        let nl = self;
+    fn add_to(&self, p: usize, force: &mut Vector3<f64>, torque: &mut Vector3<f64>) {
+        let range = self.cross_start[p] as usize..self.cross_start[p + 1] as usize;
         let mut fs = Vector3::zeros();
         let mut ts = Vector3::zeros();
-        let partners = nl.partner_start[p] as usize..nl.partner_start[p + 1] as usize;
-        for &k in &nl.partner_pairs[partners] {
-            let o = self.output(k as usize);
+        for &c in &self.cross_pairs[range] {
+            let o = &self.cross[c as usize];
             fs += -o.force;
             ts += o.torque_j;
         }
-        for k in nl.run_start[p] as usize..nl.run_start[p + 1] as usize {
-            let o = self.output(k);
-            fs += o.force;
-            ts += o.torque_i;
+        *force += fs;
+        *torque += ts;
+    }
+
+    /// [`PairSums::add_to`] for every particle of `first..first + force.len()` with cross pairs
+    /// (the others have nothing to add, not even a zero), `force` and `torque` being theirs.
+    #[inline(always)]
+    pub(super) fn add_range(&self, first: usize, force: &mut [Vector3<f64>], torque: &mut [Vector3<f64>]) {
+        let end = first + force.len();
+        let from = self.particles.partition_point(|&p| (p as usize) < first);
+        for &p in &self.particles[from..] {
+            let p = p as usize;
+            if p >= end {
+                break;
+            }
+            self.add_to(p, &mut force[p - first], &mut torque[p - first]);
         }
-        (fs, ts)
+    }
+}
+
+/// One block of the force pass: its particles' sums, its owners' pairs with their histories
+/// and scratch, and its cross pairs' slots.
+struct Block<'a> {
+    /// The block's first particle and one past its last.
+    first: usize,
+    end: usize,
+    force: &'a mut [Vector3<f64>],
+    torque: &'a mut [Vector3<f64>],
+    pairs: PairSlice<'a>,
+    cross_slot: &'a [u32],
+    /// The cross terms of the block's pairs, from slot `cross_base`.
+    cross: &'a mut [PartnerTerm],
+    cross_base: u32,
+}
+
+/// The blocks of `nl` (its incidence built) over the particles' `force` and `torque` and the
+/// pass's scratch, in block order.
+fn blocks_of<'a>(
+    nl: &'a mut NeighborList,
+    mut force: &'a mut [Vector3<f64>],
+    mut torque: &'a mut [Vector3<f64>],
+    mut touching: &'a mut [u32],
+    mut params: &'a mut [(f64, f64)],
+    mut cross: &'a mut [PartnerTerm],
+) -> Vec<Block<'a>> {
+    let n = force.len();
+    let block = nl.block;
+    let mut history = &mut nl.history[..];
+    let (owner, partner, cross_slot) = (&nl.owner[..], &nl.partner[..], &nl.cross_slot[..]);
+    let mut out = Vec::with_capacity(n.div_ceil(block));
+    let mut first = 0;
+    while first < n {
+        let end = (first + block).min(n);
+        let b = first / block;
+        let (k0, k1) = (nl.run_start[first] as usize, nl.run_start[end] as usize);
+        let (c0, c1) = (nl.block_cross[b], nl.block_cross[b + 1]);
+        let (f, f_rest) = std::mem::take(&mut force).split_at_mut(end - first);
+        let (t, t_rest) = std::mem::take(&mut torque).split_at_mut(end - first);
+        let (h, h_rest) = std::mem::take(&mut history).split_at_mut(k1 - k0);
+        let (g, g_rest) = std::mem::take(&mut touching).split_at_mut(k1 - k0);
+        let (q, q_rest) = std::mem::take(&mut params).split_at_mut(k1 - k0);
+        let (x, x_rest) = std::mem::take(&mut cross).split_at_mut((c1 - c0) as usize);
+        (force, torque, history, touching, params, cross) = (f_rest, t_rest, h_rest, g_rest, q_rest, x_rest);
+        out.push(Block {
+            first,
+            end,
+            force: f,
+            torque: t,
+            pairs: PairSlice {
+                owner: &owner[k0..k1],
+                partner: &partner[k0..k1],
+                history: h,
+                touching: g,
+                params: q,
+            },
+            cross_slot: &cross_slot[k0..k1],
+            cross: x,
+            cross_base: c0,
+        });
+        first = end;
+    }
+    out
+}
+
+impl Block<'_> {
+    /// The block's two passes on `simd`, its sums from zero, the pairs' terms going to the sink
+    /// that `sink` makes of the block's [`BlockSums`].
+    fn run<'s, const SPHERES: bool, E: PairSink>(
+        self,
+        simd: SimdPath,
+        input: &PassInput,
+        sink: impl FnOnce(BlockSums<'s>) -> E,
+    ) where
+        Self: 's,
+    {
+        let Block {
+            first,
+            end,
+            force,
+            torque,
+            pairs,
+            cross_slot,
+            cross,
+            cross_base,
+        } = self;
+        force.iter_mut().for_each(|f| *f = Vector3::zeros());
+        torque.iter_mut().for_each(|t| *t = Vector3::zeros());
+        cross.iter_mut().for_each(|c| *c = PartnerTerm::default());
+        let sums = BlockSums {
+            first,
+            end,
+            owner: pairs.owner,
+            partner: pairs.partner,
+            cross_slot,
+            force,
+            torque,
+            cross,
+            cross_base,
+            held: None,
+            held_force: Vector3::zeros(),
+            held_torque: Vector3::zeros(),
+        };
+        dispatch_pass::<SPHERES, _>(simd, input, pairs, sink(sums));
     }
 }
 
@@ -302,48 +371,31 @@ trait PairSink {
     fn finish(&mut self) {}
 }
 
-/// The serial pass: sums into the particles, in pair order.
+/// The sums of one block's pass, in pair order.
 ///
 /// The list is sorted by owner and every partner comes after its owner (`j > i`), so the force
 /// and torque of the current owner are held in registers over its run of pairs: loaded when
-/// its first pair comes, stored when the next owner's does. Each particle still gets its
-/// pairs' terms added one by one in pair order, onto what the earlier pairs (as partner) left:
-/// the same sums, bit for bit, with half the scattered read-modify-writes.
-struct SerialSums<'a> {
+/// its first pair comes, stored when the next owner's does. Each particle gets its pairs'
+/// terms inside the block added one by one in pair order, onto what the earlier pairs (as
+/// partner) left; a partner in a later block gets its term written to the pair's cross slot
+/// instead ([`PairSums`] adds those).
+struct BlockSums<'a> {
+    first: usize,
+    end: usize,
     owner: &'a [u32],
     partner: &'a [u32],
+    cross_slot: &'a [u32],
     force: &'a mut [Vector3<f64>],
     torque: &'a mut [Vector3<f64>],
-    contacts: &'a mut Vec<Contact>,
-    packed: &'a [PackedGeometry],
-    /// The owner whose sums are held (none before the first pair).
+    cross: &'a mut [PartnerTerm],
+    cross_base: u32,
+    /// The owner (within the block) whose sums are held (none before the first pair).
     held: Option<usize>,
     held_force: Vector3<f64>,
     held_torque: Vector3<f64>,
 }
 
-impl<'a> SerialSums<'a> {
-    fn new(
-        owner: &'a [u32],
-        partner: &'a [u32],
-        force: &'a mut [Vector3<f64>],
-        torque: &'a mut [Vector3<f64>],
-        contacts: &'a mut Vec<Contact>,
-        packed: &'a [PackedGeometry],
-    ) -> Self {
-        SerialSums {
-            owner,
-            partner,
-            force,
-            torque,
-            contacts,
-            packed,
-            held: None,
-            held_force: Vector3::zeros(),
-            held_torque: Vector3::zeros(),
-        }
-    }
-
+impl BlockSums<'_> {
     /// Stores the held owner's sums.
     #[inline(always)]
     fn store_held(&mut self) {
@@ -354,11 +406,12 @@ impl<'a> SerialSums<'a> {
     }
 }
 
-impl PairSink for SerialSums<'_> {
+impl PairSink for BlockSums<'_> {
     #[inline(always)]
     fn take(&mut self, k: usize, r: &PairResult) {
         let (i, j) = (self.owner[k] as usize, self.partner[k] as usize);
         debug_assert!(j > i, "the list holds each pair once, partner after owner");
+        let i = i - self.first;
         if self.held != Some(i) {
             self.store_held();
             self.held = Some(i);
@@ -366,9 +419,17 @@ impl PairSink for SerialSums<'_> {
             self.held_torque = self.torque[i];
         }
         self.held_force += r.force;
-        self.force[j] += -r.force;
         self.held_torque += r.torque_i;
-        self.torque[j] += r.torque_j;
+        if j < self.end {
+            let j = j - self.first;
+            self.force[j] += -r.force;
+            self.torque[j] += r.torque_j;
+        } else {
+            self.cross[(self.cross_slot[k] - self.cross_base) as usize] = PartnerTerm {
+                force: r.force,
+                torque_j: r.torque_j,
+            };
+        }
     }
 
     #[inline(always)]
@@ -378,52 +439,42 @@ impl PairSink for SerialSums<'_> {
     }
 }
 
-/// The serial pass that also records the contacts.
-struct Recording<'a>(SerialSums<'a>);
+/// A block's sums that also record the contacts.
+struct Recording<'a, 'c> {
+    sums: BlockSums<'a>,
+    contacts: &'c mut Vec<Contact>,
+    packed: &'c [PackedGeometry],
+}
 
-impl PairSink for Recording<'_> {
+impl PairSink for Recording<'_, '_> {
     fn expect(&mut self, touching: usize) {
-        // At most this many contacts: no doubling of the record's capacity.
-        self.0.contacts.reserve_exact(touching);
+        // Room for this block's contacts, growing by an eighth at least: a system of many
+        // blocks neither copies its record once per block nor doubles it.
+        let spare = self.contacts.capacity() - self.contacts.len();
+        if spare < touching {
+            self.contacts
+                .reserve_exact(touching.max(self.contacts.len() / 8));
+        }
     }
 
     #[inline(always)]
     fn finish(&mut self) {
-        self.0.finish();
+        self.sums.finish();
     }
 
     #[inline(always)]
     fn take(&mut self, k: usize, r: &PairResult) {
-        self.0.take(k, r);
-        let s = &mut self.0;
-        let (i, j) = (s.owner[k] as usize, s.partner[k] as usize);
-        s.contacts.push(Contact::new(
+        self.sums.take(k, r);
+        let (i, j) = (self.sums.owner[k] as usize, self.sums.partner[k] as usize);
+        self.contacts.push(Contact::new(
             i as u32,
             j as u32,
             r.branch,
             r.contact,
             r.history,
-            s.packed[i].half_length,
-            s.packed[j].half_length,
+            self.packed[i].half_length,
+            self.packed[j].half_length,
         ));
-    }
-}
-
-/// A chunk of the parallel pass: keeps each touching pair's output and where it is.
-struct ChunkOutputs<'a> {
-    slot: &'a mut [u32],
-    out: &'a mut Vec<PairOutput>,
-}
-
-impl PairSink for ChunkOutputs<'_> {
-    #[inline(always)]
-    fn take(&mut self, k: usize, r: &PairResult) {
-        self.slot[k] = self.out.len() as u32;
-        self.out.push(PairOutput {
-            force: r.force,
-            torque_j: r.torque_j,
-            torque_i: r.torque_i,
-        });
     }
 }
 
@@ -627,4 +678,56 @@ fn geometry_pass<const W: usize, const SPHERES: bool>(
         start += m;
     }
     count
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::protocol::{PrepareParams, prepare_random, replicate};
+
+    /// A recorded step of a sheared frictional system of several blocks: each particle's force
+    /// and torque (its block's sum plus its cross pairs') equal a plain sum over the recorded
+    /// contacts, and the blocks do have cross pairs.
+    #[test]
+    fn block_and_cross_sums_equal_the_sum_over_the_contacts() {
+        for ar in [0.0, 1.0] {
+            let (state, bx) = prepare_random(&PrepareParams {
+                n: 400,
+                aspect_ratio: ar,
+                phi: 0.58,
+                seed: 2,
+                ..Default::default()
+            })
+            .unwrap();
+            let (state, bx) = replicate(&state, &bx, [2, 2, 2]).unwrap();
+            let params = SimParams {
+                mu: 1.0,
+                shear_rate: 1e-2,
+                ..SimParams::default()
+            };
+            let mut sim = Simulation::with_box(state, bx, params).unwrap();
+            sim.add_shear_profile();
+            sim.run(300).unwrap();
+            let n = sim.particle_count();
+            assert!(n > 2 * FORCE_BLOCK);
+            assert!(sim.neighbors.cross_count() > 0, "no cross pairs: the test misses them");
+            let state = sim.state().into_owned();
+            let mut f = vec![Vector3::zeros(); n];
+            let mut t = vec![Vector3::zeros(); n];
+            for c in sim.contacts().unwrap() {
+                let fi = c.force.f_n + c.force.f_t;
+                let (i, j) = (c.i as usize, c.j as usize);
+                f[i] += fi;
+                f[j] -= fi;
+                t[i] += c.torque_i();
+                t[j] += c.torque_j();
+            }
+            let scale = f.iter().map(|x| x.norm()).fold(0.0, f64::max);
+            assert!(scale > 0.0);
+            for p in 0..n {
+                assert!((state.force[p] - f[p]).norm() <= 1e-12 * scale, "AR {ar}, force on {p}");
+                assert!((state.torque[p] - t[p]).norm() <= 1e-12 * scale * 3.0, "AR {ar}, torque on {p}");
+            }
+        }
+    }
 }

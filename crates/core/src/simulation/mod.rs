@@ -21,7 +21,7 @@ mod forces;
 mod motion;
 mod order;
 
-use forces::{PackedGeometry, PairOutput, PairSums};
+use forces::{PackedGeometry, PairSums, PartnerTerm};
 
 /// Below this many particles every pass runs on the calling thread whatever the rayon pool:
 /// waking the workers for the parallel regions of a step (two inside [`Simulation::run`]: the
@@ -51,13 +51,14 @@ pub struct Simulation {
     pub(crate) strain: f64,
     contacts: Vec<Contact>,
     pub(crate) contacts_step: u64,
-    /// Outputs of the touching pairs of each chunk of the parallel pass, in pair order.
-    chunk_output: Vec<Vec<PairOutput>>,
-    /// For each listed pair, its index in its chunk's outputs (0, the zero output, if it does
-    /// not touch).
-    pair_slot: Vec<u32>,
+    /// The partner terms of the cross pairs of the last force pass, by cross slot
+    /// (see [`forces`]).
+    cross_out: Vec<PartnerTerm>,
     /// Box scaling per axis waiting for the next step's drift.
     pub(crate) pending_scale: [f64; 3],
+    /// Factor on every velocity, angular momentum and angular velocity at the end of each step
+    /// (1: none), see [`Simulation::set_velocity_damping`].
+    velocity_damping: f64,
     /// Touching pairs of the serial force pass: pair index and spine parameters.
     touching: Vec<u32>,
     /// Their spine parameters (not kept for spheres on the serial pass).
@@ -137,9 +138,9 @@ impl Simulation {
             strain: 0.0,
             contacts: Vec::new(),
             contacts_step: 0,
-            chunk_output: Vec::new(),
-            pair_slot: Vec::new(),
+            cross_out: Vec::new(),
             pending_scale: [1.0; 3],
+            velocity_damping: 1.0,
             touching: Vec::new(),
             touching_params: Vec::new(),
             packed: Vec::new(),
@@ -185,9 +186,9 @@ impl Simulation {
             strain,
             contacts: Vec::new(),
             contacts_step: u64::MAX,
-            chunk_output: Vec::new(),
-            pair_slot: Vec::new(),
+            cross_out: Vec::new(),
             pending_scale,
+            velocity_damping: 1.0,
             touching: Vec::new(),
             touching_params: Vec::new(),
             packed: Vec::new(),
@@ -277,12 +278,8 @@ impl Simulation {
     fn advance_here(&mut self, record: bool, defer_kick: bool) -> Result<()> {
         let dt = self.params.dt;
         self.domain.advance(dt);
+        // A pending box scaling is made in the drift's pass, right after each particle's wrap.
         self.kick_drift(dt);
-        if self.pending_scale != [1.0; 3] {
-            // Moves the particles (not their peculiar displacements): the probe stands.
-            self.apply_scale();
-            self.packed_fresh = false;
-        }
         let (max_e2, bad) = self.rebuild_probe;
         let rebuild = self.neighbors.rebuild_needed(max_e2, &self.domain);
         if bad {
@@ -367,6 +364,28 @@ impl Simulation {
         }
     }
 
+    /// From now on, every step ends by multiplying each velocity, angular momentum and angular
+    /// velocity by `factor`, in `[0, 1]` (1: no damping, the default; a shear run has none): the
+    /// same arithmetic as [`Simulation::damp_velocities`] after each step, made in the step's
+    /// own passes over the particles (damped preparation and relaxation protocols). Not part of
+    /// a checkpoint: a protocol sets it for the steps it damps and sets it back to 1.
+    pub fn set_velocity_damping(&mut self, factor: f64) -> Result<()> {
+        if !(factor.is_finite() && (0.0..=1.0).contains(&factor)) {
+            return Err(Error::invalid(
+                "velocity_damping",
+                factor,
+                "a factor in [0, 1] (1: no damping)",
+            ));
+        }
+        self.velocity_damping = factor;
+        Ok(())
+    }
+
+    /// The factor of [`Simulation::set_velocity_damping`] (1: none).
+    pub fn velocity_damping(&self) -> f64 {
+        self.velocity_damping
+    }
+
     /// Sets the time step from now on, checked as `dt` of [`SimParams`] is (the adaptive step
     /// of a relaxation protocol; a shear run keeps the configured one). The contact law takes
     /// it too, as it does from the parameters on a restart.
@@ -432,19 +451,29 @@ impl Simulation {
         Ok(())
     }
 
-    fn apply_scale(&mut self) {
+    /// The box and the scaling of the positions that the next drift makes of the pending
+    /// scale factors, or `None` when there are none.
+    fn take_scale(&mut self) -> Option<motion::BoxScaling> {
         let factors = std::mem::replace(&mut self.pending_scale, [1.0; 3]);
-        self.domain.scale_axes(factors);
-        let f = Vector3::from(factors);
-        for i in 0..self.state.len() {
-            self.state.position[i].component_mul_assign(&f);
-            let (r, v) = (&mut self.state.position[i], &mut self.state.velocity[i]);
-            let k = self.domain.wrap_image(r, v);
-            self.domain.count_crossings(k, &mut self.state.image[i]);
+        if factors == [1.0; 3] {
+            return None;
         }
-        // A pair that can touch was at most range / f_min apart before: it came closer by at
-        // most (1/f_min - 1) range. Expansion brings no pair closer.
-        let f_min = factors.iter().copied().fold(f64::INFINITY, f64::min);
+        let mut scaled = self.domain;
+        scaled.scale_axes(factors);
+        Some(motion::BoxScaling {
+            factors: Vector3::from(factors),
+            bx: scaled,
+        })
+    }
+
+    /// What follows the positions' scaling by `factors` in the drift: the box takes the scaled
+    /// lengths, and the list a slack for the pairs the scaling brought closer. A pair that can
+    /// touch was at most range / f_min apart before: it came closer by at most
+    /// (1/f_min - 1) range. Expansion brings no pair closer. The particles' peculiar
+    /// displacements are not moved: the rebuild probe stands.
+    fn finish_scale(&mut self, scaling: &motion::BoxScaling) {
+        self.domain = scaling.bx;
+        let f_min = scaling.factors.iter().copied().fold(f64::INFINITY, f64::min);
         let range = NeighborList::interaction_range(&self.state, self.params.skin);
         self.neighbors
             .add_slack((1.0 / f_min - 1.0).max(0.0) * range);
@@ -536,12 +565,7 @@ impl Simulation {
         let per = 7 * v3 + size_of::<nalgebra::Quaternion<f64>>() + 2 * 8 + 16;
         s.len() * per
             + self.neighbors.memory_bytes()
-            + self
-                .chunk_output
-                .iter()
-                .map(|c| c.capacity() * size_of::<PairOutput>())
-                .sum::<usize>()
-            + self.pair_slot.capacity() * size_of::<u32>()
+            + self.cross_out.capacity() * size_of::<PartnerTerm>()
             + self.touching.capacity() * size_of::<u32>()
             + self.touching_params.capacity() * size_of::<(f64, f64)>()
             + self.packed.capacity() * size_of::<PackedGeometry>()

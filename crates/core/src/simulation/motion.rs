@@ -12,9 +12,15 @@ impl Simulation {
     ///
     /// Spheres (AR = 0) carry angular momentum and angular velocity but their orientation is
     /// not integrated (as in LAMMPS' sphere style): nothing depends on it.
+    ///
+    /// A box scaling pending ([`Simulation::scale_box_axes`]) is made in the same pass: each
+    /// particle's position, once wrapped, is scaled and wrapped into the scaled box. A
+    /// deferred second half kick is followed by the velocity damping
+    /// ([`Simulation::set_velocity_damping`]), as [`Simulation::kick`] does.
     pub(super) fn kick_drift(&mut self, dt: f64) {
         let serial = !self.parallel();
         let n = self.state.len();
+        let scale = self.take_scale();
         self.packed.resize(n, PackedGeometry::default());
         let s = &mut self.state;
         let nl = &mut self.neighbors;
@@ -25,8 +31,10 @@ impl Simulation {
             spheres: self.spheres,
             sums: self
                 .sums_pending
-                .then(|| PairSums::new(&self.chunk_output, &self.pair_slot, &nl.run_start, &nl.partner_start, &nl.partner_pairs)),
+                .then(|| PairSums::new(&self.cross_out, &nl.cross_start, &nl.cross_pairs, &nl.cross_particles)),
             second_kick: self.kick_pending,
+            damping: self.velocity_damping,
+            scale,
             simd: self.simd,
         };
         let all = DriftChunk {
@@ -58,45 +66,58 @@ impl Simulation {
         self.packed_fresh = true;
         self.sums_pending = false;
         self.kick_pending = false;
+        if let Some(scaling) = &scale {
+            self.finish_scale(scaling);
+        }
     }
 
-    /// Second half kick (after the per-particle force sums, if pending).
+    /// Second half kick (after the per-particle force sums, if pending), then the velocity
+    /// damping ([`Simulation::set_velocity_damping`]).
     pub(super) fn kick(&mut self, dt: f64) {
         let parallel = self.parallel();
         let half = 0.5 * dt;
         let inv_m = 1.0 / self.state.mass;
+        let damping = self.velocity_damping;
         let s = &mut self.state;
-        let sums = self
-            .sums_pending
-            .then(|| {
-                let nl = &self.neighbors;
-                PairSums::new(&self.chunk_output, &self.pair_slot, &nl.run_start, &nl.partner_start, &nl.partner_pairs)
-            });
-        let kernel = |p: usize,
-                      v: &mut Vector3<f64>,
+        if self.sums_pending {
+            let nl = &self.neighbors;
+            let sums = PairSums::new(&self.cross_out, &nl.cross_start, &nl.cross_pairs, &nl.cross_particles);
+            if parallel {
+                const CHUNK: usize = 4096;
+                s.force
+                    .par_chunks_mut(CHUNK)
+                    .zip(s.torque.par_chunks_mut(CHUNK))
+                    .enumerate()
+                    .for_each(|(c, (f, t))| sums.add_range(c * CHUNK, f, t));
+            } else {
+                sums.add_range(0, &mut s.force, &mut s.torque);
+            }
+        }
+        let kernel = |v: &mut Vector3<f64>,
                       j: &mut Vector3<f64>,
                       w: &mut Vector3<f64>,
                       u: &Vector3<f64>,
-                      f: &mut Vector3<f64>,
-                      tau: &mut Vector3<f64>,
+                      f: &Vector3<f64>,
+                      tau: &Vector3<f64>,
                       ii: &[f64; 2]| {
-            if let Some(sums) = &sums {
-                (*f, *tau) = sums.of(p);
-            }
             *v += *f * (half * inv_m);
             *j += *tau * half;
             *w = omega_from_angular_momentum(j, u, *ii);
+            if damping != 1.0 {
+                *v *= damping;
+                *j *= damping;
+                *w *= damping;
+            }
         };
         if !parallel {
             for i in 0..s.len() {
                 kernel(
-                    i,
                     &mut s.velocity[i],
                     &mut s.angular_momentum[i],
                     &mut s.angular_velocity[i],
                     &s.axis[i],
-                    &mut s.force[i],
-                    &mut s.torque[i],
+                    &s.force[i],
+                    &s.torque[i],
                     &s.inv_inertia[i],
                 );
             }
@@ -106,14 +127,13 @@ impl Simulation {
                 &mut s.angular_momentum,
                 &mut s.angular_velocity,
                 &s.axis,
-                &mut s.force,
-                &mut s.torque,
+                &s.force,
+                &s.torque,
                 &s.inv_inertia,
             )
                 .into_par_iter()
-                .enumerate()
                 .with_min_len(256)
-                .for_each(|(p, (v, j, w, u, f, tau, ii))| kernel(p, v, j, w, u, f, tau, ii));
+                .for_each(|(v, j, w, u, f, tau, ii)| kernel(v, j, w, u, f, tau, ii));
         }
         self.sums_pending = false;
         self.kick_pending = false;
@@ -133,8 +153,19 @@ struct DriftStep<'a> {
     sums: Option<PairSums<'a>>,
     /// Whether the last step's second half kick is still to be made.
     second_kick: bool,
+    /// The velocity damping that follows that kick (1: none).
+    damping: f64,
+    /// The box scaling of this step, made right after each particle's wrap.
+    scale: Option<BoxScaling>,
     /// The instruction-set path the pass is compiled for.
     simd: SimdPath,
+}
+
+/// A box scaling made by a drift: the factors of the positions per axis and the scaled box.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct BoxScaling {
+    pub(super) factors: Vector3<f64>,
+    pub(super) bx: LeesEdwardsBox,
 }
 
 /// A run of consecutive particles for the drift, from particle `first`: their arrays, the
@@ -250,15 +281,20 @@ impl<'a> DriftChunk<'a> {
     #[inline(always)]
     fn run_lanes<const W: usize>(self, st: &DriftStep) -> (f64, bool) {
         let (dt, half, bx) = (st.dt, 0.5 * st.dt, &st.bx);
+        if let Some(sums) = &st.sums {
+            sums.add_range(self.first, self.force, self.torque);
+        }
         for i in 0..self.position.len() {
-            if let Some(sums) = &st.sums {
-                (self.force[i], self.torque[i]) = sums.of(self.first + i);
-            }
             let (r, v) = (&mut self.position[i], &mut self.velocity[i]);
             let j = &mut self.angular_momentum[i];
             if st.second_kick {
                 *v += self.force[i] * (half * st.inv_m);
                 *j += self.torque[i] * half;
+                // The angular velocity is not damped: the rotation below sets it anew.
+                if st.damping != 1.0 {
+                    *v *= st.damping;
+                    *j *= st.damping;
+                }
             }
             *v += self.force[i] * (half * st.inv_m);
             *j += self.torque[i] * half;
@@ -271,6 +307,13 @@ impl<'a> DriftChunk<'a> {
             // Crossings are rare: leave the counter's cache line clean otherwise.
             if k != [0; 3] {
                 bx.count_crossings(k, &mut self.image[i]);
+            }
+            if let Some(sc) = &st.scale {
+                r.component_mul_assign(&sc.factors);
+                let k = sc.bx.wrap_image(r, v);
+                if k != [0; 3] {
+                    sc.bx.count_crossings(k, &mut self.image[i]);
+                }
             }
             if st.spheres {
                 self.angular_velocity[i] = *j * self.inv_inertia[i][1];
@@ -319,4 +362,104 @@ fn drift_avx2(chunk: DriftChunk, st: &DriftStep) -> (f64, bool) {
 #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
 fn drift_avx512(chunk: DriftChunk, st: &DriftStep) -> (f64, bool) {
     chunk.run_lanes::<LANES_AVX512>(st)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::SimParams;
+    use crate::protocol::{PrepareParams, prepare_random, replicate};
+
+    /// The bits of every evolving array of `sim`'s state.
+    fn bits(sim: &Simulation) -> Vec<u64> {
+        let s = &sim.state;
+        let mut out = Vec::new();
+        for v in [&s.position, &s.velocity, &s.angular_momentum, &s.angular_velocity, &s.force, &s.torque] {
+            out.extend(v.iter().flat_map(|x| x.iter().map(|c| c.to_bits())));
+        }
+        out.extend(s.orientation.iter().flat_map(|q| q.coords.iter().map(|c| c.to_bits())));
+        out.extend(s.image.iter().flat_map(|k| k.iter().map(|&c| c as u64)));
+        out.extend(sim.domain.lengths().map(f64::to_bits));
+        out
+    }
+
+    /// A moving frictionless AR = 1 system of `600 * copies` particles (more than one block
+    /// of the force pass, and on the parallel passes with two threads from eight copies).
+    fn moving(copies: [usize; 3]) -> Simulation {
+        let (state, bx) = prepare_random(&PrepareParams {
+            n: 600,
+            phi: 0.5,
+            seed: 3,
+            ..Default::default()
+        })
+        .unwrap();
+        let (state, bx) = replicate(&state, &bx, copies).unwrap();
+        let params = SimParams {
+            mu: 0.0,
+            shear_rate: 0.0,
+            ..SimParams::default()
+        };
+        let mut sim = Simulation::with_box(state, bx, params).unwrap();
+        // Motion from a compression without damping first.
+        for _ in 0..50 {
+            sim.scale_box(0.999).unwrap();
+            sim.step().unwrap();
+        }
+        sim
+    }
+
+    /// Damping and box scaling made inside a step's passes (with and without the deferred
+    /// kick of `run`) give the bits of the separate passes after each step, serial and on
+    /// two threads.
+    #[test]
+    fn damping_and_scaling_inside_the_step_give_the_bits_of_separate_passes() {
+        let c = (-0.5_f64 * 0.01).exp();
+        for (copies, threads) in [([1, 1, 1], 1), ([2, 2, 2], 1), ([2, 2, 2], 2)] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                let start = moving(copies);
+                assert_eq!(start.parallel(), threads > 1 && copies != [1, 1, 1]);
+                let factor = |k: u32| 1.0 - 1e-4 * (1.0 + f64::from(k % 3));
+                // Separate passes.
+                let mut a = start.clone();
+                for k in 0..30 {
+                    a.scale_box(factor(k)).unwrap();
+                    a.step().unwrap();
+                    a.damp_velocities(c);
+                }
+                for _ in 0..30 {
+                    a.step().unwrap();
+                    a.damp_velocities(c);
+                }
+                // Inside the steps, one at a time and then deferred.
+                let mut b = start.clone();
+                b.set_velocity_damping(c).unwrap();
+                for k in 0..30 {
+                    b.scale_box(factor(k)).unwrap();
+                    b.step().unwrap();
+                }
+                let mut d = b.clone();
+                for _ in 0..30 {
+                    b.step().unwrap();
+                }
+                d.run(30).unwrap();
+                assert!(bits(&a) == bits(&b), "{copies:?}, {threads} threads: step by step");
+                assert!(bits(&a) == bits(&d), "{copies:?}, {threads} threads: run");
+                assert!(a.neighbors().builds() > start.neighbors().builds());
+            });
+        }
+    }
+
+    #[test]
+    fn a_damping_factor_outside_zero_to_one_is_refused_naming_it() {
+        let mut sim = moving([1, 1, 1]);
+        for bad in [-0.1, 1.5, f64::NAN, f64::INFINITY] {
+            let e = sim.set_velocity_damping(bad).unwrap_err().to_string();
+            assert!(e.contains("velocity_damping") && e.contains("[0, 1]"), "{e}");
+        }
+        assert_eq!(sim.velocity_damping(), 1.0);
+        sim.set_velocity_damping(0.0).unwrap();
+        sim.step().unwrap();
+        assert!(sim.state.velocity.iter().all(|v| *v == Vector3::zeros()));
+    }
 }
