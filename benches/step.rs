@@ -1,10 +1,11 @@
 //! Step throughput of dense sheared systems (phi = 0.58, mu = 1, shear rate 1e-3, after a
 //! transient): N = 1000 at AR = 0, 1 and 2 on one thread, on the path a simulation takes by
 //! itself ([`SimdPath::default_for`]) and on the baseline one; N = 1e4 and 1e5 (replicas of
-//! N = 1000) on one and two threads.
-//! Criterion reports elements per second = particle-steps per second; the path taken and the
-//! memory per particle are printed beside it. `BENCH_BIG=0` leaves out N = 1e5, `BENCH_BIG=2`
-//! adds N = 1e6.
+//! N = 1000) at AR = 0, 1 and 2 on one and two threads; and the preparation of N = 1e4 at
+//! AR = 1, phi 0.58 ([`prepare_random`], its defaults) on two threads.
+//! Criterion reports elements per second = particle-steps per second (for the preparation,
+//! particles prepared per second); the path taken and the memory per particle are printed
+//! beside it. `BENCH_BIG=0` leaves out N = 1e5, `BENCH_BIG=2` adds N = 1e6.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use spherocyl_core::protocol::replicate;
@@ -84,7 +85,7 @@ fn bench_step(c: &mut Criterion) {
         _ => &[([5, 2, 1], "N1e4"), ([5, 5, 4], "N1e5")],
     };
     for &(copies, label) in sizes {
-        for ar in [0.0, 1.0] {
+        for ar in [0.0, 1.0, 2.0] {
             let mut sim = steady(ar, copies);
             for threads in [1, 2] {
                 let name = format!("{label}_AR{ar}_{threads}threads");
@@ -99,5 +100,26 @@ fn bench_step(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_step);
+fn bench_prepare(c: &mut Criterion) {
+    let mut group = c.benchmark_group("prepare");
+    group.sample_size(10);
+    let params = PrepareParams {
+        n: 10_000,
+        aspect_ratio: 1.0,
+        phi: 0.58,
+        seed: 1,
+        ..Default::default()
+    };
+    let two = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    group.throughput(Throughput::Elements(params.n as u64));
+    group.bench_function("N1e4_AR1_phi0.58_2threads", |b| {
+        two.install(|| b.iter(|| prepare_random(&params).unwrap()))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench_step, bench_prepare);
 criterion_main!(benches);

@@ -64,9 +64,10 @@ fn main() {
     let dt = t.elapsed().as_secs_f64();
     windows.sort_by(f64::total_cmp);
     eprintln!(
-        "windows: best {:.3e}, median {:.3e} particle-steps/s",
+        "windows: best {:.3e}, median {:.3e} particle-steps/s; {:.0} bytes per particle",
         windows[windows.len() - 1],
-        windows[windows.len() / 2]
+        windows[windows.len() / 2],
+        sim.memory_bytes() as f64 / n
     );
     let o = sim.observe().unwrap();
     // A digest of the final state's bits, to compare builds and paths.

@@ -408,14 +408,17 @@ pub fn prepare_random_until(
     let interrupted = || Error::Interrupted {
         during: "the preparation",
     };
-    let mut steps = 0u64;
+    let mut factors = Vec::with_capacity(100);
     while phi < params.phi {
-        let next = (phi * per_step).min(params.phi);
-        sim.scale_box((phi / next).cbrt())?;
-        sim.step()?;
-        phi = next;
-        steps += 1;
-        if steps % 100 == 0 && stop() {
+        // The next 100 steps' scale factors, run in one go.
+        factors.clear();
+        while phi < params.phi && factors.len() < 100 {
+            let next = (phi * per_step).min(params.phi);
+            factors.push((phi / next).cbrt());
+            phi = next;
+        }
+        sim.run_scaling(&factors)?;
+        if phi < params.phi && stop() {
             return Err(interrupted());
         }
     }

@@ -120,14 +120,20 @@ impl Simulation {
             &mut self.touching_params,
             &mut self.cross_out,
         );
+        // A system of one block has no cross pairs: its pass does not test for them.
+        let one = blocks.len() == 1;
         if !record {
             if parallel {
                 blocks
                     .into_par_iter()
-                    .for_each(|b| b.run::<SPHERES, _>(simd, &input, |sums| sums));
+                    .for_each(|b| b.run::<SPHERES, true, _>(simd, &input, |sums| sums));
             } else {
                 for b in blocks {
-                    b.run::<SPHERES, _>(simd, &input, |sums| sums);
+                    if one {
+                        b.run::<SPHERES, false, _>(simd, &input, |sums| sums);
+                    } else {
+                        b.run::<SPHERES, true, _>(simd, &input, |sums| sums);
+                    }
                 }
             }
             self.sums_pending = true;
@@ -135,7 +141,7 @@ impl Simulation {
         }
         let (contacts, packed) = (&mut self.contacts, &self.packed[..]);
         for b in blocks {
-            b.run::<SPHERES, _>(simd, &input, |sums| Recording {
+            b.run::<SPHERES, true, _>(simd, &input, |sums| Recording {
                 sums,
                 contacts: &mut *contacts,
                 packed,
@@ -272,11 +278,11 @@ fn blocks_of<'a>(
 impl Block<'_> {
     /// The block's two passes on `simd`, its sums from zero, the pairs' terms going to the sink
     /// that `sink` makes of the block's [`BlockSums`].
-    fn run<'s, const SPHERES: bool, E: PairSink>(
+    fn run<'s, const SPHERES: bool, const CROSS: bool, E: PairSink>(
         self,
         simd: SimdPath,
         input: &PassInput,
-        sink: impl FnOnce(BlockSums<'s>) -> E,
+        sink: impl FnOnce(BlockSums<'s, CROSS>) -> E,
     ) where
         Self: 's,
     {
@@ -290,6 +296,7 @@ impl Block<'_> {
             cross,
             cross_base,
         } = self;
+        debug_assert!(CROSS || (first == 0 && cross.is_empty()), "one block, no cross pairs");
         force.iter_mut().for_each(|f| *f = Vector3::zeros());
         torque.iter_mut().for_each(|t| *t = Vector3::zeros());
         cross.iter_mut().for_each(|c| *c = PartnerTerm::default());
@@ -378,8 +385,9 @@ trait PairSink {
 /// its first pair comes, stored when the next owner's does. Each particle gets its pairs'
 /// terms inside the block added one by one in pair order, onto what the earlier pairs (as
 /// partner) left; a partner in a later block gets its term written to the pair's cross slot
-/// instead ([`PairSums`] adds those).
-struct BlockSums<'a> {
+/// instead ([`PairSums`] adds those). `CROSS = false` is the pass of a system of one block,
+/// which has none.
+struct BlockSums<'a, const CROSS: bool> {
     first: usize,
     end: usize,
     owner: &'a [u32],
@@ -395,7 +403,7 @@ struct BlockSums<'a> {
     held_torque: Vector3<f64>,
 }
 
-impl BlockSums<'_> {
+impl<const CROSS: bool> BlockSums<'_, CROSS> {
     /// Stores the held owner's sums.
     #[inline(always)]
     fn store_held(&mut self) {
@@ -406,7 +414,7 @@ impl BlockSums<'_> {
     }
 }
 
-impl PairSink for BlockSums<'_> {
+impl<const CROSS: bool> PairSink for BlockSums<'_, CROSS> {
     #[inline(always)]
     fn take(&mut self, k: usize, r: &PairResult) {
         let (i, j) = (self.owner[k] as usize, self.partner[k] as usize);
@@ -420,7 +428,7 @@ impl PairSink for BlockSums<'_> {
         }
         self.held_force += r.force;
         self.held_torque += r.torque_i;
-        if j < self.end {
+        if !CROSS || j < self.end {
             let j = j - self.first;
             self.force[j] += -r.force;
             self.torque[j] += r.torque_j;
@@ -441,7 +449,7 @@ impl PairSink for BlockSums<'_> {
 
 /// A block's sums that also record the contacts.
 struct Recording<'a, 'c> {
-    sums: BlockSums<'a>,
+    sums: BlockSums<'a, true>,
     contacts: &'c mut Vec<Contact>,
     packed: &'c [PackedGeometry],
 }

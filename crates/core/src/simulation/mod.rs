@@ -253,6 +253,20 @@ impl Simulation {
         Ok(())
     }
 
+    /// [`Simulation::run`] of `factors.len()` steps, step `k` scaling the box by `factors[k]`
+    /// (as [`Simulation::scale_box`] before each [`Simulation::step`]: the same trajectory,
+    /// with the deferred kicks of `run`).
+    pub fn run_scaling(&mut self, factors: &[f64]) -> Result<()> {
+        for (k, &f) in factors.iter().enumerate() {
+            let last = k + 1 == factors.len();
+            if let Err(e) = self.scale_box(f).and_then(|_| self.advance(last, !last)) {
+                self.settle();
+                return Err(e);
+            }
+        }
+        Ok(())
+    }
+
     /// One step, its second half kick deferred if `defer_kick`. Called from outside the rayon
     /// pool with a parallel step ahead, the step runs on a worker: its parallel regions then
     /// start from within the pool, which wakes far less than one injection per region from the

@@ -284,17 +284,24 @@ impl<'a> DriftChunk<'a> {
         if let Some(sums) = &st.sums {
             sums.add_range(self.first, self.force, self.torque);
         }
-        for i in 0..self.position.len() {
-            let (r, v) = (&mut self.position[i], &mut self.velocity[i]);
-            let j = &mut self.angular_momentum[i];
-            if st.second_kick {
+        // The damped loop apart, so that the undamped one has no test of it.
+        if st.second_kick && st.damping != 1.0 {
+            for i in 0..self.position.len() {
+                let (v, j) = (&mut self.velocity[i], &mut self.angular_momentum[i]);
                 *v += self.force[i] * (half * st.inv_m);
                 *j += self.torque[i] * half;
                 // The angular velocity is not damped: the rotation below sets it anew.
-                if st.damping != 1.0 {
-                    *v *= st.damping;
-                    *j *= st.damping;
-                }
+                *v *= st.damping;
+                *j *= st.damping;
+            }
+        }
+        let second_kick = st.second_kick && st.damping == 1.0;
+        for i in 0..self.position.len() {
+            let (r, v) = (&mut self.position[i], &mut self.velocity[i]);
+            let j = &mut self.angular_momentum[i];
+            if second_kick {
+                *v += self.force[i] * (half * st.inv_m);
+                *j += self.torque[i] * half;
             }
             *v += self.force[i] * (half * st.inv_m);
             *j += self.torque[i] * half;
@@ -308,15 +315,18 @@ impl<'a> DriftChunk<'a> {
             if k != [0; 3] {
                 bx.count_crossings(k, &mut self.image[i]);
             }
-            if let Some(sc) = &st.scale {
+            if st.spheres {
+                self.angular_velocity[i] = *j * self.inv_inertia[i][1];
+            }
+        }
+        if let Some(sc) = &st.scale {
+            for i in 0..self.position.len() {
+                let (r, v) = (&mut self.position[i], &mut self.velocity[i]);
                 r.component_mul_assign(&sc.factors);
                 let k = sc.bx.wrap_image(r, v);
                 if k != [0; 3] {
                     sc.bx.count_crossings(k, &mut self.image[i]);
                 }
-            }
-            if st.spheres {
-                self.angular_velocity[i] = *j * self.inv_inertia[i][1];
             }
         }
         if !st.spheres {
