@@ -25,7 +25,7 @@ use forces::{PackedGeometry, PairSums, PartnerTerm};
 
 /// Below this many particles every pass runs on the calling thread whatever the rayon pool:
 /// waking the workers for the parallel regions of a step (two inside [`Simulation::run`]: the
-/// pair chunks, then the pass over the particles) costs more than they save. Both
+/// blocks of the force pass, then the pass over the particles) costs more than they save. Both
 /// paths give the same bits, so this choice does not affect results.
 pub const PARALLEL_MIN_PARTICLES: usize = 4096;
 
@@ -36,9 +36,9 @@ pub const PARALLEL_MIN_PARTICLES: usize = 4096;
 /// `J`; wrap into the box; rebuild the Verlet list if some pair may have come into range; new
 /// forces and torques (from the half-step velocities); second half kick.
 ///
-/// Results do not depend on the number of rayon threads: the parallel force pass stores one
-/// result per pair and each particle sums its pairs in pair order, exactly as the serial pass
-/// does.
+/// Results do not depend on the number of rayon threads: the force pass runs in fixed blocks of
+/// particles, each summing its own pairs in pair order, and the few pairs between blocks are
+/// added afterwards in pair order, the same way on one thread or many (see `forces`).
 #[derive(Debug, Clone)]
 pub struct Simulation {
     pub(crate) params: SimParams,

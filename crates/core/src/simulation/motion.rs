@@ -453,8 +453,14 @@ mod tests {
                     b.step().unwrap();
                 }
                 d.run(30).unwrap();
+                // Scaled and unscaled runs with the deferred kick.
+                let mut e = start.clone();
+                e.set_velocity_damping(c).unwrap();
+                e.run_scaling(&(0..30).map(factor).collect::<Vec<_>>()).unwrap();
+                e.run(30).unwrap();
                 assert!(bits(&a) == bits(&b), "{copies:?}, {threads} threads: step by step");
                 assert!(bits(&a) == bits(&d), "{copies:?}, {threads} threads: run");
+                assert!(bits(&a) == bits(&e), "{copies:?}, {threads} threads: run_scaling");
                 assert!(a.neighbors().builds() > start.neighbors().builds());
             });
         }
