@@ -1,9 +1,11 @@
-// Mirrors Simulation::forces_serial_for / forces_parallel_for of crates/core/src/simulation/forces.rs:
+// Mirrors the force pass of crates/core/src/simulation/forces.rs (Simulation::compute_forces):
 // the contact law over every listed pair by its lower-index owner i, which sums its own share
 // (force and torque) over its upper row in partner order and stores for each touching pair
 // only the partner's (the force and the torque on j); then each particle adds its lower pairs
 // in partner order and its upper share last. The core adds them one by one in pair order, lower
-// pairs first: where a particle has touching pairs on both sides, the two sums round apart.
+// pairs first, within each block of 1024 particles, and a particle's pairs with owners in
+// earlier blocks last, summed apart: where a particle has touching pairs on both sides, the two
+// sums round apart.
 //
 // A pair that stays apart stores nothing: its touching bit says so, and its history is already
 // zero.

@@ -346,12 +346,13 @@ impl CompressRun {
             // Before the first stage, at the run's own time step (later, the stage's).
             p.validate_for(sim.params())?;
         }
+        let before = sim.velocity_damping();
         if !fire {
             // Every step ends damped, in the step's own passes; set back when this call ends.
             sim.set_velocity_damping((-p.damping * sim.params().dt).exp())?;
         }
         let done = self.relax(sim, max_steps, sink, fire);
-        sim.set_velocity_damping(1.0)?;
+        sim.set_velocity_damping(before)?;
         done?;
         Ok(self.finished())
     }

@@ -21,12 +21,12 @@ pub trait Engine {
     fn step(&mut self) -> Result<()>;
     /// Advances one step, recording what [`Engine::sample`] reads.
     fn step_recording(&mut self) -> Result<()>;
-    /// Advances `steps` steps, recording the last (nothing for 0): the same trajectory as
-    /// `steps - 1` [`Engine::step`]s and one [`Engine::step_recording`], which is what it does
-    /// unless the engine has a faster way.
-    fn run(&mut self, steps: u64) -> Result<()> {
+    /// Advances `steps` steps (nothing for 0), recording the last if `record_last`: the same
+    /// trajectory as that many [`Engine::step`]s (the last one [`Engine::step_recording`]),
+    /// which is what it does unless the engine has a faster way.
+    fn run(&mut self, steps: u64, record_last: bool) -> Result<()> {
         for k in 0..steps {
-            if k + 1 == steps {
+            if k + 1 == steps && record_last {
                 self.step_recording()?;
             } else {
                 self.step()?;
@@ -64,8 +64,8 @@ impl Engine for Simulation {
         Simulation::step_recording(self)
     }
     /// [`Simulation::run`]: each step's second half kick deferred to the next one's pass.
-    fn run(&mut self, steps: u64) -> Result<()> {
-        Simulation::run(self, steps)
+    fn run(&mut self, steps: u64, record_last: bool) -> Result<()> {
+        Simulation::run_steps(self, steps, record_last)
     }
     fn sample(&mut self, max_overlap: f64, bins: usize) -> Result<(Sample, Vec<f64>)> {
         check_stability(self, max_overlap)?;

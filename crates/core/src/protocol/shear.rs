@@ -436,11 +436,11 @@ impl ShearRun {
             let Some(to_record) = self.steps_to_record(&sim.params().clone(), sim.step_count())? else {
                 break;
             };
-            // The steps up to the next recorded one in one go (the engine's fastest way; the
-            // last of them is recorded even where `max_steps` ends the batch early, which
-            // changes nothing but its cost): nothing is due after the others.
+            // The steps up to the next recorded one in one go (the engine's fastest way):
+            // nothing is due after the others. A batch that `max_steps` ends early records
+            // nothing.
             let batch = to_record.min(left);
-            sim.run(batch)?;
+            sim.run(batch, batch == to_record)?;
             left -= batch;
             self.after_step(sim, sink)?;
         }
@@ -595,6 +595,56 @@ mod tests {
             }
             assert_eq!(super::steps_to_record(total, total, periods), None);
         }
+    }
+
+    /// A chunk of steps that ends between two recorded steps leaves nothing recorded (a
+    /// recorded step's force pass runs on one thread), and the run then goes on to the same
+    /// samples as a run in one go.
+    #[test]
+    fn a_chunk_ending_between_samples_records_nothing() {
+        use crate::protocol::{NullSink, PrepareParams, prepare_random};
+        use crate::{SimParams, Simulation};
+        let (state, bx) = prepare_random(&PrepareParams {
+            n: 200,
+            phi: 0.5,
+            seed: 4,
+            ..Default::default()
+        })
+        .unwrap();
+        let params = SimParams {
+            shear_rate: 1e-2,
+            ..SimParams::default()
+        };
+        // dgamma = 1e-4: a sample every 5 steps, 20 steps, no snapshot but the last.
+        let shear = super::ShearParams {
+            transient: 0.0,
+            strain: 2e-3,
+            sample_interval: 5e-4,
+            snapshot_interval: 0.0,
+            blocks: 2,
+            ..Default::default()
+        };
+        let mut whole = Simulation::new(state.clone(), bx.lengths(), params).unwrap();
+        let mut run = super::ShearRun::new(shear, None).unwrap();
+        assert!(run.advance(&mut whole, u64::MAX, &mut NullSink).unwrap());
+        let mut chunked = Simulation::new(state, bx.lengths(), params).unwrap();
+        let mut again = super::ShearRun::new(shear, None).unwrap();
+        // Samples every 5 steps: chunks of 3 end between them.
+        let mut chunks = 0;
+        while !again.advance(&mut chunked, 3, &mut NullSink).unwrap() {
+            chunks += 1;
+            let at_sample = (chunked.step_count() - again.start_step.unwrap()) % 5 == 0;
+            assert_eq!(chunked.contacts().is_ok(), at_sample, "step {}", chunked.step_count());
+        }
+        assert!(chunks > 3);
+        let bits = |r: &super::ShearRun| {
+            r.samples
+                .iter()
+                .flat_map(|s| s.scalars.iter().map(|x| x.to_bits()))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&run), bits(&again));
+        assert_eq!(run.samples.len(), 5);
     }
 
     use super::ratio_of_means;

@@ -341,8 +341,7 @@ struct PassInput<'a> {
     law: &'a ContactLaw,
 }
 
-/// A run of listed pairs (the whole list, or one chunk of it) with their histories and the
-/// scratch of the pass: `touching` and `params` at least as long as the run.
+/// A run of listed pairs (one block's) with their histories and the scratch of the pass: `touching` and `params` at least as long as the run.
 struct PairSlice<'a> {
     owner: &'a [u32],
     partner: &'a [u32],

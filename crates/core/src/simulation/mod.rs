@@ -59,9 +59,9 @@ pub struct Simulation {
     /// Factor on every velocity, angular momentum and angular velocity at the end of each step
     /// (1: none), see [`Simulation::set_velocity_damping`].
     velocity_damping: f64,
-    /// Touching pairs of the serial force pass: pair index and spine parameters.
+    /// Touching pairs of the force pass, per block: pair index within the block's pairs.
     touching: Vec<u32>,
-    /// Their spine parameters (not kept for spheres on the serial pass).
+    /// Their spine parameters (not filled for spheres).
     touching_params: Vec<(f64, f64)>,
     /// Positions, axes and sizes packed for the geometry pass.
     packed: Vec<PackedGeometry>,
@@ -74,8 +74,8 @@ pub struct Simulation {
     /// The drift's probe of the rebuild criterion: the largest squared peculiar displacement
     /// of a spine end since the build, and whether one was not finite.
     rebuild_probe: (f64, bool),
-    /// Whether the per-particle sums of the last parallel force pass are still to be made
-    /// (`state.force` and `state.torque` are stale until then).
+    /// Whether the cross-pair sums of the last force pass (one that did not record) are still
+    /// to be added (`state.force` and `state.torque` are stale until then).
     sums_pending: bool,
     /// Whether the second half kick of the last step is still to be made: inside
     /// [`Simulation::run`], it is made by the next step's pass over the particles.
@@ -237,15 +237,22 @@ impl Simulation {
 
     /// Advances `steps` steps, recording the contacts of the last one.
     ///
-    /// Each step but the last leaves its second half kick (and, on the parallel path, its
-    /// per-particle force sums) to the next step's pass over the particles, which makes them
-    /// first, with the same arithmetic: one pass over the particles per step instead of two
-    /// (three in parallel), and one parallel region fewer (two). Nothing outside this loop
-    /// sees the deferred state.
+    /// Each step but the last leaves its second half kick (and its force pass's cross-pair
+    /// sums) to the next step's pass over the particles, which makes them first, with the same
+    /// arithmetic: one pass over the particles per step instead of two, and two parallel
+    /// regions per step (the force blocks, the pass over the particles). Nothing outside this
+    /// loop sees the deferred state.
     pub fn run(&mut self, steps: u64) -> Result<()> {
+        self.run_steps(steps, true)
+    }
+
+    /// [`Simulation::run`], recording the contacts of the last step only if `record_last`
+    /// (a recording step's force pass runs on this thread: the protocols record only the
+    /// steps they sample).
+    pub(crate) fn run_steps(&mut self, steps: u64, record_last: bool) -> Result<()> {
         for k in 0..steps {
             let last = k + 1 == steps;
-            if let Err(e) = self.advance(last, !last) {
+            if let Err(e) = self.advance(last && record_last, !last) {
                 self.settle();
                 return Err(e);
             }

@@ -149,7 +149,7 @@ struct DriftStep<'a> {
     inv_m: f64,
     bx: LeesEdwardsBox,
     spheres: bool,
-    /// The last parallel force pass's sums, if still to be made.
+    /// The last force pass's cross-pair sums, if still to be added.
     sums: Option<PairSums<'a>>,
     /// Whether the last step's second half kick is still to be made.
     second_kick: bool,
