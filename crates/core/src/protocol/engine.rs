@@ -65,7 +65,7 @@ impl Engine for Simulation {
     }
     /// [`Simulation::run`]: each step's second half kick deferred to the next one's pass.
     fn run(&mut self, steps: u64, record_last: bool) -> Result<()> {
-        Simulation::run_steps(self, steps, record_last)
+        Simulation::run_steps(self, steps, record_last, None)
     }
     fn sample(&mut self, max_overlap: f64, bins: usize) -> Result<(Sample, Vec<f64>)> {
         check_stability(self, max_overlap)?;

@@ -243,30 +243,24 @@ impl Simulation {
     /// regions per step (the force blocks, the pass over the particles). Nothing outside this
     /// loop sees the deferred state.
     pub fn run(&mut self, steps: u64) -> Result<()> {
-        self.run_steps(steps, true)
-    }
-
-    /// [`Simulation::run`], recording the contacts of the last step only if `record_last`
-    /// (a recording step's force pass runs on this thread: the protocols record only the
-    /// steps they sample).
-    pub(crate) fn run_steps(&mut self, steps: u64, record_last: bool) -> Result<()> {
-        for k in 0..steps {
-            let last = k + 1 == steps;
-            if let Err(e) = self.advance(last && record_last, !last) {
-                self.settle();
-                return Err(e);
-            }
-        }
-        Ok(())
+        self.run_steps(steps, true, None)
     }
 
     /// [`Simulation::run`] of `factors.len()` steps, step `k` scaling the box by `factors[k]`
     /// (as [`Simulation::scale_box`] before each [`Simulation::step`]: the same trajectory,
     /// with the deferred kicks of `run`).
     pub fn run_scaling(&mut self, factors: &[f64]) -> Result<()> {
-        for (k, &f) in factors.iter().enumerate() {
-            let last = k + 1 == factors.len();
-            if let Err(e) = self.scale_box(f).and_then(|_| self.advance(last, !last)) {
+        self.run_steps(factors.len() as u64, true, Some(factors))
+    }
+
+    /// [`Simulation::run`], recording the contacts of the last step only if `record_last`
+    /// (a recording step's force pass runs on this thread: the protocols record only the
+    /// steps they sample), step `k` scaling the box by `factors[k]` if given.
+    pub(crate) fn run_steps(&mut self, steps: u64, record_last: bool, factors: Option<&[f64]>) -> Result<()> {
+        for k in 0..steps {
+            let last = k + 1 == steps;
+            let scaled = factors.map_or(Ok(()), |f| self.scale_box(f[k as usize]));
+            if let Err(e) = scaled.and_then(|_| self.advance(last && record_last, !last)) {
                 self.settle();
                 return Err(e);
             }
@@ -389,7 +383,7 @@ impl Simulation {
     /// velocity by `factor`, in `[0, 1]` (1: no damping, the default; a shear run has none): the
     /// same arithmetic as [`Simulation::damp_velocities`] after each step, made in the step's
     /// own passes over the particles (damped preparation and relaxation protocols). Not part of
-    /// a checkpoint: a protocol sets it for the steps it damps and sets it back to 1.
+    /// a checkpoint: a protocol sets it for the steps it damps and sets it back after them.
     pub fn set_velocity_damping(&mut self, factor: f64) -> Result<()> {
         if !(factor.is_finite() && (0.0..=1.0).contains(&factor)) {
             return Err(Error::invalid(
