@@ -2,13 +2,14 @@
 //! transient): N = 1000 at AR = 0, 1 and 2 on one thread, on the path a simulation takes by
 //! itself ([`SimdPath::default_for`]) and on the baseline one; N = 1e4 and 1e5 (replicas of
 //! N = 1000) at AR = 0, 1 and 2 on one and two threads; and the preparation of N = 1e4 at
-//! AR = 1, phi 0.58 ([`prepare_random`], its defaults) on two threads.
+//! AR = 1, phi 0.58 ([`prepare_random`]) on two threads, with its defaults and with the fast
+//! settings (`compression_rate` 0.1, `relaxation` fire).
 //! Criterion reports elements per second = particle-steps per second (for the preparation,
 //! particles prepared per second); the path taken and the memory per particle are printed
 //! beside it. `BENCH_BIG=0` leaves out N = 1e5, `BENCH_BIG=2` adds N = 1e6.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use spherocyl_core::protocol::replicate;
+use spherocyl_core::protocol::{Relaxation, replicate};
 use spherocyl_core::{PrepareParams, SimParams, SimdPath, Simulation, prepare_random};
 
 /// A steady sheared system of `1000 * copies` particles.
@@ -117,6 +118,14 @@ fn bench_prepare(c: &mut Criterion) {
     group.throughput(Throughput::Elements(params.n as u64));
     group.bench_function("N1e4_AR1_phi0.58_2threads", |b| {
         two.install(|| b.iter(|| prepare_random(&params).unwrap()))
+    });
+    let fast = PrepareParams {
+        compression_rate: 0.1,
+        relaxation: Relaxation::Fire,
+        ..params
+    };
+    group.bench_function("N1e4_AR1_phi0.58_2threads_rate0.1_fire", |b| {
+        two.install(|| b.iter(|| prepare_random(&fast).unwrap()))
     });
     group.finish();
 }

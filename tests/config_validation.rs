@@ -42,6 +42,12 @@ fn out_of_range_values_are_named() {
         ">= 0",
     );
     refused(&["shear", "--mu", "-0.5"], "dynamics.mu", "-0.5", ">= 0");
+    refused(
+        &["shear", "--set", "system.relaxation=annealed"],
+        "system.relaxation",
+        "annealed",
+        "expected `damped` or `fire`",
+    );
     refused(&["shear", "--n", "1"], "system.n", "1", "at least 2");
     refused(
         &["shear", "--set", "dynamics.restitution=1.5"],

@@ -158,3 +158,82 @@ fn composition_sets_sizes_and_volume_fraction() {
         assert!(e.contains(field), "{e}");
     }
 }
+
+/// The deepest overlap (relative to `D_s`), the largest net force on a particle and S2 of a
+/// prepared state, its forces computed afresh by a simulation of it at rest.
+fn relaxed_state_measures(
+    state: &spherocyl_core::ParticleState,
+    lengths: [f64; 3],
+) -> (f64, f64, f64) {
+    let mut sim = Simulation::new(
+        state.clone(),
+        lengths,
+        SimParams {
+            shear_rate: 0.0,
+            mu: 0.0,
+            ..SimParams::default()
+        },
+    )
+    .unwrap();
+    sim.step_recording().unwrap();
+    let deepest = sim.contacts().unwrap().iter().map(|c| c.force.overlap).fold(0.0, f64::max);
+    let largest_force = sim.state().forces().iter().map(|f| f.norm()).fold(0.0, f64::max);
+    let (s2, _) = s2_and_director(&nematic_tensor(state.axes()));
+    (deepest, largest_force, s2)
+}
+
+#[test]
+fn fire_relaxes_a_fast_compression_to_rest_on_any_thread_count() {
+    use spherocyl_core::protocol::Relaxation;
+    // A fast compression (rate 0.1, 1065 steps from phi 0.2) to phi 0.58, below the
+    // frictionless jamming density of AR = 1 (about 0.70), then FIRE: an unjammed packing at
+    // rest carries almost no load.
+    let p = PrepareParams {
+        n: 600,
+        aspect_ratio: 1.0,
+        phi: 0.58,
+        seed: 3,
+        compression_rate: 0.1,
+        relaxation: Relaxation::Fire,
+        ..Default::default()
+    };
+    let run = |p: &PrepareParams, threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| prepare_random(p)).unwrap()
+    };
+    let (state, bx) = run(&p, 1);
+    let (deepest, largest_force, s2) = relaxed_state_measures(&state, bx.lengths());
+    // Forces are k_n overlap, in k_n D_s: the compressed state before any relaxation is far
+    // above these bounds (checked below, so that they can fail).
+    assert!(deepest < 1e-4, "overlap {deepest} D_s after FIRE");
+    assert!(largest_force < 1e-4, "net force {largest_force} after FIRE");
+    assert!(s2 < 0.15, "S2 = {s2}: orientations are not isotropic");
+    let measured = state.particle_volume() / bx.volume();
+    assert!((measured / 0.58 - 1.0).abs() < 1e-12, "phi {measured}");
+    // The bits do not depend on the thread count.
+    let (other, _) = run(&p, 2);
+    assert_eq!(state.positions(), other.positions());
+    assert_eq!(state.orientations(), other.orientations());
+    // The same compression not relaxed at all, and relaxed by damping alone (at most 5000
+    // steps against FIRE's few hundred).
+    let unrelaxed = PrepareParams {
+        max_relax_steps: 0,
+        ..p
+    };
+    let (raw, bx) = run(&unrelaxed, 1);
+    let (deepest_raw, force_raw, _) = relaxed_state_measures(&raw, bx.lengths());
+    assert!(
+        deepest_raw > 1e-3 && force_raw > 1e-3,
+        "unrelaxed: overlap {deepest_raw}, force {force_raw}"
+    );
+    let damped = PrepareParams {
+        relaxation: Relaxation::Damped,
+        ..p
+    };
+    let (damped, bx) = run(&damped, 1);
+    let (deepest_damped, force_damped, _) = relaxed_state_measures(&damped, bx.lengths());
+    assert!(
+        deepest_damped < 1e-4 && force_damped < 1e-4,
+        "damped: overlap {deepest_damped}, force {force_damped}"
+    );
+}

@@ -20,6 +20,8 @@ class System:
         seed: int = 1,
         size_ratio: float = 1.4,
         big_fraction: float = 0.5,
+        compression_rate: float = 0.02,
+        relaxation: str = "damped",
     ) -> System: ...
     @staticmethod
     def from_arrays(

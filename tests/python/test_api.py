@@ -20,6 +20,15 @@ def system():
     return spherocyl.System.random(n=150, ar=1.0, phi=0.5, seed=3)
 
 
+def test_random_system_by_fire_differs_from_the_damped_one():
+    # The fast preparation: a quick compression, then FIRE to rest.
+    fast = spherocyl.System.random(n=150, ar=1.0, phi=0.5, seed=3, compression_rate=0.1, relaxation="fire")
+    slow = spherocyl.System.random(n=150, ar=1.0, phi=0.5, seed=3)
+    assert fast.n == slow.n == 150 and fast.box == pytest.approx(slow.box, rel=1e-12)
+    assert not np.array_equal(fast.positions, slow.positions)
+    assert fast.phi == pytest.approx(0.5, rel=1e-12)
+
+
 def test_random_system_and_state_arrays(system):
     assert system.n == 150
     assert abs(system.phi - 0.5) < 1e-9
@@ -115,6 +124,10 @@ def test_errors_name_the_parameter_and_subclass_builtins(system):
         spherocyl.Simulation(system, dt=1.0)
     with pytest.raises(ValueError, match="phi"):
         spherocyl.System.random(n=50, phi=0.9)
+    with pytest.raises(ValueError, match="relaxation.*damped.*fire"):
+        spherocyl.System.random(n=50, relaxation="annealed")
+    with pytest.raises(ValueError, match="compression_rate"):
+        spherocyl.System.random(n=50, compression_rate=0.0)
     with pytest.raises(ValueError, match=r"positions.*\(N, 3\)"):
         spherocyl.System.from_arrays(np.zeros((3, 2)), np.zeros((3, 4)), [1, 1, 1], [0, 0, 0])
     with pytest.raises(ValueError, match="positions"):

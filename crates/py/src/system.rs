@@ -19,12 +19,15 @@ pub struct PySystem {
 #[pymethods]
 impl PySystem {
     /// A seeded random state of `n` bidisperse spherocylinders at volume fraction `phi`
-    /// (random insertion, then frictionless damped compression), at rest.
+    /// (random insertion, then frictionless damped compression at `compression_rate`, then a
+    /// relaxation, `"damped"` or `"fire"`), at rest. For large systems,
+    /// `compression_rate=0.1, relaxation="fire"` takes about a sixth of the default's steps.
     #[staticmethod]
     #[pyo3(
-        signature = (n=None, ar=1.0, phi=0.58, seed=None, size_ratio=1.4, big_fraction=0.5),
-        text_signature = "(n=1000, ar=1.0, phi=0.58, seed=1, size_ratio=1.4, big_fraction=0.5)"
+        signature = (n=None, ar=1.0, phi=0.58, seed=None, size_ratio=1.4, big_fraction=0.5, compression_rate=0.02, relaxation="damped"),
+        text_signature = "(n=1000, ar=1.0, phi=0.58, seed=1, size_ratio=1.4, big_fraction=0.5, compression_rate=0.02, relaxation='damped')"
     )]
+    #[allow(clippy::too_many_arguments)]
     fn random(
         py: Python<'_>,
         n: Option<&Bound<'_, PyAny>>,
@@ -33,7 +36,20 @@ impl PySystem {
         seed: Option<&Bound<'_, PyAny>>,
         size_ratio: f64,
         big_fraction: f64,
+        compression_rate: f64,
+        relaxation: &str,
     ) -> PyResult<Self> {
+        use spherocyl_core::protocol::Relaxation;
+        let relaxation = match relaxation {
+            "damped" => Relaxation::Damped,
+            "fire" => Relaxation::Fire,
+            other => {
+                return Err(invalid(
+                    py,
+                    format!("relaxation = {other:?}: allowed are \"damped\" and \"fire\""),
+                ));
+            }
+        };
         let max_n = spherocyl_core::protocol::MAX_PARTICLES as u64;
         let n = count(py, n, "n", Some(1000), 2, max_n)?.unwrap_or(1000) as usize;
         let seed = count(py, seed, "seed", Some(1), 0, u64::MAX)?.unwrap_or(1);
@@ -44,6 +60,8 @@ impl PySystem {
             seed,
             size_ratio,
             big_fraction,
+            compression_rate,
+            relaxation,
             ..PrepareParams::default()
         };
         spherocyl_run::preflight::check_preparation(&p).map_err(|e| run_err(py, e))?;

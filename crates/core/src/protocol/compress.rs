@@ -102,7 +102,7 @@ impl Default for CompressParams {
             max_relax_steps: 200_000,
             relaxation: Relaxation::Damped,
             damping: 0.1,
-            fire_dt_max: 10.0,
+            fire_dt_max: crate::protocol::fire::DEFAULT_DT_MAX_FACTOR,
             check_every: 100,
             jammed_pressure: 1e-6,
             rattler_contacts: 4,
@@ -271,17 +271,6 @@ pub struct CompressRun {
     pub fire: FireState,
 }
 
-fn kinetic_per_particle(sim: &Simulation) -> f64 {
-    // A sum over the particles: the engine's order will do (no copy in the user's).
-    let s = &sim.state;
-    let m = s.mass();
-    let mut e = 0.0;
-    for i in 0..s.len() {
-        e += 0.5 * m * s.velocities()[i].norm_squared()
-            + 0.5 * s.angular_momenta()[i].dot(&s.angular_velocities()[i]);
-    }
-    e / s.len() as f64
-}
 
 /// Whether the largest net force on a particle is below `ratio` times the mean normal contact
 /// force of the recorded contacts, or times `floor` where that is larger (true without
@@ -390,31 +379,22 @@ impl CompressRun {
             }
             let check = (self.relax_steps + 1) % p.check_every == 0
                 || self.relax_steps + 1 == p.max_relax_steps;
-            if check {
-                sim.step_recording()?;
-            } else {
-                sim.step()?;
-            }
             // FIRE's stops zero velocities: its kinetic energy is that of the step, before them.
-            let ke_of_step = (fire && check).then(|| kinetic_per_particle(sim));
-            if fire {
-                // The largest step: fire_dt_max times the run's, within the limit of `dt`
-                // (the product may round one ulp above it).
-                let dt_max = (p.fire_dt_max * self.fire.base_dt)
-                    .min(sim.params().contact_time() / 20.0);
-                // Rotations are mixed with the weight the translations are, before the update.
-                let alpha = self.fire.alpha;
-                let action = self.fire.after_step(sim.power(), dt_max);
-                sim.steer(action, alpha);
-                if sim.params().dt != self.fire.dt {
-                    sim.set_time_step(self.fire.dt)?;
+            let ke_of_step = if fire {
+                crate::protocol::fire::step(sim, &mut self.fire, p.fire_dt_max, check)?
+            } else {
+                if check {
+                    sim.step_recording()?;
+                } else {
+                    sim.step()?;
                 }
-            }
+                None
+            };
             self.relax_steps += 1;
             left -= 1;
             if check {
                 crate::protocol::sample::check_stability(sim, 0.5)?;
-                let ke = ke_of_step.unwrap_or_else(|| kinetic_per_particle(sim));
+                let ke = ke_of_step.unwrap_or_else(|| sim.kinetic_energy_per_particle());
                 // The floor is FIRE's: `damped` keeps the test its run files were made with.
                 let floor = if fire { p.jammed_pressure } else { 0.0 };
                 let converged =

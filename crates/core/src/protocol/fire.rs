@@ -32,10 +32,14 @@
 //! damped dynamics towards a force-balanced state, not the minimisation of an energy.
 //!
 //! The rule ([`FireState::after_step`]) and the mixing ([`mix_towards`], [`mix_each_towards`])
-//! are pure functions; [`crate::protocol::CompressRun`] applies them to a simulation.
+//! are pure functions; [`step`] applies them to a simulation, for the compression cycles
+//! ([`crate::protocol::CompressRun`]) and the preparation ([`crate::protocol::prepare_random`]).
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
+
+use crate::error::Result;
+use crate::simulation::Simulation;
 
 /// Steps with `P > 0` in a row before the time step may grow; also the initial delay.
 pub const DELAY: u64 = 20;
@@ -49,6 +53,9 @@ pub const ALPHA_START: f64 = 0.25;
 pub const F_ALPHA: f64 = 0.99;
 /// Smallest time step, as a multiple of the base time step.
 pub const DT_MIN_FACTOR: f64 = 0.02;
+/// Largest time step, as a multiple of the base time step, unless a protocol says otherwise
+/// (`compress.fire_dt_max`).
+pub const DEFAULT_DT_MAX_FACTOR: f64 = 10.0;
 
 /// Where a FIRE relaxation stands: its time step, mixing parameter and counters. Part of a
 /// checkpoint (a resumed relaxation goes on exactly).
@@ -110,6 +117,36 @@ impl FireState {
             FireAction::Stop
         }
     }
+}
+
+/// One step of a FIRE relaxation of `sim`: the engine's step (its contacts recorded when
+/// `recording`), then the rule ([`FireState::after_step`]) on the power of the new forces and
+/// the steering ([`Simulation::steer`]), and the time step of the next step set. The largest
+/// time step is `dt_max_factor` times `fire.base_dt`, and at most a twentieth of the contact
+/// time (the limit of `dt`). Returns, when `recording`, the kinetic energy per particle of the
+/// step before the steering (whose stops zero the velocities).
+pub fn step(
+    sim: &mut Simulation,
+    fire: &mut FireState,
+    dt_max_factor: f64,
+    recording: bool,
+) -> Result<Option<f64>> {
+    if recording {
+        sim.step_recording()?;
+    } else {
+        sim.step()?;
+    }
+    let ke = recording.then(|| sim.kinetic_energy_per_particle());
+    // The product may round one ulp above the limit of `dt`.
+    let dt_max = (dt_max_factor * fire.base_dt).min(sim.params().contact_time() / 20.0);
+    // Rotations are mixed with the weight the translations are, before the update.
+    let alpha = fire.alpha;
+    let action = fire.after_step(sim.power(), dt_max);
+    sim.steer(action, alpha);
+    if sim.params().dt != fire.dt {
+        sim.set_time_step(fire.dt)?;
+    }
+    Ok(ke)
 }
 
 /// `x <- (1 - alpha) x + alpha |x| g / |g|`, the norms over the whole slices; `x` is left as it

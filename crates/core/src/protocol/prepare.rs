@@ -3,8 +3,15 @@
 //! Particles are inserted at random positions and orientations without overlap (random
 //! sequential addition) in a cubic box at a low volume fraction `phi_insert`, then the box is
 //! compressed affinely and slowly to the target `phi` while frictionless, damped dynamics
-//! relaxes the overlaps; finally the damped system relaxes until its kinetic energy per particle
-//! falls below a threshold. Velocities of the returned state are zero.
+//! relaxes the overlaps; finally the system relaxes until its kinetic energy per particle falls
+//! below a threshold, by the same damped dynamics (`relaxation = "damped"`, the default) or by
+//! FIRE ([`crate::protocol::fire`], `relaxation = "fire"`), which reaches rest in a few hundred
+//! steps where the damping takes thousands. Velocities of the returned state are zero.
+//!
+//! The number of steps does not depend on `n`: `ln(phi / phi_insert) / (compression_rate dt)`
+//! of compression (5324 with the defaults) and the relaxation (about 2000 damped, 200 to 300
+//! by FIRE at phi 0.58). For large systems, `compression_rate = 0.1` with `relaxation = "fire"`
+//! prepares in about a sixth of the default's steps (docs/performance.md).
 
 use std::f64::consts::PI;
 
@@ -18,6 +25,8 @@ use crate::error::{Error, Result};
 use crate::geometry::{distance_segment_segment_rel, spherocylinder_volume};
 use crate::integrate::axis_of;
 use crate::params::SimParams;
+use crate::protocol::Relaxation;
+use crate::protocol::fire::{self, FireState};
 use crate::simulation::Simulation;
 use crate::state::{ParticleState, bidisperse_diameters};
 
@@ -51,6 +60,10 @@ pub struct PrepareParams {
     /// Cap on final relaxation steps. Default 5000 (jammed states creep for much longer; their
     /// remaining motion is far slower than any shear run's).
     pub max_relax_steps: u64,
+    /// How the compressed state relaxes: `damped` (the default, what every run file without
+    /// the key did: the damping of the compression goes on) or `fire` (FIRE from rest, the
+    /// time step growing up to [`crate::protocol::fire::DEFAULT_DT_MAX_FACTOR`] times `dt`).
+    pub relaxation: Relaxation,
 }
 
 impl Default for PrepareParams {
@@ -65,6 +78,7 @@ impl Default for PrepareParams {
             damping: 0.5,
             relax_kinetic_energy: 1e-10,
             max_relax_steps: 5_000,
+            relaxation: Relaxation::Damped,
             size_ratio: crate::units::DIAMETER_BIG,
             big_fraction: 0.5,
         }
@@ -423,16 +437,40 @@ pub fn prepare_random_until(
         }
     }
     let mut relax = 0;
-    while relax < params.max_relax_steps {
-        if stop() {
-            return Err(interrupted());
+    match params.relaxation {
+        Relaxation::Damped => {
+            while relax < params.max_relax_steps {
+                if stop() {
+                    return Err(interrupted());
+                }
+                // 100 steps, the last one recorded for the kinetic energy.
+                sim.run(100)?;
+                relax += 100;
+                let e = sim.observe()?.energies;
+                if (e.translational + e.rotational) / (n as f64) < params.relax_kinetic_energy {
+                    break;
+                }
+            }
         }
-        // 100 steps, the last one recorded for the kinetic energy.
-        sim.run(100)?;
-        relax += 100;
-        let e = sim.observe()?.energies;
-        if (e.translational + e.rotational) / (n as f64) < params.relax_kinetic_energy {
-            break;
+        Relaxation::Fire => {
+            // From rest at the run's time step, restored at the end.
+            sim.set_velocity_damping(1.0)?;
+            sim.damp_velocities(0.0);
+            let base = dyn_params.dt;
+            let mut state = FireState::start(base);
+            while relax < params.max_relax_steps {
+                if relax % 100 == 0 && stop() {
+                    return Err(interrupted());
+                }
+                // The kinetic energy of every 100th step (before FIRE's stops).
+                let check = (relax + 1) % 100 == 0;
+                let ke = fire::step(&mut sim, &mut state, fire::DEFAULT_DT_MAX_FACTOR, check)?;
+                relax += 1;
+                if ke.is_some_and(|ke| ke < params.relax_kinetic_energy) {
+                    break;
+                }
+            }
+            sim.set_time_step(base)?;
         }
     }
     let state = sim.state().at_rest();

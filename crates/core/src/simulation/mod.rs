@@ -412,6 +412,19 @@ impl Simulation {
         Ok(())
     }
 
+    /// Kinetic energy per particle, translational and rotational, in `k_n D_s^2`: the sum over
+    /// the particles in the engine's order (the user's would give other last bits).
+    pub fn kinetic_energy_per_particle(&self) -> f64 {
+        let s = &self.state;
+        let m = s.mass();
+        let mut e = 0.0;
+        for i in 0..s.len() {
+            e += 0.5 * m * s.velocities()[i].norm_squared()
+                + 0.5 * s.angular_momenta()[i].dot(&s.angular_velocities()[i]);
+        }
+        e / s.len() as f64
+    }
+
     /// The power of the current forces on the current velocities, `sum_i F_i . v_i`
     /// ([`crate::protocol::fire::power`]).
     pub fn power(&self) -> f64 {
