@@ -84,19 +84,26 @@ impl CellList {
         (cx * self.dims[1] + cy) * self.dims[2] + cz
     }
 
-    /// Calls `f(j)` for every particle in the cells that can hold a Lees-Edwards image of any
-    /// point within one cell width of `r` (possibly more than once when a dimension has fewer
-    /// than three cells).
+    /// Calls `f(particles, raw)` for every cell that can hold a Lees-Edwards image of any
+    /// point within one cell width of `r` (a cell possibly more than once when a dimension has
+    /// fewer than three cells), with the cell's particles in increasing index order, and `raw`
+    /// true where the plain difference `r - r_j` of every particle of the cell is already its
+    /// minimum image, bit for bit: the cell was reached without crossing a boundary and every
+    /// axis has at least [`MIN_RAW_CELLS`] cells, so that the difference is below 0.4 of the
+    /// box on each axis.
     pub fn for_each_candidate(
         &self,
         r: &Vector3<f64>,
         bx: &LeesEdwardsBox,
-        mut f: impl FnMut(u32),
+        mut f: impl FnMut(&[u32], bool),
     ) {
         let [nx, ny, nz] = self.dims.map(|n| n as i64);
         let lx = bx.lengths()[0];
+        let raw_grid = self.dims.iter().all(|&d| d >= MIN_RAW_CELLS);
         let cy0 = self.coord(r.y, 1) as i64;
         let cz0 = self.coord(r.z, 2) as i64;
+        // The three z cells, wrapped, and whether each is inside the box.
+        let zs = [-1, 0, 1].map(|dz| (wrap_cell(cz0 + dz, nz), (0..nz).contains(&(cz0 + dz))));
         for dy in -1..=1_i64 {
             let cy = cy0 + dy;
             // Images across the sheared boundary are shifted in x by the offset.
@@ -107,21 +114,39 @@ impl CellList {
             } else {
                 r.x
             };
-            let cy = cy.rem_euclid(ny) as usize;
+            let inside_y = (0..ny).contains(&cy);
+            let cy = wrap_cell(cy, ny);
             let cx0 = self.coord(x, 0) as i64;
             for dx in -1..=1_i64 {
-                let cx = (cx0 + dx).rem_euclid(nx) as usize;
-                for dz in -1..=1_i64 {
-                    let cz = (cz0 + dz).rem_euclid(nz) as usize;
+                let inside_xy = inside_y && (0..nx).contains(&(cx0 + dx));
+                let cx = wrap_cell(cx0 + dx, nx);
+                for &(cz, inside_z) in &zs {
                     let c = self.index(cx, cy, cz);
-                    for &j in &self.particles[self.start[c] as usize..self.start[c + 1] as usize] {
-                        f(j);
-                    }
+                    let raw = raw_grid && inside_xy && inside_z;
+                    f(&self.particles[self.start[c] as usize..self.start[c + 1] as usize], raw);
                 }
             }
         }
     }
 }
+
+/// Cell `c` of an axis of `n` cells wrapped into `0..n`, for `c` in `-1..=n` (what
+/// `rem_euclid` gives there, without its integer division).
+#[inline(always)]
+fn wrap_cell(c: i64, n: i64) -> usize {
+    (if c < 0 {
+        c + n
+    } else if c >= n {
+        c - n
+    } else {
+        c
+    }) as usize
+}
+
+/// Fewest cells per axis for [`CellList::for_each_candidate`] to call a cell's
+/// differences raw: two particles in neighbouring cells are less than two cell widths apart,
+/// below 0.4 of the box with five cells, where the minimum image subtracts nothing.
+pub const MIN_RAW_CELLS: usize = 5;
 
 /// Spreads the low 21 bits of `x` three bits apart (bit `b` goes to bit `3 b`).
 #[inline]
@@ -182,6 +207,55 @@ mod tests {
         let t0 = std::time::Instant::now();
         let d = cell_dims([1e9, 1e-5, 1e-5], 1e-6, 2);
         assert!(d.iter().product::<usize>() <= max_cells(2) && t0.elapsed().as_secs_f64() < 0.01, "{d:?}");
+    }
+
+    #[test]
+    fn raw_cells_give_the_minimum_image_bit_for_bit() {
+        // A sheared box of 6 x 5 x 7 cells and one of 4 cells on an axis (never raw).
+        for (lengths, offset, expect_raw) in [
+            ([12.0, 10.0, 14.0], 3.7, true),
+            ([12.0, 8.0, 14.0], 11.1, false),
+        ] {
+            let bx = LeesEdwardsBox::new(lengths, 0.0).unwrap().with_offset(offset);
+            let mut x = 0x2545_f491_4f6c_dd1d_u64;
+            let mut next = |l: f64| {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                (x >> 11) as f64 / (1u64 << 53) as f64 * l
+            };
+            let pos: Vec<Vector3<f64>> = (0..400)
+                .map(|_| Vector3::new(next(lengths[0]), next(lengths[1]), next(lengths[2])))
+                .collect();
+            let mut cells = CellList::default();
+            cells.build(&pos, &bx, 2.0);
+            let (mut raw_seen, mut other_seen) = (0, 0);
+            for r in &pos {
+                let mut seen = vec![false; pos.len()];
+                cells.for_each_candidate(r, &bx, |cell, raw| {
+                    assert!(cell.windows(2).all(|w| w[0] < w[1]), "index order");
+                    for &j in cell {
+                        seen[j as usize] = true;
+                        let d = r - pos[j as usize];
+                        if raw {
+                            let (m, _) = bx.minimum_image(&d);
+                            assert!(d.iter().zip(m.iter()).all(|(a, b)| a.to_bits() == b.to_bits()));
+                            raw_seen += 1;
+                        } else {
+                            other_seen += 1;
+                        }
+                    }
+                });
+                // Every particle within the range (2) is a candidate.
+                for (j, rj) in pos.iter().enumerate() {
+                    if bx.minimum_image(&(r - rj)).0.norm() < 2.0 {
+                        assert!(seen[j], "a neighbour within range was not a candidate");
+                    }
+                }
+            }
+            assert_eq!(raw_seen > 0, expect_raw, "raw candidates {raw_seen}");
+            assert!(other_seen > 0);
+        }
     }
 
     #[test]

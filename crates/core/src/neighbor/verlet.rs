@@ -167,29 +167,37 @@ impl NeighborList {
                 let mut row = Vec::new();
                 let ri = state.position[i];
                 let (hi, radi) = (0.5 * state.length[i], 0.5 * state.diameter[i]);
-                cells.for_each_candidate(&ri, bx, |j| {
-                    let j = j as usize;
-                    if j <= i {
-                        return;
-                    }
-                    let (d, _) = bx.minimum_image(&(ri - state.position[j]));
-                    let (hj, radj) = (0.5 * state.length[j], 0.5 * state.diameter[j]);
-                    let cut = radi + radj + skin;
-                    let near = if spheres {
-                        d.norm_squared() < cut * cut
-                    } else {
-                        let reach = cut + hi + hj;
-                        d.norm_squared() < reach * reach
-                            && distance_segment_segment_rel(
-                                &d,
-                                &state.axis[i],
-                                hi,
-                                &state.axis[j],
-                                hj,
-                            ) < cut
+                cells.for_each_candidate(&ri, bx, |cell, raw| {
+                    // Only partners after i: a cell's particles are in index order, and in
+                    // the engine's (Morton) order most cells lie wholly before or after i.
+                    let later = match (cell.first(), cell.last()) {
+                        (_, Some(&last)) if last as usize <= i => return,
+                        (Some(&first), _) if first as usize > i => cell,
+                        _ => &cell[cell.partition_point(|&j| j as usize <= i)..],
                     };
-                    if near {
-                        row.push(j as u32);
+                    for &j in later {
+                        let j = j as usize;
+                        // The same bits as the minimum image where the cell says so.
+                        let dr = ri - state.position[j];
+                        let d = if raw { dr } else { bx.minimum_image(&dr).0 };
+                        let (hj, radj) = (0.5 * state.length[j], 0.5 * state.diameter[j]);
+                        let cut = radi + radj + skin;
+                        let near = if spheres {
+                            d.norm_squared() < cut * cut
+                        } else {
+                            let reach = cut + hi + hj;
+                            d.norm_squared() < reach * reach
+                                && distance_segment_segment_rel(
+                                    &d,
+                                    &state.axis[i],
+                                    hi,
+                                    &state.axis[j],
+                                    hj,
+                                ) < cut
+                        };
+                        if near {
+                            row.push(j as u32);
+                        }
                     }
                 });
                 row.sort_unstable();
