@@ -8,6 +8,9 @@ use crate::domain::LeesEdwardsBox;
 use crate::geometry::distance_segment_segment_rel;
 use crate::state::ParticleState;
 
+/// Particles per parallel chunk of a list build.
+pub const BUILD_CHUNK: usize = 256;
+
 /// [`NeighborList::cross_slot`] of a pair inside one block.
 pub(crate) const NO_CROSS_SLOT: u32 = u32::MAX;
 
@@ -153,6 +156,8 @@ impl NeighborList {
     }
 
     /// Rebuilds the list from the current state, keeping the history of pairs still listed.
+    /// The rows are found in parallel chunks of [`BUILD_CHUNK`] particles; the list does not
+    /// depend on the chunks or the thread count.
     pub fn build(&mut self, state: &ParticleState, bx: &LeesEdwardsBox) {
         let n = state.len();
         let skin = self.skin;
@@ -160,59 +165,75 @@ impl NeighborList {
         self.cells.build(&state.position, bx, self.range);
         let cells = &self.cells;
         let spheres = state.length.iter().all(|&l| l == 0.0);
-        let rows: Vec<Vec<u32>> = (0..n)
+        // Rows in chunks of consecutive particles, each chunk's rows one after the other in
+        // one array (a scratch row reused, no allocation per particle).
+        let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(BUILD_CHUNK))
             .into_par_iter()
-            .with_min_len(64)
-            .map(|i| {
+            .map(|c| {
+                let rows = c * BUILD_CHUNK..((c + 1) * BUILD_CHUNK).min(n);
+                let mut partners = Vec::new();
+                let mut ends = Vec::with_capacity(rows.len());
                 let mut row = Vec::new();
-                let ri = state.position[i];
-                let (hi, radi) = (0.5 * state.length[i], 0.5 * state.diameter[i]);
-                cells.for_each_candidate(&ri, bx, |cell, raw| {
-                    // Only partners after i: a cell's particles are in index order, and in
-                    // the engine's (Morton) order most cells lie wholly before or after i.
-                    let later = match (cell.first(), cell.last()) {
-                        (_, Some(&last)) if last as usize <= i => return,
-                        (Some(&first), _) if first as usize > i => cell,
-                        _ => &cell[cell.partition_point(|&j| j as usize <= i)..],
-                    };
-                    for &j in later {
-                        let j = j as usize;
-                        // The same bits as the minimum image where the cell says so.
-                        let dr = ri - state.position[j];
-                        let d = if raw { dr } else { bx.minimum_image(&dr).0 };
-                        let (hj, radj) = (0.5 * state.length[j], 0.5 * state.diameter[j]);
-                        let cut = radi + radj + skin;
-                        let near = if spheres {
-                            d.norm_squared() < cut * cut
-                        } else {
-                            let reach = cut + hi + hj;
-                            d.norm_squared() < reach * reach
-                                && distance_segment_segment_rel(
-                                    &d,
-                                    &state.axis[i],
-                                    hi,
-                                    &state.axis[j],
-                                    hj,
-                                ) < cut
+                for i in rows {
+                    row.clear();
+                    let ri = state.position[i];
+                    let (hi, radi) = (0.5 * state.length[i], 0.5 * state.diameter[i]);
+                    cells.for_each_candidate(&ri, bx, |cell, raw| {
+                        // Only partners after i: a cell's particles are in index order, and in
+                        // the engine's (Morton) order most cells lie wholly before or after i.
+                        let later = match (cell.first(), cell.last()) {
+                            (_, Some(&last)) if last as usize <= i => return,
+                            (Some(&first), _) if first as usize > i => cell,
+                            _ => &cell[cell.partition_point(|&j| j as usize <= i)..],
                         };
-                        if near {
-                            row.push(j as u32);
+                        for &j in later {
+                            let j = j as usize;
+                            // The same bits as the minimum image where the cell says so.
+                            let dr = ri - state.position[j];
+                            let d = if raw { dr } else { bx.minimum_image(&dr).0 };
+                            let (hj, radj) = (0.5 * state.length[j], 0.5 * state.diameter[j]);
+                            let cut = radi + radj + skin;
+                            let near = if spheres {
+                                d.norm_squared() < cut * cut
+                            } else {
+                                let reach = cut + hi + hj;
+                                d.norm_squared() < reach * reach
+                                    && distance_segment_segment_rel(
+                                        &d,
+                                        &state.axis[i],
+                                        hi,
+                                        &state.axis[j],
+                                        hj,
+                                    ) < cut
+                            };
+                            if near {
+                                row.push(j as u32);
+                            }
                         }
-                    }
-                });
-                row.sort_unstable();
-                row.dedup();
-                row
+                    });
+                    row.sort_unstable();
+                    row.dedup();
+                    partners.extend_from_slice(&row);
+                    ends.push(partners.len() as u32);
+                }
+                (partners, ends)
             })
             .collect();
 
         // Carry the history over: both the old and the new rows are sorted by j.
-        let total: usize = rows.iter().map(Vec::len).sum();
+        let total: usize = chunks.iter().map(|(p, _)| p.len()).sum();
         let mut owner = Vec::with_capacity(total);
         let mut partner = Vec::with_capacity(total);
         let mut history = Vec::with_capacity(total);
         let mut old = 0;
-        for (i, row) in rows.iter().enumerate() {
+        let rows = chunks.iter().flat_map(|(partners, ends)| {
+            ends.iter().scan(0, |start, &end| {
+                let row = &partners[*start..end as usize];
+                *start = end as usize;
+                Some(row)
+            })
+        });
+        for (i, row) in rows.enumerate() {
             for &j in row {
                 while old < self.owner.len()
                     && (self.owner[old] as usize, self.partner[old]) < (i, j)
@@ -341,7 +362,10 @@ impl NeighborList {
                 fill[j] += 1;
             }
         }
-        debug_assert!(self.owner.windows(2).all(|w| w[0] <= w[1]), "pairs sorted by owner");
+        debug_assert!(
+            self.owner.windows(2).all(|w| w[0] <= w[1]),
+            "pairs sorted by owner"
+        );
         self.incidence_valid = true;
     }
 
