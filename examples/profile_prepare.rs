@@ -21,11 +21,9 @@ fn main() {
         phi_insert: env("PHI_INSERT", defaults.phi_insert),
         compression_rate: env("RATE", defaults.compression_rate),
         damping: env("DAMPING", defaults.damping),
-        relaxation: match std::env::var("RELAX").as_deref() {
-            Ok("fire") => Relaxation::Fire,
-            Ok("damped") | Err(_) => Relaxation::Damped,
-            Ok(other) => panic!("RELAX: damped or fire, not {other}"),
-        },
+        relaxation: std::env::var("RELAX").map_or(defaults.relaxation, |v| {
+            Relaxation::from_name(&v).unwrap_or_else(|| panic!("RELAX: damped or fire, not {v}"))
+        }),
         ..defaults
     };
     let t = Instant::now();

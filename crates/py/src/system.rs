@@ -40,16 +40,14 @@ impl PySystem {
         relaxation: &str,
     ) -> PyResult<Self> {
         use spherocyl_core::protocol::Relaxation;
-        let relaxation = match relaxation {
-            "damped" => Relaxation::Damped,
-            "fire" => Relaxation::Fire,
-            other => {
-                return Err(invalid(
-                    py,
-                    format!("relaxation = {other:?}: allowed are \"damped\" and \"fire\""),
-                ));
-            }
-        };
+        let relaxation = Relaxation::from_name(relaxation).ok_or_else(|| {
+            let names: Vec<String> =
+                Relaxation::ALL.iter().map(|r| format!("{:?}", r.name())).collect();
+            invalid(
+                py,
+                format!("relaxation = {relaxation:?}: allowed are {}", names.join(" and ")),
+            )
+        })?;
         let max_n = spherocyl_core::protocol::MAX_PARTICLES as u64;
         let n = count(py, n, "n", Some(1000), 2, max_n)?.unwrap_or(1000) as usize;
         let seed = count(py, seed, "seed", Some(1), 0, u64::MAX)?.unwrap_or(1);

@@ -58,6 +58,24 @@ pub enum Relaxation {
     Fire,
 }
 
+impl Relaxation {
+    /// Every relaxation.
+    pub const ALL: [Relaxation; 2] = [Relaxation::Damped, Relaxation::Fire];
+
+    /// Its name, as configurations spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Relaxation::Damped => "damped",
+            Relaxation::Fire => "fire",
+        }
+    }
+
+    /// The relaxation named `name`, if any.
+    pub fn from_name(name: &str) -> Option<Relaxation> {
+        Relaxation::ALL.into_iter().find(|r| r.name() == name)
+    }
+}
+
 /// Parameters of [`CompressRun`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -495,6 +513,18 @@ pub fn jamming_density(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn relaxation_names_are_the_configuration_names() {
+        use serde::de::IntoDeserializer;
+        for r in Relaxation::ALL {
+            let de: serde::de::value::StrDeserializer<'_, serde::de::value::Error> =
+                r.name().into_deserializer();
+            assert_eq!(Relaxation::deserialize(de).unwrap(), r);
+            assert_eq!(Relaxation::from_name(r.name()), Some(r));
+        }
+        assert_eq!(Relaxation::from_name("annealed"), None);
+    }
 
     /// Frictionless particles of diameter 1 and spine `length` at rest in a cubic box of `side`,
     /// relaxed by `relaxation` through the first stage of a cycle that starts at their phi.
