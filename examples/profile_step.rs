@@ -1,6 +1,7 @@
 //! A dense sheared N = 1000 system for profiling (`perf record`):
 //! `SKIN=0.1 RATE=1e-3 cargo run --release --example profile_step -- AR STEPS`; `REP=kx,ky,kz`
-//! replicates the sheared box, `SHUFFLE=1` then hands it over in a random particle order.
+//! replicates the sheared box, `SHUFFLE=1` then hands it over in a random particle order;
+//! `N` prepares another number of particles than 1000.
 use spherocyl_core::{PrepareParams, SimParams, Simulation, prepare_random};
 use std::time::Instant;
 
@@ -10,7 +11,7 @@ fn main() {
     let steps: u64 = args.get(2).map(|s| s.parse().unwrap()).unwrap_or(5000);
     let t = Instant::now();
     let (state, bx) = prepare_random(&PrepareParams {
-        n: 1000,
+        n: std::env::var("N").map(|s| s.parse().unwrap()).unwrap_or(1000),
         aspect_ratio: ar,
         phi: 0.58,
         seed: 1,

@@ -558,10 +558,17 @@ where
 /// over the touching ones. `emit(k, result)` gets each pair `k` (within the run) that touches,
 /// in pair order.
 #[inline(always)]
-fn pair_pass<const W: usize, const SPHERES: bool, E>(input: &PassInput, pairs: PairSlice, mut emit: E)
+fn pair_pass<const W: usize, const SPHERES: bool, E>(input: &PassInput, pairs: PairSlice, emit: E)
 where
     E: PairSink,
 {
+    // A local copy, not the argument's memory: a sink passed by value reaches the compiled
+    // instruction-set variant as a pointer to the caller's copy, whose fields (the held owner
+    // sums) the loop would then read and write through memory, one pair after the other, and
+    // the first of an owner's pairs would load a sum stored piece by piece a moment before
+    // (a stall on store forwarding). A local the compiler splits into registers: 1.03-1.12x
+    // the N = 1000 rate, the same bits.
+    let mut emit = emit;
     let PairSlice {
         owner,
         partner,
