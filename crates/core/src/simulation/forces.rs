@@ -7,23 +7,29 @@ use crate::contact::{ContactForce, LawLanes, PairLanes, contact_law_lanes};
 use crate::lanes::{F, V3};
 use crate::simd::{LANES_AVX2, LANES_AVX512, LANES_BASELINE, SimdPath};
 
-/// What the force passes need of one particle: the geometry pass reads the first cache line,
-/// the contact law both.
+/// What the force passes need of one particle, in four rows of four values, each row one
+/// 32-byte load: [`ROW_POSITION`] the position and the radius, [`ROW_AXIS`] the spine axis and
+/// the half-length (the geometry pass reads these two, one cache line), [`ROW_VELOCITY`] the
+/// velocity and [`ROW_SPIN`] the angular velocity (each with a zero), which the law reads too.
+/// The passes gather a row of `W` particles and transpose it into lanes ([`gather_row`]).
 #[derive(Debug, Clone, Copy, Default)]
 #[repr(C, align(64))]
 pub(super) struct PackedGeometry {
-    position: Vector3<f64>,
-    axis: Vector3<f64>,
-    half_length: f64,
-    radius: f64,
-    velocity: Vector3<f64>,
-    angular_velocity: Vector3<f64>,
+    rows: [[f64; 4]; 4],
 }
+
+/// The row of [`PackedGeometry`] with the position (and the radius `D/2`).
+const ROW_POSITION: usize = 0;
+/// The row with the spine axis (and the half-length `L/2`).
+const ROW_AXIS: usize = 1;
+/// The row with the velocity.
+const ROW_VELOCITY: usize = 2;
+/// The row with the angular velocity (space frame).
+const ROW_SPIN: usize = 3;
 
 impl PackedGeometry {
     /// Sets this copy to the particle at `position` with spine `axis`, spine `length`,
-    /// `diameter`, `velocity` and `angular_velocity`, field by field (a whole value built on
-    /// the stack and copied over stalls on store forwarding).
+    /// `diameter`, `velocity` and `angular_velocity`, a row at a time.
     #[inline(always)]
     pub(super) fn set(
         &mut self,
@@ -34,12 +40,17 @@ impl PackedGeometry {
         velocity: &Vector3<f64>,
         angular_velocity: &Vector3<f64>,
     ) {
-        self.position = *position;
-        self.axis = *axis;
-        self.half_length = 0.5 * length;
-        self.radius = 0.5 * diameter;
-        self.velocity = *velocity;
-        self.angular_velocity = *angular_velocity;
+        let row = |v: &Vector3<f64>, c: f64| [v.x, v.y, v.z, c];
+        self.rows[ROW_POSITION] = row(position, 0.5 * diameter);
+        self.rows[ROW_AXIS] = row(axis, 0.5 * length);
+        self.rows[ROW_VELOCITY] = row(velocity, 0.0);
+        self.rows[ROW_SPIN] = row(angular_velocity, 0.0);
+    }
+
+    /// The spine half-length `L/2`.
+    #[inline(always)]
+    fn half_length(&self) -> f64 {
+        self.rows[ROW_AXIS][3]
     }
 }
 
@@ -479,33 +490,71 @@ impl PairSink for Recording<'_, '_> {
             r.branch,
             r.contact,
             r.history,
-            self.packed[i].half_length,
-            self.packed[j].half_length,
+            self.packed[i].half_length(),
+            self.packed[j].half_length(),
         ));
     }
 }
 
-/// Lanes of `f` of the particles `idx`: a gather built in registers, not through memory.
+/// Row `row` of [`PackedGeometry`] of the particles `idx` in lanes: its vector and its fourth
+/// value. Each particle's row is one load and the rows are transposed in registers (not stored
+/// lane by lane and reloaded, which stalls on store forwarding).
 #[inline(always)]
-fn gather<const W: usize>(
-    packed: &[PackedGeometry],
-    idx: &[usize; W],
-    f: impl Fn(&PackedGeometry) -> f64,
-) -> F<W> {
-    F(std::array::from_fn(|l| f(&packed[idx[l]])))
+#[allow(unsafe_code)]
+fn gather_row<const W: usize>(packed: &[PackedGeometry], idx: &[usize; W], row: usize) -> (V3<W>, F<W>) {
+    #[cfg(target_arch = "x86_64")]
+    if W == LANES_AVX2 {
+        // SAFETY: four lanes are the AVX2 path's width, and a `Simulation` takes that path only
+        // where its CPU runs AVX2 (`SimdPath::is_available`).
+        return unsafe { gather_row_avx(packed, idx, row) };
+    }
+    gather_row_portable(packed, idx, row)
 }
 
-/// [`gather`] of a vector.
+/// [`gather_row`] for any width, as the compiler makes of it.
 #[inline(always)]
-fn gather3<const W: usize>(
-    packed: &[PackedGeometry],
-    idx: &[usize; W],
-    f: impl Fn(&PackedGeometry) -> &Vector3<f64>,
-) -> V3<W> {
-    V3 {
-        x: gather(packed, idx, |g| f(g).x),
-        y: gather(packed, idx, |g| f(g).y),
-        z: gather(packed, idx, |g| f(g).z),
+fn gather_row_portable<const W: usize>(packed: &[PackedGeometry], idx: &[usize; W], row: usize) -> (V3<W>, F<W>) {
+    let r: [[f64; 4]; W] = std::array::from_fn(|l| packed[idx[l]].rows[row]);
+    let column = |c: usize| F(std::array::from_fn(|l| r[l][c]));
+    (
+        V3 {
+            x: column(0),
+            y: column(1),
+            z: column(2),
+        },
+        column(3),
+    )
+}
+
+/// [`gather_row`] of four particles by AVX: the halves of rows 0 and 2 (1 and 3) in one
+/// register each, then a shuffle per column. `W` must be 4.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+#[allow(unsafe_code)]
+unsafe fn gather_row_avx<const W: usize>(packed: &[PackedGeometry], idx: &[usize; W], row: usize) -> (V3<W>, F<W>) {
+    use std::arch::x86_64::*;
+    assert!(W == 4);
+    let rows: [&[f64; 4]; W] = std::array::from_fn(|l| &packed[idx[l]].rows[row]);
+    // SAFETY (every block below): the caller runs on a CPU with AVX; the loads read within a
+    // row of four, the stores write four values into an array of W = 4.
+    let half = |l: usize, h: usize| unsafe { _mm_loadu_pd(rows[l].as_ptr().add(2 * h)) };
+    let two = |a: usize, b: usize, h: usize| unsafe { _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(half(a, h)), half(b, h)) };
+    let (lo02, lo13) = (two(0, 2, 0), two(1, 3, 0));
+    let (hi02, hi13) = (two(0, 2, 1), two(1, 3, 1));
+    let column = |v: __m256d| {
+        let mut f = [0.0; W];
+        unsafe { _mm256_storeu_pd(f.as_mut_ptr(), v) };
+        F(f)
+    };
+    unsafe {
+        (
+            V3 {
+                x: column(_mm256_unpacklo_pd(lo02, lo13)),
+                y: column(_mm256_unpackhi_pd(lo02, lo13)),
+                z: column(_mm256_unpacklo_pd(hi02, hi13)),
+            },
+            column(_mm256_unpackhi_pd(hi02, hi13)),
+        )
     }
 }
 
@@ -592,19 +641,23 @@ where
             y: F(std::array::from_fn(|l| history[ka[l]].y)),
             z: F(std::array::from_fn(|l| history[ka[l]].z)),
         };
-        let mut dv = gather3(packed, &ia, |g| &g.velocity) - gather3(packed, &ja, |g| &g.velocity);
+        let (r_i, rad_i) = gather_row(packed, &ia, ROW_POSITION);
+        let (r_j, rad_j) = gather_row(packed, &ja, ROW_POSITION);
+        let (u_i, h_i) = gather_row(packed, &ia, ROW_AXIS);
+        let (u_j, h_j) = gather_row(packed, &ja, ROW_AXIS);
+        let mut dv = gather_row(packed, &ia, ROW_VELOCITY).0 - gather_row(packed, &ja, ROW_VELOCITY).0;
         let z = F::splat(0.0);
         let mut p = PairLanes::<W> {
-            branch: gather3(packed, &ia, |g| &g.position) - gather3(packed, &ja, |g| &g.position),
+            branch: r_i - r_j,
             dv: V3::zeros(),
-            u_i: gather3(packed, &ia, |g| &g.axis),
-            u_j: gather3(packed, &ja, |g| &g.axis),
-            h_i: gather(packed, &ia, |g| g.half_length),
-            h_j: gather(packed, &ja, |g| g.half_length),
-            rad_i: gather(packed, &ia, |g| g.radius),
-            rad_j: gather(packed, &ja, |g| g.radius),
-            w_i: gather3(packed, &ia, |g| &g.angular_velocity),
-            w_j: gather3(packed, &ja, |g| &g.angular_velocity),
+            u_i,
+            u_j,
+            h_i,
+            h_j,
+            rad_i,
+            rad_j,
+            w_i: gather_row(packed, &ia, ROW_SPIN).0,
+            w_j: gather_row(packed, &ja, ROW_SPIN).0,
             s: if SPHERES { z } else { F(std::array::from_fn(|l| params[start + l.min(m - 1)].0)) },
             t: if SPHERES { z } else { F(std::array::from_fn(|l| params[start + l.min(m - 1)].1)) },
         };
@@ -658,18 +711,17 @@ fn geometry_pass<const W: usize, const SPHERES: bool>(
         // A short last batch repeats its last pair in the spare lanes (computed, not used).
         let ia: [usize; W] = std::array::from_fn(|l| owner[start + l.min(m - 1)] as usize);
         let ja: [usize; W] = std::array::from_fn(|l| partner[start + l.min(m - 1)] as usize);
-        let mut d = gather3(packed, &ia, |g| &g.position) - gather3(packed, &ja, |g| &g.position);
-        let reach = gather(packed, &ia, |g| g.radius) + gather(packed, &ja, |g| g.radius);
+        let (r_i, rad_i) = gather_row(packed, &ia, ROW_POSITION);
+        let (r_j, rad_j) = gather_row(packed, &ja, ROW_POSITION);
+        let mut d = r_i - r_j;
+        let reach = rad_i + rad_j;
         let (u1, u2, h1, h2) = if SPHERES {
             let z = F::splat(0.0);
             (V3::zeros(), V3::zeros(), z, z)
         } else {
-            (
-                gather3(packed, &ia, |g| &g.axis),
-                gather3(packed, &ja, |g| &g.axis),
-                gather(packed, &ia, |g| g.half_length),
-                gather(packed, &ja, |g| g.half_length),
-            )
+            let (u1, h1) = gather_row(packed, &ia, ROW_AXIS);
+            let (u2, h2) = gather_row(packed, &ja, ROW_AXIS);
+            (u1, u2, h1, h2)
         };
         bx.minimum_image_lanes::<W>(&mut d);
         let (sp, tp) = if SPHERES {
@@ -698,6 +750,38 @@ fn geometry_pass<const W: usize, const SPHERES: bool>(
 mod tests {
     use super::*;
     use crate::protocol::{PrepareParams, prepare_random, replicate};
+
+    /// The AVX gather of four rows puts every value in the lane and column the portable one
+    /// does, for each row and for repeated indices (a short batch repeats its last pair).
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    #[allow(unsafe_code)]
+    fn avx_row_gather_equals_the_portable_one() {
+        if !std::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let packed: Vec<PackedGeometry> = (0..9)
+            .map(|i| {
+                let v = |k: usize| Vector3::new((100 * i + 10 * k) as f64 + 0.25, -(i as f64) - 0.5 * k as f64, 1e-3 * (i * k) as f64);
+                let mut g = PackedGeometry::default();
+                g.set(&v(0), &v(1), 0.1 * i as f64, 1.0 + i as f64, &v(2), &v(3));
+                g
+            })
+            .collect();
+        for idx in [[0, 1, 2, 3], [8, 3, 5, 1], [4, 4, 4, 4], [2, 7, 7, 7]] {
+            for row in [ROW_POSITION, ROW_AXIS, ROW_VELOCITY, ROW_SPIN] {
+                // SAFETY: the CPU runs AVX2 (checked above).
+                let (v, f) = unsafe { gather_row_avx(&packed, &idx, row) };
+                let (pv, pf) = gather_row_portable(&packed, &idx, row);
+                for l in 0..4 {
+                    assert_eq!(v.at(l), pv.at(l), "row {row}, lane {l} of {idx:?}");
+                    assert_eq!(f.at(l), pf.at(l), "row {row}, lane {l} of {idx:?}");
+                    let r = packed[idx[l]].rows[row];
+                    assert_eq!((v.at(l), f.at(l)), (Vector3::new(r[0], r[1], r[2]), r[3]));
+                }
+            }
+        }
+    }
 
     /// A recorded step of a sheared frictional system of several blocks: each particle's force
     /// and torque (its block's sum plus its cross pairs') equal a plain sum over the recorded
