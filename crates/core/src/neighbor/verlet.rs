@@ -57,6 +57,11 @@ pub struct NeighborList {
     pub(crate) block_cross: Vec<u32>,
     /// Whether `run_start` and the block incidence belong to the last build.
     pub(crate) incidence_valid: bool,
+    /// Whether pair `k` touched at the last force pass, so that its history may be nonzero
+    /// (every other pair's is zero): the pass clears the history of a pair only when it stops
+    /// touching, instead of rewriting every listed pair's. All set by
+    /// [`NeighborList::ensure_incidence`] for a new list (a build, a renumbering, a restore).
+    pub(crate) touched: Vec<u8>,
     /// Peculiar displacement of each particle since the build, `sum dt v'`.
     pub(crate) displacement: Vec<Vector3<f64>>,
     pub(crate) reference_axis: Vec<Vector3<f64>>,
@@ -319,6 +324,8 @@ impl NeighborList {
         }
         debug_assert!(block > 0);
         let npairs = self.owner.len();
+        self.touched.clear();
+        self.touched.resize(npairs, 1);
         self.block = block;
         self.run_start.clear();
         self.run_start.resize(n + 1, 0);
@@ -391,6 +398,7 @@ impl NeighborList {
         self.owner.capacity() * 4
             + self.partner.capacity() * 4
             + self.history.capacity() * size_of::<Vector3<f64>>()
+            + self.touched.capacity()
             + (self.run_start.capacity() + self.cross_start.capacity()) * 4
             + (self.cross_slot.capacity() + self.cross_pairs.capacity()) * 4
             + (self.block_cross.capacity() + self.cross_particles.capacity()) * 4

@@ -120,6 +120,7 @@ impl Simulation {
             bx: &self.domain,
             packed: &self.packed,
             law: &self.law,
+            prefetch: self.packed.len() >= PREFETCH_MIN_PARTICLES,
         };
         let nl = &mut self.neighbors;
         let s = &mut self.state;
@@ -250,6 +251,7 @@ fn blocks_of<'a>(
     let n = force.len();
     let block = nl.block;
     let mut history = &mut nl.history[..];
+    let mut touched = &mut nl.touched[..];
     let (owner, partner, cross_slot) = (&nl.owner[..], &nl.partner[..], &nl.cross_slot[..]);
     let mut out = Vec::with_capacity(n.div_ceil(block));
     let mut first = 0;
@@ -261,6 +263,8 @@ fn blocks_of<'a>(
         let (f, f_rest) = std::mem::take(&mut force).split_at_mut(end - first);
         let (t, t_rest) = std::mem::take(&mut torque).split_at_mut(end - first);
         let (h, h_rest) = std::mem::take(&mut history).split_at_mut(k1 - k0);
+        let (was, was_rest) = std::mem::take(&mut touched).split_at_mut(k1 - k0);
+        touched = was_rest;
         let (g, g_rest) = std::mem::take(&mut touching).split_at_mut(k1 - k0);
         let (q, q_rest) = std::mem::take(&mut params).split_at_mut(k1 - k0);
         let (x, x_rest) = std::mem::take(&mut cross).split_at_mut((c1 - c0) as usize);
@@ -274,6 +278,7 @@ fn blocks_of<'a>(
                 owner: &owner[k0..k1],
                 partner: &partner[k0..k1],
                 history: h,
+                touched: was,
                 touching: g,
                 params: q,
             },
@@ -345,11 +350,13 @@ fn pack_particles(packed: &mut Vec<PackedGeometry>, state: &ParticleState) {
     }
 }
 
-/// What every pair pass reads: the box, the packed particles and the law.
+/// What every pair pass reads: the box, the packed particles and the law; and whether to
+/// prefetch the particles of the pairs ahead ([`PREFETCH_MIN_PARTICLES`]).
 struct PassInput<'a> {
     bx: &'a LeesEdwardsBox,
     packed: &'a [PackedGeometry],
     law: &'a ContactLaw,
+    prefetch: bool,
 }
 
 /// A run of listed pairs (one block's) with their histories and the scratch of the pass: `touching` and `params` at least as long as the run.
@@ -357,6 +364,8 @@ struct PairSlice<'a> {
     owner: &'a [u32],
     partner: &'a [u32],
     history: &'a mut [Vector3<f64>],
+    /// [`NeighborList::touched`] of the run.
+    touched: &'a mut [u8],
     touching: &'a mut [u32],
     params: &'a mut [(f64, f64)],
 }
@@ -558,6 +567,27 @@ unsafe fn gather_row_avx<const W: usize>(packed: &[PackedGeometry], idx: &[usize
     }
 }
 
+/// Asks for the cache line of `row` of `g` (a hint: no effect on the results).
+#[inline(always)]
+#[allow(unsafe_code)]
+fn prefetch(g: &PackedGeometry, row: usize) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch reads nothing architecturally; SSE is part of x86-64.
+    unsafe {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        _mm_prefetch::<_MM_HINT_T0>(g.rows[row].as_ptr().cast());
+    }
+}
+
+/// Listed pairs ahead of the geometry pass whose partner's first line it asks for.
+const PREFETCH_LISTED: usize = 24;
+/// Touching pairs ahead of the law whose particles' second lines it asks for.
+const PREFETCH_TOUCHING: usize = 12;
+/// The fewest particles for which the passes prefetch: below, the packed copy stays in cache
+/// and the prefetches only cost instructions (0.97x at N = 1000, level at 1e4, 1.15x at 4e4,
+/// 1.35x at 1e5 on one thread of the 2-core EPYC VM).
+const PREFETCH_MIN_PARTICLES: usize = 16 * FORCE_BLOCK;
+
 /// [`pair_pass`] compiled for `path` (which the caller has checked this CPU runs).
 #[inline(always)]
 #[allow(unsafe_code)]
@@ -622,16 +652,29 @@ where
         owner,
         partner,
         history,
+        touched,
         touching,
         params,
     } = pairs;
-    let PassInput { bx, packed, law } = *input;
-    let count = geometry_pass::<W, SPHERES>(bx, packed, owner, partner, history, touching, params);
+    let PassInput {
+        bx,
+        packed,
+        law,
+        prefetch: prefetch_ahead,
+    } = *input;
+    let count = geometry_pass::<W, SPHERES>(bx, packed, owner, partner, history, touched, touching, params, prefetch_ahead);
     emit.expect(count);
     let jump = bx.velocity_jump();
     let mut start = 0;
     while start < count {
         let m = W.min(count - start);
+        if prefetch_ahead && start + PREFETCH_TOUCHING + W <= count {
+            for l in 0..W {
+                let k = touching[start + PREFETCH_TOUCHING + l] as usize;
+                prefetch(&packed[owner[k] as usize], ROW_VELOCITY);
+                prefetch(&packed[partner[k] as usize], ROW_VELOCITY);
+            }
+        }
         // A short last batch repeats its last pair in the spare lanes (computed, not used).
         let ka: [usize; W] = std::array::from_fn(|l| touching[start + l.min(m - 1)] as usize);
         let ia: [usize; W] = std::array::from_fn(|l| owner[ka[l]] as usize);
@@ -691,8 +734,9 @@ where
 
 /// The geometry of every pair of a run of the list, `W` at a time: writes the indices (within
 /// the run) of the touching pairs to `touching` and, unless spheres, their spine parameters to
-/// `params`; clears the history of the others. Returns how many touch. Spheres skip the
-/// closest points.
+/// `params`; clears the history of those that no longer touch (by `touched`, which it updates:
+/// the others' histories are zero already). Returns how many touch. Spheres skip the closest
+/// points.
 #[inline(always)]
 fn geometry_pass<const W: usize, const SPHERES: bool>(
     bx: &LeesEdwardsBox,
@@ -700,14 +744,21 @@ fn geometry_pass<const W: usize, const SPHERES: bool>(
     owner: &[u32],
     partner: &[u32],
     history: &mut [Vector3<f64>],
+    touched: &mut [u8],
     touching: &mut [u32],
     params: &mut [(f64, f64)],
+    prefetch_ahead: bool,
 ) -> usize {
     let mut count = 0;
     let n = owner.len();
     let mut start = 0;
     while start < n {
         let m = W.min(n - start);
+        if prefetch_ahead && start + PREFETCH_LISTED + W <= n {
+            for l in 0..W {
+                prefetch(&packed[partner[start + PREFETCH_LISTED + l] as usize], ROW_POSITION);
+            }
+        }
         // A short last batch repeats its last pair in the spare lanes (computed, not used).
         let ia: [usize; W] = std::array::from_fn(|l| owner[start + l.min(m - 1)] as usize);
         let ja: [usize; W] = std::array::from_fn(|l| partner[start + l.min(m - 1)] as usize);
@@ -737,9 +788,13 @@ fn geometry_pass<const W: usize, const SPHERES: bool>(
             if !SPHERES {
                 params[count] = (sp.at(l), tp.at(l));
             }
-            count += touch.0[l] as usize;
-            let xi = &mut history[k];
-            *xi = if touch.0[l] { *xi } else { Vector3::zeros() };
+            let t = touch.0[l];
+            count += t as usize;
+            // Contacts open rarely: a branch that is almost never taken.
+            if touched[k] != 0 && !t {
+                history[k] = Vector3::zeros();
+            }
+            touched[k] = t as u8;
         }
         start += m;
     }
@@ -750,6 +805,56 @@ fn geometry_pass<const W: usize, const SPHERES: bool>(
 mod tests {
     use super::*;
     use crate::protocol::{PrepareParams, prepare_random, replicate};
+
+    /// A listed pair that does not touch has a zero history after every step, though the pass
+    /// only clears the history of a pair that has just stopped touching: checked against an
+    /// independent distance test over a sheared frictional run with openings, closings and
+    /// list builds.
+    #[test]
+    fn a_listed_pair_apart_has_no_history_after_any_step() {
+        use crate::geometry::distance_segment_segment_rel;
+        let (state, bx) = prepare_random(&PrepareParams {
+            n: 300,
+            aspect_ratio: 1.0,
+            phi: 0.55,
+            seed: 5,
+            ..Default::default()
+        })
+        .unwrap();
+        let params = SimParams {
+            mu: 1.0,
+            shear_rate: 2e-2,
+            ..SimParams::default()
+        };
+        let mut sim = Simulation::with_box(state, bx, params).unwrap();
+        sim.add_shear_profile();
+        let b0 = sim.neighbors.builds();
+        let (mut apart, mut opened) = (0usize, 0usize);
+        let mut springs_before: Vec<(u32, u32)> = Vec::new();
+        for _ in 0..400 {
+            sim.step().unwrap();
+            let (s, nl) = (&sim.state, &sim.neighbors);
+            let mut springs = Vec::new();
+            for k in 0..nl.owner.len() {
+                let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
+                let (d, _) = sim.domain.minimum_image(&(s.position[i] - s.position[j]));
+                let dist = distance_segment_segment_rel(&d, &s.axis[i], 0.5 * s.length[i], &s.axis[j], 0.5 * s.length[j]);
+                let reach = 0.5 * (s.diameter[i] + s.diameter[j]);
+                let xi = nl.history[k];
+                if xi != Vector3::zeros() {
+                    springs.push((i as u32, j as u32));
+                }
+                if dist > reach * (1.0 + 1e-9) {
+                    apart += 1;
+                    assert_eq!(xi, Vector3::zeros(), "pair ({i}, {j}) is apart by {} but keeps a spring", dist - reach);
+                    opened += springs_before.binary_search(&(i as u32, j as u32)).is_ok() as usize;
+                }
+            }
+            springs_before = springs;
+        }
+        assert!(sim.neighbors.builds() > b0 + 2, "too few list builds to test them");
+        assert!(apart > 0 && opened > 20, "too few contacts opened ({opened}) to test the clearing");
+    }
 
     /// The AVX gather of four rows puts every value in the lane and column the portable one
     /// does, for each row and for repeated indices (a short batch repeats its last pair).
