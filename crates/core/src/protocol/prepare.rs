@@ -180,6 +180,19 @@ pub fn random_quaternion(rng: &mut impl Rng) -> Quaternion<f64> {
 /// random addition at `phi_insert`).
 const MAX_TRIES_PER_PARTICLE: u64 = 1_000_000;
 
+/// A particle placed by [`insert_random`]: what the overlap test reads, and the next (older)
+/// particle of its grid cell.
+struct Placed {
+    position: Vector3<f64>,
+    axis: Vector3<f64>,
+    half_length: f64,
+    diameter: f64,
+    next: u32,
+}
+
+/// The end of a cell's chain of [`Placed`] particles.
+const NO_PLACED: u32 = u32::MAX;
+
 /// Random sequential addition of `diameters.len()` spherocylinders into a cube of side `l`,
 /// asking `stop` every 10 000 attempts.
 fn insert_random(
@@ -198,27 +211,30 @@ fn insert_random(
     let g = crate::neighbor::cell_dims([l; 3], reach, n)[0];
     let brute = g < 3;
     let w = l / g as f64;
-    let mut grid: Vec<Vec<u32>> = vec![Vec::new(); g * g * g];
+    // Each cell's particles as a chain through the placed ones (newest first), and what the
+    // overlap test reads of a placed particle in one place: a probe costs a cache line per
+    // cell and per candidate, not a Vec per cell and five arrays per candidate.
+    let mut head = vec![NO_PLACED; if brute { 0 } else { g * g * g }];
+    let mut placed: Vec<Placed> = Vec::with_capacity(n);
     let cell =
         |r: &Vector3<f64>| -> [usize; 3] { [r.x, r.y, r.z].map(|c| ((c / w) as usize).min(g - 1)) };
-    let mut pos: Vec<Vector3<f64>> = Vec::with_capacity(n);
-    let mut axes: Vec<Vector3<f64>> = Vec::with_capacity(n);
     let mut quats = Vec::with_capacity(n);
     let max_attempts = 10_000 * n as u64;
     let mut attempts = 0u64;
     // Insert the big particles first: they are the hardest to place.
     let mut order: Vec<usize> = (0..n).collect();
     order.sort_by(|&a, &b| diameters[b].total_cmp(&diameters[a]));
-    let mut placed = vec![usize::MAX; n];
+    let mut slot = vec![usize::MAX; n];
     for &p in &order {
         let mut tries = 0u64;
+        let half_length = 0.5 * lengths[p];
         loop {
             attempts += 1;
             tries += 1;
             if attempts > max_attempts || tries > MAX_TRIES_PER_PARTICLE {
                 return Err(Error::Preparation(format!(
                     "random insertion placed only {} of {n} particles; lower phi_insert",
-                    pos.len()
+                    placed.len()
                 )));
             }
             if attempts % 10_000 == 0 && stop() {
@@ -233,51 +249,67 @@ fn insert_random(
             );
             let q = random_quaternion(rng);
             let u = axis_of(&q);
-            let overlaps = |k: usize| {
-                let o = placed[k];
-                let (d, _) = bx.minimum_image(&(r - pos[o]));
-                let cut = 0.5 * (diameters[p] + diameters[k]);
-                distance_segment_segment_rel(&d, &u, 0.5 * lengths[p], &axes[o], 0.5 * lengths[k])
-                    < cut
+            let overlaps = |o: &Placed| {
+                let (d, _) = bx.minimum_image(&(r - o.position));
+                let cut = 0.5 * (diameters[p] + o.diameter);
+                // The spines are at least |d| - h_p - h_o apart: centres farther apart than
+                // that bound (by a margin far above the rounding of the full test) cannot
+                // overlap, whatever the axes, and the full test would say so too.
+                let bound = half_length + o.half_length + cut;
+                if d.norm_squared() > bound * bound * (1.0 + 1e-9) {
+                    return false;
+                }
+                distance_segment_segment_rel(&d, &u, half_length, &o.axis, o.half_length) < cut
             };
-            let mut hit = false;
-            if brute {
-                hit = order
-                    .iter()
-                    .take_while(|&&k| placed[k] != usize::MAX)
-                    .any(|&k| overlaps(k));
+            let hit = if brute {
+                placed.iter().any(overlaps)
             } else {
                 let c = cell(&r);
+                let mut hit = false;
                 'search: for dx in [g - 1, 0, 1] {
                     for dy in [g - 1, 0, 1] {
                         for dz in [g - 1, 0, 1] {
                             let idx =
                                 (((c[0] + dx) % g) * g + (c[1] + dy) % g) * g + (c[2] + dz) % g;
-                            if grid[idx].iter().any(|&k| overlaps(k as usize)) {
-                                hit = true;
-                                break 'search;
+                            let mut k = head[idx];
+                            while k != NO_PLACED {
+                                let o = &placed[k as usize];
+                                if overlaps(o) {
+                                    hit = true;
+                                    break 'search;
+                                }
+                                k = o.next;
                             }
                         }
                     }
                 }
-            }
+                hit
+            };
             if !hit {
-                placed[p] = pos.len();
+                slot[p] = placed.len();
+                let mut next = NO_PLACED;
                 if !brute {
                     let c = cell(&r);
-                    grid[(c[0] * g + c[1]) * g + c[2]].push(p as u32);
+                    let h = &mut head[(c[0] * g + c[1]) * g + c[2]];
+                    next = *h;
+                    *h = placed.len() as u32;
                 }
-                pos.push(r);
-                axes.push(u);
+                placed.push(Placed {
+                    position: r,
+                    axis: u,
+                    half_length,
+                    diameter: diameters[p],
+                    next,
+                });
                 quats.push(q);
                 break;
             }
         }
     }
-    let positions = (0..n).map(|p| pos[placed[p]].into()).collect();
+    let positions = (0..n).map(|p| placed[slot[p]].position.into()).collect();
     let quaternions = (0..n)
         .map(|p| {
-            let q = quats[placed[p]];
+            let q = quats[slot[p]];
             [q.w, q.i, q.j, q.k]
         })
         .collect();
@@ -476,4 +508,65 @@ pub fn prepare_random_until(
     let state = sim.state().at_rest();
     let bx = LeesEdwardsBox::new(sim.domain().lengths(), 0.0)?;
     Ok((state, bx))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Random sequential addition written plainly: the same draws, every placed particle
+    /// tested by the full distance, in insertion order; no grid, no bound.
+    fn insert_plainly(diameters: &[f64], lengths: &[f64], l: f64, rng: &mut impl Rng) -> (Vec<[f64; 3]>, Vec<[f64; 4]>) {
+        let n = diameters.len();
+        let bx = LeesEdwardsBox::new([l; 3], 0.0).unwrap();
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by(|&a, &b| diameters[b].total_cmp(&diameters[a]));
+        let mut pos = vec![[0.0; 3]; n];
+        let mut quat = vec![[0.0; 4]; n];
+        let mut done: Vec<(usize, Vector3<f64>, Vector3<f64>)> = Vec::new();
+        for &p in &order {
+            loop {
+                let r = Vector3::new(rng.random::<f64>() * l, rng.random::<f64>() * l, rng.random::<f64>() * l);
+                let q = random_quaternion(rng);
+                let u = axis_of(&q);
+                let hit = done.iter().any(|(k, rk, uk)| {
+                    let (d, _) = bx.minimum_image(&(r - rk));
+                    distance_segment_segment_rel(&d, &u, 0.5 * lengths[p], uk, 0.5 * lengths[*k]) < 0.5 * (diameters[p] + diameters[*k])
+                });
+                if !hit {
+                    done.push((p, r, u));
+                    pos[p] = r.into();
+                    quat[p] = [q.w, q.i, q.j, q.k];
+                    break;
+                }
+            }
+        }
+        (pos, quat)
+    }
+
+    /// The grid insertion (cells of chained particles, the centre-distance bound) places every
+    /// particle where the plain addition with the same draws does, bit for bit, for spheres and
+    /// spherocylinders of two sizes, on a grid of several cells per axis.
+    #[test]
+    fn grid_insertion_places_what_plain_sequential_addition_places() {
+        for ar in [0.0, 1.0, 2.5] {
+            let n = 700;
+            let diameters: Vec<f64> = (0..n).map(|i| if i % 2 == 0 { 1.0 } else { 1.4 }).collect();
+            let lengths: Vec<f64> = diameters.iter().map(|d| ar * d).collect();
+            let volume: f64 = diameters
+                .iter()
+                .zip(&lengths)
+                .map(|(d, len)| PI * d * d * (len / 4.0 + d / 6.0))
+                .sum();
+            let l = (volume / 0.3).cbrt();
+            let reach = 1.4 * ar + 1.4;
+            assert!(crate::neighbor::cell_dims([l; 3], reach, n)[0] >= 3, "AR {ar}: the grid path is not taken");
+            let mut a = ChaCha8Rng::seed_from_u64(11);
+            let (pos, quat) = insert_random(&diameters, &lengths, l, &mut a, &|| false).unwrap();
+            let mut b = ChaCha8Rng::seed_from_u64(11);
+            let (pos_plain, quat_plain) = insert_plainly(&diameters, &lengths, l, &mut b);
+            assert_eq!(pos, pos_plain, "AR {ar}: positions");
+            assert_eq!(quat, quat_plain, "AR {ar}: orientations");
+        }
+    }
 }
