@@ -264,11 +264,11 @@ fn blocks_of<'a>(
         let (t, t_rest) = std::mem::take(&mut torque).split_at_mut(end - first);
         let (h, h_rest) = std::mem::take(&mut history).split_at_mut(k1 - k0);
         let (was, was_rest) = std::mem::take(&mut touched).split_at_mut(k1 - k0);
-        touched = was_rest;
         let (g, g_rest) = std::mem::take(&mut touching).split_at_mut(k1 - k0);
         let (q, q_rest) = std::mem::take(&mut params).split_at_mut(k1 - k0);
         let (x, x_rest) = std::mem::take(&mut cross).split_at_mut((c1 - c0) as usize);
-        (force, torque, history, touching, params, cross) = (f_rest, t_rest, h_rest, g_rest, q_rest, x_rest);
+        (force, torque, history, touched, touching, params, cross) =
+            (f_rest, t_rest, h_rest, was_rest, g_rest, q_rest, x_rest);
         out.push(Block {
             first,
             end,
@@ -662,7 +662,7 @@ where
         law,
         prefetch: prefetch_ahead,
     } = *input;
-    let count = geometry_pass::<W, SPHERES>(bx, packed, owner, partner, history, touched, touching, params, prefetch_ahead);
+    let count = geometry_pass::<W, SPHERES>(input, owner, partner, history, touched, touching, params);
     emit.expect(count);
     let jump = bx.velocity_jump();
     let mut start = 0;
@@ -739,16 +739,20 @@ where
 /// points.
 #[inline(always)]
 fn geometry_pass<const W: usize, const SPHERES: bool>(
-    bx: &LeesEdwardsBox,
-    packed: &[PackedGeometry],
+    input: &PassInput,
     owner: &[u32],
     partner: &[u32],
     history: &mut [Vector3<f64>],
     touched: &mut [u8],
     touching: &mut [u32],
     params: &mut [(f64, f64)],
-    prefetch_ahead: bool,
 ) -> usize {
+    let PassInput {
+        bx,
+        packed,
+        prefetch: prefetch_ahead,
+        ..
+    } = *input;
     let mut count = 0;
     let n = owner.len();
     let mut start = 0;
@@ -790,7 +794,7 @@ fn geometry_pass<const W: usize, const SPHERES: bool>(
             }
             let t = touch.0[l];
             count += t as usize;
-            // Contacts open rarely: a branch that is almost never taken.
+            // A contact ends rarely: a branch that is almost never taken.
             if touched[k] != 0 && !t {
                 history[k] = Vector3::zeros();
             }
