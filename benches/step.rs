@@ -52,6 +52,12 @@ fn report(name: &str, sim: &mut Simulation) {
         o.shear_stress(),
         sim.memory_bytes() as f64 / n as f64
     );
+    let parts: Vec<String> = sim
+        .memory_parts()
+        .iter()
+        .map(|(part, b)| format!("{part} {:.0}", *b as f64 / n as f64))
+        .collect();
+    println!("  bytes per particle by part: {}", parts.join(", "));
 }
 
 fn bench_step(c: &mut Criterion) {

@@ -81,6 +81,12 @@ fn main() {
     }
     eprintln!("state digest {digest:016x}");
     eprintln!("{:.0} bytes per particle", sim.memory_bytes() as f64 / n);
+    let parts: Vec<String> = sim
+        .memory_parts()
+        .iter()
+        .map(|(name, b)| format!("{name} {:.0}", *b as f64 / n))
+        .collect();
+    eprintln!("  by part (after recording a step): {}", parts.join(", "));
     eprintln!(
         "{:.3e} particle-steps/s, {} builds in {steps} steps, {} contacts, {} pairs, sigma {:e}",
         n * steps as f64 / dt,

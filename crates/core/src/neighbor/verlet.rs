@@ -394,15 +394,25 @@ impl NeighborList {
 
     /// Bytes held by the list's arrays.
     pub fn memory_bytes(&self) -> usize {
+        self.memory_parts().iter().sum()
+    }
+
+    /// [`NeighborList::memory_bytes`] in three parts: the per-pair arrays (owner, partner,
+    /// history, touched flag, cross slot), the per-particle rebuild reference (displacement
+    /// and axis since the build), and the run and cross-pair bookkeeping.
+    pub fn memory_parts(&self) -> [usize; 3] {
         use std::mem::size_of;
-        self.owner.capacity() * 4
-            + self.partner.capacity() * 4
-            + self.history.capacity() * size_of::<Vector3<f64>>()
-            + self.touched.capacity()
-            + (self.run_start.capacity() + self.cross_start.capacity()) * 4
-            + (self.cross_slot.capacity() + self.cross_pairs.capacity()) * 4
-            + (self.block_cross.capacity() + self.cross_particles.capacity()) * 4
-            + (self.displacement.capacity() + self.reference_axis.capacity())
-                * size_of::<Vector3<f64>>()
+        [
+            self.owner.capacity() * 4
+                + self.partner.capacity() * 4
+                + self.history.capacity() * size_of::<Vector3<f64>>()
+                + self.touched.capacity()
+                + self.cross_slot.capacity() * 4,
+            (self.displacement.capacity() + self.reference_axis.capacity())
+                * size_of::<Vector3<f64>>(),
+            (self.run_start.capacity() + self.cross_start.capacity()) * 4
+                + (self.cross_pairs.capacity() + self.block_cross.capacity()) * 4
+                + self.cross_particles.capacity() * 4,
+        ]
     }
 }

@@ -93,9 +93,6 @@ impl Simulation {
         self.packed_fresh = false;
         let n = self.state.len();
         self.neighbors.ensure_incidence(n, FORCE_BLOCK);
-        let npairs = self.neighbors.owner.len();
-        self.touching.resize(npairs, 0);
-        self.touching_params.resize(npairs, (0.0, 0.0));
         self.cross_out
             .resize(self.neighbors.cross_count(), PartnerTerm::default());
         if record {
@@ -128,8 +125,6 @@ impl Simulation {
             nl,
             &mut s.force,
             &mut s.torque,
-            &mut self.touching,
-            &mut self.touching_params,
             &mut self.cross_out,
         );
         // A system of one block has no cross pairs: its pass does not test for them.
@@ -223,15 +218,43 @@ impl<'a> PairSums<'a> {
     }
 }
 
-/// One block of the force pass: its particles' sums, its owners' pairs with their histories
-/// and scratch, and its cross pairs' slots.
+/// The scratch of a block's pass: the touching pairs' indices within the run and (unless
+/// spheres) their spine parameters. One per thread, reused by every block the thread runs and
+/// sized to the longest run it met (a block's pairs: about 100 KB at AR = 2), instead of
+/// 20 bytes per listed pair of the whole system: less memory, and at large N what the
+/// geometry pass writes and the law reads stays in the core's cache.
+#[derive(Default)]
+struct PassScratch {
+    touching: Vec<u32>,
+    params: Vec<(f64, f64)>,
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<PassScratch> = std::cell::RefCell::default();
+}
+
+/// Bytes of the force pass's scratch that one thread holds for the blocks of `nl` (its
+/// incidence built): the longest block's run of pairs, 4 bytes each and 16 more unless
+/// `spheres` (see [`PassScratch`]).
+pub(super) fn scratch_bytes(nl: &NeighborList, spheres: bool) -> usize {
+    let n = nl.run_start.len().saturating_sub(1);
+    let longest = (0..n.div_ceil(nl.block.max(1)))
+        .map(|b| nl.run_start[((b + 1) * nl.block).min(n)] - nl.run_start[b * nl.block])
+        .max()
+        .unwrap_or(0) as usize;
+    let per_pair = std::mem::size_of::<u32>() + if spheres { 0 } else { std::mem::size_of::<(f64, f64)>() };
+    longest * per_pair
+}
+
+/// One block of the force pass: its particles' sums, its owners' pairs with their histories,
+/// and its cross pairs' slots.
 struct Block<'a> {
     /// The block's first particle and one past its last.
     first: usize,
     end: usize,
     force: &'a mut [Vector3<f64>],
     torque: &'a mut [Vector3<f64>],
-    pairs: PairSlice<'a>,
+    pairs: PairRun<'a>,
     cross_slot: &'a [u32],
     /// The cross terms of the block's pairs, from slot `cross_base`.
     cross: &'a mut [PartnerTerm],
@@ -239,13 +262,11 @@ struct Block<'a> {
 }
 
 /// The blocks of `nl` (its incidence built) over the particles' `force` and `torque` and the
-/// pass's scratch, in block order.
+/// cross terms, in block order.
 fn blocks_of<'a>(
     nl: &'a mut NeighborList,
     mut force: &'a mut [Vector3<f64>],
     mut torque: &'a mut [Vector3<f64>],
-    mut touching: &'a mut [u32],
-    mut params: &'a mut [(f64, f64)],
     mut cross: &'a mut [PartnerTerm],
 ) -> Vec<Block<'a>> {
     let n = force.len();
@@ -264,23 +285,18 @@ fn blocks_of<'a>(
         let (t, t_rest) = std::mem::take(&mut torque).split_at_mut(end - first);
         let (h, h_rest) = std::mem::take(&mut history).split_at_mut(k1 - k0);
         let (was, was_rest) = std::mem::take(&mut touched).split_at_mut(k1 - k0);
-        let (g, g_rest) = std::mem::take(&mut touching).split_at_mut(k1 - k0);
-        let (q, q_rest) = std::mem::take(&mut params).split_at_mut(k1 - k0);
         let (x, x_rest) = std::mem::take(&mut cross).split_at_mut((c1 - c0) as usize);
-        (force, torque, history, touched, touching, params, cross) =
-            (f_rest, t_rest, h_rest, was_rest, g_rest, q_rest, x_rest);
+        (force, torque, history, touched, cross) = (f_rest, t_rest, h_rest, was_rest, x_rest);
         out.push(Block {
             first,
             end,
             force: f,
             torque: t,
-            pairs: PairSlice {
+            pairs: PairRun {
                 owner: &owner[k0..k1],
                 partner: &partner[k0..k1],
                 history: h,
                 touched: was,
-                touching: g,
-                params: q,
             },
             cross_slot: &cross_slot[k0..k1],
             cross: x,
@@ -330,7 +346,22 @@ impl Block<'_> {
             held_force: Vector3::zeros(),
             held_torque: Vector3::zeros(),
         };
-        dispatch_pass::<SPHERES, _>(simd, input, pairs, sink(sums));
+        let len = pairs.owner.len();
+        SCRATCH.with_borrow_mut(|scratch| {
+            scratch.touching.resize(len, 0);
+            if !SPHERES {
+                scratch.params.resize(len, (0.0, 0.0));
+            }
+            let pairs = PairSlice {
+                owner: pairs.owner,
+                partner: pairs.partner,
+                history: pairs.history,
+                touched: pairs.touched,
+                touching: &mut scratch.touching[..len],
+                params: if SPHERES { &mut [] } else { &mut scratch.params[..len] },
+            };
+            dispatch_pass::<SPHERES, _>(simd, input, pairs, sink(sums));
+        });
     }
 }
 
@@ -359,7 +390,17 @@ struct PassInput<'a> {
     prefetch: bool,
 }
 
-/// A run of listed pairs (one block's) with their histories and the scratch of the pass: `touching` and `params` at least as long as the run.
+/// A run of listed pairs (one block's) with their histories.
+struct PairRun<'a> {
+    owner: &'a [u32],
+    partner: &'a [u32],
+    history: &'a mut [Vector3<f64>],
+    /// [`NeighborList::touched`] of the run.
+    touched: &'a mut [u8],
+}
+
+/// A [`PairRun`] with the scratch of its pass: `touching` as long as the run, and `params`
+/// too unless spheres (empty for them).
 struct PairSlice<'a> {
     owner: &'a [u32],
     partner: &'a [u32],

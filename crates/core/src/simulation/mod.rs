@@ -59,10 +59,6 @@ pub struct Simulation {
     /// Factor on every velocity, angular momentum and angular velocity at the end of each step
     /// (1: none), see [`Simulation::set_velocity_damping`].
     velocity_damping: f64,
-    /// Touching pairs of the force pass, per block: pair index within the block's pairs.
-    touching: Vec<u32>,
-    /// Their spine parameters (not filled for spheres).
-    touching_params: Vec<(f64, f64)>,
     /// Positions, axes and sizes packed for the geometry pass.
     packed: Vec<PackedGeometry>,
     /// Whether every spine has zero length (AR = 0).
@@ -141,8 +137,6 @@ impl Simulation {
             cross_out: Vec::new(),
             pending_scale: [1.0; 3],
             velocity_damping: 1.0,
-            touching: Vec::new(),
-            touching_params: Vec::new(),
             packed: Vec::new(),
             spheres: state_is_spheres,
             simd: SimdPath::default_for(state_is_spheres),
@@ -189,8 +183,6 @@ impl Simulation {
             cross_out: Vec::new(),
             pending_scale,
             velocity_damping: 1.0,
-            touching: Vec::new(),
-            touching_params: Vec::new(),
             packed: Vec::new(),
             spheres,
             simd: SimdPath::default_for(spheres),
@@ -585,19 +577,37 @@ impl Simulation {
         self.state.particle_volume() / self.domain.volume()
     }
 
-    /// Bytes held per particle by the state, the neighbour list and the work buffers.
+    /// Bytes held by the state, the neighbour list and the work buffers: the sum of
+    /// [`Simulation::memory_parts`].
     pub fn memory_bytes(&self) -> usize {
+        self.memory_parts().iter().map(|&(_, b)| b).sum()
+    }
+
+    /// [`Simulation::memory_bytes`] by part, in bytes (allocated capacity): the particle
+    /// state, the packed copy of the force passes, the neighbour list's pairs (indices,
+    /// histories, touched flags), its per-particle rebuild reference, its block and cross
+    /// bookkeeping, the cross terms, the contact record of the last recorded step, the
+    /// engine's order, and the force pass's scratch (per thread: one block's, once per thread
+    /// of the pool).
+    pub fn memory_parts(&self) -> [(&'static str, usize); 9] {
         use std::mem::size_of;
         let s = &self.state;
         let v3 = size_of::<Vector3<f64>>();
         let per = 7 * v3 + size_of::<nalgebra::Quaternion<f64>>() + 2 * 8 + 16;
-        s.len() * per
-            + self.neighbors.memory_bytes()
-            + self.cross_out.capacity() * size_of::<PartnerTerm>()
-            + self.touching.capacity() * size_of::<u32>()
-            + self.touching_params.capacity() * size_of::<(f64, f64)>()
-            + self.packed.capacity() * size_of::<PackedGeometry>()
-            + self.contacts.capacity() * size_of::<Contact>()
-            + (self.order.capacity() + self.from_user.capacity()) * size_of::<u32>()
+        let [pairs, reference, bookkeeping] = self.neighbors.memory_parts();
+        [
+            ("state", s.len() * per),
+            ("packed", self.packed.capacity() * size_of::<PackedGeometry>()),
+            ("list pairs", pairs),
+            ("list reference", reference),
+            ("list bookkeeping", bookkeeping),
+            ("cross terms", self.cross_out.capacity() * size_of::<PartnerTerm>()),
+            ("contacts", self.contacts.capacity() * size_of::<Contact>()),
+            ("order", (self.order.capacity() + self.from_user.capacity()) * size_of::<u32>()),
+            (
+                "scratch",
+                forces::scratch_bytes(&self.neighbors, self.spheres) * rayon::current_num_threads(),
+            ),
+        ]
     }
 }

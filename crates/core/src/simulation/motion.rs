@@ -55,13 +55,24 @@ impl Simulation {
             diameter: &s.diameter,
             reference_axis: &nl.reference_axis,
         };
+        let merge = |a: (f64, bool), b: (f64, bool)| (a.0.max(b.0), a.1 | b.1);
         self.rebuild_probe = if serial {
-            all.run(&step)
+            // Chunk by chunk here too: each loop of a chunk then re-reads what the one before
+            // wrote from the cache, where one pass over a large system would stream every
+            // array from memory once per loop (the same arithmetic per particle, and the
+            // largest of the chunks' largest displacements is the largest: the same bits).
+            let (mut rest, mut probe) = (all, (0.0, false));
+            while rest.position.len() > DRIFT_CHUNK {
+                let (chunk, after) = rest.split_at(DRIFT_CHUNK);
+                probe = merge(probe, chunk.run(&step));
+                rest = after;
+            }
+            merge(probe, rest.run(&step))
         } else {
             all.split(DRIFT_CHUNK)
                 .into_par_iter()
                 .map(|c| c.run(&step))
-                .reduce(|| (0.0, false), |a, b| (a.0.max(b.0), a.1 | b.1))
+                .reduce(|| (0.0, false), merge)
         };
         self.packed_fresh = true;
         self.sums_pending = false;
@@ -354,8 +365,14 @@ impl<'a> DriftChunk<'a> {
             );
             if track {
                 let e2 = NeighborList::end_displacement2_of(&self.displacement[i], u, &self.reference_axis[i], l);
-                bad |= !e2.is_finite();
-                max_e2 = max_e2.max(e2);
+                // A squared length is +0 or more, or NaN: one comparison each for "not
+                // finite" and for the largest (a NaN never replaces it), where `is_finite`
+                // and `f64::max` take three instructions on the chain from one particle to
+                // the next. The same value as `f64::max`.
+                bad |= !(e2 < f64::INFINITY);
+                if e2 > max_e2 {
+                    max_e2 = e2;
+                }
             }
         }
         (max_e2, bad)
