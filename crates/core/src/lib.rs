@@ -19,6 +19,7 @@
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
 
+mod buffers;
 pub mod contact;
 pub mod domain;
 pub mod error;

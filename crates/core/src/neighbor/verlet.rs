@@ -4,6 +4,7 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 
 use super::cell_list::CellList;
+use crate::buffers::resize_snug;
 use crate::domain::LeesEdwardsBox;
 use crate::geometry::distance_segment_segment_rel;
 use crate::state::ParticleState;
@@ -325,14 +326,14 @@ impl NeighborList {
         debug_assert!(block > 0);
         let npairs = self.owner.len();
         self.touched.clear();
-        self.touched.resize(npairs, 1);
+        resize_snug(&mut self.touched, npairs, 1);
         self.block = block;
         self.run_start.clear();
         self.run_start.resize(n + 1, 0);
         self.cross_start.clear();
         self.cross_start.resize(n + 1, 0);
         self.cross_slot.clear();
-        self.cross_slot.resize(npairs, NO_CROSS_SLOT);
+        resize_snug(&mut self.cross_slot, npairs, NO_CROSS_SLOT);
         let blocks = n.div_ceil(block);
         self.block_cross.clear();
         self.block_cross.resize(blocks + 1, 0);
@@ -360,7 +361,7 @@ impl NeighborList {
         }
         let mut fill = self.cross_start.clone();
         self.cross_pairs.clear();
-        self.cross_pairs.resize(slots as usize, 0);
+        resize_snug(&mut self.cross_pairs, slots as usize, 0);
         for k in 0..npairs {
             let c = self.cross_slot[k];
             if c != NO_CROSS_SLOT {

@@ -93,8 +93,7 @@ impl Simulation {
         self.packed_fresh = false;
         let n = self.state.len();
         self.neighbors.ensure_incidence(n, FORCE_BLOCK);
-        self.cross_out
-            .resize(self.neighbors.cross_count(), PartnerTerm::default());
+        crate::buffers::resize_snug(&mut self.cross_out, self.neighbors.cross_count(), PartnerTerm::default());
         if record {
             self.contacts.clear();
         }
