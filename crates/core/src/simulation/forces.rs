@@ -10,7 +10,8 @@ use crate::simd::{LANES_AVX2, LANES_AVX512, LANES_BASELINE, SimdPath};
 /// What the force passes need of one particle, in four rows of four values, each row one
 /// 32-byte load: [`ROW_POSITION`] the position and the radius, [`ROW_AXIS`] the spine axis and
 /// the half-length (the geometry pass reads these two, one cache line), [`ROW_VELOCITY`] the
-/// velocity and [`ROW_SPIN`] the angular velocity (each with a zero), which the law reads too.
+/// velocity and the radius again, and [`ROW_SPIN`] the angular velocity (with a zero): the law
+/// reads the last three (it takes the branch vector from the geometry pass, not positions).
 /// The passes gather a row of `W` particles and transpose it into lanes ([`gather_row`]).
 #[derive(Debug, Clone, Copy, Default)]
 #[repr(C, align(64))]
@@ -22,7 +23,7 @@ pub(super) struct PackedGeometry {
 const ROW_POSITION: usize = 0;
 /// The row with the spine axis (and the half-length `L/2`).
 const ROW_AXIS: usize = 1;
-/// The row with the velocity.
+/// The row with the velocity (and the radius `D/2`, for the law).
 const ROW_VELOCITY: usize = 2;
 /// The row with the angular velocity (space frame).
 const ROW_SPIN: usize = 3;
@@ -43,7 +44,7 @@ impl PackedGeometry {
         let row = |v: &Vector3<f64>, c: f64| [v.x, v.y, v.z, c];
         self.rows[ROW_POSITION] = row(position, 0.5 * diameter);
         self.rows[ROW_AXIS] = row(axis, 0.5 * length);
-        self.rows[ROW_VELOCITY] = row(velocity, 0.0);
+        self.rows[ROW_VELOCITY] = row(velocity, 0.5 * diameter);
         self.rows[ROW_SPIN] = row(angular_velocity, 0.0);
     }
 
@@ -217,15 +218,20 @@ impl<'a> PairSums<'a> {
     }
 }
 
-/// The scratch of a block's pass: the touching pairs' indices within the run and (unless
-/// spheres) their spine parameters. One per thread, reused by every block the thread runs and
-/// sized to the longest run it met (a block's pairs: about 100 KB at AR = 2), instead of
-/// 20 bytes per listed pair of the whole system: less memory, and at large N what the
-/// geometry pass writes and the law reads stays in the core's cache.
+/// The scratch of a block's pass: the touching pairs' indices within the run, their
+/// minimum-image branch vectors with the y image (-1, 0, 1: the Lees-Edwards velocity jump)
+/// and, unless spheres, their spine parameters, which the geometry pass writes and the law
+/// reads (so the law neither gathers the positions nor redoes the minimum image: 1.01-1.06x
+/// the N = 1000 rate at AR = 0, level at AR = 1 and 2, the same bits). One per thread, reused by every block the thread runs and
+/// sized to the longest run it met (a block's pairs: about 230 KB at AR = 2, of which the
+/// pass uses the touching pairs' part), instead of per listed pair of the whole system: less
+/// memory, and at large N what the geometry pass writes and the law reads stays in the
+/// core's cache.
 #[derive(Default)]
 struct PassScratch {
     touching: Vec<u32>,
     params: Vec<(f64, f64)>,
+    branch: Vec<[f64; 4]>,
 }
 
 thread_local! {
@@ -233,7 +239,7 @@ thread_local! {
 }
 
 /// Bytes of the force pass's scratch that one thread holds for the blocks of `nl` (its
-/// incidence built): the longest block's run of pairs, 4 bytes each and 16 more unless
+/// incidence built): the longest block's run of pairs, 36 bytes each and 16 more unless
 /// `spheres` (see [`PassScratch`]).
 pub(super) fn scratch_bytes(nl: &NeighborList, spheres: bool) -> usize {
     let n = nl.run_start.len().saturating_sub(1);
@@ -241,7 +247,9 @@ pub(super) fn scratch_bytes(nl: &NeighborList, spheres: bool) -> usize {
         .map(|b| nl.run_start[((b + 1) * nl.block).min(n)] - nl.run_start[b * nl.block])
         .max()
         .unwrap_or(0) as usize;
-    let per_pair = std::mem::size_of::<u32>() + if spheres { 0 } else { std::mem::size_of::<(f64, f64)>() };
+    let per_pair = std::mem::size_of::<u32>()
+        + std::mem::size_of::<[f64; 4]>()
+        + if spheres { 0 } else { std::mem::size_of::<(f64, f64)>() };
     longest * per_pair
 }
 
@@ -348,6 +356,7 @@ impl Block<'_> {
         let len = pairs.owner.len();
         SCRATCH.with_borrow_mut(|scratch| {
             scratch.touching.resize(len, 0);
+            scratch.branch.resize(len, [0.0; 4]);
             if !SPHERES {
                 scratch.params.resize(len, (0.0, 0.0));
             }
@@ -357,6 +366,7 @@ impl Block<'_> {
                 history: pairs.history,
                 touched: pairs.touched,
                 touching: &mut scratch.touching[..len],
+                branch: &mut scratch.branch[..len],
                 params: if SPHERES { &mut [] } else { &mut scratch.params[..len] },
             };
             dispatch_pass::<SPHERES, _>(simd, input, pairs, sink(sums));
@@ -398,8 +408,8 @@ struct PairRun<'a> {
     touched: &'a mut [u8],
 }
 
-/// A [`PairRun`] with the scratch of its pass: `touching` as long as the run, and `params`
-/// too unless spheres (empty for them).
+/// A [`PairRun`] with the scratch of its pass: `touching` and `branch` as long as the run,
+/// and `params` too unless spheres (empty for them).
 struct PairSlice<'a> {
     owner: &'a [u32],
     partner: &'a [u32],
@@ -407,6 +417,7 @@ struct PairSlice<'a> {
     /// [`NeighborList::touched`] of the run.
     touched: &'a mut [u8],
     touching: &'a mut [u32],
+    branch: &'a mut [[f64; 4]],
     params: &'a mut [(f64, f64)],
 }
 
@@ -551,19 +562,26 @@ impl PairSink for Recording<'_, '_> {
 #[inline(always)]
 #[allow(unsafe_code)]
 fn gather_row<const W: usize>(packed: &[PackedGeometry], idx: &[usize; W], row: usize) -> (V3<W>, F<W>) {
+    transpose_rows(std::array::from_fn(|l| &packed[idx[l]].rows[row]))
+}
+
+/// `W` rows of four values in lanes: the first three as a vector, the fourth.
+#[inline(always)]
+#[allow(unsafe_code)]
+fn transpose_rows<const W: usize>(rows: [&[f64; 4]; W]) -> (V3<W>, F<W>) {
     #[cfg(target_arch = "x86_64")]
     if W == LANES_AVX2 {
         // SAFETY: four lanes are the AVX2 path's width, and a `Simulation` takes that path only
         // where its CPU runs AVX2 (`SimdPath::is_available`).
-        return unsafe { gather_row_avx(packed, idx, row) };
+        return unsafe { transpose_rows_avx(rows) };
     }
-    gather_row_portable(packed, idx, row)
+    transpose_rows_portable(rows)
 }
 
 /// [`gather_row`] for any width, as the compiler makes of it.
 #[inline(always)]
-fn gather_row_portable<const W: usize>(packed: &[PackedGeometry], idx: &[usize; W], row: usize) -> (V3<W>, F<W>) {
-    let r: [[f64; 4]; W] = std::array::from_fn(|l| packed[idx[l]].rows[row]);
+fn transpose_rows_portable<const W: usize>(rows: [&[f64; 4]; W]) -> (V3<W>, F<W>) {
+    let r: [[f64; 4]; W] = std::array::from_fn(|l| *rows[l]);
     let column = |c: usize| F(std::array::from_fn(|l| r[l][c]));
     (
         V3 {
@@ -580,10 +598,9 @@ fn gather_row_portable<const W: usize>(packed: &[PackedGeometry], idx: &[usize; 
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 #[allow(unsafe_code)]
-unsafe fn gather_row_avx<const W: usize>(packed: &[PackedGeometry], idx: &[usize; W], row: usize) -> (V3<W>, F<W>) {
+unsafe fn transpose_rows_avx<const W: usize>(rows: [&[f64; 4]; W]) -> (V3<W>, F<W>) {
     use std::arch::x86_64::*;
     assert!(W == 4);
-    let rows: [&[f64; 4]; W] = std::array::from_fn(|l| &packed[idx[l]].rows[row]);
     // SAFETY (every block below): the caller runs on a CPU with AVX; the loads read within a
     // row of four, the stores write four values into an array of W = 4.
     let half = |l: usize, h: usize| unsafe { _mm_loadu_pd(rows[l].as_ptr().add(2 * h)) };
@@ -694,6 +711,7 @@ where
         history,
         touched,
         touching,
+        branch,
         params,
     } = pairs;
     let PassInput {
@@ -702,7 +720,7 @@ where
         law,
         prefetch: prefetch_ahead,
     } = *input;
-    let count = geometry_pass::<W, SPHERES>(input, owner, partner, history, touched, touching, params);
+    let count = geometry_pass::<W, SPHERES>(input, owner, partner, history, touched, touching, branch, params);
     emit.expect(count);
     let jump = bx.velocity_jump();
     let mut start = 0;
@@ -724,14 +742,15 @@ where
             y: F(std::array::from_fn(|l| history[ka[l]].y)),
             z: F(std::array::from_fn(|l| history[ka[l]].z)),
         };
-        let (r_i, rad_i) = gather_row(packed, &ia, ROW_POSITION);
-        let (r_j, rad_j) = gather_row(packed, &ja, ROW_POSITION);
+        let (d, shift) = transpose_rows::<W>(std::array::from_fn(|l| &branch[start + l.min(m - 1)]));
         let (u_i, h_i) = gather_row(packed, &ia, ROW_AXIS);
         let (u_j, h_j) = gather_row(packed, &ja, ROW_AXIS);
-        let mut dv = gather_row(packed, &ia, ROW_VELOCITY).0 - gather_row(packed, &ja, ROW_VELOCITY).0;
+        let (v_i, rad_i) = gather_row(packed, &ia, ROW_VELOCITY);
+        let (v_j, rad_j) = gather_row(packed, &ja, ROW_VELOCITY);
+        let mut dv = v_i - v_j;
         let z = F::splat(0.0);
         let mut p = PairLanes::<W> {
-            branch: r_i - r_j,
+            branch: d,
             dv: V3::zeros(),
             u_i,
             u_j,
@@ -744,7 +763,6 @@ where
             s: if SPHERES { z } else { F(std::array::from_fn(|l| params[start + l.min(m - 1)].0)) },
             t: if SPHERES { z } else { F(std::array::from_fn(|l| params[start + l.min(m - 1)].1)) },
         };
-        let shift = bx.minimum_image_lanes::<W>(&mut p.branch);
         // The velocity of j's image: the Lees-Edwards jump along x.
         dv.x = dv.x - shift * jump;
         p.dv = dv;
@@ -773,8 +791,8 @@ where
 }
 
 /// The geometry of every pair of a run of the list, `W` at a time: writes the indices (within
-/// the run) of the touching pairs to `touching` and, unless spheres, their spine parameters to
-/// `params`; clears the history of those that no longer touch (by `touched`, which it updates:
+/// the run) of the touching pairs to `touching`, their branch vectors and y images to
+/// `branch` and, unless spheres, their spine parameters to `params`; clears the history of those that no longer touch (by `touched`, which it updates:
 /// the others' histories are zero already). Returns how many touch. Spheres skip the closest
 /// points.
 #[inline(always)]
@@ -785,6 +803,7 @@ fn geometry_pass<const W: usize, const SPHERES: bool>(
     history: &mut [Vector3<f64>],
     touched: &mut [u8],
     touching: &mut [u32],
+    branch: &mut [[f64; 4]],
     params: &mut [(f64, f64)],
 ) -> usize {
     let PassInput {
@@ -818,7 +837,7 @@ fn geometry_pass<const W: usize, const SPHERES: bool>(
             let (u2, h2) = gather_row(packed, &ja, ROW_AXIS);
             (u1, u2, h1, h2)
         };
-        bx.minimum_image_lanes::<W>(&mut d);
+        let shift = bx.minimum_image_lanes::<W>(&mut d);
         let (sp, tp) = if SPHERES {
             (F::splat(0.0), F::splat(0.0))
         } else {
@@ -829,6 +848,7 @@ fn geometry_pass<const W: usize, const SPHERES: bool>(
         for l in 0..m {
             let k = start + l;
             touching[count] = k as u32;
+            branch[count] = [d.x.at(l), d.y.at(l), d.z.at(l), shift.at(l)];
             if !SPHERES {
                 params[count] = (sp.at(l), tp.at(l));
             }
@@ -900,8 +920,8 @@ mod tests {
         assert!(apart > 0 && opened > 20, "too few contacts opened ({opened}) to test the clearing");
     }
 
-    /// The AVX gather of four rows puts every value in the lane and column the portable one
-    /// does, for each row and for repeated indices (a short batch repeats its last pair).
+    /// The AVX transposition of four rows puts every value in the lane and column the portable
+    /// one does, for each row and for repeated indices (a short batch repeats its last pair).
     #[cfg(target_arch = "x86_64")]
     #[test]
     #[allow(unsafe_code)]
@@ -920,8 +940,9 @@ mod tests {
         for idx in [[0, 1, 2, 3], [8, 3, 5, 1], [4, 4, 4, 4], [2, 7, 7, 7]] {
             for row in [ROW_POSITION, ROW_AXIS, ROW_VELOCITY, ROW_SPIN] {
                 // SAFETY: the CPU runs AVX2 (checked above).
-                let (v, f) = unsafe { gather_row_avx(&packed, &idx, row) };
-                let (pv, pf) = gather_row_portable(&packed, &idx, row);
+                let rows: [&[f64; 4]; 4] = std::array::from_fn(|l| &packed[idx[l]].rows[row]);
+                let (v, f) = unsafe { transpose_rows_avx(rows) };
+                let (pv, pf) = transpose_rows_portable(rows);
                 for l in 0..4 {
                     assert_eq!(v.at(l), pv.at(l), "row {row}, lane {l} of {idx:?}");
                     assert_eq!(f.at(l), pf.at(l), "row {row}, lane {l} of {idx:?}");
