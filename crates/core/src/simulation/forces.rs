@@ -221,9 +221,9 @@ impl<'a> PairSums<'a> {
 /// The scratch of a block's pass: the touching pairs' indices within the run, their
 /// minimum-image branch vectors with the y image (-1, 0, 1: the Lees-Edwards velocity jump)
 /// and, unless spheres, their spine parameters, which the geometry pass writes and the law
-/// reads (so the law neither gathers the positions nor redoes the minimum image: 1.01-1.06x
-/// the N = 1000 rate at AR = 0, level at AR = 1 and 2, the same bits). One per thread, reused by every block the thread runs and
-/// sized to the longest run it met (a block's pairs: about 230 KB at AR = 2, of which the
+/// reads (so the law neither gathers the positions nor redoes the minimum image: 1.01-1.07x
+/// the N = 1000 rate at AR = 0, level at AR = 1 and 2, the same bits). One per thread,
+/// reused by every block the thread runs and sized to the longest run it met (a block's pairs: about 230 KB at AR = 2, of which the
 /// pass uses the touching pairs' part), instead of per listed pair of the whole system: less
 /// memory, and at large N what the geometry pass writes and the law reads stays in the
 /// core's cache.
@@ -560,7 +560,6 @@ impl PairSink for Recording<'_, '_> {
 /// value. Each particle's row is one load and the rows are transposed in registers (not stored
 /// lane by lane and reloaded, which stalls on store forwarding).
 #[inline(always)]
-#[allow(unsafe_code)]
 fn gather_row<const W: usize>(packed: &[PackedGeometry], idx: &[usize; W], row: usize) -> (V3<W>, F<W>) {
     transpose_rows(std::array::from_fn(|l| &packed[idx[l]].rows[row]))
 }
@@ -578,7 +577,7 @@ fn transpose_rows<const W: usize>(rows: [&[f64; 4]; W]) -> (V3<W>, F<W>) {
     transpose_rows_portable(rows)
 }
 
-/// [`gather_row`] for any width, as the compiler makes of it.
+/// [`transpose_rows`] for any width, as the compiler makes of it.
 #[inline(always)]
 fn transpose_rows_portable<const W: usize>(rows: [&[f64; 4]; W]) -> (V3<W>, F<W>) {
     let r: [[f64; 4]; W] = std::array::from_fn(|l| *rows[l]);
@@ -593,7 +592,7 @@ fn transpose_rows_portable<const W: usize>(rows: [&[f64; 4]; W]) -> (V3<W>, F<W>
     )
 }
 
-/// [`gather_row`] of four particles by AVX: the halves of rows 0 and 2 (1 and 3) in one
+/// [`transpose_rows`] of four rows by AVX: the halves of rows 0 and 2 (1 and 3) in one
 /// register each, then a shuffle per column. `W` must be 4.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
@@ -792,8 +791,9 @@ where
 
 /// The geometry of every pair of a run of the list, `W` at a time: writes the indices (within
 /// the run) of the touching pairs to `touching`, their branch vectors and y images to
-/// `branch` and, unless spheres, their spine parameters to `params`; clears the history of those that no longer touch (by `touched`, which it updates:
-/// the others' histories are zero already). Returns how many touch. Spheres skip the closest
+/// `branch` and, unless spheres, their spine parameters to `params`; clears the history of
+/// those that no longer touch (by `touched`, which it updates: the others' histories are zero
+/// already). Returns how many touch. Spheres skip the closest
 /// points.
 #[inline(always)]
 fn geometry_pass<const W: usize, const SPHERES: bool>(

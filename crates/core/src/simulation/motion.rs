@@ -56,20 +56,15 @@ impl Simulation {
             reference_axis: &nl.reference_axis,
         };
         let merge = |a: (f64, bool), b: (f64, bool)| (a.0.max(b.0), a.1 | b.1);
+        // Chunk by chunk on one thread too: each loop of a chunk then re-reads what the one
+        // before wrote from the cache, where one pass over a large system would stream every
+        // array from memory once per loop (the same arithmetic per particle, and the largest
+        // of the chunks' largest displacements is the largest: the same bits).
+        let chunks = all.split(DRIFT_CHUNK);
         self.rebuild_probe = if serial {
-            // Chunk by chunk here too: each loop of a chunk then re-reads what the one before
-            // wrote from the cache, where one pass over a large system would stream every
-            // array from memory once per loop (the same arithmetic per particle, and the
-            // largest of the chunks' largest displacements is the largest: the same bits).
-            let (mut rest, mut probe) = (all, (0.0, false));
-            while rest.position.len() > DRIFT_CHUNK {
-                let (chunk, after) = rest.split_at(DRIFT_CHUNK);
-                probe = merge(probe, chunk.run(&step));
-                rest = after;
-            }
-            merge(probe, rest.run(&step))
+            chunks.into_iter().map(|c| c.run(&step)).fold((0.0, false), merge)
         } else {
-            all.split(DRIFT_CHUNK)
+            chunks
                 .into_par_iter()
                 .map(|c| c.run(&step))
                 .reduce(|| (0.0, false), merge)
