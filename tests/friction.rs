@@ -133,13 +133,13 @@ fn dense_sheared_run_never_exceeds_the_coulomb_limit() {
     for _ in 0..3000 {
         sim.step_recording().unwrap();
         for c in sim.contacts().unwrap() {
-            let (ft, fnm) = (c.force.f_t.norm(), c.force.f_n.norm());
+            let (ft, fnm) = (c.f_t.norm(), c.f_n.norm());
             assert!(
                 ft <= params.mu * fnm * (1.0 + 1e-12),
                 "|f_t| = {ft} > mu |f_n| = {}",
                 params.mu * fnm
             );
-            sliding += c.force.sliding as usize;
+            sliding += c.sliding as usize;
         }
     }
     assert!(

@@ -37,8 +37,8 @@ fn prepared(aspect_ratio: f64, phi: f64, seed: u64) -> (f64, f64, Vec<u64>) {
     )
     .unwrap();
     let contacts = sim.contacts().unwrap();
-    let deepest = contacts.iter().map(|c| c.force.overlap).fold(0.0, f64::max);
-    let mean = contacts.iter().map(|c| c.force.overlap).sum::<f64>() / contacts.len().max(1) as f64;
+    let deepest = contacts.iter().map(|c| c.overlap).fold(0.0, f64::max);
+    let mean = contacts.iter().map(|c| c.overlap).sum::<f64>() / contacts.len().max(1) as f64;
     // A blow-up shows as overlaps comparable to the radius; a sound dense packing keeps them to
     // a few percent of the diameter, on average well below that.
     assert!(
@@ -176,7 +176,7 @@ fn relaxed_state_measures(
     )
     .unwrap();
     sim.step_recording().unwrap();
-    let deepest = sim.contacts().unwrap().iter().map(|c| c.force.overlap).fold(0.0, f64::max);
+    let deepest = sim.contacts().unwrap().iter().map(|c| c.overlap).fold(0.0, f64::max);
     let largest_force = sim.state().forces().iter().map(|f| f.norm()).fold(0.0, f64::max);
     let (s2, _) = s2_and_director(&nematic_tensor(state.axes()));
     (deepest, largest_force, s2)

@@ -45,7 +45,7 @@ fn trajectory(path: SimdPath, aspect_ratio: f64, mu: f64, copies: usize, threads
         assert!(o.contacts.coordination > 1.0, "a dense sheared system has contacts");
         let mut bits = state_bits(&sim);
         bits.extend(sim.contacts().unwrap().iter().flat_map(|c| {
-            [c.force.force(), c.torque_i(), c.history]
+            [c.force(), c.torque_i(), c.history]
                 .into_iter()
                 .flat_map(|v| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>())
         }));

@@ -6,7 +6,11 @@ use serde::{Deserialize, Serialize};
 use super::force_law::{ContactForce, is_side_contact};
 
 /// One contact, with `i < j`. Vectors are lab-frame; forces act on i (j receives the opposite).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+///
+/// The record keeps what the observables and the contact table read, each once: 168 bytes
+/// (the law's spine parameters are reduced to the side flags, and the three flags share one
+/// word). Lengths in `D_s`, forces in `k_n D_s`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Contact {
     /// Index of the first particle.
     pub i: u32,
@@ -14,10 +18,21 @@ pub struct Contact {
     pub j: u32,
     /// Minimum-image branch vector `d_ij = r_i - r_j`.
     pub branch: Vector3<f64>,
-    /// The force-law output.
-    pub force: ContactForce,
+    /// Unit normal from j to i.
+    pub normal: Vector3<f64>,
+    /// Lever arm `a_i = c - r_i` (the contact point relative to i's centre); j's is
+    /// `a_j = a_i + d_ij` ([`Contact::lever_j`]).
+    pub lever_i: Vector3<f64>,
+    /// Normal force on i.
+    pub f_n: Vector3<f64>,
+    /// Tangential force on i.
+    pub f_t: Vector3<f64>,
     /// Tangential history spring `xi` after this step's update.
     pub history: Vector3<f64>,
+    /// Overlap `delta > 0`.
+    pub overlap: f64,
+    /// Whether the Coulomb limit truncated the spring this step.
+    pub sliding: bool,
     /// Whether the contact lies on i's cylindrical side (otherwise on a cap).
     pub side_i: bool,
     /// Whether the contact lies on j's cylindrical side.
@@ -25,48 +40,56 @@ pub struct Contact {
 }
 
 impl Contact {
-    /// Torque on i.
-    pub fn torque_i(&self) -> Vector3<f64> {
-        self.force.torque_i()
+    /// Total force on i, `f_n + f_t`.
+    #[inline]
+    pub fn force(&self) -> Vector3<f64> {
+        self.f_n + self.f_t
     }
 
-    /// Torque on j.
+    /// Lever arm `a_j = a_i + d_ij` of j's minimum image.
+    #[inline]
+    pub fn lever_j(&self) -> Vector3<f64> {
+        self.lever_i + self.branch
+    }
+
+    /// Torque on i, `a_i x f` (the law's [`ContactForce::torque_i`]).
+    pub fn torque_i(&self) -> Vector3<f64> {
+        self.lever_i.cross(&self.force())
+    }
+
+    /// Torque on j, `a_j x (-f)` (the law's [`ContactForce::torque_j`]).
     pub fn torque_j(&self) -> Vector3<f64> {
-        self.force.torque_j(&self.branch)
+        self.lever_j().cross(&(-self.force()))
     }
 
     /// The same contact seen from j: the particles exchanged and every quantity of i's side
     /// turned to j's (the branch `d_ji = -d_ij`, the normal from i to j, the forces on j, the
     /// spring `-xi`, j's lever arm), so that forces and torques on each particle are unchanged.
     pub fn swapped(&self) -> Contact {
-        let f = &self.force;
         Contact {
             i: self.j,
             j: self.i,
             branch: -self.branch,
-            force: ContactForce {
-                s_i: f.s_j,
-                s_j: f.s_i,
-                normal: -f.normal,
-                overlap: f.overlap,
-                lever_i: f.lever_j(&self.branch),
-                f_n: -f.f_n,
-                f_t: -f.f_t,
-                sliding: f.sliding,
-            },
+            normal: -self.normal,
+            lever_i: self.lever_j(),
+            f_n: -self.f_n,
+            f_t: -self.f_t,
             history: -self.history,
+            overlap: self.overlap,
+            sliding: self.sliding,
             side_i: self.side_j,
             side_j: self.side_i,
         }
     }
 
-    /// Builds the record of a touching pair with spine half-lengths `h_i`, `h_j`.
+    /// Builds the record of a touching pair from the law's output, with spine half-lengths
+    /// `h_i`, `h_j` (for the side flags).
     #[inline]
     pub fn new(
         i: u32,
         j: u32,
         branch: Vector3<f64>,
-        force: ContactForce,
+        force: &ContactForce,
         history: Vector3<f64>,
         h_i: f64,
         h_j: f64,
@@ -75,8 +98,13 @@ impl Contact {
             i,
             j,
             branch,
-            force,
+            normal: force.normal,
+            lever_i: force.lever_i,
+            f_n: force.f_n,
+            f_t: force.f_t,
             history,
+            overlap: force.overlap,
+            sliding: force.sliding,
             side_i: is_side_contact(force.s_i, h_i),
             side_j: is_side_contact(force.s_j, h_j),
         }
@@ -143,16 +171,16 @@ pub fn contact_columns(contacts: &[Contact], positions: &[Vector3<f64>]) -> [Con
     [
         ContactColumn::Index(contacts.iter().map(|c| c.i).collect()),
         ContactColumn::Index(contacts.iter().map(|c| c.j).collect()),
-        vec(&|c| positions[c.i as usize] + c.force.lever_i),
-        vec(&|c| c.force.normal),
-        ContactColumn::Real(contacts.iter().map(|c| c.force.overlap).collect()),
-        vec(&|c| c.force.f_n),
-        vec(&|c| c.force.f_t),
+        vec(&|c| positions[c.i as usize] + c.lever_i),
+        vec(&|c| c.normal),
+        ContactColumn::Real(contacts.iter().map(|c| c.overlap).collect()),
+        vec(&|c| c.f_n),
+        vec(&|c| c.f_t),
         vec(&|c| c.history),
         vec(&|c| c.branch),
         ContactColumn::Flag(contacts.iter().map(|c| c.side_i).collect()),
         ContactColumn::Flag(contacts.iter().map(|c| c.side_j).collect()),
-        ContactColumn::Flag(contacts.iter().map(|c| c.force.sliding).collect()),
+        ContactColumn::Flag(contacts.iter().map(|c| c.sliding).collect()),
     ]
 }
 
@@ -178,6 +206,12 @@ mod tests {
         }
     }
 
+    /// The record's size is what `Simulation::memory_parts` and docs/performance.md count.
+    #[test]
+    fn a_contact_record_is_168_bytes() {
+        assert_eq!(std::mem::size_of::<Contact>(), 168);
+    }
+
     #[test]
     fn a_swapped_contact_is_the_law_seen_from_j() {
         let law = ContactLaw::from(&SimParams { mu: 1.0, ..SimParams::default() });
@@ -185,7 +219,7 @@ mod tests {
         let xi0 = Vector3::new(1e-3, -2e-3, 5e-4);
         let mut xi = xi0;
         let f = contact_force(&k, &law, &mut xi).expect("the pair overlaps");
-        let c = Contact::new(3, 8, k.branch, f, xi, k.h_i, k.h_j);
+        let c = Contact::new(3, 8, k.branch, &f, xi, k.h_i, k.h_j);
         // The law evaluated with the roles exchanged, from the negated spring.
         let back = PairKinematics {
             branch: -k.branch,
@@ -201,7 +235,7 @@ mod tests {
         };
         let mut xj = -xi0;
         let g = contact_force(&back, &law, &mut xj).unwrap();
-        let want = Contact::new(8, 3, back.branch, g, xj, k.h_j, k.h_i);
+        let want = Contact::new(8, 3, back.branch, &g, xj, k.h_j, k.h_i);
         let got = c.swapped();
         assert_eq!((got.i, got.j, got.side_i, got.side_j), (want.i, want.j, want.side_i, want.side_j));
         let close = |a: Vector3<f64>, b: Vector3<f64>, what: &str| {
@@ -209,14 +243,13 @@ mod tests {
         };
         close(got.branch, want.branch, "branch");
         close(got.history, want.history, "history");
-        close(got.force.normal, want.force.normal, "normal");
-        close(got.force.f_n, want.force.f_n, "f_n");
-        close(got.force.f_t, want.force.f_t, "f_t");
-        close(got.force.lever_i, want.force.lever_i, "lever");
+        close(got.normal, want.normal, "normal");
+        close(got.f_n, want.f_n, "f_n");
+        close(got.f_t, want.f_t, "f_t");
+        close(got.lever_i, want.lever_i, "lever");
         close(got.torque_i(), c.torque_j(), "torque on the new i");
         close(got.torque_j(), c.torque_i(), "torque on the new j");
-        assert!((got.force.s_i - want.force.s_i).abs() <= 1e-12);
-        assert!((got.force.s_j - want.force.s_j).abs() <= 1e-12);
+        assert!((got.overlap - want.overlap).abs() <= 1e-12 && got.sliding == want.sliding);
         assert!(f.f_t.norm() > 0.0, "the test exercises the spring");
     }
 }

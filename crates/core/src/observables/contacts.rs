@@ -62,7 +62,7 @@ pub fn contact_stats(contacts: &[Contact], n: usize) -> ContactStats {
         for s in [c.side_i, c.side_j] {
             if s { side += 1 } else { end += 1 }
         }
-        sliding += c.force.sliding as usize;
+        sliding += c.sliding as usize;
         z[c.i as usize] += 1;
         z[c.j as usize] += 1;
     }

@@ -52,7 +52,7 @@ pub fn energies(
         e.rotational += 0.5 * state.angular_momentum[i].dot(&state.angular_velocity[i]);
     }
     for c in contacts {
-        e.elastic_normal += 0.5 * params.k_n * c.force.overlap * c.force.overlap;
+        e.elastic_normal += 0.5 * params.k_n * c.overlap * c.overlap;
         e.elastic_tangential += 0.5 * params.k_t() * c.history.norm_squared();
     }
     e

@@ -10,7 +10,7 @@ use crate::contact::Contact;
 /// when there is no contact. Under the flow `v_x = gd y`, `F_xy < 0` when the normals favour the
 /// compressional axis (x = -y), where the contact forces carry the shear stress.
 pub fn fabric_tensor(contacts: &[Contact]) -> Matrix3<f64> {
-    fabric_tensor_of_normals(contacts.iter().map(|c| c.force.normal))
+    fabric_tensor_of_normals(contacts.iter().map(|c| c.normal))
 }
 
 /// [`fabric_tensor`] of the unit contact normals `normals` (one per touching pair).

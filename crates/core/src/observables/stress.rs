@@ -84,7 +84,7 @@ fn velocity_dyads(state: &ParticleState, bx: &LeesEdwardsBox) -> Matrix3<f64> {
 fn contact_dyads(contacts: &[Contact]) -> Matrix3<f64> {
     let mut p = Matrix3::zeros();
     for c in contacts {
-        p += c.branch * c.force.force().transpose();
+        p += c.branch * c.force().transpose();
     }
     p
 }

@@ -203,12 +203,12 @@ pub fn check_stability(sim: &Simulation, max_overlap: f64) -> Result<()> {
         let d = |user: u32| s.diameter[sim.engine_index(user)];
         for c in contacts {
             let dmin = d(c.i).min(d(c.j));
-            if c.force.overlap > max_overlap * dmin {
+            if c.overlap > max_overlap * dmin {
                 return Err(Error::Unstable {
                     step,
                     reason: format!(
                         "particles {} and {} overlap by {:.4} (more than {max_overlap} of the smaller diameter {dmin}): lower the shear rate or dt",
-                        c.i, c.j, c.force.overlap
+                        c.i, c.j, c.overlap
                     ),
                 });
             }
@@ -289,17 +289,8 @@ mod tests {
 
     #[test]
     fn rattlers_are_removed_iteratively() {
-        use crate::contact::{Contact, ContactForce};
-        use nalgebra::Vector3;
-        let c = |i, j| Contact {
-            i,
-            j,
-            branch: Vector3::zeros(),
-            force: ContactForce::default(),
-            history: Vector3::zeros(),
-            side_i: false,
-            side_j: false,
-        };
+        use crate::contact::Contact;
+        let c = |i, j| Contact { i, j, ..Contact::default() };
         // A complete graph on 5 particles (4 contacts each) plus a chain 5-6 hanging off 0.
         let mut cs = Vec::new();
         for i in 0..5 {

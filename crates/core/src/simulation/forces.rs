@@ -526,12 +526,13 @@ struct Recording<'a, 'c> {
 
 impl PairSink for Recording<'_, '_> {
     fn expect(&mut self, touching: usize) {
-        // Room for this block's contacts, growing by an eighth at least: a system of many
-        // blocks neither copies its record once per block nor doubles it.
+        // Room for this block's contacts, growing by a sixty-fourth at least: a system of
+        // many blocks neither reallocates its record once per block nor leaves it far larger
+        // than its use (the record is kept between recordings, at its largest so far).
         let spare = self.contacts.capacity() - self.contacts.len();
         if spare < touching {
             self.contacts
-                .reserve_exact(touching.max(self.contacts.len() / 8));
+                .reserve_exact(touching.max(self.contacts.len() / 64));
         }
     }
 
@@ -548,7 +549,7 @@ impl PairSink for Recording<'_, '_> {
             i as u32,
             j as u32,
             r.branch,
-            r.contact,
+            &r.contact,
             r.history,
             self.packed[i].half_length(),
             self.packed[j].half_length(),
@@ -983,7 +984,7 @@ mod tests {
             let mut f = vec![Vector3::zeros(); n];
             let mut t = vec![Vector3::zeros(); n];
             for c in sim.contacts().unwrap() {
-                let fi = c.force.f_n + c.force.f_t;
+                let fi = c.f_n + c.f_t;
                 let (i, j) = (c.i as usize, c.j as usize);
                 f[i] += fi;
                 f[j] -= fi;

@@ -233,7 +233,7 @@ mod tests {
         // The deepest overlap relative to the smaller diameter (from the user's state): its
         // particles' user indices are those of the message.
         let d = sim.state().diameters().to_vec();
-        let depth = |c: &Contact| c.force.overlap / d[c.i as usize].min(d[c.j as usize]);
+        let depth = |c: &Contact| c.overlap / d[c.i as usize].min(d[c.j as usize]);
         let contacts = sim.contacts().unwrap();
         let c = contacts.iter().max_by(|a, b| depth(a).total_cmp(&depth(b))).unwrap().clone();
         let deep = 0.999 * depth(&c);
