@@ -35,7 +35,7 @@ fn pulled_at_constant_speed_the_spring_loads_then_slides_at_the_limit() {
     for k in 1..=2000u32 {
         let c =
             contact_force(&pressed(overlap, Vector3::new(0.0, vt, 0.0)), &law, &mut xi).unwrap();
-        assert!((c.f_n.norm() - fn_mag).abs() < 1e-15);
+        assert!((c.f_n().norm() - fn_mag).abs() < 1e-15);
         let elastic = p.k_t() * vt * p.dt * k as f64;
         if elastic <= p.mu * fn_mag * (1.0 - 1e-12) {
             assert!(!c.sliding, "slid at step {k} below the limit");
@@ -133,7 +133,7 @@ fn dense_sheared_run_never_exceeds_the_coulomb_limit() {
     for _ in 0..3000 {
         sim.step_recording().unwrap();
         for c in sim.contacts().unwrap() {
-            let (ft, fnm) = (c.f_t.norm(), c.f_n.norm());
+            let (ft, fnm) = (c.f_t.norm(), c.f_n().norm());
             assert!(
                 ft <= params.mu * fnm * (1.0 + 1e-12),
                 "|f_t| = {ft} > mu |f_n| = {}",

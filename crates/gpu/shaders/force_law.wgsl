@@ -55,9 +55,10 @@ fn contact_force_at(k: Kinematics, s: real, t: real, law: Law, xi_in: vec3<real>
     let lever_i = contact;
     let lever_j = contact + k.branch;
     let v_rel = k.dv + cross(k.w_i, lever_i) - cross(k.w_j, lever_j);
-    let v_n = normal * dot(v_rel, normal);
-    let v_t = v_rel - v_n;
-    let f_n = normal * (law.k_n * overlap) - v_n * law.c_n;
+    let vn = dot(v_rel, normal);
+    let v_t = v_rel - normal * vn;
+    let normal_force = law.k_n * overlap - law.c_n * vn;
+    let f_n = normal * normal_force;
     out.touching = true;
     out.normal = normal;
     out.overlap = overlap;
@@ -78,7 +79,7 @@ fn contact_force_at(k: Kinematics, s: real, t: real, law: Law, xi_in: vec3<real>
     var f_t = -(xi * law.k_t);
     if (law.c_t != 0.0) { f_t -= v_t * law.c_t; }
     let ft2 = dot(f_t, f_t);
-    let limit2 = law.mu * law.mu * dot(f_n, f_n);
+    let limit2 = law.mu * law.mu * (normal_force * normal_force);
     if (ft2 > limit2) {
         f_t *= sqrt(limit2 / ft2);
         xi = f_t * (-1.0 / law.k_t);

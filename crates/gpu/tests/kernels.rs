@@ -129,7 +129,7 @@ fn closest_points_and_contact_law_match_the_core_in_f64() {
         assert!((g.overlap - c.overlap).abs() <= 1e-12 * c.overlap.max(1e-3), "pair {k}");
         assert!(close(g.normal, c.normal, 1.0, 1e-12), "pair {k}: normal");
         assert!(close(g.lever_i, c.lever_i, c.lever_i.norm(), 1e-12), "pair {k}: lever");
-        assert!(close(g.f_n, c.f_n, f, 1e-12), "pair {k}: f_n {} vs {}", g.f_n, c.f_n);
+        assert!(close(g.f_n, c.f_n(), f, 1e-12), "pair {k}: f_n {} vs {}", g.f_n, c.f_n());
         assert!(close(g.f_t, c.f_t, f, 1e-12), "pair {k}: f_t {} vs {}", g.f_t, c.f_t);
         assert!(close(g.xi, xi, xi.norm(), 1e-12), "pair {k}: xi");
         let tg = g.lever_i.cross(&(g.f_n + g.f_t));
@@ -191,9 +191,23 @@ fn one_step_forces_torques_and_contacts_match_the_core() {
         let (tc, tg) = (sc.torques(), sg.torques());
         let fs = fc.iter().map(|f| f.norm()).fold(0.0, f64::max);
         let ts = tc.iter().map(|t| t.norm()).fold(0.0, f64::max).max(1e-300);
+        // A torque moves with its contacts' closest points, and those of nearly parallel
+        // spines are ill-conditioned: the spine parameter moves by the rounding of the
+        // inputs times 1 / (1 - cos^2) of the angle between the axes (the probe test above
+        // allows 1e-12 half-lengths for random pairs). So each particle's torque may differ
+        // by its contacts' forces times that conditioning, on top of 1e-12 of the largest.
+        let mut t_tol = vec![1e-12 * ts; fc.len()];
+        for c in cpu.contacts().unwrap() {
+            let (i, j) = (c.i as usize, c.j as usize);
+            let cos = sc.axes()[i].dot(&sc.axes()[j]);
+            let h = (0.5 * sc.lengths()[i].max(sc.lengths()[j])).max(1.0);
+            let moved = 1e-13 * h * c.force().norm() / (1.0 - cos * cos).max(1e-12);
+            t_tol[i] += moved;
+            t_tol[j] += moved;
+        }
         for i in 0..fc.len() {
             assert!((fc[i] - fg[i]).norm() <= 1e-12 * fs, "AR {ar}: force {i}: {} vs {}", fc[i], fg[i]);
-            assert!((tc[i] - tg[i]).norm() <= 1e-12 * ts, "AR {ar}: torque {i}");
+            assert!((tc[i] - tg[i]).norm() <= t_tol[i], "AR {ar}: torque {i}: {} vs {} (largest {ts})", tc[i], tg[i]);
         }
         // The contact sets and the lists agree but for pairs within rounding of touching or
         // of the list's cut (none on lavapipe; an FMA-contracting driver rounds one step's

@@ -6,10 +6,12 @@
 //!
 //! - `v_rel = (v_i + w_i x a_i) - (v_j + w_j x a_j)`, `a_i = c - r_i`, `a_j = c - r_j`;
 //!   `v_n = (v_rel . n) n`, `v_t = v_rel - v_n`;
-//! - `f_n = k_n delta n - c_n v_n` (not clipped);
+//! - `f_n = k_n delta n - c_n v_n` (not clipped), computed as `f_n n` with the signed
+//!   magnitude `f_n = k_n delta - c_n (v_rel . n)`;
 //! - history: `xi` is projected on the tangent plane and rescaled to its old length, then
 //!   `xi += v_t dt`; `f_t = -k_t xi - c_t v_t`;
-//! - Coulomb: if `|f_t| > mu |f_n|`, `f_t = mu |f_n| f_t/|f_t|` and `xi = -f_t/k_t`;
+//! - Coulomb: if `|f_t| > mu |f_n|` (`|f_n|` the magnitude's), `f_t = mu |f_n| f_t/|f_t|` and
+//!   `xi = -f_t/k_t`;
 //! - i receives `f = f_n + f_t` and torque `a_i x f`, j receives `-f` and `a_j x (-f)`.
 //!
 //! When the pair does not overlap its history is forgotten (`xi = 0`).
@@ -90,8 +92,9 @@ pub struct ContactForce {
     /// Lever arm `a_i = c - r_i` (the contact point relative to i's centre); j's is
     /// `a_j = a_i + d_ij` ([`ContactForce::lever_j`]).
     pub lever_i: Vector3<f64>,
-    /// Normal force on i.
-    pub f_n: Vector3<f64>,
+    /// Normal force on i along `normal`, `k_n delta - c_n (v_rel . n)` (negative when the
+    /// damping pulls the particles together); the vector is [`ContactForce::f_n`].
+    pub normal_force: f64,
     /// Tangential force on i.
     pub f_t: Vector3<f64>,
     /// Whether the Coulomb limit truncated the spring this step (never for `mu = 0`, where
@@ -100,10 +103,16 @@ pub struct ContactForce {
 }
 
 impl ContactForce {
+    /// Normal force on i, `normal_force n` (the vector the law adds).
+    #[inline]
+    pub fn f_n(&self) -> Vector3<f64> {
+        self.normal * self.normal_force
+    }
+
     /// Total force on i, `f_n + f_t`.
     #[inline]
     pub fn force(&self) -> Vector3<f64> {
-        self.f_n + self.f_t
+        self.f_n() + self.f_t
     }
 
     /// Lever arm `a_j = c - r_j` of j's minimum image, from the branch vector `d_ij`.
@@ -234,8 +243,8 @@ pub struct LawLanes<const L: usize> {
     pub overlap: F<L>,
     /// Lever arms `a_i`.
     pub lever_i: V3<L>,
-    /// Normal forces on i.
-    pub f_n: V3<L>,
+    /// Normal forces on i along the normals ([`ContactForce::normal_force`]).
+    pub normal_force: F<L>,
     /// Tangential forces on i.
     pub f_t: V3<L>,
     /// Total forces on i, `f_n + f_t`.
@@ -260,7 +269,7 @@ impl<const L: usize> LawLanes<L> {
             normal: self.normal.at(l),
             overlap: self.overlap.at(l),
             lever_i: self.lever_i.at(l),
-            f_n: self.f_n.at(l),
+            normal_force: self.normal_force.at(l),
             f_t: self.f_t.at(l),
             sliding: self.sliding.0[l],
         }
@@ -307,9 +316,10 @@ pub fn contact_law_lanes<const L: usize, const POINTS: bool>(
     let lever_i = contact;
     let lever_j = contact + b;
     let v_rel = p.dv + p.w_i.cross(&lever_i) - p.w_j.cross(&lever_j);
-    let v_n = normal * v_rel.dot(&normal);
-    let v_t = v_rel - v_n;
-    let f_n = normal * (law.k_n * overlap) - v_n * law.c_n;
+    let vn = v_rel.dot(&normal);
+    let v_t = v_rel - normal * vn;
+    let normal_force = law.k_n * overlap - law.c_n * vn;
+    let f_n = normal * normal_force;
     let (f_t, x, sliding) = if law.mu != 0.0 {
         // The history rotated into the tangent plane (its length kept), loaded by v_t dt.
         let x0 = *xi;
@@ -324,7 +334,7 @@ pub fn contact_law_lanes<const L: usize, const POINTS: bool>(
             f_t = f_t - v_t * law.c_t;
         }
         let ft2 = f_t.dot(&f_t);
-        let limit2 = law.mu * law.mu * f_n.dot(&f_n);
+        let limit2 = law.mu * law.mu * (normal_force * normal_force);
         let truncated = ft2.gt(limit2);
         let f_t = V3::select(truncated, f_t * (limit2 / ft2).sqrt(), f_t);
         (f_t, V3::select(truncated, f_t * (-1.0 / law.k_t), x1), truncated)
@@ -340,7 +350,7 @@ pub fn contact_law_lanes<const L: usize, const POINTS: bool>(
         normal,
         overlap,
         lever_i,
-        f_n,
+        normal_force,
         f_t,
         force,
         torque_i: lever_i.cross(&force),
@@ -398,7 +408,7 @@ mod tests {
         let mut xi = Vector3::new(0.0, 1.0, 0.0);
         let c = contact_force(&spheres(0.01), &law, &mut xi).unwrap();
         assert!(c.sliding);
-        assert!((c.f_t.norm() - 0.5 * c.f_n.norm()).abs() < 1e-15);
+        assert!((c.f_t.norm() - 0.5 * c.f_n().norm()).abs() < 1e-15);
         assert!((xi * law.k_t + c.f_t).norm() < 1e-15);
     }
 

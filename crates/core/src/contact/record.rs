@@ -7,9 +7,9 @@ use super::force_law::{ContactForce, is_side_contact};
 
 /// One contact, with `i < j`. Vectors are lab-frame; forces act on i (j receives the opposite).
 ///
-/// The record keeps what the observables and the contact table read, each once: 168 bytes
-/// (the law's spine parameters are reduced to the side flags, and the three flags share one
-/// word). Lengths in `D_s`, forces in `k_n D_s`.
+/// The record keeps what the observables and the contact table read, each once: 152 bytes
+/// (the normal force as its magnitude along the normal, the law's spine parameters reduced
+/// to the side flags, the three flags in one word). Lengths in `D_s`, forces in `k_n D_s`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Contact {
     /// Index of the first particle.
@@ -23,14 +23,15 @@ pub struct Contact {
     /// Lever arm `a_i = c - r_i` (the contact point relative to i's centre); j's is
     /// `a_j = a_i + d_ij` ([`Contact::lever_j`]).
     pub lever_i: Vector3<f64>,
-    /// Normal force on i.
-    pub f_n: Vector3<f64>,
     /// Tangential force on i.
     pub f_t: Vector3<f64>,
     /// Tangential history spring `xi` after this step's update.
     pub history: Vector3<f64>,
     /// Overlap `delta > 0`.
     pub overlap: f64,
+    /// Normal force on i along `normal` ([`ContactForce::normal_force`]); the vector is
+    /// [`Contact::f_n`].
+    pub normal_force: f64,
     /// Whether the Coulomb limit truncated the spring this step.
     pub sliding: bool,
     /// Whether the contact lies on i's cylindrical side (otherwise on a cap).
@@ -40,10 +41,16 @@ pub struct Contact {
 }
 
 impl Contact {
+    /// Normal force on i, `normal_force n`: the bits of the vector the law added.
+    #[inline]
+    pub fn f_n(&self) -> Vector3<f64> {
+        self.normal * self.normal_force
+    }
+
     /// Total force on i, `f_n + f_t`.
     #[inline]
     pub fn force(&self) -> Vector3<f64> {
-        self.f_n + self.f_t
+        self.f_n() + self.f_t
     }
 
     /// Lever arm `a_j = a_i + d_ij` of j's minimum image.
@@ -64,7 +71,8 @@ impl Contact {
 
     /// The same contact seen from j: the particles exchanged and every quantity of i's side
     /// turned to j's (the branch `d_ji = -d_ij`, the normal from i to j, the forces on j, the
-    /// spring `-xi`, j's lever arm), so that forces and torques on each particle are unchanged.
+    /// spring `-xi`, j's lever arm), so that forces and torques on each particle are unchanged
+    /// (the normal force's magnitude stays: it is along the normal).
     pub fn swapped(&self) -> Contact {
         Contact {
             i: self.j,
@@ -72,10 +80,10 @@ impl Contact {
             branch: -self.branch,
             normal: -self.normal,
             lever_i: self.lever_j(),
-            f_n: -self.f_n,
             f_t: -self.f_t,
             history: -self.history,
             overlap: self.overlap,
+            normal_force: self.normal_force,
             sliding: self.sliding,
             side_i: self.side_j,
             side_j: self.side_i,
@@ -100,10 +108,10 @@ impl Contact {
             branch,
             normal: force.normal,
             lever_i: force.lever_i,
-            f_n: force.f_n,
             f_t: force.f_t,
             history,
             overlap: force.overlap,
+            normal_force: force.normal_force,
             sliding: force.sliding,
             side_i: is_side_contact(force.s_i, h_i),
             side_j: is_side_contact(force.s_j, h_j),
@@ -174,7 +182,7 @@ pub fn contact_columns(contacts: &[Contact], positions: &[Vector3<f64>]) -> [Con
         vec(&|c| positions[c.i as usize] + c.lever_i),
         vec(&|c| c.normal),
         ContactColumn::Real(contacts.iter().map(|c| c.overlap).collect()),
-        vec(&|c| c.f_n),
+        vec(&|c| c.f_n()),
         vec(&|c| c.f_t),
         vec(&|c| c.history),
         vec(&|c| c.branch),
@@ -208,8 +216,8 @@ mod tests {
 
     /// The record's size is what `Simulation::memory_parts` and docs/performance.md count.
     #[test]
-    fn a_contact_record_is_168_bytes() {
-        assert_eq!(std::mem::size_of::<Contact>(), 168);
+    fn a_contact_record_is_152_bytes() {
+        assert_eq!(std::mem::size_of::<Contact>(), 152);
     }
 
     #[test]
@@ -244,7 +252,7 @@ mod tests {
         close(got.branch, want.branch, "branch");
         close(got.history, want.history, "history");
         close(got.normal, want.normal, "normal");
-        close(got.f_n, want.f_n, "f_n");
+        close(got.f_n(), want.f_n(), "f_n");
         close(got.f_t, want.f_t, "f_t");
         close(got.lever_i, want.lever_i, "lever");
         close(got.torque_i(), c.torque_j(), "torque on the new i");

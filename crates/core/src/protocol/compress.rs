@@ -298,7 +298,7 @@ fn force_balanced(sim: &Simulation, ratio: f64, floor: f64) -> Result<bool> {
     if contacts.is_empty() {
         return Ok(true);
     }
-    let mean = contacts.iter().map(|c| c.f_n.norm()).sum::<f64>() / contacts.len() as f64;
+    let mean = contacts.iter().map(|c| c.normal_force.abs()).sum::<f64>() / contacts.len() as f64;
     let max = sim
         .state
         .forces()

@@ -984,7 +984,7 @@ mod tests {
             let mut f = vec![Vector3::zeros(); n];
             let mut t = vec![Vector3::zeros(); n];
             for c in sim.contacts().unwrap() {
-                let fi = c.f_n + c.f_t;
+                let fi = c.force();
                 let (i, j) = (c.i as usize, c.j as usize);
                 f[i] += fi;
                 f[j] -= fi;
