@@ -846,7 +846,7 @@ fn geometry_pass<const W: usize, const SPHERES: bool>(
         };
         let sep = d + u1 * sp - u2 * tp;
         let touch = sep.dot(&sep).lt(reach * reach);
-        for l in 0..m {
+        let mut lane = |l: usize| {
             let k = start + l;
             touching[count] = k as u32;
             branch[count] = [d.x.at(l), d.y.at(l), d.z.at(l), shift.at(l)];
@@ -860,6 +860,17 @@ fn geometry_pass<const W: usize, const SPHERES: bool>(
                 history[k] = Vector3::zeros();
             }
             touched[k] = t as u8;
+        };
+        // A full batch with a constant lane count, so that each lane is taken from its
+        // register (the short last batch takes them by a variable index).
+        if m == W {
+            for l in 0..W {
+                lane(l);
+            }
+        } else {
+            for l in 0..m {
+                lane(l);
+            }
         }
         start += m;
     }
