@@ -250,7 +250,7 @@ pub(super) fn scratch_bytes(nl: &NeighborList, spheres: bool) -> usize {
     let per_pair = std::mem::size_of::<u32>()
         + std::mem::size_of::<[f64; 4]>()
         + if spheres { 0 } else { std::mem::size_of::<(f64, f64)>() };
-    longest * per_pair
+    (longest + LANES_AVX512) * per_pair
 }
 
 /// One block of the force pass: its particles' sums, its owners' pairs with their histories,
@@ -353,7 +353,8 @@ impl Block<'_> {
             held_force: Vector3::zeros(),
             held_torque: Vector3::zeros(),
         };
-        let len = pairs.owner.len();
+        // Room past the run's pairs for the law's spare lanes ([`pad_touching`]).
+        let len = pairs.owner.len() + LANES_AVX512;
         SCRATCH.with_borrow_mut(|scratch| {
             scratch.touching.resize(len, 0);
             scratch.branch.resize(len, [0.0; 4]);
@@ -721,6 +722,7 @@ where
         prefetch: prefetch_ahead,
     } = *input;
     let count = geometry_pass::<W, SPHERES>(input, owner, partner, history, touched, touching, branch, params);
+    pad_touching::<W, SPHERES>(count, touching, branch, params);
     emit.expect(count);
     let jump = bx.velocity_jump();
     let mut start = 0;
@@ -733,8 +735,9 @@ where
                 prefetch(&packed[partner[k] as usize], ROW_VELOCITY);
             }
         }
-        // A short last batch repeats its last pair in the spare lanes (computed, not used).
-        let ka: [usize; W] = std::array::from_fn(|l| touching[start + l.min(m - 1)] as usize);
+        // A short last batch repeats its last pair in the spare lanes (computed, not used),
+        // as the scratch holds it past the touching pairs.
+        let ka: [usize; W] = std::array::from_fn(|l| touching[start + l] as usize);
         let ia: [usize; W] = std::array::from_fn(|l| owner[ka[l]] as usize);
         let ja: [usize; W] = std::array::from_fn(|l| partner[ka[l]] as usize);
         let mut xi = V3 {
@@ -742,7 +745,7 @@ where
             y: F(std::array::from_fn(|l| history[ka[l]].y)),
             z: F(std::array::from_fn(|l| history[ka[l]].z)),
         };
-        let (d, shift) = transpose_rows::<W>(std::array::from_fn(|l| &branch[start + l.min(m - 1)]));
+        let (d, shift) = transpose_rows::<W>(std::array::from_fn(|l| &branch[start + l]));
         let (u_i, h_i) = gather_row(packed, &ia, ROW_AXIS);
         let (u_j, h_j) = gather_row(packed, &ja, ROW_AXIS);
         let (v_i, rad_i) = gather_row(packed, &ia, ROW_VELOCITY);
@@ -760,8 +763,8 @@ where
             rad_j,
             w_i: gather_row(packed, &ia, ROW_SPIN).0,
             w_j: gather_row(packed, &ja, ROW_SPIN).0,
-            s: if SPHERES { z } else { F(std::array::from_fn(|l| params[start + l.min(m - 1)].0)) },
-            t: if SPHERES { z } else { F(std::array::from_fn(|l| params[start + l.min(m - 1)].1)) },
+            s: if SPHERES { z } else { F(std::array::from_fn(|l| params[start + l].0)) },
+            t: if SPHERES { z } else { F(std::array::from_fn(|l| params[start + l].1)) },
         };
         // The velocity of j's image: the Lees-Edwards jump along x.
         dv.x = dv.x - shift * jump;
@@ -788,6 +791,29 @@ where
         start += m;
     }
     emit.finish();
+}
+
+/// Repeats the last touching pair's scratch (index, branch row, spine parameters) in the
+/// `W - 1` places after the `count` touching ones, so that the law's short last batch reads
+/// its spare lanes without clamping their indices. The scratch holds `LANES_AVX512` places
+/// past the run's pairs.
+#[inline(always)]
+fn pad_touching<const W: usize, const SPHERES: bool>(
+    count: usize,
+    touching: &mut [u32],
+    branch: &mut [[f64; 4]],
+    params: &mut [(f64, f64)],
+) {
+    if count == 0 {
+        return;
+    }
+    for p in count..count + W - 1 {
+        touching[p] = touching[count - 1];
+        branch[p] = branch[count - 1];
+        if !SPHERES {
+            params[p] = params[count - 1];
+        }
+    }
 }
 
 /// The geometry of every pair of a run of the list, `W` at a time: writes the indices (within
