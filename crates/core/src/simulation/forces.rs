@@ -239,8 +239,8 @@ thread_local! {
 }
 
 /// Bytes of the force pass's scratch that one thread holds for the blocks of `nl` (its
-/// incidence built): the longest block's run of pairs, 36 bytes each and 16 more unless
-/// `spheres` (see [`PassScratch`]).
+/// incidence built): the longest block's run of pairs and eight places more, 36 bytes each
+/// and 16 more unless `spheres` (see [`PassScratch`]).
 pub(super) fn scratch_bytes(nl: &NeighborList, spheres: bool) -> usize {
     let n = nl.run_start.len().saturating_sub(1);
     let longest = (0..n.div_ceil(nl.block.max(1)))
