@@ -6,11 +6,11 @@
 //!
 //! - `v_rel = (v_i + w_i x a_i) - (v_j + w_j x a_j)`, `a_i = c - r_i`, `a_j = c - r_j`;
 //!   `v_n = (v_rel . n) n`, `v_t = v_rel - v_n`;
-//! - `f_n = k_n delta n - c_n v_n` (not clipped), computed as `f_n n` with the signed
-//!   magnitude `f_n = k_n delta - c_n (v_rel . n)`;
+//! - `f_n = k_n delta n - c_n v_n` (not clipped), computed as `f n` with the signed
+//!   magnitude `f = k_n delta - c_n (v_rel . n)` ([`ContactForce::normal_force`]);
 //! - history: `xi` is projected on the tangent plane and rescaled to its old length, then
 //!   `xi += v_t dt`; `f_t = -k_t xi - c_t v_t`;
-//! - Coulomb: if `|f_t| > mu |f_n|` (`|f_n|` the magnitude's), `f_t = mu |f_n| f_t/|f_t|` and
+//! - Coulomb: if `|f_t| > mu |f_n|` (taken as `mu |f|`), `f_t = mu |f_n| f_t/|f_t|` and
 //!   `xi = -f_t/k_t`;
 //! - i receives `f = f_n + f_t` and torque `a_i x f`, j receives `-f` and `a_j x (-f)`.
 //!
