@@ -106,7 +106,7 @@ impl ContactForce {
     /// Normal force on i, `normal_force n` (the vector the law adds).
     #[inline]
     pub fn f_n(&self) -> Vector3<f64> {
-        self.normal * self.normal_force
+        normal_force_vector(&self.normal, self.normal_force)
     }
 
     /// Total force on i, `f_n + f_t`.
@@ -118,20 +118,45 @@ impl ContactForce {
     /// Lever arm `a_j = c - r_j` of j's minimum image, from the branch vector `d_ij`.
     #[inline]
     pub fn lever_j(&self, branch: &Vector3<f64>) -> Vector3<f64> {
-        self.lever_i + branch
+        lever_j_of(&self.lever_i, branch)
     }
 
     /// Torque on i, `a_i x f`.
     #[inline]
     pub fn torque_i(&self) -> Vector3<f64> {
-        self.lever_i.cross(&self.force())
+        torque_i_of(&self.lever_i, &self.force())
     }
 
     /// Torque on j, `a_j x (-f)`, from the branch vector `d_ij`.
     #[inline]
     pub fn torque_j(&self, branch: &Vector3<f64>) -> Vector3<f64> {
-        self.lever_j(branch).cross(&(-self.force()))
+        torque_j_of(&self.lever_j(branch), &self.force())
     }
+}
+
+/// The normal force on i as a vector, `f n`, from its magnitude `f` along the unit normal `n`
+/// (the law's [`ContactForce::f_n`] and the record's [`super::Contact::f_n`]).
+#[inline]
+pub(super) fn normal_force_vector(normal: &Vector3<f64>, normal_force: f64) -> Vector3<f64> {
+    normal * normal_force
+}
+
+/// Lever arm `a_j = a_i + d_ij` of j's minimum image, from i's lever arm and the branch vector.
+#[inline]
+pub(super) fn lever_j_of(lever_i: &Vector3<f64>, branch: &Vector3<f64>) -> Vector3<f64> {
+    lever_i + branch
+}
+
+/// Torque on i, `a_i x f`, of the force `f` on i.
+#[inline]
+pub(super) fn torque_i_of(lever_i: &Vector3<f64>, force: &Vector3<f64>) -> Vector3<f64> {
+    lever_i.cross(force)
+}
+
+/// Torque on j, `a_j x (-f)`, of the force `f` on i (j receives `-f`).
+#[inline]
+pub(super) fn torque_j_of(lever_j: &Vector3<f64>, force: &Vector3<f64>) -> Vector3<f64> {
+    lever_j.cross(&(-force))
 }
 
 /// Evaluates the contact law for one pair, updating its history `xi` in place.

@@ -3,7 +3,9 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use super::force_law::{ContactForce, is_side_contact};
+use super::force_law::{
+    ContactForce, is_side_contact, lever_j_of, normal_force_vector, torque_i_of, torque_j_of,
+};
 
 /// One contact, with `i < j`. Vectors are lab-frame; forces act on i (j receives the opposite).
 ///
@@ -44,7 +46,7 @@ impl Contact {
     /// Normal force on i, `normal_force n`: the bits of the vector the law added.
     #[inline]
     pub fn f_n(&self) -> Vector3<f64> {
-        self.normal * self.normal_force
+        normal_force_vector(&self.normal, self.normal_force)
     }
 
     /// Total force on i, `f_n + f_t`.
@@ -56,17 +58,17 @@ impl Contact {
     /// Lever arm `a_j = a_i + d_ij` of j's minimum image.
     #[inline]
     pub fn lever_j(&self) -> Vector3<f64> {
-        self.lever_i + self.branch
+        lever_j_of(&self.lever_i, &self.branch)
     }
 
-    /// Torque on i, `a_i x f` (the law's [`ContactForce::torque_i`]).
+    /// Torque on i, `a_i x f` (as the law's [`ContactForce::torque_i`]).
     pub fn torque_i(&self) -> Vector3<f64> {
-        self.lever_i.cross(&self.force())
+        torque_i_of(&self.lever_i, &self.force())
     }
 
-    /// Torque on j, `a_j x (-f)` (the law's [`ContactForce::torque_j`]).
+    /// Torque on j, `a_j x (-f)` (as the law's [`ContactForce::torque_j`]).
     pub fn torque_j(&self) -> Vector3<f64> {
-        self.lever_j().cross(&(-self.force()))
+        torque_j_of(&self.lever_j(), &self.force())
     }
 
     /// The same contact seen from j: the particles exchanged and every quantity of i's side

@@ -223,10 +223,11 @@ impl<'a> PairSums<'a> {
 /// and, unless spheres, their spine parameters, which the geometry pass writes and the law
 /// reads (so the law neither gathers the positions nor redoes the minimum image: 1.01-1.07x
 /// the N = 1000 rate at AR = 0, level at AR = 1 and 2, the same bits). One per thread,
-/// reused by every block the thread runs and sized to the longest run it met (a block's pairs: about 230 KB at AR = 2, of which the
-/// pass uses the touching pairs' part), instead of per listed pair of the whole system: less
-/// memory, and at large N what the geometry pass writes and the law reads stays in the
-/// core's cache.
+/// reused by every block the thread runs and sized to the longest run it met (a block's
+/// pairs and eight places more for the law's spare lanes, [`pad_touching`]: about 230 KB at
+/// AR = 2, of which the pass uses the touching pairs' part), instead of per listed pair of
+/// the whole system: less memory, and at large N what the geometry pass writes and the law
+/// reads stays in the core's cache.
 #[derive(Default)]
 struct PassScratch {
     touching: Vec<u32>,
@@ -409,8 +410,8 @@ struct PairRun<'a> {
     touched: &'a mut [u8],
 }
 
-/// A [`PairRun`] with the scratch of its pass: `touching` and `branch` as long as the run,
-/// and `params` too unless spheres (empty for them).
+/// A [`PairRun`] with the scratch of its pass: `touching` and `branch` as long as the run
+/// and eight places more, and `params` too unless spheres (empty for them).
 struct PairSlice<'a> {
     owner: &'a [u32],
     partner: &'a [u32],
