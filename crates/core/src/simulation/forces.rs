@@ -48,12 +48,79 @@ impl PackedGeometry {
         self.rows[ROW_SPIN] = row(angular_velocity, 0.0);
     }
 
+    /// [`PackedGeometry::set`] by stores that bypass the caches (x86-64; elsewhere the plain
+    /// stores): for a copy too large for the caches, whose lines an ordinary store would first
+    /// read from memory. The same values; the caller issues [`stream_fence`] before any other
+    /// thread reads them.
+    #[inline(always)]
+    #[allow(unsafe_code)]
+    pub(super) fn set_streaming(
+        &mut self,
+        position: &Vector3<f64>,
+        axis: &Vector3<f64>,
+        length: f64,
+        diameter: f64,
+        velocity: &Vector3<f64>,
+        angular_velocity: &Vector3<f64>,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_mm_set_pd, _mm_stream_pd};
+            let dst = self.rows.as_mut_ptr().cast::<f64>();
+            let values = [
+                position.x,
+                position.y,
+                position.z,
+                0.5 * diameter,
+                axis.x,
+                axis.y,
+                axis.z,
+                0.5 * length,
+                velocity.x,
+                velocity.y,
+                velocity.z,
+                0.5 * diameter,
+                angular_velocity.x,
+                angular_velocity.y,
+                angular_velocity.z,
+                0.0,
+            ];
+            for h in 0..8 {
+                // SAFETY: SSE2 is part of x86-64; the copy is 64-byte aligned, so each pair of
+                // values is a 16-byte aligned place inside it.
+                unsafe { _mm_stream_pd(dst.add(2 * h), _mm_set_pd(values[2 * h + 1], values[2 * h])) };
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        self.set(position, axis, length, diameter, velocity, angular_velocity);
+    }
+
     /// The spine half-length `L/2`.
     #[inline(always)]
     fn half_length(&self) -> f64 {
         self.rows[ROW_AXIS][3]
     }
 }
+
+/// Orders the streaming stores made so far ([`PackedGeometry::set_streaming`]) before every
+/// later store, so that a thread that synchronises with this one afterwards reads them.
+#[inline(always)]
+#[allow(unsafe_code)]
+pub(super) fn stream_fence() {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: SSE is part of x86-64.
+    unsafe {
+        std::arch::x86_64::_mm_sfence()
+    };
+}
+
+/// The fewest particles whose packed copy the drift writes by streaming stores, which do not
+/// first read the lines they fill from memory: from 131072, whose copy (16 MB) and working set
+/// (about 100 MB) are past the caches. Below, the force pass right after would read the copy
+/// from the cache, which the streaming stores bypass: at N = 1e4 they cost a third of the rate
+/// (0.72x on one thread of the 2-core EPYC VM, 32 MB of L3); at 1e6 they give 1.02-1.03x, at
+/// 1e5 0.99-1.04x.
+pub(super) const STREAM_MIN_PARTICLES: usize = 128 * FORCE_BLOCK;
 
 /// The partner's half of a cross pair's result ([`NeighborList::ensure_incidence`]): the
 /// force on the owner (the partner takes its negative) and the torque on the partner.

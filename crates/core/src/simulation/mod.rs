@@ -67,6 +67,9 @@ pub struct Simulation {
     simd: SimdPath,
     /// Whether `packed` holds the current state (set by the drift, used once).
     packed_fresh: bool,
+    /// The fewest particles for which the drift writes `packed` by streaming stores
+    /// ([`forces::STREAM_MIN_PARTICLES`]; the tests lower it).
+    stream_from: usize,
     /// The drift's probe of the rebuild criterion: the largest squared peculiar displacement
     /// of a spine end since the build, and whether one was not finite.
     rebuild_probe: (f64, bool),
@@ -141,6 +144,7 @@ impl Simulation {
             spheres: state_is_spheres,
             simd: SimdPath::default_for(state_is_spheres),
             packed_fresh: false,
+            stream_from: forces::STREAM_MIN_PARTICLES,
             rebuild_probe: (0.0, false),
             sums_pending: false,
             kick_pending: false,
@@ -187,6 +191,7 @@ impl Simulation {
             spheres,
             simd: SimdPath::default_for(spheres),
             packed_fresh: false,
+            stream_from: forces::STREAM_MIN_PARTICLES,
             rebuild_probe: (0.0, false),
             sums_pending: false,
             kick_pending: false,

@@ -2,6 +2,7 @@
 
 use super::*;
 use crate::simd::{LANES_AVX2, LANES_AVX512, LANES_BASELINE};
+use super::forces::stream_fence;
 
 impl Simulation {
     /// First half kick, drift, rotation and wrap; then the packing of the force passes and the
@@ -36,6 +37,7 @@ impl Simulation {
             damping: self.velocity_damping,
             scale,
             simd: self.simd,
+            stream: n >= self.stream_from,
         };
         let all = DriftChunk {
             first: 0,
@@ -165,6 +167,8 @@ struct DriftStep<'a> {
     scale: Option<BoxScaling>,
     /// The instruction-set path the pass is compiled for.
     simd: SimdPath,
+    /// Whether the packed copies are written by streaming stores.
+    stream: bool,
 }
 
 /// A box scaling made by a drift: the factors of the positions per axis and the scaled box.
@@ -350,14 +354,12 @@ impl<'a> DriftChunk<'a> {
         let track = !self.reference_axis.is_empty();
         for i in 0..self.position.len() {
             let (u, l) = (&self.axis[i], self.length[i]);
-            self.packed[i].set(
-                &self.position[i],
-                u,
-                l,
-                self.diameter[i],
-                &self.velocity[i],
-                &self.angular_velocity[i],
-            );
+            let (r, d, v, w) = (&self.position[i], self.diameter[i], &self.velocity[i], &self.angular_velocity[i]);
+            if st.stream {
+                self.packed[i].set_streaming(r, u, l, d, v, w);
+            } else {
+                self.packed[i].set(r, u, l, d, v, w);
+            }
             if track {
                 let e2 = NeighborList::end_displacement2_of(&self.displacement[i], u, &self.reference_axis[i], l);
                 // A squared length is +0 or more, or NaN: one comparison each for "not
@@ -369,6 +371,9 @@ impl<'a> DriftChunk<'a> {
                     max_e2 = e2;
                 }
             }
+        }
+        if st.stream {
+            stream_fence();
         }
         (max_e2, bad)
     }
@@ -474,6 +479,26 @@ mod tests {
                 assert!(bits(&a) == bits(&d), "{copies:?}, {threads} threads: run");
                 assert!(bits(&a) == bits(&e), "{copies:?}, {threads} threads: run_scaling");
                 assert!(a.neighbors().builds() > start.neighbors().builds());
+            });
+        }
+    }
+
+    /// The packed copies written by streaming stores (as for a large system) give the bits of
+    /// the plain stores, serial and on two threads, over steps with list builds.
+    #[test]
+    fn streaming_stores_of_the_packed_copies_give_the_same_bits() {
+        for (copies, threads) in [([1, 1, 1], 1), ([2, 2, 2], 2)] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                let start = moving(copies);
+                let mut plain = start.clone();
+                let mut streamed = start.clone();
+                streamed.stream_from = 0;
+                plain.stream_from = usize::MAX;
+                plain.run(80).unwrap();
+                streamed.run(80).unwrap();
+                assert!(bits(&plain) == bits(&streamed), "{copies:?}, {threads} threads");
+                assert!(streamed.neighbors().builds() > start.neighbors().builds());
             });
         }
     }
