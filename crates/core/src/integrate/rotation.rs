@@ -184,6 +184,10 @@ const BLOCK: usize = 64;
 /// gathered first), so that the compiler vectorises it across particles rather than across a
 /// quaternion's components. A short last batch repeats its block's last particle (computed,
 /// not stored).
+///
+/// Returns the largest squared distance a spine end moved by the rotation,
+/// `max (L/2)^2 |u_new - u|^2` over the particles (spine lengths `length`; a NaN is passed
+/// over, as the caller's test of finite axes catches it).
 #[inline(always)]
 pub fn rotate_richardson_batch<const L: usize>(
     q: &mut [Quaternion<f64>],
@@ -191,11 +195,13 @@ pub fn rotate_richardson_batch<const L: usize>(
     u: &mut [Vector3<f64>],
     w: &mut [Vector3<f64>],
     inv_inertia: &[[f64; 2]],
+    length: &[f64],
     dt: f64,
-) {
-    // Inputs: q (4), j (3), u (3), 1/I (2); outputs: q (4), u (3), w (3).
-    let mut input = [[0.0_f64; BLOCK]; 12];
+) -> f64 {
+    // Inputs: q (4), j (3), u (3), 1/I (2), (L/2)^2; outputs: q (4), u (3), w (3).
+    let mut input = [[0.0_f64; BLOCK]; 13];
     let mut output = [[0.0_f64; BLOCK]; 10];
+    let mut tip2 = F::<L>::splat(0.0);
     let n = q.len();
     let mut first = 0;
     while first < n {
@@ -203,7 +209,8 @@ pub fn rotate_richardson_batch<const L: usize>(
         for b in 0..BLOCK {
             let p = first + b.min(m - 1);
             let (qp, jp, up, ip) = (&q[p], &j[p], &u[p], &inv_inertia[p]);
-            let v = [qp.w, qp.i, qp.j, qp.k, jp.x, jp.y, jp.z, up.x, up.y, up.z, ip[0], ip[1]];
+            let h = 0.5 * length[p];
+            let v = [qp.w, qp.i, qp.j, qp.k, jp.x, jp.y, jp.z, up.x, up.y, up.z, ip[0], ip[1], h * h];
             for (c, x) in v.into_iter().enumerate() {
                 input[c][b] = x;
             }
@@ -228,6 +235,11 @@ pub fn rotate_richardson_batch<const L: usize>(
             let q_new = rotate_richardson_lanes(&ql, &ul, &jl, inv_par, inv_perp, dt);
             let u_new = axis_lanes(&q_new);
             let w_new = omega_lanes(&jl, &u_new, inv_par, inv_perp);
+            // The squared distance a spine end moved by the rotation (a short batch's spare
+            // lanes repeat its last particle, which changes no maximum).
+            let du = u_new - ul;
+            let moved = du.dot(&du) * lanes(12);
+            tip2 = F::select(moved.gt(tip2), moved, tip2);
             let all = [
                 q_new.w, q_new.i, q_new.j, q_new.k, u_new.x, u_new.y, u_new.z, w_new.x, w_new.y, w_new.z,
             ];
@@ -244,6 +256,7 @@ pub fn rotate_richardson_batch<const L: usize>(
         }
         first += m;
     }
+    tip2.0.into_iter().fold(0.0, |a, b| if b > a { b } else { a })
 }
 
 #[cfg(test)]
@@ -300,7 +313,7 @@ mod tests {
         let (mut q, j, inv) = batch_case(n);
         let mut u: Vec<Vector3<f64>> = q.iter().map(axis_of).collect();
         let mut w = vec![Vector3::zeros(); n];
-        rotate_richardson_batch::<L>(&mut q, &j, &mut u, &mut w, &inv, 0.01);
+        rotate_richardson_batch::<L>(&mut q, &j, &mut u, &mut w, &inv, &vec![1.0; n], 0.01);
         (q, u, w)
     }
 

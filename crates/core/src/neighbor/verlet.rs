@@ -69,6 +69,14 @@ pub struct NeighborList {
     pub(crate) reference_strain_path: f64,
     /// Largest decrease of any pair distance from box scaling since the build.
     pub(crate) slack: f64,
+    /// The sum over the steps since the build of the largest peculiar displacement of a
+    /// spine end in each step (bounded as that of the centre plus that of the rotation): see
+    /// [`NeighborList::sleep_budget`].
+    pub(crate) travel: f64,
+    /// For each pair, the [`NeighborList::sleep_budget`] below which it cannot touch (0 if
+    /// it may touch now): the force pass tests only the pairs whose value the budget has
+    /// reached. All 0 for a new list ([`NeighborList::ensure_incidence`]).
+    pub(crate) wake: Vec<f32>,
     /// Interaction range of the last build, [`NeighborList::interaction_range`].
     pub(crate) range: f64,
     cells: CellList,
@@ -152,6 +160,30 @@ impl NeighborList {
     ) -> f64 {
         let tip = (axis - reference) * (0.5 * length);
         (d + tip).norm_squared().max((d - tip).norm_squared())
+    }
+
+    /// Adds to the travel since the build a step's bound on how far any spine end moved
+    /// (peculiar): `shift + turn`, the largest move of a centre and the largest move of a
+    /// spine end by the rotation (the drift measures both).
+    pub(crate) fn add_travel(&mut self, step: f64) {
+        self.travel += step;
+    }
+
+    /// The sleep budget of the listed pairs: a bound, growing from the build on, of how much
+    /// the spine distance of any listed pair that has not touched since can have shrunk.
+    ///
+    /// As in the rebuild criterion (the type's doc), between two times a pair's spine
+    /// distance shrinks by at most the peculiar moves of its two spine ends, each at most the
+    /// step bounds summed in [`NeighborList::travel`], plus `Gamma (2 h_max + 2 r_max + 2 skin)`
+    /// for the shear (`Gamma` the strain path between them) and the box scaling's slack: so by
+    /// at most the growth of `2 travel + Gamma_build (range + skin) + slack` as long as that
+    /// growth is under `skin` (which keeps `|d_y|` of a pair about to touch under
+    /// `range + skin`). A pair found apart by a gap `g` when the budget was `b` therefore
+    /// cannot touch before the budget passes `b + min(g, skin)`: its [`NeighborList::wake`].
+    #[inline]
+    pub(crate) fn sleep_budget(&self, bx: &LeesEdwardsBox) -> f64 {
+        let affine = (bx.strain_path() - self.reference_strain_path) * (self.range + self.skin);
+        2.0 * self.travel + affine + self.slack
     }
 
     /// [`NeighborList::needs_rebuild`] from the largest [`NeighborList::end_displacement2`].
@@ -271,6 +303,7 @@ impl NeighborList {
         self.reference_axis.extend_from_slice(&state.axis);
         self.reference_strain_path = bx.strain_path();
         self.slack = 0.0;
+        self.travel = 0.0;
         self.builds += 1;
     }
 
@@ -327,6 +360,8 @@ impl NeighborList {
         let npairs = self.owner.len();
         self.touched.clear();
         resize_snug(&mut self.touched, npairs, 1);
+        self.wake.clear();
+        resize_snug(&mut self.wake, npairs, 0.0);
         self.block = block;
         self.run_start.clear();
         self.run_start.resize(n + 1, 0);
@@ -399,7 +434,7 @@ impl NeighborList {
     }
 
     /// [`NeighborList::memory_bytes`] in three parts: the per-pair arrays (owner, partner,
-    /// history, touched flag, cross slot), the per-particle rebuild reference (displacement
+    /// history, touched flag, wake budget, cross slot), the per-particle rebuild reference (displacement
     /// and axis since the build), and the run and cross-pair bookkeeping.
     pub fn memory_parts(&self) -> [usize; 3] {
         use std::mem::size_of;
@@ -408,6 +443,7 @@ impl NeighborList {
                 + self.partner.capacity() * 4
                 + self.history.capacity() * size_of::<Vector3<f64>>()
                 + self.touched.capacity()
+                + self.wake.capacity() * 4
                 + self.cross_slot.capacity() * 4,
             (self.displacement.capacity() + self.reference_axis.capacity())
                 * size_of::<Vector3<f64>>(),

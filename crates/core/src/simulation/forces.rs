@@ -185,6 +185,8 @@ impl Simulation {
             packed: &self.packed,
             law: &self.law,
             prefetch: self.packed.len() >= PREFETCH_MIN_PARTICLES,
+            budget: if self.sleep { self.neighbors.sleep_budget(&self.domain) } else { f64::NAN },
+            skin: self.neighbors.skin,
         };
         let nl = &mut self.neighbors;
         let s = &mut self.state;
@@ -297,6 +299,7 @@ impl<'a> PairSums<'a> {
 /// reads stays in the core's cache.
 #[derive(Default)]
 struct PassScratch {
+    awake: Vec<u32>,
     touching: Vec<u32>,
     params: Vec<(f64, f64)>,
     branch: Vec<[f64; 4]>,
@@ -315,7 +318,7 @@ pub(super) fn scratch_bytes(nl: &NeighborList, spheres: bool) -> usize {
         .map(|b| nl.run_start[((b + 1) * nl.block).min(n)] - nl.run_start[b * nl.block])
         .max()
         .unwrap_or(0) as usize;
-    let per_pair = std::mem::size_of::<u32>()
+    let per_pair = 2 * std::mem::size_of::<u32>()
         + std::mem::size_of::<[f64; 4]>()
         + if spheres { 0 } else { std::mem::size_of::<(f64, f64)>() };
     (longest + LANES_AVX512) * per_pair
@@ -348,6 +351,7 @@ fn blocks_of<'a>(
     let block = nl.block;
     let mut history = &mut nl.history[..];
     let mut touched = &mut nl.touched[..];
+    let mut wake = &mut nl.wake[..];
     let (owner, partner, cross_slot) = (&nl.owner[..], &nl.partner[..], &nl.cross_slot[..]);
     let mut out = Vec::with_capacity(n.div_ceil(block));
     let mut first = 0;
@@ -360,8 +364,9 @@ fn blocks_of<'a>(
         let (t, t_rest) = std::mem::take(&mut torque).split_at_mut(end - first);
         let (h, h_rest) = std::mem::take(&mut history).split_at_mut(k1 - k0);
         let (was, was_rest) = std::mem::take(&mut touched).split_at_mut(k1 - k0);
+        let (wk, wk_rest) = std::mem::take(&mut wake).split_at_mut(k1 - k0);
         let (x, x_rest) = std::mem::take(&mut cross).split_at_mut((c1 - c0) as usize);
-        (force, torque, history, touched, cross) = (f_rest, t_rest, h_rest, was_rest, x_rest);
+        (force, torque, history, touched, wake, cross) = (f_rest, t_rest, h_rest, was_rest, wk_rest, x_rest);
         out.push(Block {
             first,
             end,
@@ -372,6 +377,7 @@ fn blocks_of<'a>(
                 partner: &partner[k0..k1],
                 history: h,
                 touched: was,
+                wake: wk,
             },
             cross_slot: &cross_slot[k0..k1],
             cross: x,
@@ -425,6 +431,7 @@ impl Block<'_> {
         let len = pairs.owner.len() + LANES_AVX512;
         SCRATCH.with_borrow_mut(|scratch| {
             scratch.touching.resize(len, 0);
+            scratch.awake.resize(len, 0);
             scratch.branch.resize(len, [0.0; 4]);
             if !SPHERES {
                 scratch.params.resize(len, (0.0, 0.0));
@@ -434,6 +441,8 @@ impl Block<'_> {
                 partner: pairs.partner,
                 history: pairs.history,
                 touched: pairs.touched,
+                wake: pairs.wake,
+                awake: &mut scratch.awake[..len],
                 touching: &mut scratch.touching[..len],
                 branch: &mut scratch.branch[..len],
                 params: if SPHERES { &mut [] } else { &mut scratch.params[..len] },
@@ -466,6 +475,10 @@ struct PassInput<'a> {
     packed: &'a [PackedGeometry],
     law: &'a ContactLaw,
     prefetch: bool,
+    /// The list's [`NeighborList::sleep_budget`] now (NaN: every pair is tested).
+    budget: f64,
+    /// The list's skin (the largest gap a pair sleeps on).
+    skin: f64,
 }
 
 /// A run of listed pairs (one block's) with their histories.
@@ -475,6 +488,8 @@ struct PairRun<'a> {
     history: &'a mut [Vector3<f64>],
     /// [`NeighborList::touched`] of the run.
     touched: &'a mut [u8],
+    /// [`NeighborList::wake`] of the run.
+    wake: &'a mut [f32],
 }
 
 /// A [`PairRun`] with the scratch of its pass: `touching` and `branch` as long as the run
@@ -485,6 +500,10 @@ struct PairSlice<'a> {
     history: &'a mut [Vector3<f64>],
     /// [`NeighborList::touched`] of the run.
     touched: &'a mut [u8],
+    /// [`NeighborList::wake`] of the run.
+    wake: &'a mut [f32],
+    /// Scratch: the pairs the geometry pass tests.
+    awake: &'a mut [u32],
     touching: &'a mut [u32],
     branch: &'a mut [[f64; 4]],
     params: &'a mut [(f64, f64)],
@@ -779,6 +798,8 @@ where
         partner,
         history,
         touched,
+        wake,
+        awake,
         touching,
         branch,
         params,
@@ -788,8 +809,19 @@ where
         packed,
         law,
         prefetch: prefetch_ahead,
+        ..
     } = *input;
-    let count = geometry_pass::<W, SPHERES>(input, owner, partner, history, touched, touching, branch, params);
+    let count = geometry_pass::<W, SPHERES>(
+        input,
+        owner,
+        partner,
+        history,
+        touched,
+        Sleep { wake, awake },
+        touching,
+        branch,
+        params,
+    );
     pad_touching::<W, SPHERES>(count, touching, branch, params);
     emit.expect(count);
     let jump = bx.velocity_jump();
@@ -884,12 +916,31 @@ fn pad_touching<const W: usize, const SPHERES: bool>(
     }
 }
 
-/// The geometry of every pair of a run of the list, `W` at a time: writes the indices (within
-/// the run) of the touching pairs to `touching`, their branch vectors and y images to
-/// `branch` and, unless spheres, their spine parameters to `params`; clears the history of
-/// those that no longer touch (by `touched`, which it updates: the others' histories are zero
-/// already). Returns how many touch. Spheres skip the closest
-/// points.
+/// The wake budgets of a run's pairs and the scratch for the indices of those to test.
+struct Sleep<'a> {
+    wake: &'a mut [f32],
+    awake: &'a mut [u32],
+}
+
+/// The [`NeighborList::wake`] of a pair found apart with spine distance `distance` and reach
+/// `reach` (the sum of the radii) when the budget is `budget`: `budget + min(gap, skin)`,
+/// less `1e-9` and a relative `1e-6` for the rounding of the distances, the budget and the
+/// single precision (a value that is not above the exact one). At most 0 (tested next
+/// time) for a gap under `1e-9`; NaN for a NaN budget.
+#[inline(always)]
+fn wake_at<const W: usize>(budget: f64, skin: f64, distance: F<W>, reach: F<W>) -> F<W> {
+    let gap = (distance - reach).min(F::splat(skin));
+    (F::splat(budget) + gap - F::splat(1e-9)) * F::splat(1.0 - 1e-6)
+}
+
+/// The geometry of the pairs of a run of the list that may touch, `W` at a time: those whose
+/// wake budget the pass's [`NeighborList::sleep_budget`] has reached (every pair for a NaN
+/// budget), in pair order; the others cannot touch and are left as they are (their
+/// histories are zero). Writes the indices (within the run) of the touching pairs to
+/// `touching`, their branch vectors and y images to `branch` and, unless spheres, their spine
+/// parameters to `params`; clears the history of those that no longer touch (by `touched`,
+/// which it updates: the others' histories are zero already); sets the wake budget of each
+/// pair tested. Returns how many touch. Spheres skip the closest points.
 #[inline(always)]
 fn geometry_pass<const W: usize, const SPHERES: bool>(
     input: &PassInput,
@@ -897,6 +948,7 @@ fn geometry_pass<const W: usize, const SPHERES: bool>(
     partner: &[u32],
     history: &mut [Vector3<f64>],
     touched: &mut [u8],
+    sleep: Sleep,
     touching: &mut [u32],
     branch: &mut [[f64; 4]],
     params: &mut [(f64, f64)],
@@ -905,21 +957,30 @@ fn geometry_pass<const W: usize, const SPHERES: bool>(
         bx,
         packed,
         prefetch: prefetch_ahead,
+        budget,
+        skin,
         ..
     } = *input;
+    let Sleep { wake, awake } = sleep;
+    // The pairs to test, without a branch per pair.
+    let mut n = 0;
+    for (k, &w) in wake.iter().enumerate() {
+        awake[n] = k as u32;
+        n += !(budget < f64::from(w)) as usize;
+    }
     let mut count = 0;
-    let n = owner.len();
     let mut start = 0;
     while start < n {
         let m = W.min(n - start);
         if prefetch_ahead && start + PREFETCH_LISTED + W <= n {
             for l in 0..W {
-                prefetch(&packed[partner[start + PREFETCH_LISTED + l] as usize], ROW_POSITION);
+                prefetch(&packed[partner[awake[start + PREFETCH_LISTED + l] as usize] as usize], ROW_POSITION);
             }
         }
         // A short last batch repeats its last pair in the spare lanes (computed, not used).
-        let ia: [usize; W] = std::array::from_fn(|l| owner[start + l.min(m - 1)] as usize);
-        let ja: [usize; W] = std::array::from_fn(|l| partner[start + l.min(m - 1)] as usize);
+        let ka: [usize; W] = std::array::from_fn(|l| awake[start + l.min(m - 1)] as usize);
+        let ia: [usize; W] = std::array::from_fn(|l| owner[ka[l]] as usize);
+        let ja: [usize; W] = std::array::from_fn(|l| partner[ka[l]] as usize);
         let (r_i, rad_i) = gather_row(packed, &ia, ROW_POSITION);
         let (r_j, rad_j) = gather_row(packed, &ja, ROW_POSITION);
         let mut d = r_i - r_j;
@@ -939,9 +1000,11 @@ fn geometry_pass<const W: usize, const SPHERES: bool>(
             closest_points_segment_segment_lanes::<W>(&d, &u1, h1, &u2, h2)
         };
         let sep = d + u1 * sp - u2 * tp;
-        let touch = sep.dot(&sep).lt(reach * reach);
+        let sep2 = sep.dot(&sep);
+        let touch = sep2.lt(reach * reach);
+        let next = wake_at(budget, skin, sep2.sqrt(), reach);
         let mut lane = |l: usize| {
-            let k = start + l;
+            let k = ka[l];
             touching[count] = k as u32;
             branch[count] = [d.x.at(l), d.y.at(l), d.z.at(l), shift.at(l)];
             if !SPHERES {
@@ -954,6 +1017,7 @@ fn geometry_pass<const W: usize, const SPHERES: bool>(
                 history[k] = Vector3::zeros();
             }
             touched[k] = t as u8;
+            wake[k] = if t { 0.0 } else { next.at(l) as f32 };
         };
         // A full batch with a constant lane count, so that each lane is taken from its
         // register (the short last batch takes them by a variable index).
@@ -1024,6 +1088,161 @@ mod tests {
         }
         assert!(sim.neighbors.builds() > b0 + 2, "too few list builds to test them");
         assert!(apart > 0 && opened > 20, "too few contacts opened ({opened}) to test the clearing");
+    }
+
+    /// Every bit of a simulation's evolving state.
+    fn state_bits(sim: &Simulation) -> Vec<u64> {
+        let s = &sim.state;
+        let mut out = Vec::new();
+        for v in [&s.position, &s.velocity, &s.angular_momentum, &s.force, &s.torque] {
+            out.extend(v.iter().flat_map(|x| x.iter().map(|c| c.to_bits())));
+        }
+        out.extend(s.orientation.iter().flat_map(|q| q.coords.iter().map(|c| c.to_bits())));
+        out.extend(sim.neighbors.history.iter().flat_map(|x| x.iter().map(|c| c.to_bits())));
+        out
+    }
+
+    /// A dense frictional system of `300 * copies` particles at `aspect_ratio`, sheared fast.
+    fn sheared(aspect_ratio: f64, copies: [usize; 3]) -> Simulation {
+        let (state, bx) = prepare_random(&PrepareParams {
+            n: 300,
+            aspect_ratio,
+            phi: 0.55,
+            seed: 7,
+            ..Default::default()
+        })
+        .unwrap();
+        let (state, bx) = replicate(&state, &bx, copies).unwrap();
+        let params = SimParams {
+            mu: 1.0,
+            shear_rate: 2e-2,
+            ..SimParams::default()
+        };
+        let mut sim = Simulation::with_box(state, bx, params).unwrap();
+        sim.add_shear_profile();
+        sim
+    }
+
+    /// Steps of shear, of a compression (box scaling in the drift, with its slack), at a
+    /// larger time step, and recording ones.
+    fn protocol(sim: &mut Simulation, mut check: impl FnMut(&Simulation)) {
+        for k in 0..300 {
+            if k % 100 == 50 {
+                sim.step_recording().unwrap();
+            } else {
+                sim.step().unwrap();
+            }
+            check(sim);
+        }
+        for _ in 0..60 {
+            sim.scale_box(0.9995).unwrap();
+            sim.step().unwrap();
+            check(sim);
+        }
+        sim.set_time_step(2.0 * sim.params.dt).unwrap();
+        sim.run(50).unwrap();
+        check(sim);
+        for _ in 0..100 {
+            sim.step().unwrap();
+            check(sim);
+        }
+    }
+
+    /// The invariant that lets a pair sleep: after every step, each listed pair whose wake
+    /// budget is above the list's budget is apart, by at least the difference (its gap now
+    /// cannot have shrunk by more than the budget grew since it was tested), by an independent
+    /// scalar distance test; and most pairs apart do sleep.
+    #[test]
+    fn a_sleeping_pair_is_apart_by_at_least_its_remaining_budget() {
+        use crate::geometry::distance_segment_segment_rel;
+        for ar in [0.0, 1.0] {
+            let mut sim = sheared(ar, [1, 1, 1]);
+            let b0 = sim.neighbors.builds();
+            let (mut asleep, mut apart) = (0usize, 0usize);
+            protocol(&mut sim, |sim| {
+                let (s, nl) = (&sim.state, &sim.neighbors);
+                let budget = nl.sleep_budget(&sim.domain);
+                for k in 0..nl.owner.len() {
+                    let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
+                    let (d, _) = sim.domain.minimum_image(&(s.position[i] - s.position[j]));
+                    let dist =
+                        distance_segment_segment_rel(&d, &s.axis[i], 0.5 * s.length[i], &s.axis[j], 0.5 * s.length[j]);
+                    let gap = dist - 0.5 * (s.diameter[i] + s.diameter[j]);
+                    let left = f64::from(nl.wake[k]) - budget;
+                    apart += (gap > 0.0) as usize;
+                    if left > 0.0 {
+                        asleep += 1;
+                        assert!(gap >= left, "AR {ar}: pair ({i}, {j}) sleeps for {left:e} more but is apart by {gap:e}");
+                    }
+                }
+            });
+            assert!(sim.neighbors.builds() > b0 + 2, "AR {ar}: too few list builds to test them");
+            assert!(asleep > apart / 2, "AR {ar}: {asleep} of {apart} pairs apart slept");
+        }
+        // Rods that only spin (no shear, no velocity at first): their spine ends sweep the
+        // gaps, which only the rotation's part of the travel accounts for.
+        let (mut state, bx) = prepare_random(&PrepareParams {
+            n: 200,
+            aspect_ratio: 2.0,
+            phi: 0.3,
+            seed: 2,
+            ..Default::default()
+        })
+        .unwrap();
+        for (k, (v, j)) in state.velocity.iter_mut().zip(&mut state.angular_momentum).enumerate() {
+            *v = Vector3::zeros();
+            let a = k as f64;
+            *j = Vector3::new(a.sin(), (1.7 * a).cos(), (2.3 * a).sin()) * 0.5;
+        }
+        let params = SimParams {
+            mu: 0.0,
+            shear_rate: 0.0,
+            ..SimParams::default()
+        };
+        let mut sim = Simulation::with_box(state, bx, params).unwrap();
+        let mut asleep = 0usize;
+        for _ in 0..300 {
+            sim.step().unwrap();
+            let (s, nl) = (&sim.state, &sim.neighbors);
+            let budget = nl.sleep_budget(&sim.domain);
+            for k in 0..nl.owner.len() {
+                let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
+                let (d, _) = sim.domain.minimum_image(&(s.position[i] - s.position[j]));
+                let dist = distance_segment_segment_rel(&d, &s.axis[i], 0.5 * s.length[i], &s.axis[j], 0.5 * s.length[j]);
+                let gap = dist - 0.5 * (s.diameter[i] + s.diameter[j]);
+                let left = f64::from(nl.wake[k]) - budget;
+                if left > 0.0 {
+                    asleep += 1;
+                    assert!(gap >= left, "spinning: pair ({i}, {j}) sleeps for {left:e} more but is apart by {gap:e}");
+                }
+            }
+        }
+        assert!(asleep > 0 && sim.neighbors.builds() > 2, "spinning: {asleep} sleeping pairs");
+    }
+
+    /// Leaving out the sleeping pairs changes no bit of a trajectory, on every instruction-set
+    /// path, serial and on two threads (spheres and spherocylinders).
+    #[test]
+    fn sleeping_pairs_give_the_bits_of_testing_every_pair() {
+        for ar in [0.0, 1.0] {
+            for (copies, threads) in [([1, 1, 1], 1), ([2, 2, 1], 2)] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                pool.install(|| {
+                    for path in SimdPath::available() {
+                        let mut start = sheared(ar, copies);
+                        start.set_simd_path(path).unwrap();
+                        let mut awake = start.clone();
+                        awake.sleep = false;
+                        protocol(&mut start, |_| {});
+                        protocol(&mut awake, |_| {});
+                        assert!(
+                            state_bits(&start) == state_bits(&awake),
+                            "AR {ar}, {copies:?}, {threads} threads, {path:?}"
+                        );
+                    }
+                });
+            }
+        }
     }
 
     /// The AVX transposition of four rows puts every value in the lane and column the portable

@@ -70,6 +70,9 @@ pub struct Simulation {
     /// The fewest particles for which the drift writes `packed` by streaming stores
     /// ([`forces::STREAM_MIN_PARTICLES`]; the tests lower it).
     stream_from: usize,
+    /// Whether the force pass leaves out the pairs that cannot touch yet
+    /// ([`NeighborList::sleep_budget`]; the tests turn it off to compare).
+    sleep: bool,
     /// The drift's probe of the rebuild criterion: the largest squared peculiar displacement
     /// of a spine end since the build, and whether one was not finite.
     rebuild_probe: (f64, bool),
@@ -145,6 +148,7 @@ impl Simulation {
             simd: SimdPath::default_for(state_is_spheres),
             packed_fresh: false,
             stream_from: forces::STREAM_MIN_PARTICLES,
+            sleep: true,
             rebuild_probe: (0.0, false),
             sums_pending: false,
             kick_pending: false,
@@ -192,6 +196,7 @@ impl Simulation {
             simd: SimdPath::default_for(spheres),
             packed_fresh: false,
             stream_from: forces::STREAM_MIN_PARTICLES,
+            sleep: true,
             rebuild_probe: (0.0, false),
             sums_pending: false,
             kick_pending: false,

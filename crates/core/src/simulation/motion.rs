@@ -57,20 +57,22 @@ impl Simulation {
             diameter: &s.diameter,
             reference_axis: &nl.reference_axis,
         };
-        let merge = |a: (f64, bool), b: (f64, bool)| (a.0.max(b.0), a.1 | b.1);
+        let merge = DriftProbe::merge;
         // Chunk by chunk on one thread too: each loop of a chunk then re-reads what the one
         // before wrote from the cache, where one pass over a large system would stream every
         // array from memory once per loop (the same arithmetic per particle, and the largest
         // of the chunks' largest displacements is the largest: the same bits).
         let chunks = all.split(DRIFT_CHUNK);
-        self.rebuild_probe = if serial {
-            chunks.into_iter().map(|c| c.run(&step)).fold((0.0, false), merge)
+        let probe = if serial {
+            chunks.into_iter().map(|c| c.run(&step)).fold(DriftProbe::default(), merge)
         } else {
             chunks
                 .into_par_iter()
                 .map(|c| c.run(&step))
-                .reduce(|| (0.0, false), merge)
+                .reduce(DriftProbe::default, merge)
         };
+        self.rebuild_probe = (probe.end2, probe.bad);
+        self.neighbors.add_travel(probe.shift2.sqrt() + probe.turn2.sqrt());
         self.packed_fresh = true;
         self.sums_pending = false;
         self.kick_pending = false;
@@ -169,6 +171,30 @@ struct DriftStep<'a> {
     simd: SimdPath,
     /// Whether the packed copies are written by streaming stores.
     stream: bool,
+}
+
+/// What a drift measured of the particles' motion, for the neighbour list: the largest
+/// squared peculiar displacement of a spine end since the list's build (`end2`) and whether one
+/// was not finite; in this step, the largest squared peculiar displacement of a centre
+/// (`shift2`) and of a spine end by the rotation (`turn2`).
+#[derive(Debug, Clone, Copy, Default)]
+struct DriftProbe {
+    end2: f64,
+    bad: bool,
+    shift2: f64,
+    turn2: f64,
+}
+
+impl DriftProbe {
+    /// Of two runs of particles, the largest of each (the same whatever the runs).
+    fn merge(a: Self, b: Self) -> Self {
+        DriftProbe {
+            end2: a.end2.max(b.end2),
+            bad: a.bad | b.bad,
+            shift2: a.shift2.max(b.shift2),
+            turn2: a.turn2.max(b.turn2),
+        }
+    }
 }
 
 /// A box scaling made by a drift: the factors of the positions per axis and the scaled box.
@@ -272,10 +298,9 @@ impl<'a> DriftChunk<'a> {
     /// The deferred force sums and second half kick of the last step if any (the angular
     /// velocity of that kick is not needed: the drift sets it anew), then half kick, drift and
     /// wrap of each particle, the rotation of the run (spherocylinders), then its packing;
-    /// returns the run's largest squared peculiar displacement of a spine end since the list's
-    /// build and whether one was not finite.
+    /// returns what the run measured of the motion.
     #[allow(unsafe_code)]
-    fn run(self, st: &DriftStep) -> (f64, bool) {
+    fn run(self, st: &DriftStep) -> DriftProbe {
         match st.simd {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: a `Simulation` takes only a path its CPU runs (`SimdPath::is_available`).
@@ -289,7 +314,7 @@ impl<'a> DriftChunk<'a> {
 
     /// [`DriftChunk::run`] with the rotation `W` particles at a time.
     #[inline(always)]
-    fn run_lanes<const W: usize>(self, st: &DriftStep) -> (f64, bool) {
+    fn run_lanes<const W: usize>(self, st: &DriftStep) -> DriftProbe {
         let (dt, half, bx) = (st.dt, 0.5 * st.dt, &st.bx);
         if let Some(sums) = &st.sums {
             sums.add_range(self.first, self.force, self.torque);
@@ -306,6 +331,7 @@ impl<'a> DriftChunk<'a> {
             }
         }
         let second_kick = st.second_kick && st.damping == 1.0;
+        let mut shift2 = 0.0_f64;
         for i in 0..self.position.len() {
             let (r, v) = (&mut self.position[i], &mut self.velocity[i]);
             let j = &mut self.angular_momentum[i];
@@ -320,6 +346,11 @@ impl<'a> DriftChunk<'a> {
             peculiar.x -= bx.streaming_velocity(r.y) * dt;
             *r += dr;
             self.displacement[i] += peculiar;
+            // A NaN is passed over: the finite test below catches it.
+            let moved = peculiar.norm_squared();
+            if moved > shift2 {
+                shift2 = moved;
+            }
             let k = bx.wrap_image(r, v);
             // Crossings are rare: leave the counter's cache line clean otherwise.
             if k != [0; 3] {
@@ -339,16 +370,19 @@ impl<'a> DriftChunk<'a> {
                 }
             }
         }
-        if !st.spheres {
+        let turn2 = if st.spheres {
+            0.0
+        } else {
             rotate_richardson_batch::<W>(
                 self.orientation,
                 self.angular_momentum,
                 self.axis,
                 self.angular_velocity,
                 self.inv_inertia,
+                self.length,
                 dt,
-            );
-        }
+            )
+        };
         let mut max_e2 = 0.0_f64;
         let mut bad = false;
         let track = !self.reference_axis.is_empty();
@@ -375,19 +409,24 @@ impl<'a> DriftChunk<'a> {
         if st.stream {
             stream_fence();
         }
-        (max_e2, bad)
+        DriftProbe {
+            end2: max_e2,
+            bad,
+            shift2,
+            turn2,
+        }
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn drift_avx2(chunk: DriftChunk, st: &DriftStep) -> (f64, bool) {
+fn drift_avx2(chunk: DriftChunk, st: &DriftStep) -> DriftProbe {
     chunk.run_lanes::<LANES_AVX2>(st)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
-fn drift_avx512(chunk: DriftChunk, st: &DriftStep) -> (f64, bool) {
+fn drift_avx512(chunk: DriftChunk, st: &DriftStep) -> DriftProbe {
     chunk.run_lanes::<LANES_AVX512>(st)
 }
 
