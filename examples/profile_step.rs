@@ -88,11 +88,12 @@ fn main() {
         .collect();
     eprintln!("  by part (after recording a step): {}", parts.join(", "));
     eprintln!(
-        "{:.3e} particle-steps/s, {} builds in {steps} steps, {} contacts, {} pairs, sigma {:e}",
+        "{:.3e} particle-steps/s, {} builds in {steps} steps, {} contacts, {} pairs ({} asleep), sigma {:e}",
         n * steps as f64 / dt,
         sim.neighbors().builds() - b0,
         o.contacts.contacts,
         sim.neighbors().len(),
+        sim.neighbors().sleeping(sim.domain()),
         o.shear_stress()
     );
 }

@@ -12,6 +12,10 @@ use crate::state::ParticleState;
 /// Particles per parallel chunk of a list build.
 pub const BUILD_CHUNK: usize = 256;
 
+/// The [`NeighborList::wake`] of a pair that touched when last tested: below every budget,
+/// and the mark that its history may be nonzero.
+pub(crate) const TOUCHING: f32 = -1.0;
+
 /// [`NeighborList::cross_slot`] of a pair inside one block.
 pub(crate) const NO_CROSS_SLOT: u32 = u32::MAX;
 
@@ -58,11 +62,6 @@ pub struct NeighborList {
     pub(crate) block_cross: Vec<u32>,
     /// Whether `run_start` and the block incidence belong to the last build.
     pub(crate) incidence_valid: bool,
-    /// Whether pair `k` touched at the last force pass, so that its history may be nonzero
-    /// (every other pair's is zero): the pass clears the history of a pair only when it stops
-    /// touching, instead of rewriting every listed pair's. All set by
-    /// [`NeighborList::ensure_incidence`] for a new list (a build, a renumbering, a restore).
-    pub(crate) touched: Vec<u8>,
     /// Peculiar displacement of each particle since the build, `sum dt v'`.
     pub(crate) displacement: Vec<Vector3<f64>>,
     pub(crate) reference_axis: Vec<Vector3<f64>>,
@@ -73,9 +72,13 @@ pub struct NeighborList {
     /// spine end in each step (bounded as that of the centre plus that of the rotation): see
     /// [`NeighborList::sleep_budget`].
     pub(crate) travel: f64,
-    /// For each pair, the [`NeighborList::sleep_budget`] below which it cannot touch (0 if
-    /// it may touch now): the force pass tests only the pairs whose value the budget has
-    /// reached. All 0 for a new list ([`NeighborList::ensure_incidence`]).
+    /// For each pair, the [`NeighborList::sleep_budget`] below which it cannot touch (0 or
+    /// less if it may touch now): the force pass tests only the pairs whose value the budget
+    /// has reached. Negative ([`TOUCHING`]) for a pair that touched when last tested, so
+    /// that its history may be nonzero (every other pair's is zero): the pass clears the
+    /// history of a pair only when it stops touching, instead of rewriting every listed
+    /// pair's. All negative for a new list ([`NeighborList::ensure_incidence`]: a build, a
+    /// renumbering, a restore).
     pub(crate) wake: Vec<f32>,
     /// Interaction range of the last build, [`NeighborList::interaction_range`].
     pub(crate) range: f64,
@@ -105,6 +108,13 @@ impl NeighborList {
     /// Whether no pair is listed.
     pub fn is_empty(&self) -> bool {
         self.owner.is_empty()
+    }
+
+    /// How many listed pairs the next force pass leaves out, as unable to touch yet (see
+    /// [`NeighborList::sleep_budget`]), for the box `bx` of the simulation.
+    pub fn sleeping(&self, bx: &LeesEdwardsBox) -> usize {
+        let budget = self.sleep_budget(bx);
+        self.wake.iter().filter(|&&w| budget < f64::from(w)).count()
     }
 
     /// How many times the list was built.
@@ -358,10 +368,8 @@ impl NeighborList {
         }
         debug_assert!(block > 0);
         let npairs = self.owner.len();
-        self.touched.clear();
-        resize_snug(&mut self.touched, npairs, 1);
         self.wake.clear();
-        resize_snug(&mut self.wake, npairs, 0.0);
+        resize_snug(&mut self.wake, npairs, TOUCHING);
         self.block = block;
         self.run_start.clear();
         self.run_start.resize(n + 1, 0);
@@ -434,7 +442,7 @@ impl NeighborList {
     }
 
     /// [`NeighborList::memory_bytes`] in three parts: the per-pair arrays (owner, partner,
-    /// history, touched flag, wake budget, cross slot), the per-particle rebuild reference (displacement
+    /// history, wake budget, cross slot), the per-particle rebuild reference (displacement
     /// and axis since the build), and the run and cross-pair bookkeeping.
     pub fn memory_parts(&self) -> [usize; 3] {
         use std::mem::size_of;
@@ -442,7 +450,6 @@ impl NeighborList {
             self.owner.capacity() * 4
                 + self.partner.capacity() * 4
                 + self.history.capacity() * size_of::<Vector3<f64>>()
-                + self.touched.capacity()
                 + self.wake.capacity() * 4
                 + self.cross_slot.capacity() * 4,
             (self.displacement.capacity() + self.reference_axis.capacity())

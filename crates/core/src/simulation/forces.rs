@@ -5,6 +5,7 @@
 use super::*;
 use crate::contact::{ContactForce, LawLanes, PairLanes, contact_law_lanes};
 use crate::lanes::{F, V3};
+use crate::neighbor::TOUCHING;
 use crate::simd::{LANES_AVX2, LANES_AVX512, LANES_BASELINE, SimdPath};
 
 /// What the force passes need of one particle, in four rows of four values, each row one
@@ -350,7 +351,6 @@ fn blocks_of<'a>(
     let n = force.len();
     let block = nl.block;
     let mut history = &mut nl.history[..];
-    let mut touched = &mut nl.touched[..];
     let mut wake = &mut nl.wake[..];
     let (owner, partner, cross_slot) = (&nl.owner[..], &nl.partner[..], &nl.cross_slot[..]);
     let mut out = Vec::with_capacity(n.div_ceil(block));
@@ -363,10 +363,9 @@ fn blocks_of<'a>(
         let (f, f_rest) = std::mem::take(&mut force).split_at_mut(end - first);
         let (t, t_rest) = std::mem::take(&mut torque).split_at_mut(end - first);
         let (h, h_rest) = std::mem::take(&mut history).split_at_mut(k1 - k0);
-        let (was, was_rest) = std::mem::take(&mut touched).split_at_mut(k1 - k0);
         let (wk, wk_rest) = std::mem::take(&mut wake).split_at_mut(k1 - k0);
         let (x, x_rest) = std::mem::take(&mut cross).split_at_mut((c1 - c0) as usize);
-        (force, torque, history, touched, wake, cross) = (f_rest, t_rest, h_rest, was_rest, wk_rest, x_rest);
+        (force, torque, history, wake, cross) = (f_rest, t_rest, h_rest, wk_rest, x_rest);
         out.push(Block {
             first,
             end,
@@ -376,7 +375,6 @@ fn blocks_of<'a>(
                 owner: &owner[k0..k1],
                 partner: &partner[k0..k1],
                 history: h,
-                touched: was,
                 wake: wk,
             },
             cross_slot: &cross_slot[k0..k1],
@@ -440,7 +438,6 @@ impl Block<'_> {
                 owner: pairs.owner,
                 partner: pairs.partner,
                 history: pairs.history,
-                touched: pairs.touched,
                 wake: pairs.wake,
                 awake: &mut scratch.awake[..len],
                 touching: &mut scratch.touching[..len],
@@ -486,8 +483,6 @@ struct PairRun<'a> {
     owner: &'a [u32],
     partner: &'a [u32],
     history: &'a mut [Vector3<f64>],
-    /// [`NeighborList::touched`] of the run.
-    touched: &'a mut [u8],
     /// [`NeighborList::wake`] of the run.
     wake: &'a mut [f32],
 }
@@ -498,8 +493,6 @@ struct PairSlice<'a> {
     owner: &'a [u32],
     partner: &'a [u32],
     history: &'a mut [Vector3<f64>],
-    /// [`NeighborList::touched`] of the run.
-    touched: &'a mut [u8],
     /// [`NeighborList::wake`] of the run.
     wake: &'a mut [f32],
     /// Scratch: the pairs the geometry pass tests.
@@ -797,7 +790,6 @@ where
         owner,
         partner,
         history,
-        touched,
         wake,
         awake,
         touching,
@@ -816,7 +808,6 @@ where
         owner,
         partner,
         history,
-        touched,
         Sleep { wake, awake },
         touching,
         branch,
@@ -926,28 +917,29 @@ struct Sleep<'a> {
 /// `reach` (the sum of the radii) when the budget is `budget`: `budget + min(gap, skin)`,
 /// less `1e-9` and a relative `1e-6` for the rounding of the distances, the budget and the
 /// single precision (a value that is not above the exact one). At most 0 (tested next
-/// time) for a gap under `1e-9`; NaN for a NaN budget.
+/// time) for a gap under `1e-9`, 0 for a NaN budget (never negative: that marks a pair that
+/// touches, [`TOUCHING`]).
 #[inline(always)]
 fn wake_at<const W: usize>(budget: f64, skin: f64, distance: F<W>, reach: F<W>) -> F<W> {
     let gap = (distance - reach).min(F::splat(skin));
-    (F::splat(budget) + gap - F::splat(1e-9)) * F::splat(1.0 - 1e-6)
+    ((F::splat(budget) + gap - F::splat(1e-9)) * F::splat(1.0 - 1e-6)).max(F::splat(0.0))
 }
+
 
 /// The geometry of the pairs of a run of the list that may touch, `W` at a time: those whose
 /// wake budget the pass's [`NeighborList::sleep_budget`] has reached (every pair for a NaN
 /// budget), in pair order; the others cannot touch and are left as they are (their
 /// histories are zero). Writes the indices (within the run) of the touching pairs to
 /// `touching`, their branch vectors and y images to `branch` and, unless spheres, their spine
-/// parameters to `params`; clears the history of those that no longer touch (by `touched`,
-/// which it updates: the others' histories are zero already); sets the wake budget of each
-/// pair tested. Returns how many touch. Spheres skip the closest points.
+/// parameters to `params`; clears the history of those that no longer touch (those whose
+/// wake budget was [`TOUCHING`]: the others' histories are zero already); sets the wake
+/// budget of each pair tested. Returns how many touch. Spheres skip the closest points.
 #[inline(always)]
 fn geometry_pass<const W: usize, const SPHERES: bool>(
     input: &PassInput,
     owner: &[u32],
     partner: &[u32],
     history: &mut [Vector3<f64>],
-    touched: &mut [u8],
     sleep: Sleep,
     touching: &mut [u32],
     branch: &mut [[f64; 4]],
@@ -1003,31 +995,34 @@ fn geometry_pass<const W: usize, const SPHERES: bool>(
         let sep2 = sep.dot(&sep);
         let touch = sep2.lt(reach * reach);
         let next = wake_at(budget, skin, sep2.sqrt(), reach);
-        let mut lane = |l: usize| {
-            let k = ka[l];
-            touching[count] = k as u32;
-            branch[count] = [d.x.at(l), d.y.at(l), d.z.at(l), shift.at(l)];
-            if !SPHERES {
-                params[count] = (sp.at(l), tp.at(l));
-            }
-            let t = touch.0[l];
-            count += t as usize;
-            // A contact ends rarely: a branch that is almost never taken.
-            if touched[k] != 0 && !t {
-                history[k] = Vector3::zeros();
-            }
-            touched[k] = t as u8;
-            wake[k] = if t { 0.0 } else { next.at(l) as f32 };
-        };
+        // Written once, expanded in both loops below (a closure is not always inlined).
+        macro_rules! lane {
+            ($l:expr) => {{
+                let l = $l;
+                let k = ka[l];
+                touching[count] = k as u32;
+                branch[count] = [d.x.at(l), d.y.at(l), d.z.at(l), shift.at(l)];
+                if !SPHERES {
+                    params[count] = (sp.at(l), tp.at(l));
+                }
+                let t = touch.0[l];
+                count += t as usize;
+                // A contact ends rarely: a branch that is almost never taken.
+                if wake[k] < 0.0 && !t {
+                    history[k] = Vector3::zeros();
+                }
+                wake[k] = if t { TOUCHING } else { next.at(l) as f32 };
+            }};
+        }
         // A full batch with a constant lane count, so that each lane is taken from its
         // register (the short last batch takes them by a variable index).
         if m == W {
             for l in 0..W {
-                lane(l);
+                lane!(l);
             }
         } else {
             for l in 0..m {
-                lane(l);
+                lane!(l);
             }
         }
         start += m;
