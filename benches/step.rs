@@ -45,9 +45,10 @@ fn report(name: &str, sim: &mut Simulation) {
     sim.step_recording().unwrap();
     let o = sim.observe().unwrap();
     println!(
-        "{name}: N = {n}, path {}, {} listed pairs, Z = {:.2}, shear stress {:.3e}, {:.0} bytes per particle",
+        "{name}: N = {n}, path {}, {} listed pairs ({} asleep), Z = {:.2}, shear stress {:.3e}, {:.0} bytes per particle",
         sim.simd_path(),
         sim.neighbors().len(),
+        sim.neighbors().sleeping(sim.domain()),
         o.contacts.coordination,
         o.shear_stress(),
         sim.memory_bytes() as f64 / n as f64

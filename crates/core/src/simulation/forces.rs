@@ -288,7 +288,8 @@ impl<'a> PairSums<'a> {
     }
 }
 
-/// The scratch of a block's pass: the touching pairs' indices within the run, their
+/// The scratch of a block's pass: the indices within the run of the pairs awake (those the
+/// geometry pass tests, see [`NeighborList::sleep_budget`]) and of the touching pairs, their
 /// minimum-image branch vectors with the y image (-1, 0, 1: the Lees-Edwards velocity jump)
 /// and, unless spheres, their spine parameters, which the geometry pass writes and the law
 /// reads (so the law neither gathers the positions nor redoes the minimum image: 1.01-1.07x
@@ -311,7 +312,7 @@ thread_local! {
 }
 
 /// Bytes of the force pass's scratch that one thread holds for the blocks of `nl` (its
-/// incidence built): the longest block's run of pairs and eight places more, 36 bytes each
+/// incidence built): the longest block's run of pairs and eight places more, 40 bytes each
 /// and 16 more unless `spheres` (see [`PassScratch`]).
 pub(super) fn scratch_bytes(nl: &NeighborList, spheres: bool) -> usize {
     let n = nl.run_start.len().saturating_sub(1);
