@@ -30,8 +30,28 @@ const ROW_VELOCITY: usize = 2;
 const ROW_SPIN: usize = 3;
 
 impl PackedGeometry {
+    /// The rows of the particle at `position` with spine `axis`, spine `length`, `diameter`,
+    /// `velocity` and `angular_velocity`.
+    #[inline(always)]
+    fn rows_of(
+        position: &Vector3<f64>,
+        axis: &Vector3<f64>,
+        length: f64,
+        diameter: f64,
+        velocity: &Vector3<f64>,
+        angular_velocity: &Vector3<f64>,
+    ) -> [[f64; 4]; 4] {
+        let row = |v: &Vector3<f64>, c: f64| [v.x, v.y, v.z, c];
+        let mut rows = [[0.0; 4]; 4];
+        rows[ROW_POSITION] = row(position, 0.5 * diameter);
+        rows[ROW_AXIS] = row(axis, 0.5 * length);
+        rows[ROW_VELOCITY] = row(velocity, 0.5 * diameter);
+        rows[ROW_SPIN] = row(angular_velocity, 0.0);
+        rows
+    }
+
     /// Sets this copy to the particle at `position` with spine `axis`, spine `length`,
-    /// `diameter`, `velocity` and `angular_velocity`, a row at a time.
+    /// `diameter`, `velocity` and `angular_velocity` ([`PackedGeometry::rows_of`]).
     #[inline(always)]
     pub(super) fn set(
         &mut self,
@@ -42,11 +62,7 @@ impl PackedGeometry {
         velocity: &Vector3<f64>,
         angular_velocity: &Vector3<f64>,
     ) {
-        let row = |v: &Vector3<f64>, c: f64| [v.x, v.y, v.z, c];
-        self.rows[ROW_POSITION] = row(position, 0.5 * diameter);
-        self.rows[ROW_AXIS] = row(axis, 0.5 * length);
-        self.rows[ROW_VELOCITY] = row(velocity, 0.5 * diameter);
-        self.rows[ROW_SPIN] = row(angular_velocity, 0.0);
+        self.rows = Self::rows_of(position, axis, length, diameter, velocity, angular_velocity);
     }
 
     /// [`PackedGeometry::set`] by stores that bypass the caches (x86-64; elsewhere the plain
@@ -67,29 +83,14 @@ impl PackedGeometry {
         #[cfg(target_arch = "x86_64")]
         {
             use std::arch::x86_64::{_mm_set_pd, _mm_stream_pd};
+            let rows = Self::rows_of(position, axis, length, diameter, velocity, angular_velocity);
             let dst = self.rows.as_mut_ptr().cast::<f64>();
-            let values = [
-                position.x,
-                position.y,
-                position.z,
-                0.5 * diameter,
-                axis.x,
-                axis.y,
-                axis.z,
-                0.5 * length,
-                velocity.x,
-                velocity.y,
-                velocity.z,
-                0.5 * diameter,
-                angular_velocity.x,
-                angular_velocity.y,
-                angular_velocity.z,
-                0.0,
-            ];
-            for h in 0..8 {
-                // SAFETY: SSE2 is part of x86-64; the copy is 64-byte aligned, so each pair of
-                // values is a 16-byte aligned place inside it.
-                unsafe { _mm_stream_pd(dst.add(2 * h), _mm_set_pd(values[2 * h + 1], values[2 * h])) };
+            for (r, row) in rows.iter().enumerate() {
+                for h in 0..2 {
+                    // SAFETY: SSE2 is part of x86-64; the copy is 64-byte aligned, so each pair
+                    // of values of a row is a 16-byte aligned place inside it.
+                    unsafe { _mm_stream_pd(dst.add(4 * r + 2 * h), _mm_set_pd(row[2 * h + 1], row[2 * h])) };
+                }
             }
         }
         #[cfg(not(target_arch = "x86_64"))]
