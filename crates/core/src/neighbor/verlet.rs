@@ -1,12 +1,16 @@
 //! Verlet list with a skin, carrying the tangential history of each pair across rebuilds.
 
+use std::ops::Range;
+
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
 use super::cell_list::CellList;
 use crate::buffers::resize_snug;
 use crate::domain::LeesEdwardsBox;
-use crate::geometry::distance_segment_segment_rel;
+use crate::geometry::closest_points_segment_segment_lanes;
+use crate::lanes::{F, V3};
+use crate::simd::{LANES_AVX2, LANES_AVX512, LANES_BASELINE, SimdPath};
 use crate::state::ParticleState;
 
 /// Particles per parallel chunk of a list build.
@@ -203,69 +207,35 @@ impl NeighborList {
         2.0 * max_end_displacement2.sqrt() + affine + self.slack > self.skin
     }
 
-    /// Rebuilds the list from the current state, keeping the history of pairs still listed.
-    /// The rows are found in parallel chunks of [`BUILD_CHUNK`] particles; the list does not
-    /// depend on the chunks or the thread count.
+    /// Rebuilds the list from the current state, keeping the history of pairs still listed:
+    /// [`NeighborList::build_with`] on the path a new simulation of this state takes
+    /// ([`SimdPath::default_for`]; every path finds the same list).
     pub fn build(&mut self, state: &ParticleState, bx: &LeesEdwardsBox) {
+        let spheres = state.length.iter().all(|&l| l == 0.0);
+        self.build_with(state, bx, SimdPath::default_for(spheres));
+    }
+
+    /// Rebuilds the list from the current state, keeping the history of pairs still listed,
+    /// with the candidate search compiled for `path` (which must be one this CPU runs; the
+    /// list does not depend on it). The rows are found in parallel chunks of [`BUILD_CHUNK`]
+    /// particles; the list does not depend on the chunks or the thread count.
+    pub fn build_with(&mut self, state: &ParticleState, bx: &LeesEdwardsBox, path: SimdPath) {
         let n = state.len();
         let skin = self.skin;
         self.range = Self::interaction_range(state, skin);
         self.cells.build(&state.position, bx, self.range);
-        let cells = &self.cells;
-        let spheres = state.length.iter().all(|&l| l == 0.0);
+        let search = Search {
+            state,
+            bx,
+            cells: &self.cells,
+            skin,
+            spheres: state.length.iter().all(|&l| l == 0.0),
+        };
         // Rows in chunks of consecutive particles, each chunk's rows one after the other in
-        // one array (a scratch row reused, no allocation per particle).
+        // one array.
         let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(BUILD_CHUNK))
             .into_par_iter()
-            .map(|c| {
-                let rows = c * BUILD_CHUNK..((c + 1) * BUILD_CHUNK).min(n);
-                let mut partners = Vec::new();
-                let mut ends = Vec::with_capacity(rows.len());
-                let mut row = Vec::new();
-                for i in rows {
-                    row.clear();
-                    let ri = state.position[i];
-                    let (hi, radi) = (0.5 * state.length[i], 0.5 * state.diameter[i]);
-                    cells.for_each_candidate(&ri, bx, |cell, raw| {
-                        // Only partners after i: a cell's particles are in index order, and in
-                        // the engine's (Morton) order most cells lie wholly before or after i.
-                        let later = match (cell.first(), cell.last()) {
-                            (_, Some(&last)) if last as usize <= i => return,
-                            (Some(&first), _) if first as usize > i => cell,
-                            _ => &cell[cell.partition_point(|&j| j as usize <= i)..],
-                        };
-                        for &j in later {
-                            let j = j as usize;
-                            // The same bits as the minimum image where the cell says so.
-                            let dr = ri - state.position[j];
-                            let d = if raw { dr } else { bx.minimum_image(&dr).0 };
-                            let (hj, radj) = (0.5 * state.length[j], 0.5 * state.diameter[j]);
-                            let cut = radi + radj + skin;
-                            let near = if spheres {
-                                d.norm_squared() < cut * cut
-                            } else {
-                                let reach = cut + hi + hj;
-                                d.norm_squared() < reach * reach
-                                    && distance_segment_segment_rel(
-                                        &d,
-                                        &state.axis[i],
-                                        hi,
-                                        &state.axis[j],
-                                        hj,
-                                    ) < cut
-                            };
-                            if near {
-                                row.push(j as u32);
-                            }
-                        }
-                    });
-                    row.sort_unstable();
-                    row.dedup();
-                    partners.extend_from_slice(&row);
-                    ends.push(partners.len() as u32);
-                }
-                (partners, ends)
-            })
+            .map(|c| search.rows(path, c * BUILD_CHUNK..((c + 1) * BUILD_CHUNK).min(n)))
             .collect();
 
         // Carry the history over: both the old and the new rows are sorted by j.
@@ -458,5 +428,255 @@ impl NeighborList {
                 + (self.cross_pairs.capacity() + self.block_cross.capacity()) * 4
                 + self.cross_particles.capacity() * 4,
         ]
+    }
+}
+
+/// What the candidate search of a list build reads.
+#[derive(Clone, Copy)]
+struct Search<'a> {
+    state: &'a ParticleState,
+    bx: &'a LeesEdwardsBox,
+    cells: &'a CellList,
+    skin: f64,
+    spheres: bool,
+}
+
+impl Search<'_> {
+    /// [`Search::rows_lanes`] compiled for `path` (one this CPU runs).
+    #[allow(unsafe_code)]
+    fn rows(self, path: SimdPath, rows: Range<usize>) -> (Vec<u32>, Vec<u32>) {
+        match path {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the caller passes a path its CPU runs (`SimdPath::is_available`).
+            SimdPath::Avx512 => unsafe { rows_avx512(self, rows) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as above.
+            SimdPath::Avx2 => unsafe { rows_avx2(self, rows) },
+            _ => self.rows_lanes::<LANES_BASELINE>(rows),
+        }
+    }
+
+    /// The centre separations `r_i - r_j` of `W` candidates `js`, as the minimum image gives
+    /// them (`raw`: the plain differences are that already).
+    #[inline(always)]
+    fn separation<const W: usize>(&self, ri: &Vector3<f64>, js: &[usize; W], raw: bool) -> V3<W> {
+        let position = &self.state.position;
+        let mut d = V3 {
+            x: F(std::array::from_fn(|l| ri.x - position[js[l]].x)),
+            y: F(std::array::from_fn(|l| ri.y - position[js[l]].y)),
+            z: F(std::array::from_fn(|l| ri.z - position[js[l]].z)),
+        };
+        if !raw {
+            self.bx.minimum_image_lanes(&mut d);
+        }
+        d
+    }
+
+    /// The listing distance `(D_i + D_j)/2 + skin` of `W` candidates `js` of a particle of
+    /// radius `radi`.
+    #[inline(always)]
+    fn cut<const W: usize>(&self, radi: f64, js: &[usize; W]) -> F<W> {
+        F::splat(radi) + F(std::array::from_fn(|l| 0.5 * self.state.diameter[js[l]])) + F::splat(self.skin)
+    }
+
+    /// The rows of particles `rows`, one after the other, and the end of each: the partners
+    /// `j > i` of each particle `i` whose spine distance is below `(D_i + D_j)/2 + skin`,
+    /// sorted. The candidates of the cells around `i` are tested `W` at a time, first by their
+    /// centre distance against the bounding spheres (`(D_i + D_j)/2 + skin + h_i + h_j`,
+    /// which for spheres is the whole test), then the few left by the spine distance; each lane
+    /// gives the bits of the one-pair functions (the minimum image, the closest points), so
+    /// the list is the same on every path.
+    #[inline(always)]
+    fn rows_lanes<const W: usize>(self, rows: Range<usize>) -> (Vec<u32>, Vec<u32>) {
+        let Search {
+            state,
+            bx,
+            cells,
+            spheres,
+            ..
+        } = self;
+        let mut partners = Vec::new();
+        let mut ends = Vec::with_capacity(rows.len());
+        // Scratch reused from one particle to the next: the candidates past the first test.
+        let mut near: Vec<u32> = Vec::new();
+        for i in rows {
+            near.clear();
+            let ri = state.position[i];
+            let (hi, radi) = (0.5 * state.length[i], 0.5 * state.diameter[i]);
+            cells.for_each_candidate(&ri, bx, |cell, raw| {
+                // Only partners after i: a cell's particles are in index order, and in the
+                // engine's (Morton) order most cells lie wholly before or after i.
+                let later = match (cell.first(), cell.last()) {
+                    (_, Some(&last)) if last as usize <= i => return,
+                    (Some(&first), _) if first as usize > i => cell,
+                    _ => &cell[cell.partition_point(|&j| j as usize <= i)..],
+                };
+                // Each candidate is written and kept if it passes (no branch per candidate).
+                let base = near.len();
+                near.resize(base + later.len(), 0);
+                let mut kept = base;
+                for batch in later.chunks(W) {
+                    let m = batch.len();
+                    // A short batch repeats its last candidate (tested, not kept twice).
+                    let js: [usize; W] = std::array::from_fn(|l| batch[l.min(m - 1)] as usize);
+                    let d = self.separation(&ri, &js, raw);
+                    let reach = if spheres {
+                        self.cut(radi, &js)
+                    } else {
+                        self.cut(radi, &js) + F::splat(hi) + F(std::array::from_fn(|l| 0.5 * state.length[js[l]]))
+                    };
+                    let pass = d.dot(&d).lt(reach * reach);
+                    for l in 0..m {
+                        near[kept] = js[l] as u32;
+                        kept += pass.0[l] as usize;
+                    }
+                }
+                near.truncate(kept);
+            });
+            let start = partners.len();
+            if spheres {
+                partners.extend_from_slice(&near);
+            } else {
+                // The spine distance of those left, their separations found again (the
+                // minimum image of a raw difference is that difference, bit for bit).
+                let ui = V3::splat(state.axis[i].x, state.axis[i].y, state.axis[i].z);
+                for batch in near.chunks(W) {
+                    let m = batch.len();
+                    let js: [usize; W] = std::array::from_fn(|l| batch[l.min(m - 1)] as usize);
+                    let d = self.separation(&ri, &js, false);
+                    let uj = V3 {
+                        x: F(std::array::from_fn(|l| state.axis[js[l]].x)),
+                        y: F(std::array::from_fn(|l| state.axis[js[l]].y)),
+                        z: F(std::array::from_fn(|l| state.axis[js[l]].z)),
+                    };
+                    let hj = F(std::array::from_fn(|l| 0.5 * state.length[js[l]]));
+                    let (s, t) = closest_points_segment_segment_lanes(&d, &ui, F::splat(hi), &uj, hj);
+                    let sep = d + ui * s - uj * t;
+                    let close = sep.dot(&sep).sqrt().lt(self.cut(radi, &js));
+                    for l in 0..m {
+                        if close.0[l] {
+                            partners.push(js[l] as u32);
+                        }
+                    }
+                }
+            }
+            // A cell met twice (an axis of fewer than three cells) gives its particles twice.
+            let row = &mut partners[start..];
+            row.sort_unstable();
+            let unique = dedup_sorted(row);
+            partners.truncate(start + unique);
+            ends.push(partners.len() as u32);
+        }
+        (partners, ends)
+    }
+}
+
+/// Moves the distinct values of a sorted slice to its front, in order; returns how many.
+fn dedup_sorted(v: &mut [u32]) -> usize {
+    let mut k = 0;
+    for r in 0..v.len() {
+        if k == 0 || v[r] != v[k - 1] {
+            v[k] = v[r];
+            k += 1;
+        }
+    }
+    k
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn rows_avx2(search: Search, rows: Range<usize>) -> (Vec<u32>, Vec<u32>) {
+    search.rows_lanes::<LANES_AVX2>(rows)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
+fn rows_avx512(search: Search, rows: Range<usize>) -> (Vec<u32>, Vec<u32>) {
+    search.rows_lanes::<LANES_AVX512>(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::closest_points_segment_segment;
+    use crate::protocol::{PrepareParams, prepare_random, replicate};
+
+    /// The pairs `i < j` whose spines come closer than `(D_i + D_j)/2 + skin` over any
+    /// periodic image of j (5 x 3 x 3 images: next to a y image shifted by the offset, the
+    /// nearest x image can be two boxes away), and those within `1e-10` of that distance,
+    /// which either answer may classify.
+    fn brute_force(state: &ParticleState, bx: &LeesEdwardsBox, skin: f64) -> (Vec<(u32, u32)>, Vec<(u32, u32)>) {
+        let [lx, ly, lz] = bx.lengths();
+        let (mut listed, mut borderline) = (Vec::new(), Vec::new());
+        for i in 0..state.len() {
+            for j in i + 1..state.len() {
+                let cut = 0.5 * (state.diameter[i] + state.diameter[j]) + skin;
+                let (hi, hj) = (0.5 * state.length[i], 0.5 * state.length[j]);
+                let (ui, uj) = (state.axis[i], state.axis[j]);
+                let mut best = f64::INFINITY;
+                for a in -2..=2 {
+                    for b in -1..=1 {
+                        for c in -1..=1 {
+                            let shift = Vector3::new(
+                                f64::from(a) * lx + f64::from(b) * bx.offset(),
+                                f64::from(b) * ly,
+                                f64::from(c) * lz,
+                            );
+                            let (p, q) = (state.position[i], state.position[j] + shift);
+                            let (s, t) = closest_points_segment_segment(&p, &ui, hi, &q, &uj, hj);
+                            best = best.min(((p + s * ui) - (q + t * uj)).norm());
+                        }
+                    }
+                }
+                let pair = (i as u32, j as u32);
+                if (best - cut).abs() < 1e-10 {
+                    borderline.push(pair);
+                } else if best < cut {
+                    listed.push(pair);
+                }
+            }
+        }
+        (listed, borderline)
+    }
+
+    /// Every instruction-set path of the build lists exactly the pairs of the brute-force
+    /// search, the same on every path: spheres and spherocylinders, boxes of two to seven
+    /// cells per axis (a cell met twice; differences taken raw), sheared offsets.
+    #[test]
+    fn every_path_lists_the_pairs_of_a_brute_force_search() {
+        let skin = 0.3;
+        for (ar, n, copies) in [(0.0, 300, [1, 1, 1]), (0.5, 250, [2, 1, 2]), (2.0, 200, [1, 1, 1]), (1.0, 120, [3, 2, 2])] {
+            let (one, bx) = prepare_random(&PrepareParams {
+                n,
+                aspect_ratio: ar,
+                phi: 0.5,
+                seed: 3,
+                ..Default::default()
+            })
+            .unwrap();
+            let (state, bx) = replicate(&one, &bx, copies).unwrap();
+            for frac in [0.0, 0.37, 0.81] {
+                let bx = bx.with_offset(frac * bx.lengths()[0]);
+                let (expected, borderline) = brute_force(&state, &bx, skin);
+                assert!(!expected.is_empty() && borderline.len() <= 2);
+                let mut first: Option<Vec<(u32, u32)>> = None;
+                for path in SimdPath::available() {
+                    let mut list = NeighborList::new(skin);
+                    list.build_with(&state, &bx, path);
+                    let pairs: Vec<(u32, u32)> = list.pairs().collect();
+                    let found: Vec<(u32, u32)> = pairs.iter().copied().filter(|p| !borderline.contains(p)).collect();
+                    let missing: Vec<_> = expected.iter().filter(|p| !found.contains(p)).collect();
+                    let extra: Vec<_> = found.iter().filter(|p| !expected.contains(p)).collect();
+                    assert!(
+                        missing.is_empty() && extra.is_empty(),
+                        "AR {ar}, copies {copies:?}, offset {frac} Lx, {path}: missing {missing:?}, extra {extra:?}"
+                    );
+                    match &first {
+                        Some(f) => assert_eq!(&pairs, f, "AR {ar}: {path} lists other pairs"),
+                        None => first = Some(pairs),
+                    }
+                }
+            }
+        }
     }
 }

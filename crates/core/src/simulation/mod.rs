@@ -157,7 +157,7 @@ impl Simulation {
             in_user_order: true,
         };
         sim.sort_particles();
-        sim.neighbors.build(&sim.state, &sim.domain);
+        sim.neighbors.build_with(&sim.state, &sim.domain, sim.simd);
         sim.refresh_forces();
         Ok(sim)
     }
@@ -309,7 +309,7 @@ impl Simulation {
         }
         if rebuild {
             self.sort_particles();
-            self.neighbors.build(&self.state, &self.domain);
+            self.neighbors.build_with(&self.state, &self.domain, self.simd);
         }
         self.compute_forces(record);
         if defer_kick {
