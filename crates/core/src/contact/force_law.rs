@@ -332,9 +332,14 @@ pub fn contact_law_lanes<const L: usize, const POINTS: bool>(
     let reach = p.rad_i + p.rad_j;
     let touching = r2.lt(reach * reach);
     let r = r2.sqrt();
-    // Spines touching exactly: the centre line, then any direction.
-    let bn = b.dot(&b).sqrt();
-    let fallback = V3::select(bn.gt(zero), b / bn, V3::splat(1.0, 0.0, 0.0));
+    // Spines touching exactly: the centre line, then any direction (for spheres the centre
+    // line is the separation, so only the last is left).
+    let fallback = if POINTS {
+        V3::splat(1.0, 0.0, 0.0)
+    } else {
+        let bn = b.dot(&b).sqrt();
+        V3::select(bn.gt(zero), b * (1.0 / bn), V3::splat(1.0, 0.0, 0.0))
+    };
     let normal = V3::select(r.gt(zero), sep * (1.0 / r), fallback);
     let overlap = reach - r;
     let contact = p_j + normal * (p.rad_j - 0.5 * overlap);

@@ -1,5 +1,5 @@
-//! The force passes: the packed geometry, the closest points of every listed pair, the contact
-//! law and the per-particle sums, serial or on the rayon pool, on the simulation's
+//! The force passes: the packed geometry, the closest points and the contact law of the listed
+//! pairs that may touch (the others sleep), and the per-particle sums, serial or on the rayon pool, on the simulation's
 //! instruction-set path ([`crate::simd`]); the same bits every way.
 
 use super::*;
@@ -10,10 +10,10 @@ use crate::simd::{LANES_AVX2, LANES_AVX512, LANES_BASELINE, SimdPath};
 
 /// What the force passes need of one particle, in four rows of four values, each row one
 /// 32-byte load: [`ROW_POSITION`] the position and the radius, [`ROW_AXIS`] the spine axis and
-/// the half-length (the geometry pass reads these two, one cache line), [`ROW_VELOCITY`] the
-/// velocity and the radius again, and [`ROW_SPIN`] the angular velocity (with a zero): the law
-/// reads the last three (it takes the branch vector from the geometry pass, not positions).
-/// The passes gather a row of `W` particles and transpose it into lanes ([`gather_row`]).
+/// the half-length (the overlap test reads these two, one cache line), [`ROW_VELOCITY`] the
+/// velocity and the radius again, and [`ROW_SPIN`] the angular velocity (with a zero), which
+/// the law reads besides (the second line). The passes gather a row of `W` particles and
+/// transpose it into lanes ([`gather_row`]).
 #[derive(Debug, Clone, Copy, Default)]
 #[repr(C, align(64))]
 pub(super) struct PackedGeometry {
@@ -174,6 +174,13 @@ impl Simulation {
         }
         if record {
             self.contacts_to_user_order();
+            // The record grew by doubling (the pass does not know ahead how many pairs touch):
+            // trim it to its use and a sixty-fourth more, so that it is kept between
+            // recordings near the largest it has been, not up to twice that.
+            let (len, cap) = (self.contacts.len(), self.contacts.capacity());
+            if cap > len + len / 32 {
+                self.contacts.shrink_to(len + len / 64);
+            }
         }
     }
 
@@ -290,22 +297,12 @@ impl<'a> PairSums<'a> {
 }
 
 /// The scratch of a block's pass: the indices within the run of the pairs awake (those the
-/// geometry pass tests, see [`NeighborList::sleep_budget`]) and of the touching pairs, their
-/// minimum-image branch vectors with the y image (-1, 0, 1: the Lees-Edwards velocity jump)
-/// and, unless spheres, their spine parameters, which the geometry pass writes and the law
-/// reads (so the law neither gathers the positions nor redoes the minimum image: 1.01-1.07x
-/// the N = 1000 rate at AR = 0, level at AR = 1 and 2, the same bits). One per thread,
-/// reused by every block the thread runs and sized to the longest run it met (a block's
-/// pairs and eight places more for the law's spare lanes, [`pad_touching`]: about 230 KB at
-/// AR = 2, of which the pass uses the touching pairs' part), instead of per listed pair of
-/// the whole system: less memory, and at large N what the geometry pass writes and the law
-/// reads stays in the core's cache.
+/// pass tests, see [`NeighborList::sleep_budget`]), and `LANES_AVX512` places more. One per
+/// thread, reused by every block the thread runs and sized to the longest run it met, instead
+/// of per listed pair of the whole system.
 #[derive(Default)]
 struct PassScratch {
     awake: Vec<u32>,
-    touching: Vec<u32>,
-    params: Vec<(f64, f64)>,
-    branch: Vec<[f64; 4]>,
 }
 
 thread_local! {
@@ -313,18 +310,15 @@ thread_local! {
 }
 
 /// Bytes of the force pass's scratch that one thread holds for the blocks of `nl` (its
-/// incidence built): the longest block's run of pairs and eight places more, 40 bytes each
-/// and 16 more unless `spheres` (see [`PassScratch`]).
-pub(super) fn scratch_bytes(nl: &NeighborList, spheres: bool) -> usize {
+/// incidence built): the longest block's run of pairs and eight places more, 4 bytes each
+/// (see [`PassScratch`]).
+pub(super) fn scratch_bytes(nl: &NeighborList) -> usize {
     let n = nl.run_start.len().saturating_sub(1);
     let longest = (0..n.div_ceil(nl.block.max(1)))
         .map(|b| nl.run_start[((b + 1) * nl.block).min(n)] - nl.run_start[b * nl.block])
         .max()
         .unwrap_or(0) as usize;
-    let per_pair = 2 * std::mem::size_of::<u32>()
-        + std::mem::size_of::<[f64; 4]>()
-        + if spheres { 0 } else { std::mem::size_of::<(f64, f64)>() };
-    (longest + LANES_AVX512) * per_pair
+    (longest + LANES_AVX512) * std::mem::size_of::<u32>()
 }
 
 /// One block of the force pass: its particles' sums, its owners' pairs with their histories,
@@ -427,24 +421,15 @@ impl Block<'_> {
             held_force: Vector3::zeros(),
             held_torque: Vector3::zeros(),
         };
-        // Room past the run's pairs for the law's spare lanes ([`pad_touching`]).
         let len = pairs.owner.len() + LANES_AVX512;
         SCRATCH.with_borrow_mut(|scratch| {
-            scratch.touching.resize(len, 0);
             scratch.awake.resize(len, 0);
-            scratch.branch.resize(len, [0.0; 4]);
-            if !SPHERES {
-                scratch.params.resize(len, (0.0, 0.0));
-            }
             let pairs = PairSlice {
                 owner: pairs.owner,
                 partner: pairs.partner,
                 history: pairs.history,
                 wake: pairs.wake,
                 awake: &mut scratch.awake[..len],
-                touching: &mut scratch.touching[..len],
-                branch: &mut scratch.branch[..len],
-                params: if SPHERES { &mut [] } else { &mut scratch.params[..len] },
             };
             dispatch_pass::<SPHERES, _>(simd, input, pairs, sink(sums));
         });
@@ -489,19 +474,16 @@ struct PairRun<'a> {
     wake: &'a mut [f32],
 }
 
-/// A [`PairRun`] with the scratch of its pass: `touching` and `branch` as long as the run
-/// and eight places more, and `params` too unless spheres (empty for them).
+/// A [`PairRun`] with the scratch of its pass: `awake`, as long as the run and eight places
+/// more.
 struct PairSlice<'a> {
     owner: &'a [u32],
     partner: &'a [u32],
     history: &'a mut [Vector3<f64>],
     /// [`NeighborList::wake`] of the run.
     wake: &'a mut [f32],
-    /// Scratch: the pairs the geometry pass tests.
+    /// Scratch: the pairs the pass tests.
     awake: &'a mut [u32],
-    touching: &'a mut [u32],
-    branch: &'a mut [[f64; 4]],
-    params: &'a mut [(f64, f64)],
 }
 
 /// What a pass gives for one touching pair (the callers use what they need; the rest is
@@ -519,10 +501,6 @@ struct PairResult {
 /// Where a pass puts the result of each touching pair (a trait rather than a closure, so
 /// that it is inlined into each instruction-set variant of the pass).
 trait PairSink {
-    /// Told how many pairs of the run touch, before the first [`PairSink::take`].
-    #[inline(always)]
-    fn expect(&mut self, _touching: usize) {}
-
     /// Takes pair `k` of the run (pairs come in pair order).
     fn take(&mut self, k: usize, r: &PairResult);
 
@@ -608,17 +586,6 @@ struct Recording<'a, 'c> {
 }
 
 impl PairSink for Recording<'_, '_> {
-    fn expect(&mut self, touching: usize) {
-        // Room for this block's contacts, growing by a sixty-fourth at least: a system of
-        // many blocks neither reallocates its record once per block nor leaves it far larger
-        // than its use (the record is kept between recordings, at its largest so far).
-        let spare = self.contacts.capacity() - self.contacts.len();
-        if spare < touching {
-            self.contacts
-                .reserve_exact(touching.max(self.contacts.len() / 64));
-        }
-    }
-
     #[inline(always)]
     fn finish(&mut self) {
         self.sums.finish();
@@ -719,10 +686,8 @@ fn prefetch(g: &PackedGeometry, row: usize) {
     }
 }
 
-/// Listed pairs ahead of the geometry pass whose partner's first line it asks for.
-const PREFETCH_LISTED: usize = 24;
-/// Touching pairs ahead of the law whose particles' second lines it asks for.
-const PREFETCH_TOUCHING: usize = 12;
+/// Pairs ahead of the pass whose partners' two lines it asks for.
+const PREFETCH_AHEAD: usize = 16;
 /// The fewest particles for which the passes prefetch: below, the packed copy stays in cache
 /// and the prefetches only cost instructions (0.97x at N = 1000, level at 1e4, 1.15x at 4e4,
 /// 1.35x at 1e5 on one thread of the 2-core EPYC VM).
@@ -772,10 +737,18 @@ where
     pair_pass::<LANES_AVX512, SPHERES, E>(input, pairs, emit)
 }
 
-/// The two passes over a run of pairs, `W` pairs at a time: the geometry of every listed pair
-/// (compacting the touching ones, clearing the history of the others), then the contact law
-/// over the touching ones. `emit(k, result)` gets each pair `k` (within the run) that touches,
-/// in pair order.
+/// The pass over a run of pairs: first the indices of the pairs that may touch (those whose
+/// wake budget the pass's [`NeighborList::sleep_budget`] has reached, every pair for a NaN
+/// budget; the others cannot touch and are left as they are, their histories zero), then
+/// those pairs `W` at a time, in pair order: the minimum image and the closest points of the
+/// spines (none for spheres), the overlap test, and the contact law, whose result counts for
+/// the pairs that overlap. `emit` takes each pair `k` (within the run) that touches, in pair
+/// order. The pass sets the wake budget of each pair it tests ([`TOUCHING`] for one that
+/// overlaps) and clears the history of a pair that no longer touches.
+///
+/// Once the pairs apart sleep, almost every pair tested touches, so the law runs on the
+/// overlap test's lanes directly (one gather of each particle, no scratch between a geometry
+/// pass and the law); the pairs that do not touch have their law computed and not used.
 #[inline(always)]
 fn pair_pass<const W: usize, const SPHERES: bool, E>(input: &PassInput, pairs: PairSlice, emit: E)
 where
@@ -794,181 +767,31 @@ where
         history,
         wake,
         awake,
-        touching,
-        branch,
-        params,
     } = pairs;
     let PassInput {
         bx,
         packed,
         law,
         prefetch: prefetch_ahead,
-        ..
-    } = *input;
-    let count = geometry_pass::<W, SPHERES>(
-        input,
-        owner,
-        partner,
-        history,
-        Sleep { wake, awake },
-        touching,
-        branch,
-        params,
-    );
-    pad_touching::<W, SPHERES>(count, touching, branch, params);
-    emit.expect(count);
-    let jump = bx.velocity_jump();
-    let mut start = 0;
-    while start < count {
-        let m = W.min(count - start);
-        if prefetch_ahead && start + PREFETCH_TOUCHING + W <= count {
-            for l in 0..W {
-                let k = touching[start + PREFETCH_TOUCHING + l] as usize;
-                prefetch(&packed[owner[k] as usize], ROW_VELOCITY);
-                prefetch(&packed[partner[k] as usize], ROW_VELOCITY);
-            }
-        }
-        // A short last batch repeats its last pair in the spare lanes (computed, not used),
-        // as the scratch holds it past the touching pairs.
-        let ka: [usize; W] = std::array::from_fn(|l| touching[start + l] as usize);
-        let ia: [usize; W] = std::array::from_fn(|l| owner[ka[l]] as usize);
-        let ja: [usize; W] = std::array::from_fn(|l| partner[ka[l]] as usize);
-        let mut xi = V3 {
-            x: F(std::array::from_fn(|l| history[ka[l]].x)),
-            y: F(std::array::from_fn(|l| history[ka[l]].y)),
-            z: F(std::array::from_fn(|l| history[ka[l]].z)),
-        };
-        let (d, shift) = transpose_rows::<W>(std::array::from_fn(|l| &branch[start + l]));
-        let (u_i, h_i) = gather_row(packed, &ia, ROW_AXIS);
-        let (u_j, h_j) = gather_row(packed, &ja, ROW_AXIS);
-        let (v_i, rad_i) = gather_row(packed, &ia, ROW_VELOCITY);
-        let (v_j, rad_j) = gather_row(packed, &ja, ROW_VELOCITY);
-        let mut dv = v_i - v_j;
-        let z = F::splat(0.0);
-        let mut p = PairLanes::<W> {
-            branch: d,
-            dv: V3::zeros(),
-            u_i,
-            u_j,
-            h_i,
-            h_j,
-            rad_i,
-            rad_j,
-            w_i: gather_row(packed, &ia, ROW_SPIN).0,
-            w_j: gather_row(packed, &ja, ROW_SPIN).0,
-            s: if SPHERES { z } else { F(std::array::from_fn(|l| params[start + l].0)) },
-            t: if SPHERES { z } else { F(std::array::from_fn(|l| params[start + l].1)) },
-        };
-        // The velocity of j's image: the Lees-Edwards jump along x.
-        dv.x = dv.x - shift * jump;
-        p.dv = dv;
-        let out: LawLanes<W> = contact_law_lanes::<W, SPHERES>(&p, law, &mut xi);
-        for l in 0..m {
-            let k = touching[start + l] as usize;
-            let x = xi.at(l);
-            history[k] = x;
-            if out.touching.0[l] {
-                emit.take(
-                    k,
-                    &PairResult {
-                        force: out.force.at(l),
-                        torque_i: out.torque_i.at(l),
-                        torque_j: out.torque_j.at(l),
-                        branch: p.branch.at(l),
-                        contact: out.contact(l),
-                        history: x,
-                    },
-                );
-            }
-        }
-        start += m;
-    }
-    emit.finish();
-}
-
-/// Repeats the last touching pair's scratch (index, branch row, spine parameters) in the
-/// `W - 1` places after the `count` touching ones, so that the law's short last batch reads
-/// its spare lanes without clamping their indices. The scratch holds `LANES_AVX512` places
-/// past the run's pairs.
-#[inline(always)]
-fn pad_touching<const W: usize, const SPHERES: bool>(
-    count: usize,
-    touching: &mut [u32],
-    branch: &mut [[f64; 4]],
-    params: &mut [(f64, f64)],
-) {
-    if count == 0 {
-        return;
-    }
-    for p in count..count + W - 1 {
-        touching[p] = touching[count - 1];
-        branch[p] = branch[count - 1];
-        if !SPHERES {
-            params[p] = params[count - 1];
-        }
-    }
-}
-
-/// The wake budgets of a run's pairs and the scratch for the indices of those to test.
-struct Sleep<'a> {
-    wake: &'a mut [f32],
-    awake: &'a mut [u32],
-}
-
-/// The [`NeighborList::wake`] of a pair found apart with spine distance `distance` and reach
-/// `reach` (the sum of the radii) when the budget is `budget`: `budget + min(gap, skin)`,
-/// less `1e-9` and a relative `1e-6` for the rounding of the distances, the budget and the
-/// single precision (a value that is not above the exact one). At most 0 (tested next
-/// time) for a gap under `1e-9`, 0 for a NaN budget (never negative: that marks a pair that
-/// touches, [`TOUCHING`]).
-#[inline(always)]
-fn wake_at<const W: usize>(budget: f64, skin: f64, distance: F<W>, reach: F<W>) -> F<W> {
-    let gap = (distance - reach).min(F::splat(skin));
-    ((F::splat(budget) + gap - F::splat(1e-9)) * F::splat(1.0 - 1e-6)).max(F::splat(0.0))
-}
-
-
-/// The geometry of the pairs of a run of the list that may touch, `W` at a time: those whose
-/// wake budget the pass's [`NeighborList::sleep_budget`] has reached (every pair for a NaN
-/// budget), in pair order; the others cannot touch and are left as they are (their
-/// histories are zero). Writes the indices (within the run) of the touching pairs to
-/// `touching`, their branch vectors and y images to `branch` and, unless spheres, their spine
-/// parameters to `params`; clears the history of those that no longer touch (those whose
-/// wake budget was [`TOUCHING`]: the others' histories are zero already); sets the wake
-/// budget of each pair tested. Returns how many touch. Spheres skip the closest points.
-#[inline(always)]
-fn geometry_pass<const W: usize, const SPHERES: bool>(
-    input: &PassInput,
-    owner: &[u32],
-    partner: &[u32],
-    history: &mut [Vector3<f64>],
-    sleep: Sleep,
-    touching: &mut [u32],
-    branch: &mut [[f64; 4]],
-    params: &mut [(f64, f64)],
-) -> usize {
-    let PassInput {
-        bx,
-        packed,
-        prefetch: prefetch_ahead,
         budget,
         skin,
-        ..
     } = *input;
-    let Sleep { wake, awake } = sleep;
     // The pairs to test, without a branch per pair.
     let mut n = 0;
     for (k, &w) in wake.iter().enumerate() {
         awake[n] = k as u32;
         n += !(budget < f64::from(w)) as usize;
     }
-    let mut count = 0;
+    let jump = bx.velocity_jump();
+    let z = F::splat(0.0);
     let mut start = 0;
     while start < n {
         let m = W.min(n - start);
-        if prefetch_ahead && start + PREFETCH_LISTED + W <= n {
+        if prefetch_ahead && start + PREFETCH_AHEAD + W <= n {
             for l in 0..W {
-                prefetch(&packed[partner[awake[start + PREFETCH_LISTED + l] as usize] as usize], ROW_POSITION);
+                let j = &packed[partner[awake[start + PREFETCH_AHEAD + l] as usize] as usize];
+                prefetch(j, ROW_POSITION);
+                prefetch(j, ROW_VELOCITY);
             }
         }
         // A short last batch repeats its last pair in the spare lanes (computed, not used).
@@ -979,41 +802,82 @@ fn geometry_pass<const W: usize, const SPHERES: bool>(
         let (r_j, rad_j) = gather_row(packed, &ja, ROW_POSITION);
         let mut d = r_i - r_j;
         let reach = rad_i + rad_j;
-        let (u1, u2, h1, h2) = if SPHERES {
-            let z = F::splat(0.0);
+        let (u_i, u_j, h_i, h_j) = if SPHERES {
             (V3::zeros(), V3::zeros(), z, z)
         } else {
-            let (u1, h1) = gather_row(packed, &ia, ROW_AXIS);
-            let (u2, h2) = gather_row(packed, &ja, ROW_AXIS);
-            (u1, u2, h1, h2)
+            let (u_i, h_i) = gather_row(packed, &ia, ROW_AXIS);
+            let (u_j, h_j) = gather_row(packed, &ja, ROW_AXIS);
+            (u_i, u_j, h_i, h_j)
         };
         let shift = bx.minimum_image_lanes::<W>(&mut d);
-        let (sp, tp) = if SPHERES {
-            (F::splat(0.0), F::splat(0.0))
+        let (s, t) = if SPHERES {
+            (z, z)
         } else {
-            closest_points_segment_segment_lanes::<W>(&d, &u1, h1, &u2, h2)
+            closest_points_segment_segment_lanes::<W>(&d, &u_i, h_i, &u_j, h_j)
         };
-        let sep = d + u1 * sp - u2 * tp;
-        let sep2 = sep.dot(&sep);
-        let touch = sep2.lt(reach * reach);
+        // The overlap test (for spheres the separation is the branch vector itself).
+        let sep2 = if SPHERES {
+            d.dot(&d)
+        } else {
+            let sep = d + u_i * s - u_j * t;
+            sep.dot(&sep)
+        };
+        let overlaps = sep2.lt(reach * reach);
         let next = wake_at(budget, skin, sep2.sqrt(), reach);
+        let (v_i, _) = gather_row(packed, &ia, ROW_VELOCITY);
+        let (v_j, _) = gather_row(packed, &ja, ROW_VELOCITY);
+        let mut dv = v_i - v_j;
+        // The velocity of j's image: the Lees-Edwards jump along x.
+        dv.x = dv.x - shift * jump;
+        let p = PairLanes::<W> {
+            branch: d,
+            dv,
+            u_i,
+            u_j,
+            h_i,
+            h_j,
+            rad_i,
+            rad_j,
+            w_i: gather_row(packed, &ia, ROW_SPIN).0,
+            w_j: gather_row(packed, &ja, ROW_SPIN).0,
+            s,
+            t,
+        };
+        let mut xi = V3 {
+            x: F(std::array::from_fn(|l| history[ka[l]].x)),
+            y: F(std::array::from_fn(|l| history[ka[l]].y)),
+            z: F(std::array::from_fn(|l| history[ka[l]].z)),
+        };
+        let out: LawLanes<W> = contact_law_lanes::<W, SPHERES>(&p, law, &mut xi);
         // Written once, expanded in both loops below (a closure is not always inlined).
         macro_rules! lane {
             ($l:expr) => {{
                 let l = $l;
                 let k = ka[l];
-                touching[count] = k as u32;
-                branch[count] = [d.x.at(l), d.y.at(l), d.z.at(l), shift.at(l)];
-                if !SPHERES {
-                    params[count] = (sp.at(l), tp.at(l));
+                if overlaps.0[l] {
+                    // The law's history: zero if its own test finds the pair apart.
+                    history[k] = xi.at(l);
+                    wake[k] = TOUCHING;
+                    if out.touching.0[l] {
+                        emit.take(
+                            k,
+                            &PairResult {
+                                force: out.force.at(l),
+                                torque_i: out.torque_i.at(l),
+                                torque_j: out.torque_j.at(l),
+                                branch: d.at(l),
+                                contact: out.contact(l),
+                                history: xi.at(l),
+                            },
+                        );
+                    }
+                } else {
+                    // A contact ends rarely: a branch that is almost never taken.
+                    if wake[k] < 0.0 {
+                        history[k] = Vector3::zeros();
+                    }
+                    wake[k] = next.at(l) as f32;
                 }
-                let t = touch.0[l];
-                count += t as usize;
-                // A contact ends rarely: a branch that is almost never taken.
-                if wake[k] < 0.0 && !t {
-                    history[k] = Vector3::zeros();
-                }
-                wake[k] = if t { TOUCHING } else { next.at(l) as f32 };
             }};
         }
         // A full batch with a constant lane count, so that each lane is taken from its
@@ -1029,8 +893,21 @@ fn geometry_pass<const W: usize, const SPHERES: bool>(
         }
         start += m;
     }
-    count
+    emit.finish();
 }
+
+/// The [`NeighborList::wake`] of a pair found apart with spine distance `distance` and reach
+/// `reach` (the sum of the radii) when the budget is `budget`: `budget + min(gap, skin)`,
+/// less `1e-9` and a relative `1e-6` for the rounding of the distances, the budget and the
+/// single precision (a value that is not above the exact one). At most 0 (tested next
+/// time) for a gap under `1e-9`, 0 for a NaN budget (never negative: that marks a pair that
+/// touches, [`TOUCHING`]).
+#[inline(always)]
+fn wake_at<const W: usize>(budget: f64, skin: f64, distance: F<W>, reach: F<W>) -> F<W> {
+    let gap = (distance - reach).min(F::splat(skin));
+    ((F::splat(budget) + gap - F::splat(1e-9)) * F::splat(1.0 - 1e-6)).max(F::splat(0.0))
+}
+
 
 #[cfg(test)]
 mod tests {

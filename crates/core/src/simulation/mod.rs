@@ -59,7 +59,7 @@ pub struct Simulation {
     /// Factor on every velocity, angular momentum and angular velocity at the end of each step
     /// (1: none), see [`Simulation::set_velocity_damping`].
     velocity_damping: f64,
-    /// Positions, axes and sizes packed for the geometry pass.
+    /// Positions, axes, sizes and velocities packed for the force passes.
     packed: Vec<PackedGeometry>,
     /// Whether every spine has zero length (AR = 0).
     pub(crate) spheres: bool,
@@ -616,7 +616,7 @@ impl Simulation {
             ("order", (self.order.capacity() + self.from_user.capacity()) * size_of::<u32>()),
             (
                 "scratch",
-                forces::scratch_bytes(&self.neighbors, self.spheres) * rayon::current_num_threads(),
+                forces::scratch_bytes(&self.neighbors) * rayon::current_num_threads(),
             ),
         ]
     }
