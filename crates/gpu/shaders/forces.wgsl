@@ -58,7 +58,8 @@ fn pair_forces(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
             let uj = axis[j].xyz;
             var st = vec2<real>(0.0);
             if (!spheres) { st = closest_points(d, ui, shi.x, uj, shj.x); }
-            // The geometry pass's test (Simulation::geometry_pass), then the law's own.
+            // The CPU force pass's overlap test (`pair_pass` in simulation/forces.rs), then the
+            // law's own.
             let sep = d + ui * st.x - uj * st.y;
             let reach = shi.y + shj.y;
             var out: ContactOut;

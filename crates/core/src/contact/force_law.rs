@@ -338,7 +338,7 @@ pub fn contact_law_lanes<const L: usize, const POINTS: bool>(
         V3::splat(1.0, 0.0, 0.0)
     } else {
         let bn = b.dot(&b).sqrt();
-        V3::select(bn.gt(zero), b * (1.0 / bn), V3::splat(1.0, 0.0, 0.0))
+        V3::select(bn.gt(zero), b / bn, V3::splat(1.0, 0.0, 0.0))
     };
     let normal = V3::select(r.gt(zero), sep * (1.0 / r), fallback);
     let overlap = reach - r;

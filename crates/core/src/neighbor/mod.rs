@@ -5,4 +5,4 @@ mod verlet;
 
 pub use cell_list::{CellList, cell_dims, max_cells, morton_code, morton_order};
 pub use verlet::NeighborList;
-pub(crate) use verlet::TOUCHING;
+pub(crate) use verlet::{TOUCHING, asleep};

@@ -20,6 +20,14 @@ pub const BUILD_CHUNK: usize = 256;
 /// and the mark that its history may be nonzero.
 pub(crate) const TOUCHING: f32 = -1.0;
 
+/// Whether a pair with [`NeighborList::wake`] `wake` sleeps when the
+/// [`NeighborList::sleep_budget`] is `budget`: its wake budget is not reached yet (never for
+/// a NaN budget, which tests every pair, nor for a [`TOUCHING`] pair).
+#[inline(always)]
+pub(crate) fn asleep(budget: f64, wake: f32) -> bool {
+    budget < f64::from(wake)
+}
+
 /// [`NeighborList::cross_slot`] of a pair inside one block.
 pub(crate) const NO_CROSS_SLOT: u32 = u32::MAX;
 
@@ -118,7 +126,7 @@ impl NeighborList {
     /// [`NeighborList::sleep_budget`]), for the box `bx` of the simulation.
     pub fn sleeping(&self, bx: &LeesEdwardsBox) -> usize {
         let budget = self.sleep_budget(bx);
-        self.wake.iter().filter(|&&w| budget < f64::from(w)).count()
+        self.wake.iter().filter(|&&w| asleep(budget, w)).count()
     }
 
     /// How many times the list was built.
@@ -216,10 +224,11 @@ impl NeighborList {
     }
 
     /// Rebuilds the list from the current state, keeping the history of pairs still listed,
-    /// with the candidate search compiled for `path` (which must be one this CPU runs; the
-    /// list does not depend on it). The rows are found in parallel chunks of [`BUILD_CHUNK`]
-    /// particles; the list does not depend on the chunks or the thread count.
+    /// with the candidate search compiled for `path` (the baseline if this CPU does not run
+    /// it; the list does not depend on the path). The rows are found in parallel chunks of
+    /// [`BUILD_CHUNK`] particles; the list does not depend on the chunks or the thread count.
     pub fn build_with(&mut self, state: &ParticleState, bx: &LeesEdwardsBox, path: SimdPath) {
+        let path = if path.is_available() { path } else { SimdPath::Baseline };
         let n = state.len();
         let skin = self.skin;
         self.range = Self::interaction_range(state, skin);

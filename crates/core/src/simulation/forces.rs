@@ -5,7 +5,7 @@
 use super::*;
 use crate::contact::{ContactForce, LawLanes, PairLanes, contact_law_lanes};
 use crate::lanes::{F, V3};
-use crate::neighbor::TOUCHING;
+use crate::neighbor::{TOUCHING, asleep};
 use crate::simd::{LANES_AVX2, LANES_AVX512, LANES_BASELINE, SimdPath};
 
 /// What the force passes need of one particle, in four rows of four values, each row one
@@ -30,62 +30,38 @@ const ROW_VELOCITY: usize = 2;
 const ROW_SPIN: usize = 3;
 
 impl PackedGeometry {
-    /// The rows of the particle at `position` with spine `axis`, spine `length`, `diameter`,
+    /// The copy of the particle at `position` with spine `axis`, spine `length`, `diameter`,
     /// `velocity` and `angular_velocity`.
     #[inline(always)]
-    fn rows_of(
+    pub(super) fn of(
         position: &Vector3<f64>,
         axis: &Vector3<f64>,
         length: f64,
         diameter: f64,
         velocity: &Vector3<f64>,
         angular_velocity: &Vector3<f64>,
-    ) -> [[f64; 4]; 4] {
+    ) -> Self {
         let row = |v: &Vector3<f64>, c: f64| [v.x, v.y, v.z, c];
         let mut rows = [[0.0; 4]; 4];
         rows[ROW_POSITION] = row(position, 0.5 * diameter);
         rows[ROW_AXIS] = row(axis, 0.5 * length);
         rows[ROW_VELOCITY] = row(velocity, 0.5 * diameter);
         rows[ROW_SPIN] = row(angular_velocity, 0.0);
-        rows
+        PackedGeometry { rows }
     }
 
-    /// Sets this copy to the particle at `position` with spine `axis`, spine `length`,
-    /// `diameter`, `velocity` and `angular_velocity` ([`PackedGeometry::rows_of`]).
-    #[inline(always)]
-    pub(super) fn set(
-        &mut self,
-        position: &Vector3<f64>,
-        axis: &Vector3<f64>,
-        length: f64,
-        diameter: f64,
-        velocity: &Vector3<f64>,
-        angular_velocity: &Vector3<f64>,
-    ) {
-        self.rows = Self::rows_of(position, axis, length, diameter, velocity, angular_velocity);
-    }
-
-    /// [`PackedGeometry::set`] by stores that bypass the caches (x86-64; elsewhere the plain
-    /// stores): for a copy too large for the caches, whose lines an ordinary store would first
+    /// Stores `value` here by stores that bypass the caches (x86-64; elsewhere a plain
+    /// store): for a copy too large for the caches, whose lines an ordinary store would first
     /// read from memory. The same values; the caller issues [`stream_fence`] before any other
     /// thread reads them.
     #[inline(always)]
     #[allow(unsafe_code)]
-    pub(super) fn set_streaming(
-        &mut self,
-        position: &Vector3<f64>,
-        axis: &Vector3<f64>,
-        length: f64,
-        diameter: f64,
-        velocity: &Vector3<f64>,
-        angular_velocity: &Vector3<f64>,
-    ) {
+    pub(super) fn store_streaming(&mut self, value: &PackedGeometry) {
         #[cfg(target_arch = "x86_64")]
         {
             use std::arch::x86_64::{_mm_set_pd, _mm_stream_pd};
-            let rows = Self::rows_of(position, axis, length, diameter, velocity, angular_velocity);
             let dst = self.rows.as_mut_ptr().cast::<f64>();
-            for (r, row) in rows.iter().enumerate() {
+            for (r, row) in value.rows.iter().enumerate() {
                 for h in 0..2 {
                     // SAFETY: SSE2 is part of x86-64; the copy is 64-byte aligned, so each pair
                     // of values of a row is a 16-byte aligned place inside it.
@@ -94,7 +70,9 @@ impl PackedGeometry {
             }
         }
         #[cfg(not(target_arch = "x86_64"))]
-        self.set(position, axis, length, diameter, velocity, angular_velocity);
+        {
+            *self = *value;
+        }
     }
 
     /// The spine half-length `L/2`.
@@ -104,7 +82,7 @@ impl PackedGeometry {
     }
 }
 
-/// Orders the streaming stores made so far ([`PackedGeometry::set_streaming`]) before every
+/// Orders the streaming stores made so far ([`PackedGeometry::store_streaming`]) before every
 /// later store, so that a thread that synchronises with this one afterwards reads them.
 #[inline(always)]
 #[allow(unsafe_code)]
@@ -164,6 +142,7 @@ impl Simulation {
         let n = self.state.len();
         self.neighbors.ensure_incidence(n, FORCE_BLOCK);
         crate::buffers::resize_snug(&mut self.cross_out, self.neighbors.cross_count(), PartnerTerm::default());
+        let room = self.contacts.capacity();
         if record {
             self.contacts.clear();
         }
@@ -174,11 +153,12 @@ impl Simulation {
         }
         if record {
             self.contacts_to_user_order();
-            // The record grew by doubling (the pass does not know ahead how many pairs touch):
-            // trim it to its use and a sixty-fourth more, so that it is kept between
-            // recordings near the largest it has been, not up to twice that.
-            let (len, cap) = (self.contacts.len(), self.contacts.capacity());
-            if cap > len + len / 32 {
+            // A record that outgrew the last one grew by doubling (the pass does not know
+            // ahead how many pairs touch): trim it to its use and a sixty-fourth more, so that
+            // it is kept between recordings near the largest it has been, not up to twice
+            // that; one that fit is left as it is (no copy).
+            let len = self.contacts.len();
+            if self.contacts.capacity() > room {
                 self.contacts.shrink_to(len + len / 64);
             }
         }
@@ -297,7 +277,7 @@ impl<'a> PairSums<'a> {
 }
 
 /// The scratch of a block's pass: the indices within the run of the pairs awake (those the
-/// pass tests, see [`NeighborList::sleep_budget`]), and `LANES_AVX512` places more. One per
+/// pass tests, see [`NeighborList::sleep_budget`]). One per
 /// thread, reused by every block the thread runs and sized to the longest run it met, instead
 /// of per listed pair of the whole system.
 #[derive(Default)]
@@ -310,15 +290,14 @@ thread_local! {
 }
 
 /// Bytes of the force pass's scratch that one thread holds for the blocks of `nl` (its
-/// incidence built): the longest block's run of pairs and eight places more, 4 bytes each
-/// (see [`PassScratch`]).
+/// incidence built): the longest block's run of pairs, 4 bytes each (see [`PassScratch`]).
 pub(super) fn scratch_bytes(nl: &NeighborList) -> usize {
     let n = nl.run_start.len().saturating_sub(1);
     let longest = (0..n.div_ceil(nl.block.max(1)))
         .map(|b| nl.run_start[((b + 1) * nl.block).min(n)] - nl.run_start[b * nl.block])
         .max()
         .unwrap_or(0) as usize;
-    (longest + LANES_AVX512) * std::mem::size_of::<u32>()
+    longest * std::mem::size_of::<u32>()
 }
 
 /// One block of the force pass: its particles' sums, its owners' pairs with their histories,
@@ -383,7 +362,7 @@ fn blocks_of<'a>(
 }
 
 impl Block<'_> {
-    /// The block's two passes on `simd`, its sums from zero, the pairs' terms going to the sink
+    /// The block's pass on `simd`, its sums from zero, the pairs' terms going to the sink
     /// that `sink` makes of the block's [`BlockSums`].
     fn run<'s, const SPHERES: bool, const CROSS: bool, E: PairSink>(
         self,
@@ -421,7 +400,7 @@ impl Block<'_> {
             held_force: Vector3::zeros(),
             held_torque: Vector3::zeros(),
         };
-        let len = pairs.owner.len() + LANES_AVX512;
+        let len = pairs.owner.len();
         SCRATCH.with_borrow_mut(|scratch| {
             scratch.awake.resize(len, 0);
             let pairs = PairSlice {
@@ -441,7 +420,7 @@ impl Block<'_> {
 fn pack_particles(packed: &mut Vec<PackedGeometry>, state: &ParticleState) {
     packed.resize(state.len(), PackedGeometry::default());
     for (i, g) in packed.iter_mut().enumerate() {
-        g.set(
+        *g = PackedGeometry::of(
             &state.position[i],
             &state.axis[i],
             state.length[i],
@@ -780,7 +759,7 @@ where
     let mut n = 0;
     for (k, &w) in wake.iter().enumerate() {
         awake[n] = k as u32;
-        n += !(budget < f64::from(w)) as usize;
+        n += !asleep(budget, w) as usize;
     }
     let jump = bx.velocity_jump();
     let z = F::splat(0.0);
@@ -1131,9 +1110,7 @@ mod tests {
         let packed: Vec<PackedGeometry> = (0..9)
             .map(|i| {
                 let v = |k: usize| Vector3::new((100 * i + 10 * k) as f64 + 0.25, -(i as f64) - 0.5 * k as f64, 1e-3 * (i * k) as f64);
-                let mut g = PackedGeometry::default();
-                g.set(&v(0), &v(1), 0.1 * i as f64, 1.0 + i as f64, &v(2), &v(3));
-                g
+                PackedGeometry::of(&v(0), &v(1), 0.1 * i as f64, 1.0 + i as f64, &v(2), &v(3))
             })
             .collect();
         for idx in [[0, 1, 2, 3], [8, 3, 5, 1], [4, 4, 4, 4], [2, 7, 7, 7]] {

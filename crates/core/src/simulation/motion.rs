@@ -389,10 +389,11 @@ impl<'a> DriftChunk<'a> {
         for i in 0..self.position.len() {
             let (u, l) = (&self.axis[i], self.length[i]);
             let (r, d, v, w) = (&self.position[i], self.diameter[i], &self.velocity[i], &self.angular_velocity[i]);
+            let g = PackedGeometry::of(r, u, l, d, v, w);
             if st.stream {
-                self.packed[i].set_streaming(r, u, l, d, v, w);
+                self.packed[i].store_streaming(&g);
             } else {
-                self.packed[i].set(r, u, l, d, v, w);
+                self.packed[i] = g;
             }
             if track {
                 let e2 = NeighborList::end_displacement2_of(&self.displacement[i], u, &self.reference_axis[i], l);
