@@ -158,7 +158,7 @@ fn a_damaged_run_file_is_rebuilt_from_its_checkpoint() {
     let _one = serial();
     let dir = scratch("faults_rebuild");
     let whole = one_go(&dir, &SHEAR);
-    for (k, damage) in ["truncated", "garbage", "missing"].iter().enumerate() {
+    for (k, damage) in ["truncated", "garbage", "missing", "stale end"].iter().enumerate() {
         let file = format!("d{k}.h5");
         let o = run(&dir, &with(&SHEAR, &["--out", &file]), Some("checkpoint.renamed@3"));
         assert!(!o.status.success());
@@ -167,6 +167,29 @@ fn a_damaged_run_file_is_rebuilt_from_its_checkpoint() {
         match *damage {
             "truncated" => std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap(),
             "garbage" => std::fs::write(&path, vec![0x5a; bytes.len()]).unwrap(),
+            // What a kill in the middle of HDF5's flush can leave (seen once in CI): the
+            // indices written, the superblock not, so that its end-of-file address (version 0
+            // superblock, bytes 40..48) lies before chunks the indices point to; here before
+            // the strain series' last chunk. The file opens and its configuration reads; its
+            // last rows do not, and a run continued in it would write over them.
+            "stale end" => {
+                assert_eq!(&bytes[..8], b"\x89HDF\r\n\x1a\n");
+                assert_eq!(bytes[8], 0, "superblock version");
+                let eoa = u64::from_le_bytes(bytes[40..48].try_into().unwrap());
+                assert_eq!(eoa, bytes.len() as u64, "the end of a flushed file");
+                let last = {
+                    let f = hdf5::File::open(&path).unwrap();
+                    let strain = f.dataset("observables/strain/value").unwrap();
+                    (0..strain.num_chunks().unwrap())
+                        .map(|c| strain.chunk_info(c).unwrap().addr)
+                        .max()
+                        .unwrap()
+                };
+                assert!(last < eoa);
+                let mut stale = bytes.clone();
+                stale[40..48].copy_from_slice(&last.to_le_bytes());
+                std::fs::write(&path, stale).unwrap();
+            }
             _ => std::fs::remove_file(&path).unwrap(),
         }
         if *damage != "missing" {
@@ -176,7 +199,10 @@ fn a_damaged_run_file_is_rebuilt_from_its_checkpoint() {
         }
         let o = run(&dir, &["resume".into(), file.clone()], None);
         assert!(o.status.success(), "{damage}: {}", stderr(&o));
-        assert!(stderr(&o).contains("rebuilding it from its checkpoint"), "{damage}: {}", stderr(&o));
+        if *damage != "stale end" {
+            // (A file whose configuration reads is rebuilt without a note, as after any kill.)
+            assert!(stderr(&o).contains("rebuilding it from its checkpoint"), "{damage}: {}", stderr(&o));
+        }
         assert_same_run(&whole, &path);
     }
 }

@@ -108,9 +108,19 @@ fn killed_and_resumed_run_is_bit_identical() {
             child.wait().unwrap();
             kills += 1;
         }
-        // A killed run leaves a readable file.
+        // A killed run leaves a readable file, or (killed in the middle of HDF5's flush) one
+        // that `info` says its checkpoint rebuilds; a kill before the first checkpoint may
+        // leave one that cannot be read at all (docs/reliability.md, "Not promised"): then the
+        // resume starts the run over.
         let info = run_in(&dir, &["info", "cut.h5", "--json"]);
-        assert!(info.status.success(), "{}", stderr(&info));
+        let e = stderr(&info);
+        assert!(
+            info.status.success()
+                || (e.contains("resume") && e.contains("rebuilds"))
+                || !dir.join("cut.h5.checkpoint").exists(),
+            "{e}"
+        );
+        assert!(!e.contains("panicked"), "{e}");
         child = spawn(&dir, &["resume", "cut.h5", "--quiet"]);
     }
     let out = child.wait_with_output().unwrap();

@@ -67,9 +67,18 @@ pub fn unreadable(path: &Path, e: crate::io::IoError) -> crate::io::IoError {
     }
 }
 
-/// Reads the run file at `path`.
+/// Reads the run file at `path`; a file that cannot be read is reported by [`unreadable`],
+/// whichever part of it fails (a kill in the middle of a flush can leave a file whose
+/// configuration reads and whose series do not).
 pub fn read_info(path: &Path) -> Result<RunInfo, RunError> {
-    let (kind, config_toml) = read_run_config(path).map_err(|e| unreadable(path, e))?;
+    read_info_of(path).map_err(|e| match e {
+        RunError::Io(e) => unreadable(path, e).into(),
+        other => other,
+    })
+}
+
+fn read_info_of(path: &Path) -> Result<RunInfo, RunError> {
+    let (kind, config_toml) = read_run_config(path)?;
     let file = hdf5::File::open(path).ctx(path, "cannot open the run file")?;
     let len = |name: &str| file.dataset(name).map(|d| d.shape()[0]).unwrap_or(0);
     let strain = observable_path(h5::STRAIN, h5::VALUE);

@@ -334,9 +334,10 @@ impl Running {
     }
 
     /// The run of file `path` as its checkpoint `c` left it, on `backend` (`lock` held): the
-    /// checkpoint must be the run file's own (the same protocol and configuration); a run file
-    /// that cannot be continued (damaged, or missing rows the checkpoint counts) is rebuilt
-    /// from the copy in the checkpoint. Rows written after the checkpoint are dropped.
+    /// checkpoint must be the run file's own (the same protocol and configuration). The run
+    /// file is rebuilt from the copy in the checkpoint (a file that cannot be read is first
+    /// kept aside); rows written after the checkpoint are dropped, to be written again by the
+    /// resumed run. Only a checkpoint without a copy continues the file in place.
     pub fn restore(
         path: &Path,
         c: RunCheckpoint,
@@ -373,47 +374,10 @@ impl Running {
         let mut config = Config::from_toml(&c.config_toml, &ckpt.display().to_string())?;
         config.output.path = path.to_path_buf();
         remove_leftovers(path);
-        let mut rebuild = |why: String| -> Result<H5mdWriter, RunError> {
-            if c.run_file.is_empty() {
-                return Err(IoError::Format {
-                    path: path.to_path_buf(),
-                    message: format!("the run file cannot be continued ({why}) and its checkpoint holds no copy of it"),
-                }
-                .into());
-            }
-            sink.note(&format!(
-                "{}: the run file cannot be continued ({why}); rebuilding it from its checkpoint at step {}",
-                path.display(),
-                c.sim.step
-            ));
-            // The damaged file is kept aside, never overwritten.
-            if path.exists() {
-                let aside = damaged_name(path);
-                std::fs::rename(path, &aside).map_err(|source| IoError::Fs {
-                    path: path.to_path_buf(),
-                    action: "cannot move the damaged run file aside".into(),
-                    source,
-                })?;
-                sink.note(&format!("the damaged file is kept as {}", aside.display()));
-            }
-            let tmp = temporary_beside(path, "restore");
-            let written = std::fs::write(&tmp, &c.run_file)
-                .map_err(|source| IoError::Fs {
-                    path: tmp.clone(),
-                    action: "cannot rebuild the run file from its checkpoint".into(),
-                    source,
-                })
-                .and_then(|_| replace_atomically(&tmp, path, "run file"));
-            if let Err(e) = written {
-                let _ = std::fs::remove_file(&tmp);
-                return Err(e.into());
-            }
-            let _ = crate::faults::point("resume.restored");
-            Ok(H5mdWriter::reopen(path, c.samples, c.stages, c.snapshots)?)
-        };
-        let writer = if !path.exists() {
-            rebuild("it is missing".into())?
-        } else {
+        // Everything that can refuse the resume comes before the run file is touched.
+        let step = c.sim.step;
+        let sim = RunEngine::new(Simulation::restore(c.sim)?, opts.backend, kind, opts.row_capacity)?;
+        if path.exists() {
             if open_elsewhere(path) {
                 return Err(IoError::Format {
                     path: path.to_path_buf(),
@@ -428,13 +392,64 @@ impl Running {
                     advice: "move it away; `resume` then rebuilds the run file from its checkpoint".into(),
                 });
             }
-            match H5mdWriter::reopen(path, c.samples, c.stages, c.snapshots) {
-                Ok(w) => w,
-                Err(damage) => rebuild(damage.to_string())?,
+        }
+        let writer = if c.run_file.is_empty() {
+            // A checkpoint without a copy of the run file: the file is continued in place.
+            if !path.exists() {
+                return Err(IoError::Format {
+                    path: path.to_path_buf(),
+                    message: "the run file is missing and its checkpoint holds no copy of it".into(),
+                }
+                .into());
             }
+            H5mdWriter::reopen(path, c.samples, c.stages, c.snapshots).map_err(|damage| IoError::Format {
+                path: path.to_path_buf(),
+                message: format!("the run file cannot be continued ({damage}) and its checkpoint holds no copy of it"),
+            })?
+        } else {
+            // The run file always restarts from the checkpoint's copy, never from the file as
+            // the interruption left it: a kill in the middle of HDF5's flush can leave a file
+            // that opens and reads its configuration, yet whose superblock is older than its
+            // indices (chunks past the recorded end of the file), and new rows would then be
+            // written over live ones. What the copy lacks, the rows after the checkpoint, the
+            // resumed run writes again, bit for bit.
+            let why = if !path.exists() {
+                Some("it is missing".to_string())
+            } else {
+                read_run_config(path).err().map(|e| e.to_string())
+            };
+            if let Some(why) = &why {
+                sink.note(&format!(
+                    "{}: the run file cannot be continued ({why}); rebuilding it from its checkpoint at step {step}",
+                    path.display(),
+                ));
+                // The damaged file is kept aside, never overwritten.
+                if path.exists() {
+                    let aside = damaged_name(path);
+                    std::fs::rename(path, &aside).map_err(|source| IoError::Fs {
+                        path: path.to_path_buf(),
+                        action: "cannot move the damaged run file aside".into(),
+                        source,
+                    })?;
+                    sink.note(&format!("the damaged file is kept as {}", aside.display()));
+                }
+            }
+            let tmp = temporary_beside(path, "restore");
+            let written = std::fs::write(&tmp, &c.run_file)
+                .map_err(|source| IoError::Fs {
+                    path: tmp.clone(),
+                    action: "cannot rebuild the run file from its checkpoint".into(),
+                    source,
+                })
+                .and_then(|_| replace_atomically(&tmp, path, "run file"));
+            if let Err(e) = written {
+                let _ = std::fs::remove_file(&tmp);
+                return Err(e.into());
+            }
+            let _ = crate::faults::point("resume.restored");
+            H5mdWriter::reopen(path, c.samples, c.stages, c.snapshots)?
         };
         let _ = crate::faults::point("resume.reopened");
-        let sim = RunEngine::new(Simulation::restore(c.sim)?, opts.backend, kind, opts.row_capacity)?;
         Ok(Running {
             kind,
             config,
