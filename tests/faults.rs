@@ -143,7 +143,7 @@ fn a_kill_at_any_write_resumes_to_the_run_done_in_one_go() {
         assert!(leftovers.is_empty(), "{fault}: {leftovers:?}");
     }
     // Killed while resuming, then resumed again.
-    for fault in ["resume.reopened", "sample.written@3", "checkpoint.renamed@1"] {
+    for fault in ["resume.restored", "resume.reopened", "sample.written@3", "checkpoint.renamed@1"] {
         let o = run(&dir, &with(&SHEAR, &["--out", "again.h5", "--force"]), Some("checkpoint.renamed@2"));
         assert!(!o.status.success());
         let o = run(&dir, &["resume".into(), "again.h5".into(), "--quiet".into()], Some(fault));

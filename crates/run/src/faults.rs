@@ -11,7 +11,7 @@
 //! `snapshot.written` (written, before the flush), `checkpoint.write` (before the temporary
 //! checkpoint is created), `checkpoint.written` (written, before it is synced and renamed),
 //! `checkpoint.renamed`, `results.written` (before the run file's `complete` mark),
-//! `resume.restored` (a damaged run file rebuilt from its checkpoint), `resume.reopened`,
+//! `resume.restored` (the run file restored from its checkpoint's copy), `resume.reopened`,
 //! `export.written` (an export written, before it replaces the old one).
 
 use std::sync::OnceLock;
