@@ -352,7 +352,10 @@ impl Running {
                 "the checkpoint belongs to another run ({why}): nothing was resumed; remove it, or put it beside its own run file"
             ),
         };
-        if let Ok((kind, text)) = read_run_config(path) {
+        // The run file's configuration as it stands, read once (None: no file).
+        let on_disk = path.exists().then(|| read_run_config(path));
+        if let Some(Ok((kind, text))) = &on_disk {
+            let (kind, text) = (*kind, text);
             if kind != c.kind {
                 return Err(foreign(format!(
                     "a `{}` run's, the run file holds a `{}` run",
@@ -361,8 +364,8 @@ impl Running {
                 ))
                 .into());
             }
-            if text != c.config_toml {
-                let a = Config::from_toml(&text, "the run file")?;
+            if *text != c.config_toml {
+                let a = Config::from_toml(text, "the run file")?;
                 let b = Config::from_toml(&c.config_toml, "the checkpoint")?;
                 let why = crate::sweep::config_difference(kind, &a, kind, &b)
                     .unwrap_or_else(|| "another configuration".into());
@@ -385,7 +388,7 @@ impl Running {
                 }
                 .into());
             }
-            if hdf5::File::open(path).is_ok() && read_run_config(path).is_err() {
+            if matches!(on_disk, Some(Err(_))) && hdf5::File::open(path).is_ok() {
                 return Err(RunError::Exists {
                     path: path.to_path_buf(),
                     what: "a readable HDF5 file that is not a spherocyl run file".into(),
@@ -413,10 +416,10 @@ impl Running {
             // indices (chunks past the recorded end of the file), and new rows would then be
             // written over live ones. What the copy lacks, the rows after the checkpoint, the
             // resumed run writes again, bit for bit.
-            let why = if !path.exists() {
-                Some("it is missing".to_string())
-            } else {
-                read_run_config(path).err().map(|e| e.to_string())
+            let why = match &on_disk {
+                None => Some("it is missing".to_string()),
+                Some(Err(e)) => Some(e.to_string()),
+                Some(Ok(_)) => None,
             };
             if let Some(why) = &why {
                 sink.note(&format!(
