@@ -50,6 +50,13 @@ impl PackedGeometry {
         PackedGeometry { rows }
     }
 
+    /// [`PackedGeometry::of`] of a sphere (no spine: a zero axis row, which the passes of
+    /// spheres do not read).
+    #[inline(always)]
+    pub(super) fn of_sphere(position: &Vector3<f64>, diameter: f64, velocity: &Vector3<f64>, angular_velocity: &Vector3<f64>) -> Self {
+        Self::of(position, &Vector3::zeros(), 0.0, diameter, velocity, angular_velocity)
+    }
+
     /// Stores `value` here by stores that bypass the caches (x86-64; elsewhere a plain
     /// store): for a copy too large for the caches, whose lines an ordinary store would first
     /// read from memory. The same values; the caller issues [`stream_fence`] before any other

@@ -314,7 +314,7 @@ impl<'a> DriftChunk<'a> {
 
     /// [`DriftChunk::run`] with the rotation `W` particles at a time.
     #[inline(always)]
-    fn run_lanes<const W: usize>(self, st: &DriftStep) -> DriftProbe {
+    fn run_lanes<const W: usize>(mut self, st: &DriftStep) -> DriftProbe {
         let (dt, half, bx) = (st.dt, 0.5 * st.dt, &st.bx);
         if let Some(sums) = &st.sums {
             sums.add_range(self.first, self.force, self.torque);
@@ -383,20 +383,52 @@ impl<'a> DriftChunk<'a> {
                 dt,
             )
         };
+        let (max_e2, bad) = if st.spheres {
+            self.pack_and_probe::<true>(st.stream)
+        } else {
+            self.pack_and_probe::<false>(st.stream)
+        };
+        if st.stream {
+            stream_fence();
+        }
+        DriftProbe {
+            end2: max_e2,
+            bad,
+            shift2,
+            turn2,
+        }
+    }
+
+    /// Packs the run's particles for the force passes (by streaming stores if `stream`) and
+    /// returns the largest squared peculiar displacement of a spine end since the list's build
+    /// and whether one was not finite. For spheres (`SPHERES`, every length zero) the packed
+    /// axis row is zero, which their passes never read, and a spine end's displacement is the
+    /// centre's: the tip `(u - u_ref) L/2` of [`NeighborList::end_displacement2_of`] is zero,
+    /// so the same bits without reading the axes, the reference axes and the lengths.
+    #[inline(always)]
+    fn pack_and_probe<const SPHERES: bool>(&mut self, stream: bool) -> (f64, bool) {
         let mut max_e2 = 0.0_f64;
         let mut bad = false;
         let track = !self.reference_axis.is_empty();
         for i in 0..self.position.len() {
-            let (u, l) = (&self.axis[i], self.length[i]);
             let (r, d, v, w) = (&self.position[i], self.diameter[i], &self.velocity[i], &self.angular_velocity[i]);
-            let g = PackedGeometry::of(r, u, l, d, v, w);
-            if st.stream {
+            let g = if SPHERES {
+                PackedGeometry::of_sphere(r, d, v, w)
+            } else {
+                PackedGeometry::of(r, &self.axis[i], self.length[i], d, v, w)
+            };
+            if stream {
                 self.packed[i].store_streaming(&g);
             } else {
                 self.packed[i] = g;
             }
             if track {
-                let e2 = NeighborList::end_displacement2_of(&self.displacement[i], u, &self.reference_axis[i], l);
+                let e2 = if SPHERES {
+                    self.displacement[i].norm_squared()
+                } else {
+                    let (u, l) = (&self.axis[i], self.length[i]);
+                    NeighborList::end_displacement2_of(&self.displacement[i], u, &self.reference_axis[i], l)
+                };
                 // A squared length is +0 or more, or NaN: one comparison each for "not
                 // finite" and for the largest (a NaN never replaces it), where `is_finite`
                 // and `f64::max` take three instructions on the chain from one particle to
@@ -407,15 +439,7 @@ impl<'a> DriftChunk<'a> {
                 }
             }
         }
-        if st.stream {
-            stream_fence();
-        }
-        DriftProbe {
-            end2: max_e2,
-            bad,
-            shift2,
-            turn2,
-        }
+        (max_e2, bad)
     }
 }
 
@@ -540,6 +564,48 @@ mod tests {
                 assert!(bits(&plain) == bits(&streamed), "{copies:?}, {threads} threads");
                 assert!(streamed.neighbors().builds() > start.neighbors().builds());
             });
+        }
+    }
+
+    /// The drift's rebuild probe (for spheres without reading the axes) is the largest end
+    /// displacement of [`NeighborList::end_displacement2`] over the particles, bit for bit,
+    /// after every step without a list build, for spheres and spherocylinders under shear.
+    #[test]
+    fn the_drifts_rebuild_probe_is_the_largest_end_displacement() {
+        for ar in [0.0, 1.0] {
+            let (state, bx) = prepare_random(&PrepareParams {
+                n: 300,
+                aspect_ratio: ar,
+                phi: 0.5,
+                seed: 5,
+                ..Default::default()
+            })
+            .unwrap();
+            let params = SimParams {
+                mu: 1.0,
+                shear_rate: 0.1,
+                ..SimParams::default()
+            };
+            let mut sim = Simulation::with_box(state, bx, params).unwrap();
+            sim.add_shear_profile();
+            assert_eq!(sim.spheres, ar == 0.0);
+            let mut checked = 0;
+            for _ in 0..300 {
+                let builds = sim.neighbors().builds();
+                sim.step().unwrap();
+                if sim.neighbors().builds() != builds {
+                    continue;
+                }
+                let s = &sim.state;
+                let want = (0..s.len())
+                    .map(|i| sim.neighbors.end_displacement2(i, &s.axis[i], s.length[i]))
+                    .fold(0.0, f64::max);
+                assert!(want > 0.0);
+                assert_eq!(sim.rebuild_probe.0.to_bits(), want.to_bits(), "AR {ar}");
+                checked += 1;
+            }
+            assert!(checked > 200, "AR {ar}: {checked} steps without a build");
+            assert!(sim.neighbors().builds() > 1, "AR {ar}: no build in the run");
         }
     }
 
