@@ -135,6 +135,12 @@ impl<const L: usize> M<L> {
     pub fn splat(c: bool) -> Self {
         M([c; L])
     }
+
+    /// Whether every lane is `true`.
+    #[inline(always)]
+    pub fn all(self) -> bool {
+        self.0.iter().all(|&c| c)
+    }
 }
 
 macro_rules! binary {

@@ -333,14 +333,19 @@ pub fn contact_law_lanes<const L: usize, const POINTS: bool>(
     let touching = r2.lt(reach * reach);
     let r = r2.sqrt();
     // Spines touching exactly: the centre line, then any direction (for spheres the centre
-    // line is the separation, so only the last is left).
-    let fallback = if POINTS {
-        V3::splat(1.0, 0.0, 0.0)
+    // line is the separation, so only the last is left). The centre line's root and
+    // divisions only when a lane needs them (almost never): the same normals.
+    let apart = r.gt(zero);
+    let normal = sep * (1.0 / r);
+    let normal = if POINTS {
+        V3::select(apart, normal, V3::splat(1.0, 0.0, 0.0))
+    } else if apart.all() {
+        normal
     } else {
         let bn = b.dot(&b).sqrt();
-        V3::select(bn.gt(zero), b / bn, V3::splat(1.0, 0.0, 0.0))
+        let fallback = V3::select(bn.gt(zero), b / bn, V3::splat(1.0, 0.0, 0.0));
+        V3::select(apart, normal, fallback)
     };
-    let normal = V3::select(r.gt(zero), sep * (1.0 / r), fallback);
     let overlap = reach - r;
     let contact = p_j + normal * (p.rad_j - 0.5 * overlap);
     let lever_i = contact;
@@ -440,6 +445,49 @@ mod tests {
         assert!(c.sliding);
         assert!((c.f_t.norm() - 0.5 * c.f_n().norm()).abs() < 1e-15);
         assert!((xi * law.k_t + c.f_t).norm() < 1e-15);
+    }
+
+    /// Spines that cross (their closest points one point) take the centre line as the
+    /// normal, and the x axis when the centres coincide too: for one pair, and in a lane
+    /// among lanes whose spines are apart (the law computes the centre line only then).
+    #[test]
+    fn crossing_spines_take_the_centre_line_then_the_x_axis() {
+        let law = ContactLaw::from(&SimParams::default());
+        let pair = |branch: Vector3<f64>| PairKinematics {
+            branch,
+            dv: Vector3::zeros(),
+            u_i: Vector3::x(),
+            u_j: Vector3::y(),
+            h_i: 0.5,
+            h_j: 0.5,
+            rad_i: 0.5,
+            rad_j: 0.5,
+            w_i: Vector3::zeros(),
+            w_j: Vector3::zeros(),
+        };
+        // Spine i at s = -0.2 meets spine j at t = -0.3: r_i - 0.2 x = r_i - b - 0.3 y.
+        let b = Vector3::new(0.2, -0.3, 0.0);
+        let apart = pair(Vector3::new(0.1, 0.2, 0.6));
+        for (k, want) in [(pair(b), b / b.norm()), (pair(Vector3::zeros()), Vector3::x())] {
+            let c = contact_force(&k, &law, &mut Vector3::zeros()).unwrap();
+            assert!((c.normal - want).norm() < 1e-15, "{:?} against {want:?}", c.normal);
+            assert!((c.overlap - 1.0).abs() < 1e-15);
+            let mut lanes = PairLanes::<4>::default();
+            for (l, p) in [&apart, &k, &apart, &apart].into_iter().enumerate() {
+                let (s, t) = closest_points_segment_segment_rel(&p.branch, &p.u_i, p.h_i, &p.u_j, p.h_j);
+                lanes.branch.set(l, &p.branch);
+                lanes.u_i.set(l, &p.u_i);
+                lanes.u_j.set(l, &p.u_j);
+                (lanes.h_i.0[l], lanes.h_j.0[l]) = (p.h_i, p.h_j);
+                (lanes.rad_i.0[l], lanes.rad_j.0[l]) = (p.rad_i, p.rad_j);
+                (lanes.s.0[l], lanes.t.0[l]) = (s, t);
+            }
+            let out = contact_law_lanes::<4, false>(&lanes, &law, &mut V3::zeros());
+            assert_eq!(out.normal.at(1), c.normal);
+            let a = contact_force(&apart, &law, &mut Vector3::zeros()).unwrap();
+            assert_eq!(out.normal.at(0), a.normal);
+            assert!(a.normal.dot(&want).abs() < 0.9, "the apart pair's normal is another");
+        }
     }
 
     /// Random pairs near contact, with the cases the law selects between: spines touching
