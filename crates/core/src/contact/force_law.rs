@@ -304,9 +304,10 @@ impl<const L: usize> LawLanes<L> {
 /// The contact law (the module's equations) for `L` pairs at once, updating their histories
 /// `xi` in place and clearing those of the pairs that do not touch.
 ///
-/// Branch-free ([`crate::lanes`]): every alternative of the law (the spines touching exactly,
-/// an empty history, the Coulomb truncation) is computed and one selected, so that the lanes
-/// vectorise, and each lane gives the bits of this function with one lane
+/// Branch-free ([`crate::lanes`]): every alternative of the law (an empty history, the
+/// Coulomb truncation) is computed and one selected, so that the lanes vectorise; only the
+/// centre line of spines touching exactly is computed just for a batch with such a lane
+/// (one well-predicted branch), and each lane gives the bits of this function with one lane
 /// ([`contact_force_at`]) on any instruction set. `POINTS` skips the closest-point products
 /// when every particle is a sphere (the caller knows; a sphere pair gives the same values
 /// either way). The friction branches depend on `law` only.
