@@ -448,6 +448,22 @@ mod tests {
         assert!((xi * law.k_t + c.f_t).norm() < 1e-15);
     }
 
+    /// Puts pair `k` in lane `l` of `lanes`, with the spine parameters of its closest points,
+    /// which it returns.
+    fn set_lane<const L: usize>(lanes: &mut PairLanes<L>, l: usize, k: &PairKinematics) -> (f64, f64) {
+        let (s, t) = closest_points_segment_segment_rel(&k.branch, &k.u_i, k.h_i, &k.u_j, k.h_j);
+        lanes.branch.set(l, &k.branch);
+        lanes.dv.set(l, &k.dv);
+        lanes.u_i.set(l, &k.u_i);
+        lanes.u_j.set(l, &k.u_j);
+        lanes.w_i.set(l, &k.w_i);
+        lanes.w_j.set(l, &k.w_j);
+        (lanes.h_i.0[l], lanes.h_j.0[l]) = (k.h_i, k.h_j);
+        (lanes.rad_i.0[l], lanes.rad_j.0[l]) = (k.rad_i, k.rad_j);
+        (lanes.s.0[l], lanes.t.0[l]) = (s, t);
+        (s, t)
+    }
+
     /// Spines that cross (their closest points one point) take the centre line as the
     /// normal, and the x axis when the centres coincide too: for one pair, and in a lane
     /// among lanes whose spines are apart (the law computes the centre line only then).
@@ -475,13 +491,7 @@ mod tests {
             assert!((c.overlap - 1.0).abs() < 1e-15);
             let mut lanes = PairLanes::<4>::default();
             for (l, p) in [&apart, &k, &apart, &apart].into_iter().enumerate() {
-                let (s, t) = closest_points_segment_segment_rel(&p.branch, &p.u_i, p.h_i, &p.u_j, p.h_j);
-                lanes.branch.set(l, &p.branch);
-                lanes.u_i.set(l, &p.u_i);
-                lanes.u_j.set(l, &p.u_j);
-                (lanes.h_i.0[l], lanes.h_j.0[l]) = (p.h_i, p.h_j);
-                (lanes.rad_i.0[l], lanes.rad_j.0[l]) = (p.rad_i, p.rad_j);
-                (lanes.s.0[l], lanes.t.0[l]) = (s, t);
+                set_lane(&mut lanes, l, p);
             }
             let out = contact_law_lanes::<4, false>(&lanes, &law, &mut V3::zeros());
             assert_eq!(out.normal.at(1), c.normal);
@@ -546,18 +556,7 @@ mod tests {
                 let mut xi = V3::<8>::zeros();
                 let mut st = Vec::new();
                 for (l, (k, x)) in pairs.iter().enumerate() {
-                    let (s, t) =
-                        closest_points_segment_segment_rel(&k.branch, &k.u_i, k.h_i, &k.u_j, k.h_j);
-                    st.push((s, t));
-                    lanes.branch.set(l, &k.branch);
-                    lanes.dv.set(l, &k.dv);
-                    lanes.u_i.set(l, &k.u_i);
-                    lanes.u_j.set(l, &k.u_j);
-                    lanes.w_i.set(l, &k.w_i);
-                    lanes.w_j.set(l, &k.w_j);
-                    (lanes.h_i.0[l], lanes.h_j.0[l]) = (k.h_i, k.h_j);
-                    (lanes.rad_i.0[l], lanes.rad_j.0[l]) = (k.rad_i, k.rad_j);
-                    (lanes.s.0[l], lanes.t.0[l]) = (s, t);
+                    st.push(set_lane(&mut lanes, l, k));
                     xi.set(l, x);
                 }
                 let out = contact_law_lanes::<8, false>(&lanes, &law, &mut xi);
