@@ -117,10 +117,19 @@ pub(super) struct PartnerTerm {
     torque_j: Vector3<f64>,
 }
 
-/// Particles per block of the force pass, whatever the thread count (so the sums, and the
-/// trajectory, do not depend on it). A system of at most this many particles is one block and
-/// has no cross pairs.
+/// The most particles in a block of the force pass. A system of at most this many particles
+/// is one block and has no cross pairs.
 pub(super) const FORCE_BLOCK: usize = 1024;
+
+/// Particles per block of the force pass (and per chunk of the drift) for a system of `n`:
+/// the size that cuts it into the fewest blocks of at most [`FORCE_BLOCK`], every block but
+/// the last of this size and the last short by less than one particle per block. It depends
+/// on `n` only, not on the thread count, so the sums and the trajectory do not either. Blocks
+/// of nearly one size keep the threads' shares equal: N = 1e4 in blocks of 1024 leaves a last
+/// block of 784, and one thread of two 5% less to do than the other; in blocks of 1000 none.
+pub(super) fn block_size(n: usize) -> usize {
+    n.div_ceil(n.div_ceil(FORCE_BLOCK).max(1)).max(1)
+}
 
 impl Simulation {
     /// Whether this step's passes run on the rayon pool.
@@ -132,7 +141,7 @@ impl Simulation {
     /// The forces and torques of the current state (packing it first unless this step's drift
     /// did), recording the contacts if asked.
     ///
-    /// The particles are cut into blocks of [`FORCE_BLOCK`] consecutive ones (the engine's
+    /// The particles are cut into blocks of [`block_size`] consecutive ones (the engine's
     /// Morton order keeps most pairs inside one block), and the pairs go by the block of
     /// their owner. A block's pass sums each touching pair's terms straight into its own
     /// particles, in pair order, and keeps only the partner's half of a cross pair (a partner
@@ -147,7 +156,7 @@ impl Simulation {
         }
         self.packed_fresh = false;
         let n = self.state.len();
-        self.neighbors.ensure_incidence(n, FORCE_BLOCK);
+        self.neighbors.ensure_incidence(n, block_size(n));
         crate::buffers::resize_snug(&mut self.cross_out, self.neighbors.cross_count(), PartnerTerm::default());
         let room = self.contacts.capacity();
         if record {
@@ -948,6 +957,22 @@ mod tests {
         }
         assert!(sim.neighbors.builds() > b0 + 2, "too few list builds to test them");
         assert!(apart > 0 && opened > 20, "too few contacts opened ({opened}) to test the clearing");
+    }
+
+    /// The blocks are the fewest of at most `FORCE_BLOCK` particles, of one size but the last,
+    /// which is short by less than one particle per block; one block up to `FORCE_BLOCK`.
+    #[test]
+    fn blocks_are_the_fewest_of_nearly_one_size() {
+        for n in (1..5000).chain([9999, 10_000, 10_001, 100_000, 1_000_000]) {
+            let b = block_size(n);
+            let blocks = n.div_ceil(b);
+            assert!(b <= FORCE_BLOCK, "n {n}: blocks of {b}");
+            assert_eq!(blocks, n.div_ceil(FORCE_BLOCK), "n {n}: {blocks} blocks of {b}");
+            let last = n - (blocks - 1) * b;
+            assert!(last >= 1 && b - last < blocks, "n {n}: blocks of {b}, the last of {last}");
+        }
+        assert_eq!(block_size(1000), 1000);
+        assert_eq!(block_size(10_000), 1000);
     }
 
     /// Every bit of a simulation's evolving state.

@@ -62,7 +62,7 @@ impl Simulation {
         // before wrote from the cache, where one pass over a large system would stream every
         // array from memory once per loop (the same arithmetic per particle, and the largest
         // of the chunks' largest displacements is the largest: the same bits).
-        let chunks = all.split(DRIFT_CHUNK);
+        let chunks = all.split(super::forces::block_size(n));
         let probe = if serial {
             chunks.into_iter().map(|c| c.run(&step)).fold(DriftProbe::default(), merge)
         } else {
@@ -149,9 +149,6 @@ impl Simulation {
         self.kick_pending = false;
     }
 }
-
-/// Particles per chunk of the parallel drift (whatever the thread count).
-const DRIFT_CHUNK: usize = 1024;
 
 /// What the drift of one step needs besides the particles.
 struct DriftStep<'a> {
