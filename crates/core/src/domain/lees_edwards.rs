@@ -198,13 +198,19 @@ impl LeesEdwardsBox {
     /// (for x, not counting the offset shift of a y crossing).
     #[inline(always)]
     pub fn wrap_image(&self, r: &mut Vector3<f64>, v: &mut Vector3<f64>) -> [i32; 3] {
-        let [lx, ly, lz] = self.lengths;
-        // One branch, not six: `&` does not short-circuit.
-        let inside = (r.x >= 0.0) & (r.x < lx) & (r.y >= 0.0) & (r.y < ly) & (r.z >= 0.0) & (r.z < lz);
-        if inside {
+        if self.contains(r) {
             return [0; 3];
         }
         self.wrap_image_outside(r, v)
+    }
+
+    /// Whether `r` lies in the box, `[0, L)` on each axis (where [`LeesEdwardsBox::wrap`]
+    /// leaves it as it is); false for a NaN.
+    #[inline(always)]
+    pub fn contains(&self, r: &Vector3<f64>) -> bool {
+        let [lx, ly, lz] = self.lengths;
+        // One branch, not six: `&` does not short-circuit.
+        (r.x >= 0.0) & (r.x < lx) & (r.y >= 0.0) & (r.y < ly) & (r.z >= 0.0) & (r.z < lz)
     }
 
     /// [`LeesEdwardsBox::wrap_image`] of a position outside the box (rare: out of line, so

@@ -330,31 +330,36 @@ impl<'a> DriftChunk<'a> {
         let second_kick = st.second_kick && st.damping == 1.0;
         let mut shift2 = 0.0_f64;
         for i in 0..self.position.len() {
-            let (r, v) = (&mut self.position[i], &mut self.velocity[i]);
-            let j = &mut self.angular_momentum[i];
+            // Worked on in locals, stored, and the wrap tested on the locals: tested through
+            // the arrays, it would load the position again after the store to the
+            // displacement (the compiler cannot tell that the arrays do not overlap) and
+            // wait on that load. Only a particle outside the box is wrapped in the arrays.
+            let (mut r, mut v, mut j) = (self.position[i], self.velocity[i], self.angular_momentum[i]);
+            let (f, t) = (self.force[i], self.torque[i]);
             if second_kick {
-                *v += self.force[i] * (half * st.inv_m);
-                *j += self.torque[i] * half;
+                v += f * (half * st.inv_m);
+                j += t * half;
             }
-            *v += self.force[i] * (half * st.inv_m);
-            *j += self.torque[i] * half;
-            let dr = *v * dt;
+            v += f * (half * st.inv_m);
+            j += t * half;
+            let dr = v * dt;
             let mut peculiar = dr;
             peculiar.x -= bx.streaming_velocity(r.y) * dt;
-            *r += dr;
+            r += dr;
             self.displacement[i] += peculiar;
             // A NaN is passed over: the finite test below catches it.
             let moved = peculiar.norm_squared();
             if moved > shift2 {
                 shift2 = moved;
             }
-            let k = bx.wrap_image(r, v);
+            (self.position[i], self.velocity[i], self.angular_momentum[i]) = (r, v, j);
             // Crossings are rare: leave the counter's cache line clean otherwise.
-            if k != [0; 3] {
+            if !bx.contains(&r) {
+                let k = bx.wrap_image(&mut self.position[i], &mut self.velocity[i]);
                 bx.count_crossings(k, &mut self.image[i]);
             }
             if st.spheres {
-                self.angular_velocity[i] = *j * self.inv_inertia[i][1];
+                self.angular_velocity[i] = j * self.inv_inertia[i][1];
             }
         }
         if let Some(sc) = &st.scale {
