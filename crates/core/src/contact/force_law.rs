@@ -301,6 +301,33 @@ impl<const L: usize> LawLanes<L> {
     }
 }
 
+/// The closest point on j's spine relative to i's centre and the separation `p_i - p_j` of
+/// the closest points, for branch vectors `b = r_i - r_j` and the spine parameters `s`, `t`
+/// of the closest points: `p_j = u_j t - b`, `p_i - p_j = u_i s - p_j` (r_j sits at `-b`). A
+/// point pair (both half-lengths zero) takes the centre line directly; `POINTS` (every
+/// particle a sphere) skips the products. The law's geometry, and the force passes' overlap
+/// test uses it too, so that both find the same distance (computed once when inlined together).
+#[inline(always)]
+pub fn closest_separation<const L: usize, const POINTS: bool>(
+    b: &V3<L>,
+    u_i: &V3<L>,
+    h_i: F<L>,
+    s: F<L>,
+    u_j: &V3<L>,
+    h_j: F<L>,
+    t: F<L>,
+) -> (V3<L>, V3<L>) {
+    if POINTS {
+        (-*b, *b)
+    } else {
+        let zero = F::splat(0.0);
+        let points = h_i.eq(zero) & h_j.eq(zero);
+        let pj = *u_j * t - *b;
+        let sep = *u_i * s - pj;
+        (V3::select(points, -*b, pj), V3::select(points, *b, sep))
+    }
+}
+
 /// The contact law (the module's equations) for `L` pairs at once, updating their histories
 /// `xi` in place and clearing those of the pairs that do not touch.
 ///
@@ -319,16 +346,7 @@ pub fn contact_law_lanes<const L: usize, const POINTS: bool>(
 ) -> LawLanes<L> {
     let zero = F::splat(0.0);
     let b = p.branch;
-    // Closest points relative to r_i; r_j sits at -branch. A point pair (both half-lengths
-    // zero) takes the centre line directly.
-    let (p_j, sep) = if POINTS {
-        (-b, b)
-    } else {
-        let points = p.h_i.eq(zero) & p.h_j.eq(zero);
-        let pj = p.u_j * p.t - b;
-        let sep = p.u_i * p.s - pj;
-        (V3::select(points, -b, pj), V3::select(points, b, sep))
-    };
+    let (p_j, sep) = closest_separation::<L, POINTS>(&b, &p.u_i, p.h_i, p.s, &p.u_j, p.h_j, p.t);
     let r2 = sep.dot(&sep);
     let reach = p.rad_i + p.rad_j;
     let touching = r2.lt(reach * reach);

@@ -3,7 +3,7 @@
 //! instruction-set path ([`crate::simd`]); the same bits every way.
 
 use super::*;
-use crate::contact::{ContactForce, LawLanes, PairLanes, contact_law_lanes};
+use crate::contact::{ContactForce, LawLanes, PairLanes, closest_separation, contact_law_lanes};
 use crate::lanes::{F, V3};
 use crate::neighbor::{TOUCHING, asleep};
 use crate::simd::{LANES_AVX2, LANES_AVX512, LANES_BASELINE, SimdPath};
@@ -810,13 +810,10 @@ where
         } else {
             closest_points_segment_segment_lanes::<W>(&d, &u_i, h_i, &u_j, h_j)
         };
-        // The overlap test (for spheres the separation is the branch vector itself).
-        let sep2 = if SPHERES {
-            d.dot(&d)
-        } else {
-            let sep = d + u_i * s - u_j * t;
-            sep.dot(&sep)
-        };
+        // The overlap test on the law's own separation (for spheres the branch vector
+        // itself), so that the law's distance is this one, not computed again.
+        let sep = closest_separation::<W, SPHERES>(&d, &u_i, h_i, s, &u_j, h_j, t).1;
+        let sep2 = sep.dot(&sep);
         let overlaps = sep2.lt(reach * reach);
         let next = wake_at(budget, skin, sep2.sqrt(), reach);
         let (v_i, _) = gather_row(packed, &ia, ROW_VELOCITY);
