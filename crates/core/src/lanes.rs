@@ -74,16 +74,19 @@ impl<const L: usize> F<L> {
         map(|l| self.0[l].abs())
     }
 
-    /// Lane by lane `f64::max` (a NaN lane takes the other value).
+    /// Lane by lane the larger of `self` and `o`, by a compare and a select: a NaN in `self`
+    /// takes `o` (as `f64::max` does), a NaN in `o` is returned, and of equal values (`+0`
+    /// and `-0`) `o`. One instruction on x86 (`maxpd`), where `f64::max`, which also ignores
+    /// a NaN in `o`, takes three; the callers pass the value that may be NaN as `self`.
     #[inline(always)]
     pub fn max(self, o: Self) -> Self {
-        map(|l| self.0[l].max(o.0[l]))
+        map(|l| if self.0[l] > o.0[l] { self.0[l] } else { o.0[l] })
     }
 
-    /// Lane by lane `f64::min`.
+    /// Lane by lane the smaller of `self` and `o`, with the NaN and tie rules of [`F::max`].
     #[inline(always)]
     pub fn min(self, o: Self) -> Self {
-        map(|l| self.0[l].min(o.0[l]))
+        map(|l| if self.0[l] < o.0[l] { self.0[l] } else { o.0[l] })
     }
 
     /// `self` clamped to `[-h, h]` (as `max(-h).min(h)`).
@@ -381,5 +384,27 @@ mod tests {
         assert_eq!(s.0[3], 9.0);
         assert_eq!((!m & M::splat(true)).0, [false, true, false, true]);
         assert_eq!(F([2.5, -7.0]).clamp_sym(F::splat(2.0)).0, [2.0, -2.0]);
+    }
+
+    #[test]
+    fn max_and_min_follow_their_nan_and_tie_rules() {
+        let nan = f64::NAN;
+        let x = F([1.0, -3.0, nan, 0.0, -0.0]);
+        let o = F([-2.0, 4.0, 5.0, -0.0, 0.0]);
+        // The larger, the other value for a NaN self, the other of equal values.
+        let max = x.max(o).0.map(f64::to_bits);
+        assert_eq!(max, [1.0, 4.0, 5.0, -0.0, 0.0].map(f64::to_bits));
+        let min = x.min(o).0.map(f64::to_bits);
+        assert_eq!(min, [-2.0, -3.0, 5.0, -0.0, 0.0].map(f64::to_bits));
+        // A NaN in the other operand is returned.
+        assert!(F([1.0]).max(F([nan])).0[0].is_nan());
+        assert!(F([1.0]).min(F([nan])).0[0].is_nan());
+        // As `f64::max` and `f64::min` wherever the other operand is a number and the values differ.
+        for (a, b) in [(1.0, -2.0), (-3.0, 4.0), (nan, 5.0), (2.0, 2.5)] {
+            assert_eq!(F([a]).max(F([b])).0[0], a.max(b));
+            assert_eq!(F([a]).min(F([b])).0[0], a.min(b));
+        }
+        // A NaN clamps to the lower bound, as before.
+        assert_eq!(F([nan]).clamp_sym(F::splat(2.0)).0, [-2.0]);
     }
 }
