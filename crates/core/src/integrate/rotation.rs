@@ -106,15 +106,17 @@ pub fn omega_lanes<const L: usize>(j: &V3<L>, u: &V3<L>, inv_par: F<L>, inv_perp
 }
 
 /// `normalize(q + h (0, w) q)`: one first-order step of `dq/dt = (1/2) (0, w) q` of length
-/// `2 h`. The product is nalgebra's, term by term (the real part of `(0, w)` included).
+/// `2 h`. The product is nalgebra's, term by term in its order, less the terms of the zero
+/// real part of `(0, w)`: `0 q_c` is a zero, and adding it to the next term changes nothing
+/// but the sign of a zero sum, so these are nalgebra's bits for every finite input whose
+/// product has no zero component (eight operations of about sixty fewer).
 #[inline(always)]
 fn quaternion_euler_step<const L: usize>(q: &QuatLanes<L>, w: &V3<L>, h: f64) -> QuatLanes<L> {
-    let zero = F::splat(0.0);
     let wq = QuatLanes {
-        w: zero * q.w - w.x * q.i - w.y * q.j - w.z * q.k,
-        i: zero * q.i + w.x * q.w + w.y * q.k - w.z * q.j,
-        j: zero * q.j - w.x * q.k + w.y * q.w + w.z * q.i,
-        k: zero * q.k + w.x * q.j - w.y * q.i + w.z * q.w,
+        w: -(w.x * q.i) - w.y * q.j - w.z * q.k,
+        i: w.x * q.w + w.y * q.k - w.z * q.j,
+        j: -(w.x * q.k) + w.y * q.w + w.z * q.i,
+        k: w.x * q.j - w.y * q.i + w.z * q.w,
     };
     let h = F::splat(h);
     QuatLanes {
