@@ -405,8 +405,6 @@ impl Block<'_> {
         let sums = BlockSums {
             first,
             end,
-            owner: pairs.owner,
-            partner: pairs.partner,
             cross_slot,
             force,
             torque,
@@ -496,8 +494,8 @@ struct PairResult {
 /// Where a pass puts the result of each touching pair (a trait rather than a closure, so
 /// that it is inlined into each instruction-set variant of the pass).
 trait PairSink {
-    /// Takes pair `k` of the run (pairs come in pair order).
-    fn take(&mut self, k: usize, r: &PairResult);
+    /// Takes pair `k` of the run, of owner `i` and partner `j` (pairs come in pair order).
+    fn take(&mut self, k: usize, i: usize, j: usize, r: &PairResult);
 
     /// Told that the run's last pair has been taken.
     #[inline(always)]
@@ -516,8 +514,6 @@ trait PairSink {
 struct BlockSums<'a, const CROSS: bool> {
     first: usize,
     end: usize,
-    owner: &'a [u32],
-    partner: &'a [u32],
     cross_slot: &'a [u32],
     force: &'a mut [Vector3<f64>],
     torque: &'a mut [Vector3<f64>],
@@ -542,8 +538,7 @@ impl<const CROSS: bool> BlockSums<'_, CROSS> {
 
 impl<const CROSS: bool> PairSink for BlockSums<'_, CROSS> {
     #[inline(always)]
-    fn take(&mut self, k: usize, r: &PairResult) {
-        let (i, j) = (self.owner[k] as usize, self.partner[k] as usize);
+    fn take(&mut self, k: usize, i: usize, j: usize, r: &PairResult) {
         debug_assert!(j > i, "the list holds each pair once, partner after owner");
         let i = i - self.first;
         if self.held != Some(i) {
@@ -556,8 +551,10 @@ impl<const CROSS: bool> PairSink for BlockSums<'_, CROSS> {
         self.held_torque += r.torque_i;
         if !CROSS || j < self.end {
             let j = j - self.first;
+            // One bounds check for both sums (the torques cut to the forces' length).
+            let torque = &mut self.torque[..self.force.len()];
             self.force[j] += -r.force;
-            self.torque[j] += r.torque_j;
+            torque[j] += r.torque_j;
         } else {
             self.cross[(self.cross_slot[k] - self.cross_base) as usize] = PartnerTerm {
                 force: r.force,
@@ -587,9 +584,8 @@ impl PairSink for Recording<'_, '_> {
     }
 
     #[inline(always)]
-    fn take(&mut self, k: usize, r: &PairResult) {
-        self.sums.take(k, r);
-        let (i, j) = (self.sums.owner[k] as usize, self.sums.partner[k] as usize);
+    fn take(&mut self, k: usize, i: usize, j: usize, r: &PairResult) {
+        self.sums.take(k, i, j, r);
         self.contacts.push(Contact::new(
             i as u32,
             j as u32,
@@ -771,6 +767,8 @@ where
         budget,
         skin,
     } = *input;
+    // The histories cut to the wake marks' length: one bounds check for both per pair.
+    let history = &mut history[..wake.len()];
     // The pairs to test, without a branch per pair.
     let mut n = 0;
     for (k, &w) in wake.iter().enumerate() {
@@ -853,6 +851,8 @@ where
                     if out.touching.0[l] {
                         emit.take(
                             k,
+                            ia[l],
+                            ja[l],
                             &PairResult {
                                 force: out.force.at(l),
                                 torque_i: out.torque_i.at(l),
