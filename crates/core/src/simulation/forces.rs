@@ -769,12 +769,7 @@ where
     } = *input;
     // The histories cut to the wake marks' length: one bounds check for both per pair.
     let history = &mut history[..wake.len()];
-    // The pairs to test, without a branch per pair.
-    let mut n = 0;
-    for (k, &w) in wake.iter().enumerate() {
-        awake[n] = k as u32;
-        n += !asleep(budget, w) as usize;
-    }
+    let n = awake_pairs::<W>(budget, wake, awake);
     let jump = bx.velocity_jump();
     let z = F::splat(0.0);
     let mut start = 0;
@@ -886,6 +881,93 @@ where
         start += m;
     }
     emit.finish();
+}
+
+/// Writes to the front of `awake` the indices of the pairs of `wake` (their wake marks) that
+/// the budget `budget` has reached (those not [`asleep`]; every pair for a NaN budget), in
+/// order, and gives their count. `awake` is at least as long as `wake`. The passes of four
+/// lanes and more take four marks at a time ([`awake_pairs_avx2`]), the baseline one at a
+/// time; the same indices either way.
+#[inline(always)]
+#[allow(unsafe_code)]
+fn awake_pairs<const W: usize>(budget: f64, wake: &[f32], awake: &mut [u32]) -> usize {
+    assert!(awake.len() >= wake.len(), "room for every pair");
+    #[cfg(target_arch = "x86_64")]
+    if W >= LANES_AVX2 {
+        // SAFETY: the AVX2 and AVX-512 paths (four lanes and more) run only where the CPU has
+        // AVX2 (`SimdPath::is_available`); `awake` is as long as `wake`.
+        return unsafe { awake_pairs_avx2(budget, wake, awake) };
+    }
+    awake_pairs_from(budget, wake, awake, 0, 0)
+}
+
+/// [`awake_pairs`] from pair `k0` on, `n0` pairs found awake before it, one pair at a time
+/// (no branch per pair: each index is written, and the count moves past it if awake).
+#[inline(always)]
+fn awake_pairs_from(budget: f64, wake: &[f32], awake: &mut [u32], k0: usize, n0: usize) -> usize {
+    let mut n = n0;
+    for (k, &w) in wake.iter().enumerate().skip(k0) {
+        awake[n] = k as u32;
+        n += !asleep(budget, w) as usize;
+    }
+    n
+}
+
+/// For each set of four marks awake (a four-bit mask, lane `l` at bit `l`), the lanes set,
+/// packed to the front (the rest zero).
+#[cfg(target_arch = "x86_64")]
+const LEFT_PACK: [[u32; 4]; 16] = {
+    let mut table = [[0u32; 4]; 16];
+    let mut mask = 0;
+    while mask < 16 {
+        let (mut lane, mut n) = (0, 0);
+        while lane < 4 {
+            if mask & (1 << lane) != 0 {
+                table[mask][n] = lane as u32;
+                n += 1;
+            }
+            lane += 1;
+        }
+        mask += 1;
+    }
+    table
+};
+
+/// The number of bits set in each four-bit mask `m`, four bits a mask: `(POP4 >> 4 m) & 15`.
+#[cfg(target_arch = "x86_64")]
+const POP4: u64 = 0x4332_3221_3221_2110;
+
+/// [`awake_pairs`] by AVX2, four marks at a time: the marks widened to f64 (exactly) and
+/// compared with the budget as [`asleep`] does (`budget < wake` asleep, a NaN on either side
+/// awake), the lanes awake packed to the front by [`LEFT_PACK`] and stored as four indices at
+/// the count, which then moves on by the number awake. The store of four at count `n` writes
+/// within `awake`: `n` is at most the index of the first of the four marks, which lie inside
+/// `wake`.
+///
+/// # Safety
+/// The CPU runs AVX2, and `awake.len() >= wake.len()`.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+#[allow(unsafe_code)]
+unsafe fn awake_pairs_avx2(budget: f64, wake: &[f32], awake: &mut [u32]) -> usize {
+    use std::arch::x86_64::*;
+    let quads = wake.len() / 4;
+    let mut n = 0;
+    // SAFETY: the caller runs on a CPU with AVX2; the load reads the marks 4q..4q + 4 of
+    // `wake`, the table row is four values, and the store writes awake[n..n + 4] with
+    // n <= 4q and 4q + 4 <= wake.len() <= awake.len().
+    unsafe {
+        let b = _mm256_set1_pd(budget);
+        for q in 0..quads {
+            let w = _mm256_cvtps_pd(_mm_loadu_ps(wake.as_ptr().add(4 * q)));
+            let mask = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_NLT_UQ>(b, w)) as usize & 15;
+            let lanes = _mm_loadu_si128(LEFT_PACK[mask].as_ptr().cast());
+            let idx = _mm_add_epi32(lanes, _mm_set1_epi32((4 * q) as i32));
+            _mm_storeu_si128(awake.as_mut_ptr().add(n).cast(), idx);
+            n += ((POP4 >> (4 * mask)) & 15) as usize;
+        }
+    }
+    awake_pairs_from(budget, wake, awake, 4 * quads, n)
 }
 
 /// The [`NeighborList::wake`] of a pair found apart with spine distance `distance` and reach
@@ -1129,6 +1211,34 @@ mod tests {
 
     /// The AVX transposition of four rows puts every value in the lane and column the portable
     /// one does, for each row and for repeated indices (a short batch repeats its last pair).
+    #[test]
+    fn awake_pairs_by_four_equal_those_one_at_a_time() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        for len in 0..40 {
+            let wake: Vec<f32> = (0..len)
+                .map(|_| match rng.random_range(0..4) {
+                    0 => TOUCHING,
+                    1 => 0.0,
+                    _ => rng.random_range(0.0..0.2f32),
+                })
+                .collect();
+            let first = f64::from(wake.first().copied().unwrap_or(0.0));
+            for budget in [f64::NAN, 0.0, 0.05, 0.1, 1.0, first] {
+                let expect: Vec<u32> = (0..len as u32).filter(|&k| !asleep(budget, wake[k as usize])).collect();
+                for path in SimdPath::available() {
+                    let mut awake = vec![u32::MAX; len];
+                    let n = match path {
+                        SimdPath::Baseline => awake_pairs::<LANES_BASELINE>(budget, &wake, &mut awake),
+                        SimdPath::Avx2 => awake_pairs::<LANES_AVX2>(budget, &wake, &mut awake),
+                        SimdPath::Avx512 => awake_pairs::<LANES_AVX512>(budget, &wake, &mut awake),
+                    };
+                    assert_eq!(&awake[..n], &expect[..], "{path}: {len} marks, budget {budget}");
+                }
+            }
+        }
+    }
+
     #[cfg(target_arch = "x86_64")]
     #[test]
     #[allow(unsafe_code)]
