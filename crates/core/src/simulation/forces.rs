@@ -8,6 +8,9 @@ use crate::lanes::{F, V3};
 use crate::neighbor::{TOUCHING, asleep};
 use crate::simd::{LANES_AVX2, LANES_AVX512, LANES_BASELINE, SimdPath};
 
+/// The most lanes of any path.
+const LANES_MAX: usize = LANES_AVX512;
+
 /// What the force passes need of one particle, in four rows of four values, each row one
 /// 32-byte load: [`ROW_POSITION`] the position and the radius, [`ROW_AXIS`] the spine axis and
 /// the half-length (the overlap test reads these two, one cache line), [`ROW_VELOCITY`] the
@@ -306,14 +309,15 @@ thread_local! {
 }
 
 /// Bytes of the force pass's scratch that one thread holds for the blocks of `nl` (its
-/// incidence built): the longest block's run of pairs, 4 bytes each (see [`PassScratch`]).
+/// incidence built): the longest block's run of pairs and [`LANES_MAX`] places more, 4 bytes
+/// each (see [`PassScratch`]).
 pub(super) fn scratch_bytes(nl: &NeighborList) -> usize {
     let n = nl.run_start.len().saturating_sub(1);
     let longest = (0..n.div_ceil(nl.block.max(1)))
         .map(|b| nl.run_start[((b + 1) * nl.block).min(n)] - nl.run_start[b * nl.block])
         .max()
         .unwrap_or(0) as usize;
-    longest * std::mem::size_of::<u32>()
+    (longest + LANES_MAX) * std::mem::size_of::<u32>()
 }
 
 /// One block of the force pass: its particles' sums, its owners' pairs with their histories,
@@ -410,19 +414,19 @@ impl Block<'_> {
             torque,
             cross,
             cross_base,
-            held: None,
+            held: 0,
             held_force: Vector3::zeros(),
             held_torque: Vector3::zeros(),
         };
         let len = pairs.owner.len();
         SCRATCH.with_borrow_mut(|scratch| {
-            scratch.awake.resize(len, 0);
+            scratch.awake.resize(len + LANES_MAX, 0);
             let pairs = PairSlice {
                 owner: pairs.owner,
                 partner: pairs.partner,
                 history: pairs.history,
                 wake: pairs.wake,
-                awake: &mut scratch.awake[..len],
+                awake: &mut scratch.awake[..len + LANES_MAX],
             };
             dispatch_pass::<SPHERES, _>(simd, input, pairs, sink(sums));
         });
@@ -467,8 +471,8 @@ struct PairRun<'a> {
     wake: &'a mut [f32],
 }
 
-/// A [`PairRun`] with the scratch of its pass: `awake`, as long as the run and eight places
-/// more.
+/// A [`PairRun`] with the scratch of its pass: `awake`, as long as the run and
+/// [`LANES_MAX`] places more (for the repeats of a short last batch).
 struct PairSlice<'a> {
     owner: &'a [u32],
     partner: &'a [u32],
@@ -519,8 +523,10 @@ struct BlockSums<'a, const CROSS: bool> {
     torque: &'a mut [Vector3<f64>],
     cross: &'a mut [PartnerTerm],
     cross_base: u32,
-    /// The owner (within the block) whose sums are held (none before the first pair).
-    held: Option<usize>,
+    /// The owner (within the block) whose sums are held. Before the first pair the block's
+    /// first particle, with the zero sums it has then: it is no pair's partner (`j > i`
+    /// within the block), so nothing is added to its place while it is held.
+    held: usize,
     held_force: Vector3<f64>,
     held_torque: Vector3<f64>,
 }
@@ -529,10 +535,8 @@ impl<const CROSS: bool> BlockSums<'_, CROSS> {
     /// Stores the held owner's sums.
     #[inline(always)]
     fn store_held(&mut self) {
-        if let Some(h) = self.held {
-            self.force[h] = self.held_force;
-            self.torque[h] = self.held_torque;
-        }
+        self.force[self.held] = self.held_force;
+        self.torque[self.held] = self.held_torque;
     }
 }
 
@@ -541,9 +545,9 @@ impl<const CROSS: bool> PairSink for BlockSums<'_, CROSS> {
     fn take(&mut self, k: usize, i: usize, j: usize, r: &PairResult) {
         debug_assert!(j > i, "the list holds each pair once, partner after owner");
         let i = i - self.first;
-        if self.held != Some(i) {
+        if self.held != i {
             self.store_held();
-            self.held = Some(i);
+            self.held = i;
             self.held_force = self.force[i];
             self.held_torque = self.torque[i];
         }
@@ -565,8 +569,10 @@ impl<const CROSS: bool> PairSink for BlockSums<'_, CROSS> {
 
     #[inline(always)]
     fn finish(&mut self) {
-        self.store_held();
-        self.held = None;
+        // A block has particles (`blocks_of`); its first one's place is there to store to.
+        if !self.force.is_empty() {
+            self.store_held();
+        }
     }
 }
 
@@ -770,6 +776,12 @@ where
     // The histories cut to the wake marks' length: one bounds check for both per pair.
     let history = &mut history[..wake.len()];
     let n = awake_pairs::<W>(budget, wake, awake);
+    // A short last batch repeats its last pair in the spare lanes (computed, not used): the
+    // places after the last pair awake hold it, so that every batch reads `W` places.
+    if n > 0 {
+        let last = awake[n - 1];
+        awake[n..n + W - 1].fill(last);
+    }
     let jump = bx.velocity_jump();
     let z = F::splat(0.0);
     let mut start = 0;
@@ -782,8 +794,8 @@ where
                 prefetch(j, ROW_VELOCITY);
             }
         }
-        // A short last batch repeats its last pair in the spare lanes (computed, not used).
-        let ka: [usize; W] = std::array::from_fn(|l| awake[start + l.min(m - 1)] as usize);
+        let batch: &[u32; W] = awake[start..start + W].try_into().expect("W places");
+        let ka: [usize; W] = std::array::from_fn(|l| batch[l] as usize);
         let ia: [usize; W] = std::array::from_fn(|l| owner[ka[l]] as usize);
         let ja: [usize; W] = std::array::from_fn(|l| partner[ka[l]] as usize);
         let (r_i, rad_i) = gather_row(packed, &ia, ROW_POSITION);
