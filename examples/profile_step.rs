@@ -58,7 +58,7 @@ fn main() {
     while done < steps {
         let k = 500.min(steps - done);
         let w = Instant::now();
-        sim.run(k).unwrap();
+        timed_run(&mut sim, k);
         windows.push(n * k as f64 / w.elapsed().as_secs_f64());
         done += k;
     }
@@ -96,6 +96,14 @@ fn main() {
         sim.neighbors().sleeping(sim.domain()),
         o.shear_stress()
     );
+}
+
+/// The timed steps, in a function of their own so that an instruction count can take them
+/// alone: `valgrind --tool=callgrind --toggle-collect='*timed_run*'` (not the preparation,
+/// whose passes are frictionless, nor the first 2000 steps).
+#[inline(never)]
+fn timed_run(sim: &mut Simulation, steps: u64) {
+    sim.run(steps).unwrap();
 }
 
 /// The particles of `s` in a random order (a fixed seed).

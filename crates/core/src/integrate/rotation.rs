@@ -205,6 +205,9 @@ pub fn rotate_richardson_batch<const L: usize>(
     let mut output = [[0.0_f64; BLOCK]; 10];
     let mut tip2 = F::<L>::splat(0.0);
     let n = q.len();
+    // Every array cut to the particles' count, so that an index is checked once against it,
+    // not against each array's length in turn.
+    let (j, u, w, inv_inertia, length) = (&j[..n], &mut u[..n], &mut w[..n], &inv_inertia[..n], &length[..n]);
     let mut first = 0;
     while first < n {
         let m = BLOCK.min(n - first);

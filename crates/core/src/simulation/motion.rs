@@ -329,13 +329,24 @@ impl<'a> DriftChunk<'a> {
         }
         let second_kick = st.second_kick && st.damping == 1.0;
         let mut shift2 = 0.0_f64;
-        for i in 0..self.position.len() {
+        // Every array the loop reads cut to the run's length, so that the index is checked
+        // once against it, not against each array's length in turn (six checks a particle).
+        let n = self.position.len();
+        let (position, velocity, angular_momentum) = (
+            &mut self.position[..n],
+            &mut self.velocity[..n],
+            &mut self.angular_momentum[..n],
+        );
+        let (force, torque, displacement, image) =
+            (&self.force[..n], &self.torque[..n], &mut self.displacement[..n], &mut self.image[..n]);
+        let (angular_velocity, inv_inertia) = (&mut self.angular_velocity[..n], &self.inv_inertia[..n]);
+        for i in 0..n {
             // Worked on in locals, stored, and the wrap tested on the locals: tested through
             // the arrays, it would load the position again after the store to the
             // displacement (the compiler cannot tell that the arrays do not overlap) and
             // wait on that load. Only a particle outside the box is wrapped in the arrays.
-            let (mut r, mut v, mut j) = (self.position[i], self.velocity[i], self.angular_momentum[i]);
-            let (f, t) = (self.force[i], self.torque[i]);
+            let (mut r, mut v, mut j) = (position[i], velocity[i], angular_momentum[i]);
+            let (f, t) = (force[i], torque[i]);
             if second_kick {
                 v += f * (half * st.inv_m);
                 j += t * half;
@@ -346,20 +357,20 @@ impl<'a> DriftChunk<'a> {
             let mut peculiar = dr;
             peculiar.x -= bx.streaming_velocity(r.y) * dt;
             r += dr;
-            self.displacement[i] += peculiar;
+            displacement[i] += peculiar;
             // A NaN is passed over: the finite test below catches it.
             let moved = peculiar.norm_squared();
             if moved > shift2 {
                 shift2 = moved;
             }
-            (self.position[i], self.velocity[i], self.angular_momentum[i]) = (r, v, j);
+            (position[i], velocity[i], angular_momentum[i]) = (r, v, j);
             // Crossings are rare: leave the counter's cache line clean otherwise.
             if !bx.contains(&r) {
-                let k = bx.wrap_image(&mut self.position[i], &mut self.velocity[i]);
-                bx.count_crossings(k, &mut self.image[i]);
+                let k = bx.wrap_image(&mut position[i], &mut velocity[i]);
+                bx.count_crossings(k, &mut image[i]);
             }
             if st.spheres {
-                self.angular_velocity[i] = j * self.inv_inertia[i][1];
+                angular_velocity[i] = j * inv_inertia[i][1];
             }
         }
         if let Some(sc) = &st.scale {
@@ -412,24 +423,31 @@ impl<'a> DriftChunk<'a> {
         let mut max_e2 = 0.0_f64;
         let mut bad = false;
         let track = !self.reference_axis.is_empty();
-        for i in 0..self.position.len() {
-            let (r, d, v, w) = (&self.position[i], self.diameter[i], &self.velocity[i], &self.angular_velocity[i]);
+        // The arrays cut to the run's length: one check of the index, as in the drift loop.
+        let n = self.position.len();
+        let (position, diameter, velocity, angular_velocity) =
+            (&self.position[..n], &self.diameter[..n], &self.velocity[..n], &self.angular_velocity[..n]);
+        let (packed, displacement) = (&mut self.packed[..n], &self.displacement[..n]);
+        // Spheres read none of these; the reference axes are there only when tracked.
+        let (axis, length) = if SPHERES { (&[][..], &[][..]) } else { (&self.axis[..n], &self.length[..n]) };
+        let reference_axis = if SPHERES || !track { &[][..] } else { &self.reference_axis[..n] };
+        for i in 0..n {
+            let (r, d, v, w) = (&position[i], diameter[i], &velocity[i], &angular_velocity[i]);
             let g = if SPHERES {
                 PackedGeometry::of_sphere(r, d, v, w)
             } else {
-                PackedGeometry::of(r, &self.axis[i], self.length[i], d, v, w)
+                PackedGeometry::of(r, &axis[i], length[i], d, v, w)
             };
             if stream {
-                self.packed[i].store_streaming(&g);
+                packed[i].store_streaming(&g);
             } else {
-                self.packed[i] = g;
+                packed[i] = g;
             }
             if track {
                 let e2 = if SPHERES {
-                    self.displacement[i].norm_squared()
+                    displacement[i].norm_squared()
                 } else {
-                    let (u, l) = (&self.axis[i], self.length[i]);
-                    NeighborList::end_displacement2_of(&self.displacement[i], u, &self.reference_axis[i], l)
+                    NeighborList::end_displacement2_of(&displacement[i], &axis[i], &reference_axis[i], length[i])
                 };
                 // A squared length is +0 or more, or NaN: one comparison each for "not
                 // finite" and for the largest (a NaN never replaces it), where `is_finite`
