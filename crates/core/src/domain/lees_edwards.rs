@@ -17,7 +17,7 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::lanes::{F, V3};
+use crate::lanes::{F, M, V3};
 
 /// A periodic box with a Lees-Edwards shear offset in y.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -158,10 +158,17 @@ impl LeesEdwardsBox {
         self.shear_rate * self.lengths[1]
     }
 
-    /// Streaming velocity `gd (y - Ly/2)` of the imposed linear profile at height `y`.
+    /// Streaming velocity `gd (y - Ly/2)` of the imposed linear profile at height `y`
+    /// ([`LeesEdwardsBox::streaming_velocity_lanes`] with one lane).
     #[inline]
     pub fn streaming_velocity(&self, y: f64) -> f64 {
-        self.shear_rate * (y - 0.5 * self.lengths[1])
+        self.streaming_velocity_lanes(F([y])).0[0]
+    }
+
+    /// [`LeesEdwardsBox::streaming_velocity`] of `L` heights.
+    #[inline(always)]
+    pub fn streaming_velocity_lanes<const L: usize>(&self, y: F<L>) -> F<L> {
+        F::splat(self.shear_rate) * (y - 0.5 * self.lengths[1])
     }
 
     /// Advances the offset by one time step.
@@ -208,9 +215,16 @@ impl LeesEdwardsBox {
     /// leaves it as it is); false for a NaN.
     #[inline(always)]
     pub fn contains(&self, r: &Vector3<f64>) -> bool {
-        let [lx, ly, lz] = self.lengths;
-        // One branch, not six: `&` does not short-circuit.
-        (r.x >= 0.0) & (r.x < lx) & (r.y >= 0.0) & (r.y < ly) & (r.z >= 0.0) & (r.z < lz)
+        self.contains_lanes(&V3::from(*r)).0[0]
+    }
+
+    /// [`LeesEdwardsBox::contains`] of `L` positions.
+    #[inline(always)]
+    pub fn contains_lanes<const L: usize>(&self, r: &V3<L>) -> M<L> {
+        let [lx, ly, lz] = self.lengths.map(F::splat);
+        let zero = F::splat(0.0);
+        // One branch for the caller, not six: `&` does not short-circuit.
+        zero.le(r.x) & r.x.lt(lx) & zero.le(r.y) & r.y.lt(ly) & zero.le(r.z) & r.z.lt(lz)
     }
 
     /// [`LeesEdwardsBox::wrap_image`] of a position outside the box (rare: out of line, so
@@ -397,6 +411,43 @@ pub fn wrap_into_cell(r: [f64; 3], cell: &[[f64; 3]; 3]) -> [f64; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A position is inside when every coordinate is in `[0, L)`: 0 is, L, a negative zero's
+    /// neighbour below 0 and NaN are not; each lane of `contains_lanes` answers for its own
+    /// position, as `contains` does.
+    #[test]
+    fn the_box_contains_the_half_open_cell_lane_by_lane() {
+        let b = LeesEdwardsBox::new([10.0, 8.0, 6.0], 0.01).unwrap();
+        let below = -f64::MIN_POSITIVE;
+        let cases = [
+            (Vector3::new(0.0, 0.0, 0.0), true),
+            (Vector3::new(9.999, 7.999, 5.999), true),
+            (Vector3::new(-0.0, 4.0, 3.0), true),
+            (Vector3::new(10.0, 4.0, 3.0), false),
+            (Vector3::new(5.0, 8.0, 3.0), false),
+            (Vector3::new(5.0, 4.0, 6.0), false),
+            (Vector3::new(below, 4.0, 3.0), false),
+            (Vector3::new(5.0, below, 3.0), false),
+            (Vector3::new(5.0, 4.0, below), false),
+            (Vector3::new(f64::NAN, 4.0, 3.0), false),
+            (Vector3::new(5.0, f64::NAN, 3.0), false),
+            (Vector3::new(5.0, 4.0, f64::NAN), false),
+        ];
+        for (r, inside) in cases {
+            assert_eq!(b.contains(&r), inside, "{r:?}");
+        }
+        // Four at a time, every case in every lane beside the others.
+        for k in 0..cases.len() {
+            let mut lanes = V3::<4>::zeros();
+            for l in 0..4 {
+                lanes.set(l, &cases[(k + 5 * l) % cases.len()].0);
+            }
+            let got = b.contains_lanes(&lanes);
+            for l in 0..4 {
+                assert_eq!(got.0[l], cases[(k + 5 * l) % cases.len()].1, "lane {l} of {k}");
+            }
+        }
+    }
 
     #[test]
     fn image_counters_follow_crossings() {

@@ -2,6 +2,7 @@
 
 use super::*;
 use crate::simd::{LANES_AVX2, LANES_AVX512, LANES_BASELINE};
+use crate::lanes::{F, V3};
 use super::forces::stream_fence;
 
 impl Simulation {
@@ -327,50 +328,41 @@ impl<'a> DriftChunk<'a> {
                 *j *= st.damping;
             }
         }
-        let second_kick = st.second_kick && st.damping == 1.0;
-        let mut shift2 = 0.0_f64;
+        let kick = DriftKick {
+            second: st.second_kick && st.damping == 1.0,
+            velocity: half * st.inv_m,
+            half,
+            dt,
+            spheres: st.spheres,
+        };
         // Every array the loop reads cut to the run's length, so that the index is checked
-        // once against it, not against each array's length in turn (six checks a particle).
+        // once against it, not against each array's length in turn.
         let n = self.position.len();
-        let (position, velocity, angular_momentum) = (
-            &mut self.position[..n],
-            &mut self.velocity[..n],
-            &mut self.angular_momentum[..n],
-        );
-        let (force, torque, displacement, image) =
-            (&self.force[..n], &self.torque[..n], &mut self.displacement[..n], &mut self.image[..n]);
-        let (angular_velocity, inv_inertia) = (&mut self.angular_velocity[..n], &self.inv_inertia[..n]);
-        for i in 0..n {
-            // Worked on in locals, stored, and the wrap tested on the locals: tested through
-            // the arrays, it would load the position again after the store to the
-            // displacement (the compiler cannot tell that the arrays do not overlap) and
-            // wait on that load. Only a particle outside the box is wrapped in the arrays.
-            let (mut r, mut v, mut j) = (position[i], velocity[i], angular_momentum[i]);
-            let (f, t) = (force[i], torque[i]);
-            if second_kick {
-                v += f * (half * st.inv_m);
-                j += t * half;
-            }
-            v += f * (half * st.inv_m);
-            j += t * half;
-            let dr = v * dt;
-            let mut peculiar = dr;
-            peculiar.x -= bx.streaming_velocity(r.y) * dt;
-            r += dr;
-            displacement[i] += peculiar;
-            // A NaN is passed over: the finite test below catches it.
-            let moved = peculiar.norm_squared();
+        let mut arrays = DriftArrays {
+            position: &mut self.position[..n],
+            velocity: &mut self.velocity[..n],
+            angular_momentum: &mut self.angular_momentum[..n],
+            angular_velocity: &mut self.angular_velocity[..n],
+            force: &self.force[..n],
+            torque: &self.torque[..n],
+            displacement: &mut self.displacement[..n],
+            image: &mut self.image[..n],
+            inv_inertia: &self.inv_inertia[..n],
+        };
+        // `W` particles at a time, then the rest one at a time: the same arithmetic per
+        // particle. The largest of the lanes' largest is the largest (a NaN passed over: the
+        // finite test of the probe catches it).
+        let full = n - n % W;
+        let mut lanes = F::<W>::splat(0.0);
+        for i in (0..full).step_by(W) {
+            let moved = arrays.kick_drift::<W>(i, &kick, bx);
+            lanes = F::select(moved.gt(lanes), moved, lanes);
+        }
+        let mut shift2 = lanes.0.into_iter().fold(0.0_f64, |a, b| if b > a { b } else { a });
+        for i in full..n {
+            let moved = arrays.kick_drift::<1>(i, &kick, bx).0[0];
             if moved > shift2 {
                 shift2 = moved;
-            }
-            (position[i], velocity[i], angular_momentum[i]) = (r, v, j);
-            // Crossings are rare: leave the counter's cache line clean otherwise.
-            if !bx.contains(&r) {
-                let k = bx.wrap_image(&mut position[i], &mut velocity[i]);
-                bx.count_crossings(k, &mut image[i]);
-            }
-            if st.spheres {
-                angular_velocity[i] = j * inv_inertia[i][1];
             }
         }
         if let Some(sc) = &st.scale {
@@ -460,6 +452,199 @@ impl<'a> DriftChunk<'a> {
             }
         }
         (max_e2, bad)
+    }
+}
+
+/// The constants of a drift's kicks: whether the last step's second half kick is made first
+/// (undamped), the velocity's kick factor `dt/2m`, `dt/2`, `dt`, and whether every particle is
+/// a sphere (whose angular velocity the drift sets; the rotation sets the others').
+struct DriftKick {
+    second: bool,
+    velocity: f64,
+    half: f64,
+    dt: f64,
+    spheres: bool,
+}
+
+/// The arrays of a run of particles that the kicks and the drift read and write, each cut to
+/// the run's length.
+struct DriftArrays<'a> {
+    position: &'a mut [Vector3<f64>],
+    velocity: &'a mut [Vector3<f64>],
+    angular_momentum: &'a mut [Vector3<f64>],
+    angular_velocity: &'a mut [Vector3<f64>],
+    force: &'a [Vector3<f64>],
+    torque: &'a [Vector3<f64>],
+    displacement: &'a mut [Vector3<f64>],
+    image: &'a mut [[i32; 3]],
+    inv_inertia: &'a [[f64; 2]],
+}
+
+impl DriftArrays<'_> {
+    /// The half kicks, the drift and the wrap of particles `i..i + L`, in lanes: each
+    /// particle's new position, velocity and angular momentum, its peculiar displacement added
+    /// to the list's, and (spheres) its angular velocity; returns the squared peculiar
+    /// displacements. `L = 1` is one particle, the same arithmetic. The wrap test runs on the
+    /// new positions in registers (tested through the arrays, it would wait on their reload);
+    /// only a particle outside the box is wrapped in the arrays and its crossings counted.
+    #[inline(always)]
+    fn kick_drift<const L: usize>(&mut self, i: usize, k: &DriftKick, bx: &LeesEdwardsBox) -> F<L> {
+        let at = i..i + L;
+        let (mut r, mut v, mut j) = (
+            load_lanes::<L>(&self.position[at.clone()]),
+            load_lanes::<L>(&self.velocity[at.clone()]),
+            load_lanes::<L>(&self.angular_momentum[at.clone()]),
+        );
+        let (f, t) = (load_lanes::<L>(&self.force[at.clone()]), load_lanes::<L>(&self.torque[at.clone()]));
+        if k.second {
+            v = v + f * k.velocity;
+            j = j + t * k.half;
+        }
+        v = v + f * k.velocity;
+        j = j + t * k.half;
+        let dr = v * k.dt;
+        let mut peculiar = dr;
+        peculiar.x = peculiar.x - bx.streaming_velocity_lanes(r.y) * k.dt;
+        r = r + dr;
+        let displacement = load_lanes::<L>(&self.displacement[at.clone()]) + peculiar;
+        store_lanes(&displacement, &mut self.displacement[at.clone()]);
+        store_lanes(&r, &mut self.position[at.clone()]);
+        store_lanes(&v, &mut self.velocity[at.clone()]);
+        store_lanes(&j, &mut self.angular_momentum[at.clone()]);
+        // Crossings are rare: leave the counters' cache lines clean otherwise.
+        let inside = bx.contains_lanes(&r);
+        if !inside.all() {
+            for l in 0..L {
+                if !inside.0[l] {
+                    let p = i + l;
+                    let crossed = bx.wrap_image(&mut self.position[p], &mut self.velocity[p]);
+                    bx.count_crossings(crossed, &mut self.image[p]);
+                }
+            }
+        }
+        if k.spheres {
+            let inv = &self.inv_inertia[at.clone()];
+            let w = j * F(std::array::from_fn(|l| inv[l][1]));
+            store_lanes(&w, &mut self.angular_velocity[at]);
+        }
+        peculiar.dot(&peculiar)
+    }
+}
+
+// The lanes' loads and stores read a slice of vectors as its 3 L consecutive values.
+const _: () = assert!(std::mem::size_of::<Vector3<f64>>() == 3 * std::mem::size_of::<f64>());
+
+/// The `L` vectors of `a` (of length `L`) in lanes. On the AVX2 path (four lanes) by three
+/// pairs of 16-byte loads and three shuffles ([`load_lanes_avx`]); otherwise as the compiler
+/// makes of it.
+#[inline(always)]
+#[allow(unsafe_code)]
+fn load_lanes<const L: usize>(a: &[Vector3<f64>]) -> V3<L> {
+    assert!(a.len() == L);
+    #[cfg(target_arch = "x86_64")]
+    if L == LANES_AVX2 {
+        // SAFETY: four lanes are the AVX2 path's width, which a `Simulation` takes only where
+        // its CPU runs AVX2 (`SimdPath::is_available`); `a` holds four vectors.
+        return unsafe { load_lanes_avx(a) };
+    }
+    V3 {
+        x: F(std::array::from_fn(|l| a[l].x)),
+        y: F(std::array::from_fn(|l| a[l].y)),
+        z: F(std::array::from_fn(|l| a[l].z)),
+    }
+}
+
+/// Stores the `L` vectors of `v` into `a` (of length `L`); the inverse of [`load_lanes`].
+#[inline(always)]
+#[allow(unsafe_code)]
+fn store_lanes<const L: usize>(v: &V3<L>, a: &mut [Vector3<f64>]) {
+    assert!(a.len() == L);
+    #[cfg(target_arch = "x86_64")]
+    if L == LANES_AVX2 {
+        // SAFETY: as in `load_lanes`.
+        return unsafe { store_lanes_avx(v, a) };
+    }
+    for (l, out) in a.iter_mut().enumerate() {
+        *out = v.at(l);
+    }
+}
+
+/// [`load_lanes`] of four vectors `a`, whose twelve values `x0 y0 z0 x1 | y1 z1 x2 y2 | z2 x3
+/// y3 z3` are loaded as `[x0 y0 | x2 y2]`, `[z0 x1 | z2 x3]`, `[y1 z1 | y3 z3]` and each
+/// component taken from two of these by one blend or shuffle.
+///
+/// # Safety
+/// The CPU runs AVX; `a` holds `L = 4` vectors.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+#[allow(unsafe_code)]
+unsafe fn load_lanes_avx<const L: usize>(a: &[Vector3<f64>]) -> V3<L> {
+    use std::arch::x86_64::*;
+    assert!(L == 4 && a.len() == 4);
+    let p = a.as_ptr().cast::<f64>();
+    let column = |v: __m256d| {
+        let mut f = [0.0; L];
+        // SAFETY: four values into an array of four.
+        unsafe { _mm256_storeu_pd(f.as_mut_ptr(), v) };
+        F(f)
+    };
+    // SAFETY: the caller runs on a CPU with AVX; every load reads two of the twelve values of
+    // the four vectors.
+    unsafe {
+        let two = |lo: usize, hi: usize| _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(_mm_loadu_pd(p.add(lo))), _mm_loadu_pd(p.add(hi)));
+        let (xy, zx, yz) = (two(0, 6), two(2, 8), two(4, 10));
+        V3 {
+            x: column(opaque(_mm256_blend_pd::<0b1010>(xy, zx))),
+            y: column(opaque(_mm256_shuffle_pd::<0b0101>(xy, yz))),
+            z: column(opaque(_mm256_blend_pd::<0b1010>(zx, yz))),
+        }
+    }
+}
+
+/// `v` as it is, through an empty `asm!` block: the compiler cannot see through it, so it
+/// keeps the lanes' shuffles of [`load_lanes_avx`] and [`store_lanes_avx`] as written (it
+/// otherwise takes each lane apart from the loads and vectorises the arithmetic anew, in
+/// halves and single values).
+///
+/// # Safety
+/// The CPU runs AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+#[allow(unsafe_code)]
+unsafe fn opaque(mut v: std::arch::x86_64::__m256d) -> std::arch::x86_64::__m256d {
+    // SAFETY: an empty block that reads and writes only the register it is given.
+    unsafe { std::arch::asm!("/* {0} */", inout(ymm_reg) v, options(pure, nomem, nostack, preserves_flags)) };
+    v
+}
+
+/// [`store_lanes`] of four vectors: [`load_lanes_avx`]'s three registers made back from the
+/// components, then put in memory order by three 128-bit permutes and stored as three 32-byte
+/// stores.
+///
+/// # Safety
+/// The CPU runs AVX; `a` holds `L = 4` vectors.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+#[allow(unsafe_code)]
+unsafe fn store_lanes_avx<const L: usize>(v: &V3<L>, a: &mut [Vector3<f64>]) {
+    use std::arch::x86_64::*;
+    assert!(L == 4 && a.len() == 4);
+    let p = a.as_mut_ptr().cast::<f64>();
+    // SAFETY: the caller runs on a CPU with AVX; the loads read the four lanes of a component,
+    // the stores write the twelve values of the four vectors.
+    unsafe {
+        let (x, y, z) = (
+            opaque(_mm256_loadu_pd(v.x.0.as_ptr())),
+            opaque(_mm256_loadu_pd(v.y.0.as_ptr())),
+            opaque(_mm256_loadu_pd(v.z.0.as_ptr())),
+        );
+        let xy = _mm256_unpacklo_pd(x, y);
+        let zx = _mm256_blend_pd::<0b1010>(z, x);
+        let yz = _mm256_unpackhi_pd(y, z);
+        _mm256_storeu_pd(p, _mm256_permute2f128_pd::<0x20>(xy, zx));
+        _mm256_storeu_pd(p.add(4), _mm256_permute2f128_pd::<0x30>(yz, xy));
+        _mm256_storeu_pd(p.add(8), _mm256_permute2f128_pd::<0x31>(zx, yz));
     }
 }
 
@@ -626,6 +811,42 @@ mod tests {
             }
             assert!(checked > 200, "AR {ar}: {checked} steps without a build");
             assert!(sim.neighbors().builds() > 1, "AR {ar}: no build in the run");
+        }
+    }
+
+    /// Four vectors in lanes by AVX, and back, are the vectors themselves, and the stores
+    /// write only the four places given.
+    #[test]
+    #[allow(unsafe_code)]
+    fn four_vectors_in_lanes_by_avx_are_those_of_the_portable_code() {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if !std::is_x86_feature_detected!("avx2") {
+                return;
+            }
+            let a: Vec<Vector3<f64>> =
+                (0..4).map(|l| Vector3::new(1.0 + l as f64, -10.0 - l as f64, 0.125 * l as f64 - 7.0)).collect();
+            // SAFETY (both blocks): the CPU runs AVX2 (checked above); four vectors each.
+            let v = unsafe { load_lanes_avx::<4>(&a) };
+            let portable = V3::<4> {
+                x: F(std::array::from_fn(|l| a[l].x)),
+                y: F(std::array::from_fn(|l| a[l].y)),
+                z: F(std::array::from_fn(|l| a[l].z)),
+            };
+            assert_eq!(v, portable);
+            let guard = Vector3::repeat(f64::from_bits(0x7ff8_dead_beef_0001));
+            let mut b = vec![guard; 6];
+            unsafe { store_lanes_avx(&v, &mut b[1..5]) };
+            assert_eq!(&b[1..5], &a[..]);
+            for g in [b[0], b[5]] {
+                assert!(g.iter().zip(guard.iter()).all(|(x, y)| x.to_bits() == y.to_bits()));
+            }
+            // The one-lane and two-lane cases take the portable code.
+            assert_eq!(load_lanes::<1>(&a[2..3]).at(0), a[2]);
+            let two = load_lanes::<2>(&a[1..3]);
+            let mut c = vec![Vector3::zeros(); 2];
+            store_lanes(&two, &mut c);
+            assert_eq!(&c[..], &a[1..3]);
         }
     }
 
