@@ -172,7 +172,7 @@ impl NeighborList {
     }
 
     /// [`NeighborList::end_displacement2`] of a particle displaced by `d` whose axis was
-    /// `reference` at the build.
+    /// `reference` at the build: [`NeighborList::end_displacement2_lanes`] with one lane.
     #[inline(always)]
     pub(crate) fn end_displacement2_of(
         d: &Vector3<f64>,
@@ -180,8 +180,22 @@ impl NeighborList {
         reference: &Vector3<f64>,
         length: f64,
     ) -> f64 {
-        let tip = (axis - reference) * (0.5 * length);
-        (d + tip).norm_squared().max((d - tip).norm_squared())
+        Self::end_displacement2_lanes(&V3::from(*d), &V3::from(*axis), &V3::from(*reference), F([length])).0[0]
+    }
+
+    /// [`NeighborList::end_displacement2_of`] of `L` particles: the larger squared
+    /// displacement of the two spine ends, `|d +- (u - u_ref) L/2|^2` ([`F::max`]: a NaN in
+    /// the second is returned, so that the caller's finite test sees it).
+    #[inline(always)]
+    pub(crate) fn end_displacement2_lanes<const L: usize>(
+        d: &V3<L>,
+        axis: &V3<L>,
+        reference: &V3<L>,
+        length: F<L>,
+    ) -> F<L> {
+        let tip = (*axis - *reference) * (0.5 * length);
+        let (plus, minus) = (*d + tip, *d - tip);
+        plus.dot(&plus).max(minus.dot(&minus))
     }
 
     /// Adds to the travel since the build a step's bound on how far any spine end moved

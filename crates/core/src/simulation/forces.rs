@@ -34,7 +34,7 @@ const ROW_SPIN: usize = 3;
 
 impl PackedGeometry {
     /// The copy of the particle at `position` with spine `axis`, spine `length`, `diameter`,
-    /// `velocity` and `angular_velocity`.
+    /// `velocity` and `angular_velocity`: [`PackedGeometry::columns`] with one lane.
     #[inline(always)]
     pub(super) fn of(
         position: &Vector3<f64>,
@@ -44,20 +44,65 @@ impl PackedGeometry {
         velocity: &Vector3<f64>,
         angular_velocity: &Vector3<f64>,
     ) -> Self {
-        let row = |v: &Vector3<f64>, c: f64| [v.x, v.y, v.z, c];
-        let mut rows = [[0.0; 4]; 4];
-        rows[ROW_POSITION] = row(position, 0.5 * diameter);
-        rows[ROW_AXIS] = row(axis, 0.5 * length);
-        rows[ROW_VELOCITY] = row(velocity, 0.5 * diameter);
-        rows[ROW_SPIN] = row(angular_velocity, 0.0);
-        PackedGeometry { rows }
+        let columns = Self::columns::<1>(
+            &V3::from(*position),
+            &V3::from(*axis),
+            F([length]),
+            F([diameter]),
+            &V3::from(*velocity),
+            &V3::from(*angular_velocity),
+        );
+        PackedGeometry {
+            rows: columns.map(|(v, c)| [v.x.0[0], v.y.0[0], v.z.0[0], c.0[0]]),
+        }
     }
 
-    /// [`PackedGeometry::of`] of a sphere (no spine: a zero axis row, which the passes of
-    /// spheres do not read).
+    /// The rows of the copies of `L` particles, in lanes: each row's vector and fourth value
+    /// (the layout of the type, written once: [`ROW_POSITION`] and the radius, [`ROW_AXIS`]
+    /// and the half-length, [`ROW_VELOCITY`] and the radius, [`ROW_SPIN`] and a zero). A
+    /// sphere's axis row is zero (its length is), which the passes of spheres never read.
     #[inline(always)]
-    pub(super) fn of_sphere(position: &Vector3<f64>, diameter: f64, velocity: &Vector3<f64>, angular_velocity: &Vector3<f64>) -> Self {
-        Self::of(position, &Vector3::zeros(), 0.0, diameter, velocity, angular_velocity)
+    pub(super) fn columns<const L: usize>(
+        position: &V3<L>,
+        axis: &V3<L>,
+        length: F<L>,
+        diameter: F<L>,
+        velocity: &V3<L>,
+        angular_velocity: &V3<L>,
+    ) -> [(V3<L>, F<L>); 4] {
+        let radius = 0.5 * diameter;
+        let mut rows = [(V3::zeros(), F::splat(0.0)); 4];
+        rows[ROW_POSITION] = (*position, radius);
+        rows[ROW_AXIS] = (*axis, 0.5 * length);
+        rows[ROW_VELOCITY] = (*velocity, radius);
+        rows[ROW_SPIN] = (*angular_velocity, F::splat(0.0));
+        rows
+    }
+
+    /// Stores the copies of `L` particles given by their [`PackedGeometry::columns`] into
+    /// `out` (of length `L`), by streaming stores if `stream`
+    /// ([`PackedGeometry::store_streaming`]). On the AVX2 path (four lanes) each row type's
+    /// four rows are transposed from the lanes in registers and stored whole.
+    #[inline(always)]
+    #[allow(unsafe_code)]
+    pub(super) fn store_lanes<const L: usize>(out: &mut [PackedGeometry], columns: &[(V3<L>, F<L>); 4], stream: bool) {
+        assert!(out.len() == L);
+        #[cfg(target_arch = "x86_64")]
+        if L == LANES_AVX2 {
+            // SAFETY: four lanes are the AVX2 path's width, which a `Simulation` takes only
+            // where its CPU runs AVX2 (`SimdPath::is_available`); `out` holds four copies.
+            return unsafe { store_packed_avx(out, columns, stream) };
+        }
+        for (l, g) in out.iter_mut().enumerate() {
+            let value = PackedGeometry {
+                rows: columns.map(|(v, c)| [v.x.0[l], v.y.0[l], v.z.0[l], c.0[l]]),
+            };
+            if stream {
+                g.store_streaming(&value);
+            } else {
+                *g = value;
+            }
+        }
     }
 
     /// Stores `value` here by stores that bypass the caches (x86-64; elsewhere a plain
@@ -668,6 +713,45 @@ unsafe fn transpose_rows_avx<const W: usize>(rows: [&[f64; 4]; W]) -> (V3<W>, F<
             },
             column(_mm256_unpackhi_pd(hi02, hi13)),
         )
+    }
+}
+
+/// [`PackedGeometry::store_lanes`] of four particles: each row's four lanes of x, y, z and
+/// the fourth value transposed into the four particles' rows by four unpacks and four
+/// 128-bit permutes, each row stored by one 32-byte store (streaming if `stream`: a row is a
+/// 32-byte aligned place of a 64-byte aligned copy).
+///
+/// # Safety
+/// The CPU runs AVX; `out` holds `L = 4` copies.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+#[allow(unsafe_code)]
+unsafe fn store_packed_avx<const L: usize>(out: &mut [PackedGeometry], columns: &[(V3<L>, F<L>); 4], stream: bool) {
+    use std::arch::x86_64::*;
+    assert!(L == 4 && out.len() == 4);
+    // SAFETY (the block): the caller runs on a CPU with AVX; the loads read the four lanes of
+    // a column, each store writes one row of one of the four copies, 32-byte aligned.
+    unsafe {
+        let lanes = |f: &F<L>| _mm256_loadu_pd(f.0.as_ptr());
+        for (r, (v, c)) in columns.iter().enumerate() {
+            let (x, y, z, w) = (lanes(&v.x), lanes(&v.y), lanes(&v.z), lanes(c));
+            let (xy02, xy13) = (_mm256_unpacklo_pd(x, y), _mm256_unpackhi_pd(x, y));
+            let (zw02, zw13) = (_mm256_unpacklo_pd(z, w), _mm256_unpackhi_pd(z, w));
+            let rows = [
+                _mm256_permute2f128_pd::<0x20>(xy02, zw02),
+                _mm256_permute2f128_pd::<0x20>(xy13, zw13),
+                _mm256_permute2f128_pd::<0x31>(xy02, zw02),
+                _mm256_permute2f128_pd::<0x31>(xy13, zw13),
+            ];
+            for (g, row) in out.iter_mut().zip(rows) {
+                let p = g.rows[r].as_mut_ptr();
+                if stream {
+                    _mm256_stream_pd(p, row);
+                } else {
+                    _mm256_storeu_pd(p, row);
+                }
+            }
+        }
     }
 }
 

@@ -389,9 +389,9 @@ impl<'a> DriftChunk<'a> {
             )
         };
         let (max_e2, bad) = if st.spheres {
-            self.pack_and_probe::<true>(st.stream)
+            self.pack_and_probe::<true, W>(st.stream)
         } else {
-            self.pack_and_probe::<false>(st.stream)
+            self.pack_and_probe::<false, W>(st.stream)
         };
         if st.stream {
             stream_fence();
@@ -411,9 +411,7 @@ impl<'a> DriftChunk<'a> {
     /// centre's: the tip `(u - u_ref) L/2` of [`NeighborList::end_displacement2_of`] is zero,
     /// so the same bits without reading the axes, the reference axes and the lengths.
     #[inline(always)]
-    fn pack_and_probe<const SPHERES: bool>(&mut self, stream: bool) -> (f64, bool) {
-        let mut max_e2 = 0.0_f64;
-        let mut bad = false;
+    fn pack_and_probe<const SPHERES: bool, const W: usize>(&mut self, stream: bool) -> (f64, bool) {
         let track = !self.reference_axis.is_empty();
         // The arrays cut to the run's length: one check of the index, as in the drift loop.
         let n = self.position.len();
@@ -423,33 +421,67 @@ impl<'a> DriftChunk<'a> {
         // Spheres read none of these; the reference axes are there only when tracked.
         let (axis, length) = if SPHERES { (&[][..], &[][..]) } else { (&self.axis[..n], &self.length[..n]) };
         let reference_axis = if SPHERES || !track { &[][..] } else { &self.reference_axis[..n] };
-        for i in 0..n {
-            let (r, d, v, w) = (&position[i], diameter[i], &velocity[i], &angular_velocity[i]);
-            let g = if SPHERES {
-                PackedGeometry::of_sphere(r, d, v, w)
-            } else {
-                PackedGeometry::of(r, &axis[i], length[i], d, v, w)
+        // `L` particles from `i`: packed, and (spheres) their squared displacements.
+        #[inline(always)]
+        fn pack<const L: usize, const SPHERES: bool>(
+            i: usize,
+            arrays: (&[Vector3<f64>], &[f64], &[Vector3<f64>], &[Vector3<f64>], &[Vector3<f64>], &[f64]),
+            (displacement, reference_axis): (&[Vector3<f64>], &[Vector3<f64>]),
+            packed: &mut [PackedGeometry],
+            stream: bool,
+        ) -> F<L> {
+            let (position, diameter, velocity, angular_velocity, axis, length) = arrays;
+            let at = i..i + L;
+            let lanes_of = |a: &[f64]| {
+                let a = &a[at.clone()];
+                F::<L>(std::array::from_fn(|l| a[l]))
             };
-            if stream {
-                packed[i].store_streaming(&g);
+            let (u, h) = if SPHERES {
+                (V3::zeros(), F::splat(0.0))
             } else {
-                packed[i] = g;
+                (load_lanes::<L>(&axis[at.clone()]), lanes_of(length))
+            };
+            let columns = PackedGeometry::columns::<L>(
+                &load_lanes(&position[at.clone()]),
+                &u,
+                h,
+                lanes_of(diameter),
+                &load_lanes(&velocity[at.clone()]),
+                &load_lanes(&angular_velocity[at.clone()]),
+            );
+            PackedGeometry::store_lanes(&mut packed[at.clone()], &columns, stream);
+            if displacement.is_empty() {
+                F::splat(0.0)
+            } else if SPHERES {
+                let d = load_lanes::<L>(&displacement[at]);
+                d.dot(&d)
+            } else {
+                let (d, reference) = (load_lanes::<L>(&displacement[at.clone()]), load_lanes::<L>(&reference_axis[at]));
+                NeighborList::end_displacement2_lanes(&d, &u, &reference, h)
             }
-            if track {
-                let e2 = if SPHERES {
-                    displacement[i].norm_squared()
-                } else {
-                    NeighborList::end_displacement2_of(&displacement[i], &axis[i], &reference_axis[i], length[i])
-                };
-                // A squared length is +0 or more, or NaN: one comparison each for "not
-                // finite" and for the largest (a NaN never replaces it), where `is_finite`
-                // and `f64::max` take three instructions on the chain from one particle to
-                // the next. The same value as `f64::max`.
-                bad |= !(e2 < f64::INFINITY);
-                if e2 > max_e2 {
-                    max_e2 = e2;
-                }
+        }
+        let arrays = (position, diameter, velocity, angular_velocity, axis, length);
+        let probe = if track { (displacement, reference_axis) } else { (&[][..], &[][..]) };
+        let full = n - n % W;
+        // A squared length is +0 or more, or NaN: one comparison each for "not finite" and
+        // for the largest (a NaN never replaces it), where `is_finite` and `f64::max` take
+        // three instructions each. The same value as `f64::max`, lane by lane or one by one.
+        let (mut largest, mut bad_lanes) = (F::<W>::splat(0.0), crate::lanes::M::<W>::splat(false));
+        for i in (0..full).step_by(W) {
+            let e2 = pack::<W, SPHERES>(i, arrays, probe, packed, stream);
+            bad_lanes = bad_lanes | !e2.lt(F::splat(f64::INFINITY));
+            largest = F::select(e2.gt(largest), e2, largest);
+        }
+        let mut max_e2 = largest.0.into_iter().fold(0.0_f64, |a, b| if b > a { b } else { a });
+        let mut bad = bad_lanes.0.into_iter().any(|b| b);
+        let mut take = |e2: f64| {
+            bad |= !(e2 < f64::INFINITY);
+            if e2 > max_e2 {
+                max_e2 = e2;
             }
+        };
+        for i in full..n {
+            take(pack::<1, SPHERES>(i, arrays, probe, packed, stream).0[0]);
         }
         (max_e2, bad)
     }
