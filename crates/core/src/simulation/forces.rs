@@ -1335,6 +1335,59 @@ mod tests {
         }
     }
 
+    /// Four copies packed from lanes (by AVX on the AVX2 path, plain and streaming stores)
+    /// are the copies of `PackedGeometry::of`, row by row and bit by bit; so are two.
+    #[test]
+    fn copies_packed_from_lanes_are_those_packed_one_at_a_time() {
+        let v = |i: usize, k: usize| Vector3::new((100 * i + 10 * k) as f64 + 0.25, -(i as f64) - 0.5 * k as f64, 1e-3 * (i * k) as f64);
+        let (length, diameter) = (|i: usize| 0.3 * i as f64, |i: usize| 1.0 + 0.4 * i as f64);
+        let want: Vec<PackedGeometry> = (0..4).map(|i| PackedGeometry::of(&v(i, 0), &v(i, 1), length(i), diameter(i), &v(i, 2), &v(i, 3))).collect();
+        fn lanes<const L: usize>(f: impl Fn(usize) -> Vector3<f64>) -> V3<L> {
+            let mut out = V3::zeros();
+            for l in 0..L {
+                out.set(l, &f(l));
+            }
+            out
+        }
+        fn check<const L: usize>(want: &[PackedGeometry], columns: &[(V3<L>, F<L>); 4]) {
+            for stream in [false, true] {
+                let mut got = vec![PackedGeometry::default(); L];
+                PackedGeometry::store_lanes(&mut got, columns, stream);
+                stream_fence();
+                for l in 0..L {
+                    for r in 0..4 {
+                        let bits = |g: &PackedGeometry| g.rows[r].map(f64::to_bits);
+                        assert_eq!(bits(&got[l]), bits(&want[l]), "{L} lanes, lane {l}, row {r}, stream {stream}");
+                    }
+                }
+            }
+        }
+        fn columns<const L: usize>(
+            v: impl Fn(usize, usize) -> Vector3<f64>,
+            length: impl Fn(usize) -> f64,
+            diameter: impl Fn(usize) -> f64,
+        ) -> [(V3<L>, F<L>); 4] {
+            PackedGeometry::columns::<L>(
+                &lanes(|l| v(l, 0)),
+                &lanes(|l| v(l, 1)),
+                F(std::array::from_fn(length)),
+                F(std::array::from_fn(diameter)),
+                &lanes(|l| v(l, 2)),
+                &lanes(|l| v(l, 3)),
+            )
+        }
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            check::<4>(&want, &columns::<4>(v, length, diameter));
+        }
+        check::<2>(&want[..2], &columns::<2>(v, length, diameter));
+        // A sphere's copy: its axis row zero, its radius beside the position and velocity.
+        let sphere = PackedGeometry::of(&v(1, 0), &Vector3::zeros(), 0.0, 1.4, &v(1, 2), &v(1, 3));
+        assert_eq!(sphere.rows[ROW_AXIS], [0.0; 4]);
+        assert_eq!(sphere.rows[ROW_POSITION], [v(1, 0).x, v(1, 0).y, v(1, 0).z, 0.7]);
+        assert_eq!((sphere.rows[ROW_VELOCITY][3], sphere.rows[ROW_SPIN][3]), (0.7, 0.0));
+    }
+
     #[cfg(target_arch = "x86_64")]
     #[test]
     #[allow(unsafe_code)]
