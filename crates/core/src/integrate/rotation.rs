@@ -4,7 +4,7 @@
 //! the body z axis. Angular momentum `J` is kept in the space frame; for the axisymmetric
 //! spherocylinder `w = A diag(1/I) A^T J = J/I_perp + (1/I_par - 1/I_perp) (u . J) u`.
 
-use crate::lanes::{F, V3};
+use crate::lanes::{F, LaneMemory, Portable, V3};
 use nalgebra::{Quaternion, Vector3};
 
 /// Spine axis `u = q e_z q*` of a unit quaternion.
@@ -174,24 +174,21 @@ pub fn rotate_richardson(
     rotate_richardson_lanes(&ql, &u, &V3::from(*j), F([inv_par]), F([inv_perp]), dt).at(0)
 }
 
-/// Particles per block of [`rotate_richardson_batch`]: gathered into structure-of-arrays
-/// buffers on the stack, rotated `L` at a time, scattered back.
-const BLOCK: usize = 64;
-
-/// [`rotate_richardson`] over many particles, `L` at a time, bit-for-bit the same per particle
-/// whatever `L`, also updating each axis `u` and the angular velocity `w` from the new
-/// orientation. On entry `u[p]` must be the axis of `q[p]` (as [`axis_of`] gives it). Compiled
-/// inside an instruction-set path ([`crate::simd`]), each stage is one vector instruction over
-/// the lanes: the kernel runs between buffers of consecutive lanes (a block of particles
-/// gathered first), so that the compiler vectorises it across particles rather than across a
-/// quaternion's components. A short last batch repeats its block's last particle (computed,
-/// not stored).
+/// [`rotate_richardson`] over many particles, `L` at a time (the last `n mod L` one at a
+/// time), bit-for-bit the same per particle whatever `L`, also updating each axis `u` and the
+/// angular velocity `w` from the new orientation. On entry `u[p]` must be the axis of `q[p]`
+/// (as [`axis_of`] gives it). Compiled inside an instruction-set path ([`crate::simd`]), each
+/// stage is one vector instruction over the lanes, which `mem` loads from and stores to the
+/// particles' arrays ([`LaneMemory`]): the kernel is vectorised across particles rather than
+/// across a quaternion's components.
 ///
 /// Returns the largest squared distance a spine end moved by the rotation,
 /// `max (L/2)^2 |u_new - u|^2` over the particles (spine lengths `length`; a NaN is passed
 /// over, as the caller's test of finite axes catches it).
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 pub fn rotate_richardson_batch<const L: usize>(
+    mem: impl LaneMemory,
     q: &mut [Quaternion<f64>],
     j: &[Vector3<f64>],
     u: &mut [Vector3<f64>],
@@ -200,68 +197,54 @@ pub fn rotate_richardson_batch<const L: usize>(
     length: &[f64],
     dt: f64,
 ) -> f64 {
-    // Inputs: q (4), j (3), u (3), 1/I (2), (L/2)^2; outputs: q (4), u (3), w (3).
-    let mut input = [[0.0_f64; BLOCK]; 13];
-    let mut output = [[0.0_f64; BLOCK]; 10];
-    let mut tip2 = F::<L>::splat(0.0);
     let n = q.len();
     // Every array cut to the particles' count, so that an index is checked once against it,
     // not against each array's length in turn.
     let (j, u, w, inv_inertia, length) = (&j[..n], &mut u[..n], &mut w[..n], &inv_inertia[..n], &length[..n]);
-    let mut first = 0;
-    while first < n {
-        let m = BLOCK.min(n - first);
-        for b in 0..BLOCK {
-            let p = first + b.min(m - 1);
-            let (qp, jp, up, ip) = (&q[p], &j[p], &u[p], &inv_inertia[p]);
-            let h = 0.5 * length[p];
-            let v = [qp.w, qp.i, qp.j, qp.k, jp.x, jp.y, jp.z, up.x, up.y, up.z, ip[0], ip[1], h * h];
-            for (c, x) in v.into_iter().enumerate() {
-                input[c][b] = x;
-            }
-        }
-        // The last block stops at the batch holding its last particle (BLOCK is a multiple
-        // of every lane count, so a batch never runs past the buffers).
-        debug_assert!(BLOCK % L == 0);
-        for s in (0..m).step_by(L) {
-            let lanes = |c: usize| F::<L>(std::array::from_fn(|l| input[c][s + l]));
-            let v3 = |c: usize| V3 {
-                x: lanes(c),
-                y: lanes(c + 1),
-                z: lanes(c + 2),
-            };
-            let ql = QuatLanes {
-                w: lanes(0),
-                i: lanes(1),
-                j: lanes(2),
-                k: lanes(3),
-            };
-            let (jl, ul, inv_par, inv_perp) = (v3(4), v3(7), lanes(10), lanes(11));
-            let q_new = rotate_richardson_lanes(&ql, &ul, &jl, inv_par, inv_perp, dt);
-            let u_new = axis_lanes(&q_new);
-            let w_new = omega_lanes(&jl, &u_new, inv_par, inv_perp);
-            // The squared distance a spine end moved by the rotation (a short batch's spare
-            // lanes repeat its last particle, which changes no maximum).
-            let du = u_new - ul;
-            let moved = du.dot(&du) * lanes(12);
-            tip2 = F::select(moved.gt(tip2), moved, tip2);
-            let all = [
-                q_new.w, q_new.i, q_new.j, q_new.k, u_new.x, u_new.y, u_new.z, w_new.x, w_new.y, w_new.z,
-            ];
-            for (c, x) in all.into_iter().enumerate() {
-                output[c][s..s + L].copy_from_slice(&x.0);
-            }
-        }
-        for b in 0..m {
-            let p = first + b;
-            let o = |c: usize| output[c][b];
-            q[p] = Quaternion::new(o(0), o(1), o(2), o(3));
-            u[p] = Vector3::new(o(4), o(5), o(6));
-            w[p] = Vector3::new(o(7), o(8), o(9));
-        }
-        first += m;
+    // The particles `p..p + K` rotated, their largest squared end move.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn rotate<const K: usize>(
+        mem: impl LaneMemory,
+        p: usize,
+        q: &mut [Quaternion<f64>],
+        j: &[Vector3<f64>],
+        u: &mut [Vector3<f64>],
+        w: &mut [Vector3<f64>],
+        inv_inertia: &[[f64; 2]],
+        length: &[f64],
+        dt: f64,
+    ) -> F<K> {
+        let at = p..p + K;
+        let [qi, qj, qk, qw] = mem.load_quaternions::<K>(&q[at.clone()]);
+        let ql = QuatLanes { w: qw, i: qi, j: qj, k: qk };
+        let (jl, ul) = (mem.load_vectors::<K>(&j[at.clone()]), mem.load_vectors::<K>(&u[at.clone()]));
+        let [inv_par, inv_perp] = mem.load_pairs::<K>(&inv_inertia[at.clone()]);
+        let length = &length[at.clone()];
+        let h = F::<K>(std::array::from_fn(|l| 0.5 * length[l]));
+        let q_new = rotate_richardson_lanes(&ql, &ul, &jl, inv_par, inv_perp, dt);
+        let u_new = axis_lanes(&q_new);
+        let w_new = omega_lanes(&jl, &u_new, inv_par, inv_perp);
+        mem.store_quaternions(&[q_new.i, q_new.j, q_new.k, q_new.w], &mut q[at.clone()]);
+        mem.store_vectors(&u_new, &mut u[at.clone()]);
+        mem.store_vectors(&w_new, &mut w[at]);
+        let du = u_new - ul;
+        du.dot(&du) * (h * h)
     }
-    tip2.0.into_iter().fold(0.0, |a, b| if b > a { b } else { a })
+    let full = n - n % L;
+    let mut tip2 = F::<L>::splat(0.0);
+    for p in (0..full).step_by(L) {
+        let moved = rotate::<L>(mem, p, q, j, u, w, inv_inertia, length, dt);
+        tip2 = F::select(moved.gt(tip2), moved, tip2);
+    }
+    let mut largest = tip2.0.into_iter().fold(0.0, |a, b| if b > a { b } else { a });
+    for p in full..n {
+        let moved = rotate::<1>(Portable, p, q, j, u, w, inv_inertia, length, dt).0[0];
+        if moved > largest {
+            largest = moved;
+        }
+    }
+    largest
 }
 
 #[cfg(test)]
@@ -315,10 +298,14 @@ mod tests {
     }
 
     fn batch<const L: usize>(n: usize) -> (Vec<Quaternion<f64>>, Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
+        batch_by::<L>(Portable, n)
+    }
+
+    fn batch_by<const L: usize>(mem: impl LaneMemory, n: usize) -> (Vec<Quaternion<f64>>, Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
         let (mut q, j, inv) = batch_case(n);
         let mut u: Vec<Vector3<f64>> = q.iter().map(axis_of).collect();
         let mut w = vec![Vector3::zeros(); n];
-        rotate_richardson_batch::<L>(&mut q, &j, &mut u, &mut w, &inv, &vec![1.0; n], 0.01);
+        rotate_richardson_batch::<L>(mem, &mut q, &j, &mut u, &mut w, &inv, &vec![1.0; n], 0.01);
         (q, u, w)
     }
 
@@ -342,6 +329,13 @@ mod tests {
         // 19 particles: every width has a short last batch.
         assert_eq!(batch::<2>(n), (q.clone(), u.clone(), w.clone()));
         assert_eq!(batch::<4>(n), (q.clone(), u.clone(), w.clone()));
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU runs AVX (checked above).
+            #[allow(unsafe_code)]
+            let avx = unsafe { crate::lanes::Avx::new() };
+            assert_eq!(batch_by::<4>(avx, n), (q.clone(), u.clone(), w.clone()));
+        }
         assert_eq!(batch::<8>(n), (q, u, w));
     }
 

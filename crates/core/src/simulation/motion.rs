@@ -2,7 +2,7 @@
 
 use super::*;
 use crate::simd::{LANES_AVX2, LANES_AVX512, LANES_BASELINE};
-use crate::lanes::{F, V3};
+use crate::lanes::{F, LaneMemory, Portable, V3};
 use super::forces::stream_fence;
 
 impl Simulation {
@@ -306,13 +306,13 @@ impl<'a> DriftChunk<'a> {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: as above.
             SimdPath::Avx2 => unsafe { drift_avx2(self, st) },
-            _ => self.run_lanes::<LANES_BASELINE>(st),
+            _ => self.run_lanes::<LANES_BASELINE>(st, Portable),
         }
     }
 
     /// [`DriftChunk::run`] with the rotation `W` particles at a time.
     #[inline(always)]
-    fn run_lanes<const W: usize>(mut self, st: &DriftStep) -> DriftProbe {
+    fn run_lanes<const W: usize>(mut self, st: &DriftStep, mem: impl LaneMemory) -> DriftProbe {
         let (dt, half, bx) = (st.dt, 0.5 * st.dt, &st.bx);
         if let Some(sums) = &st.sums {
             sums.add_range(self.first, self.force, self.torque);
@@ -355,12 +355,12 @@ impl<'a> DriftChunk<'a> {
         let full = n - n % W;
         let mut lanes = F::<W>::splat(0.0);
         for i in (0..full).step_by(W) {
-            let moved = arrays.kick_drift::<W>(i, &kick, bx);
+            let moved = arrays.kick_drift::<W>(mem, i, &kick, bx);
             lanes = F::select(moved.gt(lanes), moved, lanes);
         }
         let mut shift2 = lanes.0.into_iter().fold(0.0_f64, |a, b| if b > a { b } else { a });
         for i in full..n {
-            let moved = arrays.kick_drift::<1>(i, &kick, bx).0[0];
+            let moved = arrays.kick_drift::<1>(Portable, i, &kick, bx).0[0];
             if moved > shift2 {
                 shift2 = moved;
             }
@@ -379,6 +379,7 @@ impl<'a> DriftChunk<'a> {
             0.0
         } else {
             rotate_richardson_batch::<W>(
+                mem,
                 self.orientation,
                 self.angular_momentum,
                 self.axis,
@@ -389,9 +390,9 @@ impl<'a> DriftChunk<'a> {
             )
         };
         let (max_e2, bad) = if st.spheres {
-            self.pack_and_probe::<true, W>(st.stream)
+            self.pack_and_probe::<true, W>(mem, st.stream)
         } else {
-            self.pack_and_probe::<false, W>(st.stream)
+            self.pack_and_probe::<false, W>(mem, st.stream)
         };
         if st.stream {
             stream_fence();
@@ -411,7 +412,7 @@ impl<'a> DriftChunk<'a> {
     /// centre's: the tip `(u - u_ref) L/2` of [`NeighborList::end_displacement2_of`] is zero,
     /// so the same bits without reading the axes, the reference axes and the lengths.
     #[inline(always)]
-    fn pack_and_probe<const SPHERES: bool, const W: usize>(&mut self, stream: bool) -> (f64, bool) {
+    fn pack_and_probe<const SPHERES: bool, const W: usize>(&mut self, mem: impl LaneMemory, stream: bool) -> (f64, bool) {
         let track = !self.reference_axis.is_empty();
         // The arrays cut to the run's length: one check of the index, as in the drift loop.
         let n = self.position.len();
@@ -424,6 +425,7 @@ impl<'a> DriftChunk<'a> {
         // `L` particles from `i`: packed, and (spheres) their squared displacements.
         #[inline(always)]
         fn pack<const L: usize, const SPHERES: bool>(
+            mem: impl LaneMemory,
             i: usize,
             arrays: (&[Vector3<f64>], &[f64], &[Vector3<f64>], &[Vector3<f64>], &[Vector3<f64>], &[f64]),
             (displacement, reference_axis): (&[Vector3<f64>], &[Vector3<f64>]),
@@ -439,24 +441,24 @@ impl<'a> DriftChunk<'a> {
             let (u, h) = if SPHERES {
                 (V3::zeros(), F::splat(0.0))
             } else {
-                (load_lanes::<L>(&axis[at.clone()]), lanes_of(length))
+                (mem.load_vectors::<L>(&axis[at.clone()]), lanes_of(length))
             };
             let columns = PackedGeometry::columns::<L>(
-                &load_lanes(&position[at.clone()]),
+                &mem.load_vectors(&position[at.clone()]),
                 &u,
                 h,
                 lanes_of(diameter),
-                &load_lanes(&velocity[at.clone()]),
-                &load_lanes(&angular_velocity[at.clone()]),
+                &mem.load_vectors(&velocity[at.clone()]),
+                &mem.load_vectors(&angular_velocity[at.clone()]),
             );
             PackedGeometry::store_lanes(&mut packed[at.clone()], &columns, stream);
             if displacement.is_empty() {
                 F::splat(0.0)
             } else if SPHERES {
-                let d = load_lanes::<L>(&displacement[at]);
+                let d = mem.load_vectors::<L>(&displacement[at]);
                 d.dot(&d)
             } else {
-                let (d, reference) = (load_lanes::<L>(&displacement[at.clone()]), load_lanes::<L>(&reference_axis[at]));
+                let (d, reference) = (mem.load_vectors::<L>(&displacement[at.clone()]), mem.load_vectors::<L>(&reference_axis[at]));
                 NeighborList::end_displacement2_lanes(&d, &u, &reference, h)
             }
         }
@@ -468,7 +470,7 @@ impl<'a> DriftChunk<'a> {
         // three instructions each. The same value as `f64::max`, lane by lane or one by one.
         let (mut largest, mut bad_lanes) = (F::<W>::splat(0.0), crate::lanes::M::<W>::splat(false));
         for i in (0..full).step_by(W) {
-            let e2 = pack::<W, SPHERES>(i, arrays, probe, packed, stream);
+            let e2 = pack::<W, SPHERES>(mem, i, arrays, probe, packed, stream);
             bad_lanes = bad_lanes | !e2.lt(F::splat(f64::INFINITY));
             largest = F::select(e2.gt(largest), e2, largest);
         }
@@ -481,7 +483,7 @@ impl<'a> DriftChunk<'a> {
             }
         };
         for i in full..n {
-            take(pack::<1, SPHERES>(i, arrays, probe, packed, stream).0[0]);
+            take(pack::<1, SPHERES>(Portable, i, arrays, probe, packed, stream).0[0]);
         }
         (max_e2, bad)
     }
@@ -520,14 +522,14 @@ impl DriftArrays<'_> {
     /// new positions in registers (tested through the arrays, it would wait on their reload);
     /// only a particle outside the box is wrapped in the arrays and its crossings counted.
     #[inline(always)]
-    fn kick_drift<const L: usize>(&mut self, i: usize, k: &DriftKick, bx: &LeesEdwardsBox) -> F<L> {
+    fn kick_drift<const L: usize>(&mut self, mem: impl LaneMemory, i: usize, k: &DriftKick, bx: &LeesEdwardsBox) -> F<L> {
         let at = i..i + L;
         let (mut r, mut v, mut j) = (
-            load_lanes::<L>(&self.position[at.clone()]),
-            load_lanes::<L>(&self.velocity[at.clone()]),
-            load_lanes::<L>(&self.angular_momentum[at.clone()]),
+            mem.load_vectors::<L>(&self.position[at.clone()]),
+            mem.load_vectors::<L>(&self.velocity[at.clone()]),
+            mem.load_vectors::<L>(&self.angular_momentum[at.clone()]),
         );
-        let (f, t) = (load_lanes::<L>(&self.force[at.clone()]), load_lanes::<L>(&self.torque[at.clone()]));
+        let (f, t) = (mem.load_vectors::<L>(&self.force[at.clone()]), mem.load_vectors::<L>(&self.torque[at.clone()]));
         if k.second {
             v = v + f * k.velocity;
             j = j + t * k.half;
@@ -538,11 +540,11 @@ impl DriftArrays<'_> {
         let mut peculiar = dr;
         peculiar.x = peculiar.x - bx.streaming_velocity_lanes(r.y) * k.dt;
         r = r + dr;
-        let displacement = load_lanes::<L>(&self.displacement[at.clone()]) + peculiar;
-        store_lanes(&displacement, &mut self.displacement[at.clone()]);
-        store_lanes(&r, &mut self.position[at.clone()]);
-        store_lanes(&v, &mut self.velocity[at.clone()]);
-        store_lanes(&j, &mut self.angular_momentum[at.clone()]);
+        let displacement = mem.load_vectors::<L>(&self.displacement[at.clone()]) + peculiar;
+        mem.store_vectors(&displacement, &mut self.displacement[at.clone()]);
+        mem.store_vectors(&r, &mut self.position[at.clone()]);
+        mem.store_vectors(&v, &mut self.velocity[at.clone()]);
+        mem.store_vectors(&j, &mut self.angular_momentum[at.clone()]);
         // Crossings are rare: leave the counters' cache lines clean otherwise.
         let inside = bx.contains_lanes(&r);
         if !inside.all() {
@@ -557,139 +559,24 @@ impl DriftArrays<'_> {
         if k.spheres {
             let inv = &self.inv_inertia[at.clone()];
             let w = j * F(std::array::from_fn(|l| inv[l][1]));
-            store_lanes(&w, &mut self.angular_velocity[at]);
+            mem.store_vectors(&w, &mut self.angular_velocity[at]);
         }
         peculiar.dot(&peculiar)
     }
 }
 
-// The lanes' loads and stores read a slice of vectors as its 3 L consecutive values.
-const _: () = assert!(std::mem::size_of::<Vector3<f64>>() == 3 * std::mem::size_of::<f64>());
-
-/// The `L` vectors of `a` (of length `L`) in lanes. On the AVX2 path (four lanes) by three
-/// pairs of 16-byte loads and three shuffles ([`load_lanes_avx`]); otherwise as the compiler
-/// makes of it.
-#[inline(always)]
-#[allow(unsafe_code)]
-fn load_lanes<const L: usize>(a: &[Vector3<f64>]) -> V3<L> {
-    assert!(a.len() == L);
-    #[cfg(target_arch = "x86_64")]
-    if L == LANES_AVX2 {
-        // SAFETY: four lanes are the AVX2 path's width, which a `Simulation` takes only where
-        // its CPU runs AVX2 (`SimdPath::is_available`); `a` holds four vectors.
-        return unsafe { load_lanes_avx(a) };
-    }
-    V3 {
-        x: F(std::array::from_fn(|l| a[l].x)),
-        y: F(std::array::from_fn(|l| a[l].y)),
-        z: F(std::array::from_fn(|l| a[l].z)),
-    }
-}
-
-/// Stores the `L` vectors of `v` into `a` (of length `L`); the inverse of [`load_lanes`].
-#[inline(always)]
-#[allow(unsafe_code)]
-fn store_lanes<const L: usize>(v: &V3<L>, a: &mut [Vector3<f64>]) {
-    assert!(a.len() == L);
-    #[cfg(target_arch = "x86_64")]
-    if L == LANES_AVX2 {
-        // SAFETY: as in `load_lanes`.
-        return unsafe { store_lanes_avx(v, a) };
-    }
-    for (l, out) in a.iter_mut().enumerate() {
-        *out = v.at(l);
-    }
-}
-
-/// [`load_lanes`] of four vectors `a`, whose twelve values `x0 y0 z0 x1 | y1 z1 x2 y2 | z2 x3
-/// y3 z3` are loaded as `[x0 y0 | x2 y2]`, `[z0 x1 | z2 x3]`, `[y1 z1 | y3 z3]` and each
-/// component taken from two of these by one blend or shuffle.
-///
-/// # Safety
-/// The CPU runs AVX; `a` holds `L = 4` vectors.
-#[cfg(target_arch = "x86_64")]
-#[inline(always)]
-#[allow(unsafe_code)]
-unsafe fn load_lanes_avx<const L: usize>(a: &[Vector3<f64>]) -> V3<L> {
-    use std::arch::x86_64::*;
-    assert!(L == 4 && a.len() == 4);
-    let p = a.as_ptr().cast::<f64>();
-    let column = |v: __m256d| {
-        let mut f = [0.0; L];
-        // SAFETY: four values into an array of four.
-        unsafe { _mm256_storeu_pd(f.as_mut_ptr(), v) };
-        F(f)
-    };
-    // SAFETY: the caller runs on a CPU with AVX; every load reads two of the twelve values of
-    // the four vectors.
-    unsafe {
-        let two = |lo: usize, hi: usize| _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(_mm_loadu_pd(p.add(lo))), _mm_loadu_pd(p.add(hi)));
-        let (xy, zx, yz) = (two(0, 6), two(2, 8), two(4, 10));
-        V3 {
-            x: column(opaque(_mm256_blend_pd::<0b1010>(xy, zx))),
-            y: column(opaque(_mm256_shuffle_pd::<0b0101>(xy, yz))),
-            z: column(opaque(_mm256_blend_pd::<0b1010>(zx, yz))),
-        }
-    }
-}
-
-/// `v` as it is, through an empty `asm!` block: the compiler cannot see through it, so it
-/// keeps the lanes' shuffles of [`load_lanes_avx`] and [`store_lanes_avx`] as written (it
-/// otherwise takes each lane apart from the loads and vectorises the arithmetic anew, in
-/// halves and single values).
-///
-/// # Safety
-/// The CPU runs AVX.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-#[inline]
-#[allow(unsafe_code)]
-unsafe fn opaque(mut v: std::arch::x86_64::__m256d) -> std::arch::x86_64::__m256d {
-    // SAFETY: an empty block that reads and writes only the register it is given.
-    unsafe { std::arch::asm!("/* {0} */", inout(ymm_reg) v, options(pure, nomem, nostack, preserves_flags)) };
-    v
-}
-
-/// [`store_lanes`] of four vectors: [`load_lanes_avx`]'s three registers made back from the
-/// components, then put in memory order by three 128-bit permutes and stored as three 32-byte
-/// stores.
-///
-/// # Safety
-/// The CPU runs AVX; `a` holds `L = 4` vectors.
-#[cfg(target_arch = "x86_64")]
-#[inline(always)]
-#[allow(unsafe_code)]
-unsafe fn store_lanes_avx<const L: usize>(v: &V3<L>, a: &mut [Vector3<f64>]) {
-    use std::arch::x86_64::*;
-    assert!(L == 4 && a.len() == 4);
-    let p = a.as_mut_ptr().cast::<f64>();
-    // SAFETY: the caller runs on a CPU with AVX; the loads read the four lanes of a component,
-    // the stores write the twelve values of the four vectors.
-    unsafe {
-        let (x, y, z) = (
-            opaque(_mm256_loadu_pd(v.x.0.as_ptr())),
-            opaque(_mm256_loadu_pd(v.y.0.as_ptr())),
-            opaque(_mm256_loadu_pd(v.z.0.as_ptr())),
-        );
-        let xy = _mm256_unpacklo_pd(x, y);
-        let zx = _mm256_blend_pd::<0b1010>(z, x);
-        let yz = _mm256_unpackhi_pd(y, z);
-        _mm256_storeu_pd(p, _mm256_permute2f128_pd::<0x20>(xy, zx));
-        _mm256_storeu_pd(p.add(4), _mm256_permute2f128_pd::<0x30>(yz, xy));
-        _mm256_storeu_pd(p.add(8), _mm256_permute2f128_pd::<0x31>(zx, yz));
-    }
-}
-
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
+#[allow(unsafe_code)]
 fn drift_avx2(chunk: DriftChunk, st: &DriftStep) -> DriftProbe {
-    chunk.run_lanes::<LANES_AVX2>(st)
+    // SAFETY: this path runs only where the CPU runs AVX2 (`SimdPath::is_available`).
+    chunk.run_lanes::<LANES_AVX2>(st, unsafe { crate::lanes::Avx::new() })
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
 fn drift_avx512(chunk: DriftChunk, st: &DriftStep) -> DriftProbe {
-    chunk.run_lanes::<LANES_AVX512>(st)
+    chunk.run_lanes::<LANES_AVX512>(st, Portable)
 }
 
 #[cfg(test)]
@@ -843,42 +730,6 @@ mod tests {
             }
             assert!(checked > 200, "AR {ar}: {checked} steps without a build");
             assert!(sim.neighbors().builds() > 1, "AR {ar}: no build in the run");
-        }
-    }
-
-    /// Four vectors in lanes by AVX, and back, are the vectors themselves, and the stores
-    /// write only the four places given.
-    #[test]
-    #[allow(unsafe_code)]
-    fn four_vectors_in_lanes_by_avx_are_those_of_the_portable_code() {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if !std::is_x86_feature_detected!("avx2") {
-                return;
-            }
-            let a: Vec<Vector3<f64>> =
-                (0..4).map(|l| Vector3::new(1.0 + l as f64, -10.0 - l as f64, 0.125 * l as f64 - 7.0)).collect();
-            // SAFETY (both blocks): the CPU runs AVX2 (checked above); four vectors each.
-            let v = unsafe { load_lanes_avx::<4>(&a) };
-            let portable = V3::<4> {
-                x: F(std::array::from_fn(|l| a[l].x)),
-                y: F(std::array::from_fn(|l| a[l].y)),
-                z: F(std::array::from_fn(|l| a[l].z)),
-            };
-            assert_eq!(v, portable);
-            let guard = Vector3::repeat(f64::from_bits(0x7ff8_dead_beef_0001));
-            let mut b = vec![guard; 6];
-            unsafe { store_lanes_avx(&v, &mut b[1..5]) };
-            assert_eq!(&b[1..5], &a[..]);
-            for g in [b[0], b[5]] {
-                assert!(g.iter().zip(guard.iter()).all(|(x, y)| x.to_bits() == y.to_bits()));
-            }
-            // The one-lane and two-lane cases take the portable code.
-            assert_eq!(load_lanes::<1>(&a[2..3]).at(0), a[2]);
-            let two = load_lanes::<2>(&a[1..3]);
-            let mut c = vec![Vector3::zeros(); 2];
-            store_lanes(&two, &mut c);
-            assert_eq!(&c[..], &a[1..3]);
         }
     }
 
