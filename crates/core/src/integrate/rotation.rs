@@ -200,51 +200,60 @@ pub fn rotate_richardson_batch<const L: usize>(
     let n = q.len();
     // Every array cut to the particles' count, so that an index is checked once against it,
     // not against each array's length in turn.
-    let (j, u, w, inv_inertia, length) = (&j[..n], &mut u[..n], &mut w[..n], &inv_inertia[..n], &length[..n]);
-    // The particles `p..p + K` rotated, their largest squared end move.
-    #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn rotate<const K: usize>(
-        mem: impl LaneMemory,
-        p: usize,
-        q: &mut [Quaternion<f64>],
-        j: &[Vector3<f64>],
-        u: &mut [Vector3<f64>],
-        w: &mut [Vector3<f64>],
-        inv_inertia: &[[f64; 2]],
-        length: &[f64],
-        dt: f64,
-    ) -> F<K> {
-        let at = p..p + K;
-        let [qi, qj, qk, qw] = mem.load_quaternions::<K>(&q[at.clone()]);
-        let ql = QuatLanes { w: qw, i: qi, j: qj, k: qk };
-        let (jl, ul) = (mem.load_vectors::<K>(&j[at.clone()]), mem.load_vectors::<K>(&u[at.clone()]));
-        let [inv_par, inv_perp] = mem.load_pairs::<K>(&inv_inertia[at.clone()]);
-        let length = &length[at.clone()];
-        let h = F::<K>(std::array::from_fn(|l| 0.5 * length[l]));
-        let q_new = rotate_richardson_lanes(&ql, &ul, &jl, inv_par, inv_perp, dt);
-        let u_new = axis_lanes(&q_new);
-        let w_new = omega_lanes(&jl, &u_new, inv_par, inv_perp);
-        mem.store_quaternions(&[q_new.i, q_new.j, q_new.k, q_new.w], &mut q[at.clone()]);
-        mem.store_vectors(&u_new, &mut u[at.clone()]);
-        mem.store_vectors(&w_new, &mut w[at]);
-        let du = u_new - ul;
-        du.dot(&du) * (h * h)
-    }
+    let mut arrays = RotationArrays {
+        q,
+        j: &j[..n],
+        u: &mut u[..n],
+        w: &mut w[..n],
+        inv_inertia: &inv_inertia[..n],
+        length: &length[..n],
+    };
     let full = n - n % L;
     let mut tip2 = F::<L>::splat(0.0);
     for p in (0..full).step_by(L) {
-        let moved = rotate::<L>(mem, p, q, j, u, w, inv_inertia, length, dt);
+        let moved = arrays.rotate::<L>(mem, p, dt);
         tip2 = F::select(moved.gt(tip2), moved, tip2);
     }
     let mut largest = tip2.0.into_iter().fold(0.0, |a, b| if b > a { b } else { a });
     for p in full..n {
-        let moved = rotate::<1>(Portable, p, q, j, u, w, inv_inertia, length, dt).0[0];
+        let moved = arrays.rotate::<1>(Portable, p, dt).0[0];
         if moved > largest {
             largest = moved;
         }
     }
     largest
+}
+
+/// The arrays of [`rotate_richardson_batch`], each cut to the particles' count.
+struct RotationArrays<'a> {
+    q: &'a mut [Quaternion<f64>],
+    j: &'a [Vector3<f64>],
+    u: &'a mut [Vector3<f64>],
+    w: &'a mut [Vector3<f64>],
+    inv_inertia: &'a [[f64; 2]],
+    length: &'a [f64],
+}
+
+impl RotationArrays<'_> {
+    /// The particles `p..p + K` rotated by `dt` (moved by `mem`); their squared end moves.
+    #[inline(always)]
+    fn rotate<const K: usize>(&mut self, mem: impl LaneMemory, p: usize, dt: f64) -> F<K> {
+        let at = p..p + K;
+        let [qi, qj, qk, qw] = mem.load_quaternions::<K>(&self.q[at.clone()]);
+        let ql = QuatLanes { w: qw, i: qi, j: qj, k: qk };
+        let (jl, ul) = (mem.load_vectors::<K>(&self.j[at.clone()]), mem.load_vectors::<K>(&self.u[at.clone()]));
+        let [inv_par, inv_perp] = mem.load_pairs::<K>(&self.inv_inertia[at.clone()]);
+        let length = &self.length[at.clone()];
+        let h = F::<K>(std::array::from_fn(|l| 0.5 * length[l]));
+        let q_new = rotate_richardson_lanes(&ql, &ul, &jl, inv_par, inv_perp, dt);
+        let u_new = axis_lanes(&q_new);
+        let w_new = omega_lanes(&jl, &u_new, inv_par, inv_perp);
+        mem.store_quaternions(&[q_new.i, q_new.j, q_new.k, q_new.w], &mut self.q[at.clone()]);
+        mem.store_vectors(&u_new, &mut self.u[at.clone()]);
+        mem.store_vectors(&w_new, &mut self.w[at]);
+        let du = u_new - ul;
+        du.dot(&du) * (h * h)
+    }
 }
 
 #[cfg(test)]
