@@ -546,6 +546,11 @@ trait PairSink {
     /// Takes pair `k` of the run, of owner `i` and partner `j` (pairs come in pair order).
     fn take(&mut self, k: usize, i: usize, j: usize, r: &PairResult);
 
+    /// Whether [`PairSink::take`] reads the result's `contact` and `branch` (otherwise they are
+    /// left at zero, not taken from the lanes: a lane read by a variable index keeps the law's
+    /// whole output in memory, every field of it stored).
+    const RECORDS: bool = false;
+
     /// Told that the run's last pair has been taken.
     #[inline(always)]
     fn finish(&mut self) {}
@@ -629,6 +634,8 @@ struct Recording<'a, 'c> {
 }
 
 impl PairSink for Recording<'_, '_> {
+    const RECORDS: bool = true;
+
     #[inline(always)]
     fn finish(&mut self) {
         self.sums.finish();
@@ -930,6 +937,8 @@ where
             z: F(std::array::from_fn(|l| history[ka[l]].z)),
         };
         let out: LawLanes<W> = contact_law_lanes::<W, SPHERES>(&p, law, &mut xi);
+        // The fields every sink reads (by a variable lane index: in memory, each on its own).
+        let (touching, force, torque_i, torque_j) = (out.touching, out.force, out.torque_i, out.torque_j);
         // Written once, expanded in both loops below (a closure is not always inlined).
         macro_rules! lane {
             ($l:expr) => {{
@@ -939,17 +948,17 @@ where
                     // The law's history: zero if its own test finds the pair apart.
                     history[k] = xi.at(l);
                     wake[k] = TOUCHING;
-                    if out.touching.0[l] {
+                    if touching.0[l] {
                         emit.take(
                             k,
                             ia[l],
                             ja[l],
                             &PairResult {
-                                force: out.force.at(l),
-                                torque_i: out.torque_i.at(l),
-                                torque_j: out.torque_j.at(l),
-                                branch: d.at(l),
-                                contact: out.contact(l),
+                                force: force.at(l),
+                                torque_i: torque_i.at(l),
+                                torque_j: torque_j.at(l),
+                                branch: if E::RECORDS { d.at(l) } else { Vector3::zeros() },
+                                contact: if E::RECORDS { out.contact(l) } else { ContactForce::default() },
                                 history: xi.at(l),
                             },
                         );
