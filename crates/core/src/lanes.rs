@@ -141,6 +141,18 @@ impl<const L: usize> M<L> {
         M([c; L])
     }
 
+    /// The conditions as bits, lane `l`'s at bit `l` (a vector compare's mask, one
+    /// instruction on x86, where the conditions as bytes take several per lane); `L <= 32`.
+    #[inline(always)]
+    pub fn bits(self) -> u32 {
+        const { assert!(L <= 32, "at most 32 lanes") };
+        let mut b = 0;
+        for (l, &c) in self.0.iter().enumerate() {
+            b |= (c as u32) << l;
+        }
+        b
+    }
+
     /// Whether every lane is `true`.
     #[inline(always)]
     pub fn all(self) -> bool {
@@ -723,6 +735,20 @@ mod tests {
         assert_eq!(s.0[3], 9.0);
         assert_eq!((!m & M::splat(true)).0, [false, true, false, true]);
         assert_eq!(F([2.5, -7.0]).clamp_sym(F::splat(2.0)).0, [2.0, -2.0]);
+    }
+
+    #[test]
+    fn condition_bits_put_lane_l_at_bit_l() {
+        let x = F([1.0, -2.0, 3.0, f64::NAN, 0.5, -0.0, 7.0, -1.0]);
+        let m = x.gt(F::splat(0.0));
+        assert_eq!(m.bits(), 0b0101_0101);
+        assert_eq!((!m).bits(), 0b1010_1010);
+        assert_eq!(M([true]).bits(), 1);
+        assert_eq!(M([false; 32]).bits(), 0);
+        assert_eq!(M([true; 32]).bits(), u32::MAX);
+        for l in 0..8 {
+            assert_eq!(m.bits() >> l & 1 != 0, m.0[l], "lane {l}");
+        }
     }
 
     #[test]

@@ -938,17 +938,19 @@ where
         };
         let out: LawLanes<W> = contact_law_lanes::<W, SPHERES>(&p, law, &mut xi);
         // The fields every sink reads (by a variable lane index: in memory, each on its own).
-        let (touching, force, torque_i, torque_j) = (out.touching, out.force, out.torque_i, out.torque_j);
+        let (force, torque_i, torque_j) = (out.force, out.torque_i, out.torque_j);
+        // The two conditions the lanes are taken by, as bits.
+        let (overlaps, touching) = (overlaps.bits(), out.touching.bits());
         // Written once, expanded in both loops below (a closure is not always inlined).
         macro_rules! lane {
             ($l:expr) => {{
                 let l = $l;
                 let k = ka[l];
-                if overlaps.0[l] {
+                if overlaps >> l & 1 != 0 {
                     // The law's history: zero if its own test finds the pair apart.
                     history[k] = xi.at(l);
                     wake[k] = TOUCHING;
-                    if touching.0[l] {
+                    if touching >> l & 1 != 0 {
                         emit.take(
                             k,
                             ia[l],
