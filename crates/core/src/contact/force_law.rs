@@ -344,6 +344,37 @@ pub fn contact_law_lanes<const L: usize, const POINTS: bool>(
     law: &ContactLaw,
     xi: &mut V3<L>,
 ) -> LawLanes<L> {
+    contact_forces_lanes(&contact_geometry_lanes::<L, POINTS>(p, law), law, xi)
+}
+
+/// The first half of [`contact_law_lanes`]: for `L` pairs, the contact's geometry and the
+/// relative motion at it, up to the normal force. A pass may hold it while it finishes the
+/// law of the pairs before (the two halves of the law of two batches are independent work).
+#[derive(Debug, Clone, Copy)]
+pub struct LawGeometry<const L: usize> {
+    /// Whether the pair overlaps.
+    pub touching: M<L>,
+    /// Unit normals from j to i.
+    pub normal: V3<L>,
+    /// Overlaps.
+    pub overlap: F<L>,
+    /// Lever arms `a_i`.
+    pub lever_i: V3<L>,
+    /// Lever arms `a_j = a_i + d_ij`.
+    pub lever_j: V3<L>,
+    /// Tangential relative velocities.
+    pub v_t: V3<L>,
+    /// Normal forces on i along the normals.
+    pub normal_force: F<L>,
+    /// Spine parameters the law was given.
+    pub s: F<L>,
+    /// Spine parameters the law was given.
+    pub t: F<L>,
+}
+
+/// The first half of [`contact_law_lanes`] ([`LawGeometry`]).
+#[inline(always)]
+pub fn contact_geometry_lanes<const L: usize, const POINTS: bool>(p: &PairLanes<L>, law: &ContactLaw) -> LawGeometry<L> {
     let zero = F::splat(0.0);
     let b = p.branch;
     let (p_j, sep) = closest_separation::<L, POINTS>(&b, &p.u_i, p.h_i, p.s, &p.u_j, p.h_j, p.t);
@@ -373,6 +404,36 @@ pub fn contact_law_lanes<const L: usize, const POINTS: bool>(
     let vn = v_rel.dot(&normal);
     let v_t = v_rel - normal * vn;
     let normal_force = law.k_n * overlap - law.c_n * vn;
+    LawGeometry {
+        touching,
+        normal,
+        overlap,
+        lever_i,
+        lever_j,
+        v_t,
+        normal_force,
+        s: p.s,
+        t: p.t,
+    }
+}
+
+/// The second half of [`contact_law_lanes`]: the history's update, the tangential force and
+/// its Coulomb truncation, the forces and the torques of pairs of geometry `g`, updating their
+/// histories `xi` in place and clearing those of the pairs that do not touch.
+#[inline(always)]
+pub fn contact_forces_lanes<const L: usize>(g: &LawGeometry<L>, law: &ContactLaw, xi: &mut V3<L>) -> LawLanes<L> {
+    let zero = F::splat(0.0);
+    let LawGeometry {
+        touching,
+        normal,
+        overlap,
+        lever_i,
+        lever_j,
+        v_t,
+        normal_force,
+        s,
+        t,
+    } = *g;
     let f_n = normal * normal_force;
     let (f_t, x, sliding) = if law.mu != 0.0 {
         // The history rotated into the tangent plane (its length kept), loaded by v_t dt.
@@ -409,8 +470,8 @@ pub fn contact_law_lanes<const L: usize, const POINTS: bool>(
         force,
         torque_i: lever_i.cross(&force),
         torque_j: lever_j.cross(&(-force)),
-        s: p.s,
-        t: p.t,
+        s,
+        t,
     }
 }
 

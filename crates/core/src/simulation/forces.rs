@@ -3,7 +3,7 @@
 //! instruction-set path ([`crate::simd`]); the same bits every way.
 
 use super::*;
-use crate::contact::{ContactForce, LawLanes, PairLanes, closest_separation, contact_law_lanes};
+use crate::contact::{ContactForce, LawGeometry, LawLanes, PairLanes, closest_separation, contact_forces_lanes, contact_geometry_lanes};
 use crate::lanes::{F, V3};
 use crate::neighbor::{TOUCHING, asleep};
 use crate::simd::{LANES_AVX2, LANES_AVX512, LANES_BASELINE, SimdPath};
@@ -528,6 +528,21 @@ struct PairSlice<'a> {
     awake: &'a mut [u32],
 }
 
+/// A batch of a pass between the two halves of its law: its `m` pairs (of `W` lanes), their
+/// owners and partners, which overlap (bits), their wake marks if apart, their branch vectors,
+/// histories and the law's first half.
+struct HeldBatch<const W: usize> {
+    m: usize,
+    ka: [usize; W],
+    ia: [usize; W],
+    ja: [usize; W],
+    overlaps: u32,
+    next: F<W>,
+    branch: V3<W>,
+    xi: V3<W>,
+    geometry: LawGeometry<W>,
+}
+
 /// What a pass gives for one touching pair (the callers use what they need; the rest is
 /// never computed once inlined).
 struct PairResult {
@@ -875,76 +890,26 @@ where
     }
     let jump = bx.velocity_jump();
     let z = F::splat(0.0);
-    let mut start = 0;
-    while start < n {
-        let m = W.min(n - start);
-        if prefetch_ahead && start + PREFETCH_AHEAD + W <= n {
-            for l in 0..W {
-                let j = &packed[partner[awake[start + PREFETCH_AHEAD + l] as usize] as usize];
-                prefetch(j, ROW_POSITION);
-                prefetch(j, ROW_VELOCITY);
-            }
-        }
-        let batch: &[u32; W] = awake[start..start + W].try_into().expect("W places");
-        let ka: [usize; W] = std::array::from_fn(|l| batch[l] as usize);
-        let ia: [usize; W] = std::array::from_fn(|l| owner[ka[l]] as usize);
-        let ja: [usize; W] = std::array::from_fn(|l| partner[ka[l]] as usize);
-        let (r_i, rad_i) = gather_row(packed, &ia, ROW_POSITION);
-        let (r_j, rad_j) = gather_row(packed, &ja, ROW_POSITION);
-        let mut d = r_i - r_j;
-        let reach = rad_i + rad_j;
-        let (u_i, u_j, h_i, h_j) = if SPHERES {
-            (V3::zeros(), V3::zeros(), z, z)
-        } else {
-            let (u_i, h_i) = gather_row(packed, &ia, ROW_AXIS);
-            let (u_j, h_j) = gather_row(packed, &ja, ROW_AXIS);
-            (u_i, u_j, h_i, h_j)
-        };
-        let shift = bx.minimum_image_lanes::<W>(&mut d);
-        let (s, t) = if SPHERES {
-            (z, z)
-        } else {
-            closest_points_segment_segment_lanes::<W>(&d, &u_i, h_i, &u_j, h_j)
-        };
-        // The overlap test on the law's own separation (for spheres the branch vector
-        // itself), so that the law's distance is this one, not computed again.
-        let sep = closest_separation::<W, SPHERES>(&d, &u_i, h_i, s, &u_j, h_j, t).1;
-        let sep2 = sep.dot(&sep);
-        let overlaps = sep2.lt(reach * reach);
-        let next = wake_at(budget, skin, sep2.sqrt(), reach);
-        let (v_i, _) = gather_row(packed, &ia, ROW_VELOCITY);
-        let (v_j, _) = gather_row(packed, &ja, ROW_VELOCITY);
-        let mut dv = v_i - v_j;
-        // The velocity of j's image: the Lees-Edwards jump along x.
-        dv.x = dv.x - shift * jump;
-        let p = PairLanes::<W> {
-            branch: d,
-            dv,
-            u_i,
-            u_j,
-            h_i,
-            h_j,
-            rad_i,
-            rad_j,
-            w_i: gather_row(packed, &ia, ROW_SPIN).0,
-            w_j: gather_row(packed, &ja, ROW_SPIN).0,
-            s,
-            t,
-        };
-        let mut xi = V3 {
-            x: F(std::array::from_fn(|l| history[ka[l]].x)),
-            y: F(std::array::from_fn(|l| history[ka[l]].y)),
-            z: F(std::array::from_fn(|l| history[ka[l]].z)),
-        };
-        let out: LawLanes<W> = contact_law_lanes::<W, SPHERES>(&p, law, &mut xi);
-        // The fields every sink reads (by a variable lane index: in memory, each on its own).
-        let (force, torque_i, torque_j) = (out.force, out.torque_i, out.torque_j);
-        // The two conditions the lanes are taken by, as bits.
-        let (overlaps, touching) = (overlaps.bits(), out.touching.bits());
-        // Written once, expanded in both loops below (a closure is not always inlined).
-        macro_rules! lane {
-            ($l:expr) => {{
-                let l = $l;
+    // The law's second half of a batch begun (`begin!`) and the taking of its lanes. Written
+    // once, expanded in each branch of the loop below (a closure is not always inlined).
+    macro_rules! finish {
+        ($held:expr) => {{
+            let HeldBatch {
+                m,
+                ka,
+                ia,
+                ja,
+                overlaps,
+                next,
+                branch: d,
+                mut xi,
+                geometry,
+            } = $held;
+            let out: LawLanes<W> = contact_forces_lanes::<W>(&geometry, law, &mut xi);
+            // The fields every sink reads (by a variable lane index: in memory, each on its own).
+            let (force, torque_i, torque_j) = (out.force, out.torque_i, out.torque_j);
+            let touching = out.touching.bits();
+            for l in 0..m {
                 let k = ka[l];
                 if overlaps >> l & 1 != 0 {
                     // The law's history: zero if its own test finds the pair apart.
@@ -972,20 +937,106 @@ where
                     }
                     wake[k] = next.at(l) as f32;
                 }
-            }};
-        }
-        // A full batch with a constant lane count, so that each lane is taken from its
-        // register (the short last batch takes them by a variable index).
-        if m == W {
-            for l in 0..W {
-                lane!(l);
             }
+        }};
+    }
+    // The batch of the pairs awake from place `$start`: gathered, its minimum images, closest
+    // points and overlap test, and the law's first half ([`HeldBatch`]).
+    macro_rules! begin {
+        ($start:expr) => {{
+            let start = $start;
+            let m = W.min(n - start);
+            if prefetch_ahead && start + PREFETCH_AHEAD + W <= n {
+                for l in 0..W {
+                    let j = &packed[partner[awake[start + PREFETCH_AHEAD + l] as usize] as usize];
+                    prefetch(j, ROW_POSITION);
+                    prefetch(j, ROW_VELOCITY);
+                }
+            }
+            let batch: &[u32; W] = awake[start..start + W].try_into().expect("W places");
+            let ka: [usize; W] = std::array::from_fn(|l| batch[l] as usize);
+            let ia: [usize; W] = std::array::from_fn(|l| owner[ka[l]] as usize);
+            let ja: [usize; W] = std::array::from_fn(|l| partner[ka[l]] as usize);
+            let (r_i, rad_i) = gather_row(packed, &ia, ROW_POSITION);
+            let (r_j, rad_j) = gather_row(packed, &ja, ROW_POSITION);
+            let mut d = r_i - r_j;
+            let reach = rad_i + rad_j;
+            let (u_i, u_j, h_i, h_j) = if SPHERES {
+                (V3::zeros(), V3::zeros(), z, z)
+            } else {
+                let (u_i, h_i) = gather_row(packed, &ia, ROW_AXIS);
+                let (u_j, h_j) = gather_row(packed, &ja, ROW_AXIS);
+                (u_i, u_j, h_i, h_j)
+            };
+            let shift = bx.minimum_image_lanes::<W>(&mut d);
+            let (s, t) = if SPHERES {
+                (z, z)
+            } else {
+                closest_points_segment_segment_lanes::<W>(&d, &u_i, h_i, &u_j, h_j)
+            };
+            // The overlap test on the law's own separation (for spheres the branch vector
+            // itself), so that the law's distance is this one, not computed again.
+            let sep = closest_separation::<W, SPHERES>(&d, &u_i, h_i, s, &u_j, h_j, t).1;
+            let sep2 = sep.dot(&sep);
+            let overlaps = sep2.lt(reach * reach);
+            let next = wake_at(budget, skin, sep2.sqrt(), reach);
+            let (v_i, _) = gather_row(packed, &ia, ROW_VELOCITY);
+            let (v_j, _) = gather_row(packed, &ja, ROW_VELOCITY);
+            let mut dv = v_i - v_j;
+            // The velocity of j's image: the Lees-Edwards jump along x.
+            dv.x = dv.x - shift * jump;
+            let p = PairLanes::<W> {
+                branch: d,
+                dv,
+                u_i,
+                u_j,
+                h_i,
+                h_j,
+                rad_i,
+                rad_j,
+                w_i: gather_row(packed, &ia, ROW_SPIN).0,
+                w_j: gather_row(packed, &ja, ROW_SPIN).0,
+                s,
+                t,
+            };
+            let xi = V3 {
+                x: F(std::array::from_fn(|l| history[ka[l]].x)),
+                y: F(std::array::from_fn(|l| history[ka[l]].y)),
+                z: F(std::array::from_fn(|l| history[ka[l]].z)),
+            };
+            let geometry = contact_geometry_lanes::<W, SPHERES>(&p, law);
+            HeldBatch {
+                m,
+                ka,
+                ia,
+                ja,
+                overlaps: overlaps.bits(),
+                next,
+                branch: d,
+                xi,
+                geometry,
+            }
+        }};
+    }
+    let mut start = 0;
+    while start < n {
+        // Two batches at a time: both first halves, then both second halves, so that the
+        // second batch's chain of roots and divisions overlaps the first's (the law of one
+        // batch is one long chain, longer than the processor looks ahead through). The
+        // batches still finish, and their pairs are taken, in pair order: the same bits as one
+        // batch at a time; 1.01-1.04x the rate at AR = 0, 1 and 2 (N = 1000, AVX2), for 3.6%
+        // more instructions (the first batch's values kept on the stack meanwhile).
+        let first = begin!(start);
+        let next = start + first.m;
+        if next < n {
+            let second = begin!(next);
+            start = next + second.m;
+            finish!(first);
+            finish!(second);
         } else {
-            for l in 0..m {
-                lane!(l);
-            }
+            start = next;
+            finish!(first);
         }
-        start += m;
     }
     emit.finish();
 }
