@@ -344,12 +344,15 @@ pub fn contact_law_lanes<const L: usize, const POINTS: bool>(
     law: &ContactLaw,
     xi: &mut V3<L>,
 ) -> LawLanes<L> {
-    contact_forces_lanes(&contact_geometry_lanes::<L, POINTS>(p, law), law, xi)
+    contact_forces_lanes(&contact_geometry_lanes::<L, POINTS>(p, law, xi), law, xi)
 }
 
-/// The first half of [`contact_law_lanes`]: for `L` pairs, the contact's geometry and the
-/// relative motion at it, up to the normal force. A pass may hold it while it finishes the
-/// law of the pairs before (the two halves of the law of two batches are independent work).
+/// The first half of [`contact_law_lanes`]: for `L` pairs, the contact's geometry, the
+/// relative motion at it, the normal force and the history rotated and loaded (the spring
+/// before the Coulomb truncation). A pass may hold it while it begins another batch (the
+/// halves of the law of two batches are independent work; the halves are cut so that each
+/// has one root and division of the normal or the spring's rotation, and the other the
+/// Coulomb truncation's).
 #[derive(Debug, Clone, Copy)]
 pub struct LawGeometry<const L: usize> {
     /// Whether the pair overlaps.
@@ -366,15 +369,18 @@ pub struct LawGeometry<const L: usize> {
     pub v_t: V3<L>,
     /// Normal forces on i along the normals.
     pub normal_force: F<L>,
+    /// The histories rotated into the tangent planes and loaded by `v_t dt` (zero without
+    /// friction), before the Coulomb truncation.
+    pub spring: V3<L>,
     /// Spine parameters the law was given.
     pub s: F<L>,
     /// Spine parameters the law was given.
     pub t: F<L>,
 }
 
-/// The first half of [`contact_law_lanes`] ([`LawGeometry`]).
+/// The first half of [`contact_law_lanes`] ([`LawGeometry`]) for `L` pairs with histories `xi`.
 #[inline(always)]
-pub fn contact_geometry_lanes<const L: usize, const POINTS: bool>(p: &PairLanes<L>, law: &ContactLaw) -> LawGeometry<L> {
+pub fn contact_geometry_lanes<const L: usize, const POINTS: bool>(p: &PairLanes<L>, law: &ContactLaw, xi: &V3<L>) -> LawGeometry<L> {
     let zero = F::splat(0.0);
     let b = p.branch;
     let (p_j, sep) = closest_separation::<L, POINTS>(&b, &p.u_i, p.h_i, p.s, &p.u_j, p.h_j, p.t);
@@ -404,6 +410,17 @@ pub fn contact_geometry_lanes<const L: usize, const POINTS: bool>(p: &PairLanes<
     let vn = v_rel.dot(&normal);
     let v_t = v_rel - normal * vn;
     let normal_force = law.k_n * overlap - law.c_n * vn;
+    let spring = if law.mu != 0.0 {
+        // The history rotated into the tangent plane (its length kept), loaded by v_t dt.
+        let x0 = *xi;
+        let len2 = x0.dot(&x0);
+        let proj = x0 - normal * x0.dot(&normal);
+        let p2 = proj.dot(&proj);
+        let rotated = V3::select(p2.gt(zero), proj * (len2 / p2).sqrt(), V3::zeros());
+        V3::select(len2.gt(zero), rotated, x0) + v_t * law.dt
+    } else {
+        V3::zeros()
+    };
     LawGeometry {
         touching,
         normal,
@@ -412,17 +429,17 @@ pub fn contact_geometry_lanes<const L: usize, const POINTS: bool>(p: &PairLanes<
         lever_j,
         v_t,
         normal_force,
+        spring,
         s: p.s,
         t: p.t,
     }
 }
 
-/// The second half of [`contact_law_lanes`]: the history's update, the tangential force and
-/// its Coulomb truncation, the forces and the torques of pairs of geometry `g`, updating their
-/// histories `xi` in place and clearing those of the pairs that do not touch.
+/// The second half of [`contact_law_lanes`]: the tangential force and its Coulomb truncation,
+/// the forces and the torques of pairs of geometry `g`; sets their histories `xi` (zero for
+/// the pairs that do not touch).
 #[inline(always)]
 pub fn contact_forces_lanes<const L: usize>(g: &LawGeometry<L>, law: &ContactLaw, xi: &mut V3<L>) -> LawLanes<L> {
-    let zero = F::splat(0.0);
     let LawGeometry {
         touching,
         normal,
@@ -431,18 +448,12 @@ pub fn contact_forces_lanes<const L: usize>(g: &LawGeometry<L>, law: &ContactLaw
         lever_j,
         v_t,
         normal_force,
+        spring: x1,
         s,
         t,
     } = *g;
     let f_n = normal * normal_force;
     let (f_t, x, sliding) = if law.mu != 0.0 {
-        // The history rotated into the tangent plane (its length kept), loaded by v_t dt.
-        let x0 = *xi;
-        let len2 = x0.dot(&x0);
-        let proj = x0 - normal * x0.dot(&normal);
-        let p2 = proj.dot(&proj);
-        let rotated = V3::select(p2.gt(zero), proj * (len2 / p2).sqrt(), V3::zeros());
-        let x1 = V3::select(len2.gt(zero), rotated, x0) + v_t * law.dt;
         // The tangential force, truncated at the Coulomb limit (with the spring).
         let mut f_t = -(x1 * law.k_t);
         if law.c_t != 0.0 {

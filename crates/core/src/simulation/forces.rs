@@ -539,7 +539,6 @@ struct HeldBatch<const W: usize> {
     overlaps: u32,
     next: F<W>,
     branch: V3<W>,
-    xi: V3<W>,
     geometry: LawGeometry<W>,
 }
 
@@ -902,9 +901,9 @@ where
                 overlaps,
                 next,
                 branch: d,
-                mut xi,
                 geometry,
             } = $held;
+            let mut xi = V3::zeros();
             let out: LawLanes<W> = contact_forces_lanes::<W>(&geometry, law, &mut xi);
             // The fields every sink reads (by a variable lane index: in memory, each on its own).
             let (force, torque_i, torque_j) = (out.force, out.torque_i, out.torque_j);
@@ -1004,7 +1003,7 @@ where
                 y: F(std::array::from_fn(|l| history[ka[l]].y)),
                 z: F(std::array::from_fn(|l| history[ka[l]].z)),
             };
-            let geometry = contact_geometry_lanes::<W, SPHERES>(&p, law);
+            let geometry = contact_geometry_lanes::<W, SPHERES>(&p, law, &xi);
             HeldBatch {
                 m,
                 ka,
@@ -1013,7 +1012,6 @@ where
                 overlaps: overlaps.bits(),
                 next,
                 branch: d,
-                xi,
                 geometry,
             }
         }};
@@ -1024,8 +1022,10 @@ where
         // second batch's chain of roots and divisions overlaps the first's (the law of one
         // batch is one long chain, longer than the processor looks ahead through). The
         // batches still finish, and their pairs are taken, in pair order: the same bits as one
-        // batch at a time; 1.01-1.04x the rate at AR = 0, 1 and 2 (N = 1000, AVX2), for 3.6%
-        // more instructions (the first batch's values kept on the stack meanwhile).
+        // batch at a time. With the law cut after the spring's rotation (one root and division
+        // chain in each half), 1.07-1.12x the rate at AR = 1 and 2 and 1.0-1.1x at AR = 0
+        // (N = 1000, AVX2, concurrent pairs on the 2-core EPYC VM), for 3.4% more pass
+        // instructions (the first batch's values kept on the stack meanwhile).
         let first = begin!(start);
         let next = start + first.m;
         if next < n {
