@@ -1017,26 +1017,39 @@ where
         }};
     }
     let mut start = 0;
-    while start < n {
-        // Two batches at a time: both first halves, then both second halves, so that the
-        // second batch's chain of roots and divisions overlaps the first's (the law of one
-        // batch is one long chain, longer than the processor looks ahead through). The
-        // batches still finish, and their pairs are taken, in pair order: the same bits as one
-        // batch at a time. With the law cut after the spring's rotation (one root and division
-        // chain in each half), 1.07-1.12x the rate at AR = 1 and 2 and 1.0-1.1x at AR = 0
-        // (N = 1000, AVX2, concurrent pairs on the 2-core EPYC VM), for 3.4% more pass
-        // instructions (the first batch's values kept on the stack meanwhile).
-        let first = begin!(start);
-        let next = start + first.m;
-        if next < n {
-            let second = begin!(next);
-            start = next + second.m;
+    // Several batches at a time: their first halves, then their second halves, so that one
+    // batch's chain of roots and divisions overlaps the others' (the law of one batch is one
+    // long chain, longer than the processor looks ahead through). The batches still finish,
+    // and their pairs are taken, in pair order: the same bits as one batch at a time. Three
+    // batches for spheres, two for spherocylinders (whose first half, with the closest
+    // points, is longer and keeps more values: three were 0.96x there). With the law cut
+    // after the spring's rotation (a root and a division in each half): 1.07-1.12x the rate
+    // at AR = 1 and 2, 1.0-1.1x at AR = 0 and a further 1.0-1.08x with three (N = 1000,
+    // AVX2, concurrent pairs on the 2-core EPYC VM), the first batches' values kept on the
+    // stack meanwhile. The last batches one at a time.
+    if SPHERES {
+        while start + 3 * W <= n {
+            let first = begin!(start);
+            let second = begin!(start + W);
+            let third = begin!(start + 2 * W);
+            start += 3 * W;
             finish!(first);
             finish!(second);
-        } else {
-            start = next;
-            finish!(first);
+            finish!(third);
         }
+    } else {
+        while start + 2 * W <= n {
+            let first = begin!(start);
+            let second = begin!(start + W);
+            start += 2 * W;
+            finish!(first);
+            finish!(second);
+        }
+    }
+    while start < n {
+        let one = begin!(start);
+        start += one.m;
+        finish!(one);
     }
     emit.finish();
 }
