@@ -844,7 +844,8 @@ where
 /// budget; the others cannot touch and are left as they are, their histories zero), then
 /// those pairs `W` at a time, in pair order: the minimum image and the closest points of the
 /// spines (none for spheres), the overlap test, and the contact law, whose result counts for
-/// the pairs that overlap. `emit` takes each pair `k` (within the run) that touches, in pair
+/// the pairs that overlap (in batches of `W`, two or three batches begun before they are
+/// finished: see the loop). `emit` takes each pair `k` (within the run) that touches, in pair
 /// order. The pass sets the wake budget of each pair it tests ([`TOUCHING`] for one that
 /// overlaps) and clears the history of a pair that no longer touches.
 ///
