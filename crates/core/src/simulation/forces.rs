@@ -529,8 +529,8 @@ struct PairSlice<'a> {
 }
 
 /// A batch of a pass between the two halves of its law: its `m` pairs (of `W` lanes), their
-/// owners and partners, which overlap (bits), their wake marks if apart, their branch vectors,
-/// histories and the law's first half.
+/// owners and partners, which overlap (bits), their wake marks if apart, their branch vectors
+/// and the law's first half (with their histories rotated and loaded).
 struct HeldBatch<const W: usize> {
     m: usize,
     ka: [usize; W],
