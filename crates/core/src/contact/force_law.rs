@@ -200,7 +200,7 @@ pub fn contact_force_at(
     let mut x = V3::from(*xi);
     let out = contact_law_lanes::<1, false>(&pairs, law, &mut x);
     *xi = x.at(0);
-    out.touching.0[0].then(|| out.contact(0))
+    out.geometry.touching.0[0].then(|| out.contact(0))
 }
 
 /// `L` pairs for [`contact_law_lanes`]: the fields of [`PairKinematics`] in lanes, plus the
@@ -254,22 +254,16 @@ impl<const L: usize> Default for PairLanes<L> {
     }
 }
 
-/// What [`contact_law_lanes`] gives for `L` pairs (a lane that does not touch holds values
-/// of no meaning, but for `touching`).
+/// What [`contact_law_lanes`] gives for `L` pairs: its first half's [`LawGeometry`] (whether
+/// each pair touches, the normal, the overlap, the levers, the normal force) and the second
+/// half's forces (a lane that does not touch holds values of no meaning, but for
+/// `geometry.touching`).
 #[derive(Debug, Clone, Copy)]
 pub struct LawLanes<const L: usize> {
-    /// Whether the pair overlaps.
-    pub touching: M<L>,
+    /// The contacts' geometry, relative motion and normal force.
+    pub geometry: LawGeometry<L>,
     /// Whether the Coulomb limit truncated the spring.
     pub sliding: M<L>,
-    /// Unit normals from j to i.
-    pub normal: V3<L>,
-    /// Overlaps.
-    pub overlap: F<L>,
-    /// Lever arms `a_i`.
-    pub lever_i: V3<L>,
-    /// Normal forces on i along the normals ([`ContactForce::normal_force`]).
-    pub normal_force: F<L>,
     /// Tangential forces on i.
     pub f_t: V3<L>,
     /// Total forces on i, `f_n + f_t`.
@@ -278,23 +272,20 @@ pub struct LawLanes<const L: usize> {
     pub torque_i: V3<L>,
     /// Torques on j, `a_j x (-f)`.
     pub torque_j: V3<L>,
-    /// Spine parameters the law was given.
-    pub s: F<L>,
-    /// Spine parameters the law was given.
-    pub t: F<L>,
 }
 
 impl<const L: usize> LawLanes<L> {
     /// Lane `l` as a [`ContactForce`].
     #[inline(always)]
     pub fn contact(&self, l: usize) -> ContactForce {
+        let g = &self.geometry;
         ContactForce {
-            s_i: self.s.at(l),
-            s_j: self.t.at(l),
-            normal: self.normal.at(l),
-            overlap: self.overlap.at(l),
-            lever_i: self.lever_i.at(l),
-            normal_force: self.normal_force.at(l),
+            s_i: g.s.at(l),
+            s_j: g.t.at(l),
+            normal: g.normal.at(l),
+            overlap: g.overlap.at(l),
+            lever_i: g.lever_i.at(l),
+            normal_force: g.normal_force.at(l),
             f_t: self.f_t.at(l),
             sliding: self.sliding.0[l],
         }
@@ -367,7 +358,7 @@ pub struct LawGeometry<const L: usize> {
     pub lever_j: V3<L>,
     /// Tangential relative velocities.
     pub v_t: V3<L>,
-    /// Normal forces on i along the normals.
+    /// Normal forces on i along the normals ([`ContactForce::normal_force`]).
     pub normal_force: F<L>,
     /// The histories rotated into the tangent planes and loaded by `v_t dt` (zero without
     /// friction), before the Coulomb truncation.
@@ -443,14 +434,12 @@ pub fn contact_forces_lanes<const L: usize>(g: &LawGeometry<L>, law: &ContactLaw
     let LawGeometry {
         touching,
         normal,
-        overlap,
         lever_i,
         lever_j,
         v_t,
         normal_force,
         spring: x1,
-        s,
-        t,
+        ..
     } = *g;
     let f_n = normal * normal_force;
     let (f_t, x, sliding) = if law.mu != 0.0 {
@@ -471,18 +460,12 @@ pub fn contact_forces_lanes<const L: usize>(g: &LawGeometry<L>, law: &ContactLaw
     *xi = V3::select(touching, x, V3::zeros());
     let force = f_n + f_t;
     LawLanes {
-        touching,
+        geometry: *g,
         sliding,
-        normal,
-        overlap,
-        lever_i,
-        normal_force,
         f_t,
         force,
         torque_i: lever_i.cross(&force),
         torque_j: lever_j.cross(&(-force)),
-        s,
-        t,
     }
 }
 
@@ -584,9 +567,9 @@ mod tests {
                 set_lane(&mut lanes, l, p);
             }
             let out = contact_law_lanes::<4, false>(&lanes, &law, &mut V3::zeros());
-            assert_eq!(out.normal.at(1), c.normal);
+            assert_eq!(out.geometry.normal.at(1), c.normal);
             let a = contact_force(&apart, &law, &mut Vector3::zeros()).unwrap();
-            assert_eq!(out.normal.at(0), a.normal);
+            assert_eq!(out.geometry.normal.at(0), a.normal);
             assert!(a.normal.dot(&want).abs() < 0.9, "the apart pair's normal is another");
         }
     }
@@ -655,7 +638,7 @@ mod tests {
                     let one = contact_force_at(k, st[l].0, st[l].1, &law, &mut x1);
                     let bits = |v: Vector3<f64>| v.map(f64::to_bits);
                     assert_eq!(bits(xi.at(l)), bits(x1), "history of lane {l}");
-                    assert_eq!(out.touching.0[l], one.is_some());
+                    assert_eq!(out.geometry.touching.0[l], one.is_some());
                     if let Some(c) = one {
                         touching += 1;
                         let w = out.contact(l);

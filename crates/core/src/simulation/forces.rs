@@ -908,7 +908,7 @@ where
             let out: LawLanes<W> = contact_forces_lanes::<W>(&geometry, law, &mut xi);
             // The fields every sink reads (by a variable lane index: in memory, each on its own).
             let (force, torque_i, torque_j) = (out.force, out.torque_i, out.torque_j);
-            let touching = out.touching.bits();
+            let touching = out.geometry.touching.bits();
             for l in 0..m {
                 let k = ka[l];
                 if overlaps >> l & 1 != 0 {
