@@ -7,10 +7,22 @@
 //! Criterion reports elements per second = particle-steps per second (for the preparation,
 //! particles prepared per second); the path taken and the memory per particle are printed
 //! beside it. `BENCH_BIG=0` leaves out N = 1e5, `BENCH_BIG=2` adds N = 1e6.
+//!
+//! Each iteration is a run of [`STEPS`] steps that records no contacts ([`Engine::run`]), as
+//! the protocols advance between their samples: each step's second half kick is deferred to
+//! the next one's pass over the particles, so a step has two parallel regions, not three.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use spherocyl_core::protocol::{Relaxation, replicate};
+use spherocyl_core::protocol::{Engine, Relaxation, replicate};
 use spherocyl_core::{PrepareParams, SimParams, SimdPath, Simulation, prepare_random};
+
+/// Steps per timed iteration.
+const STEPS: u64 = 10;
+
+/// One timed iteration: [`STEPS`] steps of `sim`, recording none.
+fn advance(sim: &mut Simulation) {
+    Engine::run(sim, STEPS, false).unwrap();
+}
 
 /// A steady sheared system of `1000 * copies` particles.
 fn steady(aspect_ratio: f64, copies: [usize; 3]) -> Simulation {
@@ -83,8 +95,8 @@ fn bench_step(c: &mut Criterion) {
             sim.set_simd_path(path).unwrap();
             let name = format!("N1000_AR{ar}_1thread_{path}");
             report(&name, &mut sim);
-            group.throughput(Throughput::Elements(1000));
-            group.bench_function(&name, |b| one.install(|| b.iter(|| sim.step().unwrap())));
+            group.throughput(Throughput::Elements(1000 * STEPS));
+            group.bench_function(&name, |b| one.install(|| b.iter(|| advance(&mut sim))));
         }
     }
     let sizes: &[([usize; 3], &str)] = match std::env::var("BENCH_BIG").as_deref() {
@@ -99,9 +111,9 @@ fn bench_step(c: &mut Criterion) {
                 let name = format!("{label}_AR{ar}_{threads}threads");
                 let p = pool(threads);
                 p.install(|| report(&name, &mut sim));
-                group.throughput(Throughput::Elements(sim.particle_count() as u64));
+                group.throughput(Throughput::Elements(sim.particle_count() as u64 * STEPS));
                 group.sample_size(10);
-                group.bench_function(&name, |b| p.install(|| b.iter(|| sim.step().unwrap())));
+                group.bench_function(&name, |b| p.install(|| b.iter(|| advance(&mut sim))));
             }
         }
     }
