@@ -95,7 +95,7 @@ fn bench_step(c: &mut Criterion) {
             sim.set_simd_path(path).unwrap();
             let name = format!("N1000_AR{ar}_1thread_{path}");
             report(&name, &mut sim);
-            group.throughput(Throughput::Elements(1000 * STEPS));
+            group.throughput(Throughput::Elements(sim.particle_count() as u64 * STEPS));
             group.bench_function(&name, |b| one.install(|| b.iter(|| advance(&mut sim))));
         }
     }
