@@ -70,6 +70,9 @@ pub struct Simulation {
     /// The fewest particles for which the drift writes `packed` by streaming stores
     /// ([`forces::STREAM_MIN_PARTICLES`]; the tests lower it).
     stream_from: usize,
+    /// The fewest particles for which the drift asks for its arrays' lines ahead
+    /// ([`motion::DRIFT_PREFETCH_MIN_PARTICLES`]; the tests lower it).
+    prefetch_from: usize,
     /// Whether the force pass leaves out the pairs that cannot touch yet
     /// ([`NeighborList::sleep_budget`]; the tests turn it off to compare).
     sleep: bool,
@@ -148,6 +151,7 @@ impl Simulation {
             simd: SimdPath::default_for(state_is_spheres),
             packed_fresh: false,
             stream_from: forces::STREAM_MIN_PARTICLES,
+            prefetch_from: motion::DRIFT_PREFETCH_MIN_PARTICLES,
             sleep: true,
             rebuild_probe: (0.0, false),
             sums_pending: false,
@@ -196,6 +200,7 @@ impl Simulation {
             simd: SimdPath::default_for(spheres),
             packed_fresh: false,
             stream_from: forces::STREAM_MIN_PARTICLES,
+            prefetch_from: motion::DRIFT_PREFETCH_MIN_PARTICLES,
             sleep: true,
             rebuild_probe: (0.0, false),
             sums_pending: false,

@@ -39,6 +39,7 @@ impl Simulation {
             scale,
             simd: self.simd,
             stream: n >= self.stream_from,
+            prefetch: n >= self.prefetch_from,
         };
         let all = DriftChunk {
             first: 0,
@@ -169,6 +170,8 @@ struct DriftStep<'a> {
     simd: SimdPath,
     /// Whether the packed copies are written by streaming stores.
     stream: bool,
+    /// Whether the kicks and the drift ask for their lines ahead ([`DRIFT_PREFETCH_AHEAD`]).
+    prefetch: bool,
 }
 
 /// What a drift measured of the particles' motion, for the neighbour list: the largest
@@ -354,7 +357,13 @@ impl<'a> DriftChunk<'a> {
         // finite test of the probe catches it).
         let full = n - n % W;
         let mut lanes = F::<W>::splat(0.0);
+        // Lines asked for ahead in a system past the caches (see `DRIFT_PREFETCH_AHEAD`);
+        // the last ones of a run are not (the next run's are the hardware's to find).
+        let ahead = if st.prefetch { n.saturating_sub(DRIFT_PREFETCH_AHEAD) } else { 0 };
         for i in (0..full).step_by(W) {
+            if i < ahead {
+                arrays.prefetch(i + DRIFT_PREFETCH_AHEAD);
+            }
             let moved = arrays.kick_drift::<W>(mem, i, &kick, bx);
             lanes = F::select(moved.gt(lanes), moved, lanes);
         }
@@ -514,7 +523,41 @@ struct DriftArrays<'a> {
     inv_inertia: &'a [[f64; 2]],
 }
 
+/// How many particles ahead of the kicks and the drift the lines of their six streamed arrays
+/// (position, velocity, angular momentum, force, torque, displacement) are asked for, in a
+/// system of [`DRIFT_PREFETCH_MIN_PARTICLES`] or more: the hardware's prefetcher follows
+/// fewer streams than the loop reads at once. N = 1e6, AR = 0, one thread of the 2-core EPYC
+/// VM (500 steps, runs alternating with the previous code): 64 ahead 1.07-1.14x (five pairs),
+/// 32 ahead 1.02-1.10x, 128 ahead 1.03-1.05x (two pairs each); N = 1e5 1.00-1.04x (three).
+/// The angular velocities are written, not read; asking for the inverse inertia (16 bytes a
+/// particle) too gave nothing more.
+const DRIFT_PREFETCH_AHEAD: usize = 64;
+
+/// The fewest particles for which the drift asks for its lines ahead ([`DRIFT_PREFETCH_AHEAD`]).
+pub(super) const DRIFT_PREFETCH_MIN_PARTICLES: usize = 64 * super::forces::FORCE_BLOCK;
+
 impl DriftArrays<'_> {
+    /// Asks for the cache lines of the streamed arrays' values of particles `p..p + 4` (96
+    /// bytes of each array, on two lines at most: the line of the first value and the next).
+    /// A hint: no effect on the results.
+    #[inline(always)]
+    #[allow(unsafe_code)]
+    fn prefetch(&self, p: usize) {
+        let arrays: [&[Vector3<f64>]; 6] =
+            [self.position, self.velocity, self.angular_momentum, self.force, self.torque, self.displacement];
+        for a in arrays {
+            let first: *const i8 = (&a[p] as *const Vector3<f64>).cast();
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: a prefetch reads nothing architecturally (an address past the array's
+            // end, as `wrapping_add` may give, is not dereferenced); SSE is part of x86-64.
+            unsafe {
+                use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+                _mm_prefetch::<_MM_HINT_T0>(first);
+                _mm_prefetch::<_MM_HINT_T0>(first.wrapping_add(64));
+            }
+        }
+    }
+
     /// The half kicks, the drift and the wrap of particles `i..i + L`, in lanes: each
     /// particle's new position, velocity and angular momentum, its peculiar displacement added
     /// to the list's, and (spheres) its angular velocity; returns the squared peculiar
@@ -671,8 +714,9 @@ mod tests {
         }
     }
 
-    /// The packed copies written by streaming stores (as for a large system) give the bits of
-    /// the plain stores, serial and on two threads, over steps with list builds.
+    /// The packed copies written by streaming stores and the drift's lines asked for ahead
+    /// (as for a large system) give the bits of the plain stores without prefetching, serial
+    /// and on two threads, over steps with list builds.
     #[test]
     fn streaming_stores_of_the_packed_copies_give_the_same_bits() {
         for (copies, threads) in [([1, 1, 1], 1), ([2, 2, 2], 2)] {
@@ -681,8 +725,9 @@ mod tests {
                 let start = moving(copies);
                 let mut plain = start.clone();
                 let mut streamed = start.clone();
-                streamed.stream_from = 0;
-                plain.stream_from = usize::MAX;
+                // The drift's prefetching too (a hint, but its indices are checked).
+                (streamed.stream_from, streamed.prefetch_from) = (0, 0);
+                (plain.stream_from, plain.prefetch_from) = (usize::MAX, usize::MAX);
                 plain.run(80).unwrap();
                 streamed.run(80).unwrap();
                 assert!(bits(&plain) == bits(&streamed), "{copies:?}, {threads} threads");
