@@ -778,14 +778,24 @@ unsafe fn store_packed_avx<const L: usize>(out: &mut [PackedGeometry], columns: 
 
 /// Asks for the cache line of `row` of `g` (a hint: no effect on the results).
 #[inline(always)]
-#[allow(unsafe_code)]
 fn prefetch(g: &PackedGeometry, row: usize) {
+    prefetch_line(g.rows[row].as_ptr());
+}
+
+/// Asks for the cache line that holds address `at` into the first-level cache (a hint: no
+/// effect on the results; a no-op off x86-64). Any address will do, also one past an array's
+/// end: it is not dereferenced.
+#[inline(always)]
+#[allow(unsafe_code)]
+pub(super) fn prefetch_line<T>(at: *const T) {
     #[cfg(target_arch = "x86_64")]
     // SAFETY: a prefetch reads nothing architecturally; SSE is part of x86-64.
     unsafe {
         use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-        _mm_prefetch::<_MM_HINT_T0>(g.rows[row].as_ptr().cast());
+        _mm_prefetch::<_MM_HINT_T0>(at.cast());
     }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = at;
 }
 
 /// Pairs ahead of the pass whose partners' two lines it asks for.

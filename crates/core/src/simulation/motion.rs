@@ -3,7 +3,7 @@
 use super::*;
 use crate::simd::{LANES_AVX2, LANES_AVX512, LANES_BASELINE};
 use crate::lanes::{F, LaneMemory, Portable, V3};
-use super::forces::stream_fence;
+use super::forces::{prefetch_line, stream_fence};
 
 impl Simulation {
     /// First half kick, drift, rotation and wrap; then the packing of the force passes and the
@@ -541,20 +541,13 @@ impl DriftArrays<'_> {
     /// bytes of each array, on two lines at most: the line of the first value and the next).
     /// A hint: no effect on the results.
     #[inline(always)]
-    #[allow(unsafe_code)]
     fn prefetch(&self, p: usize) {
         let arrays: [&[Vector3<f64>]; 6] =
             [self.position, self.velocity, self.angular_momentum, self.force, self.torque, self.displacement];
         for a in arrays {
-            let first: *const i8 = (&a[p] as *const Vector3<f64>).cast();
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: a prefetch reads nothing architecturally (an address past the array's
-            // end, as `wrapping_add` may give, is not dereferenced); SSE is part of x86-64.
-            unsafe {
-                use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-                _mm_prefetch::<_MM_HINT_T0>(first);
-                _mm_prefetch::<_MM_HINT_T0>(first.wrapping_add(64));
-            }
+            let first: *const u8 = (&a[p] as *const Vector3<f64>).cast();
+            prefetch_line(first);
+            prefetch_line(first.wrapping_add(64));
         }
     }
 
